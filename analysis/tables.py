@@ -1,0 +1,62 @@
+"""Run tables: one row per run, written atomically as CSV (and Parquet when asked)."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+from .stats import block_mean
+from .timeseries import read_timeseries
+
+
+class RunNotUsable(ValueError):
+    """A run directory without a complete, successful run."""
+
+
+def load_meta(rundir: str | Path) -> dict:
+    path = Path(rundir) / "meta.json"
+    if not path.exists():
+        raise RunNotUsable(f"{rundir}: no meta.json (the run did not finish)")
+    meta = json.loads(path.read_text())
+    if meta.get("status") != "ok":
+        raise RunNotUsable(f"{rundir}: run failed ({meta.get('failure', 'unknown reason')}); "
+                           "its numbers are not reported")
+    return meta
+
+
+def timeseries_row(rundir: str | Path) -> dict:
+    """Means over the sampling window of the time series, each with a block standard error."""
+    rundir = Path(rundir)
+    meta = load_meta(rundir)
+    lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
+    ts = read_timeseries(rundir / "timeseries.txt").window(lo, hi * (1 + 1e-9))
+    row = {"run": meta["name"], "strain_lo": lo, "strain_hi": hi, "lines": len(ts)}
+    for col, key in [("mu", "mu"), ("P_yy", "Pyy"), ("P", "P"), ("phi", "phi"), ("T", "T")]:
+        m, se, _ = block_mean(ts[key])
+        row[col], row[col + "_se"] = m, se
+    rate = ts.true_shear_rate_series()
+    imposed = meta["derived"]["gamma_dot"]
+    row["gamma_dot_imposed"] = imposed
+    row["gamma_dot_true"] = ts.true_shear_rate()
+    row["gamma_dot_true_se"] = block_mean(rate)[1]
+    row["cpu_seconds"] = meta["cpu_seconds"]
+    row["engine_version"] = meta["engine_version"]
+    return row
+
+
+def write_rows(rows: list[dict], path: str | Path) -> Path:
+    """Write rows as CSV to a temporary name, then rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()})
+    tmp.replace(path)
+    return path

@@ -1,0 +1,75 @@
+"""The run's time series (``timeseries.txt``, written by the deck's ``fix print``).
+
+Columns (stresses from LAMMPS's pressure on the flow-corrected temperature, compression
+positive): step time strain xy lx ly Pxx Pyy Pxy P tau mu phi T overlap_max, with
+tau = -P_xy (= sigma_yx, PHYSICS.md) and P = (P_xx + P_yy)/2. ``strain`` is the nominal strain
+gamma_dot * time since the start of shear; the true shear rate is measured here from the tilt.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+class TimeSeriesError(ValueError):
+    pass
+
+
+@dataclass
+class TimeSeries:
+    """Columns as arrays (attribute access by name), plus the measured true shear rate."""
+
+    columns: dict[str, np.ndarray]
+    path: str
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __len__(self) -> int:
+        return len(self.columns["step"])
+
+    def window(self, strain_lo: float, strain_hi: float = np.inf) -> "TimeSeries":
+        s = self.columns["strain"]
+        keep = (s >= strain_lo) & (s <= strain_hi)
+        return TimeSeries({k: v[keep] for k, v in self.columns.items()}, self.path)
+
+    def unwrapped_tilt(self) -> np.ndarray:
+        """Tilt xy with Lees-Edwards flips (jumps of -+L_x) undone."""
+        xy, lx = self.columns["xy"], self.columns["lx"]
+        jumps = np.diff(xy)
+        flips = -np.round(jumps / lx[1:])  # a flip changes xy by -L_x (for positive shear)
+        return xy + np.concatenate([[0.0], np.cumsum(flips * lx[1:])])
+
+    def true_shear_rate(self) -> float:
+        """Mean true rate: total tilt increase / integral of L_y dt (trapezoid), over this series."""
+        if len(self) < 2:
+            raise TimeSeriesError(f"{self.path}: fewer than two time-series lines in the window")
+        xy = self.unwrapped_tilt()
+        t, ly = self.columns["time"], self.columns["ly"]
+        return float((xy[-1] - xy[0]) / np.trapezoid(ly, t))
+
+    def true_shear_rate_series(self) -> np.ndarray:
+        """Per-interval true rate d(xy)/dt / L_y (first entry NaN)."""
+        xy = self.unwrapped_tilt()
+        t, ly = self.columns["time"], self.columns["ly"]
+        rate = np.diff(xy) / (np.diff(t) * 0.5 * (ly[1:] + ly[:-1]))
+        return np.concatenate([[np.nan], rate])
+
+
+def read_timeseries(path: str | Path) -> TimeSeries:
+    """Read ``timeseries.txt``; the header line names the columns."""
+    path = Path(path)
+    try:
+        with open(path) as fh:
+            header = fh.readline()
+    except OSError as exc:
+        raise TimeSeriesError(f"{path}: cannot read ({exc.strerror})") from None
+    if not header.startswith("#"):
+        raise TimeSeriesError(f"{path}: line 1: expected a '# step time ...' header")
+    names = header[1:].split()
+    data = np.loadtxt(path, comments="#", ndmin=2)
+    if data.shape[1] != len(names):
+        raise TimeSeriesError(f"{path}: {data.shape[1]} columns but the header names {len(names)}")
+    return TimeSeries({n: data[:, i] for i, n in enumerate(names)}, str(path))

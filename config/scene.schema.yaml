@@ -1,0 +1,107 @@
+$schema: "http://json-schema.org/draft-07/schema#"
+$id: "scene.schema.yaml"
+title: shearcell scene
+description: >
+  One granular shear cell. Natural units: mean diameter d = 1, grain density rho = 1, stress unit P.
+  Symbols as in PHYSICS.md.
+type: object
+additionalProperties: false
+required: [dimension, N, contact, loading]
+properties:
+  name:
+    description: "run name: letters, digits, '.', '_', '-' (at most 80)"
+    type: string
+    pattern: "^[A-Za-z0-9][A-Za-z0-9_.=-]{0,79}$"
+  dimension:
+    description: "2 (disks) or 3 (spheres)"
+    enum: [2, 3]
+  N:
+    description: "number of grains, an integer from 10 to 10000000"
+    type: integer
+    minimum: 10
+    maximum: 10000000
+  polydispersity:
+    description: "diameters uniform in [(1-width) d, (1+width) d]; default width 0.2"
+    type: object
+    additionalProperties: false
+    default: {distribution: uniform, width: 0.2}
+    properties:
+      distribution: {enum: [uniform], default: uniform, description: "only 'uniform'"}
+      width: {type: number, minimum: 0, maximum: 0.5, default: 0.2, description: "a number in [0, 0.5]"}
+  seed:
+    description: "random seed, an integer from 1 to 900000000"
+    type: integer
+    minimum: 1
+    maximum: 900000000
+    default: 12345
+  contact:
+    description: "linear spring-dashpot contact"
+    type: object
+    additionalProperties: false
+    required: [kappa, e, mu_p]
+    properties:
+      kappa: {type: number, minimum: 10, maximum: 1.0e+9, description: "stiffness number k_n/(P d^(D-2)), from 10 to 1e9"}
+      e: {type: number, exclusiveMinimum: 0, maximum: 1, description: "restitution of two mean grains, 0 < e <= 1"}
+      mu_p: {type: number, minimum: 0, maximum: 100, description: "grain friction, 0 (frictionless) to 100"}
+      kt_over_kn: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.2857142857142857, description: "k_t/k_n, 0 < k_t/k_n <= 1 (default 2/7)"}
+      gammat_over_gamman: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "gamma_t/gamma_n in [0, 1] (default 1/2)"}
+  loading:
+    description: "protocol 'pressure' (P with I or gamma_dot) or 'volume' (nu with gamma_dot)"
+    type: object
+    additionalProperties: false
+    required: [protocol]
+    properties:
+      protocol: {enum: [pressure, volume], description: "'pressure' or 'volume'"}
+      P: {type: number, exclusiveMinimum: 0, maximum: 1.0e+6, default: 1, description: "imposed P_yy > 0 (the stress unit)"}
+      I: {type: number, minimum: 1.0e-6, maximum: 10, description: "inertial number, 1e-6 to 10"}
+      gamma_dot: {type: number, exclusiveMinimum: 0, maximum: 1.0e+3, description: "true shear rate > 0, in units of sqrt(P/rho)/d"}
+      nu: {type: number, minimum: 0.05, maximum: 0.95, description: "packing fraction for protocol 'volume', 0.05 to 0.95"}
+      pdamp: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 2.0, description: "barostat period in inertial times t_i, > 0"}
+  strain:
+    description: "shear strain of each stage: preparation (not recorded), transient (recorded, discarded), sampling"
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      compression: {type: number, exclusiveMinimum: 0, maximum: 1.0e+4, default: 20, description: "compression time in inertial times t_i (before shear)"}
+      preparation: {type: number, minimum: 0, maximum: 1.0e+4, default: 1, description: "strain sheared before recording"}
+      transient: {type: number, minimum: 0, maximum: 1.0e+4, default: 1, description: "recorded strain that analysis discards"}
+      sampling: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, default: 4, description: "strain of the sampling window"}
+  output:
+    description: "sampling intervals, in strain"
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      timeseries_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.01, description: "strain between time-series lines"}
+      grains_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.05, description: "strain between grain frames"}
+      contacts_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.05, description: "strain between contact frames"}
+  timestep:
+    description: "time step"
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      dt_over_tc: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.02, description: "dt / t_c of the smallest pair, 0 < x <= 1 (decks refuse above 0.1)"}
+  engine:
+    description: "simulation engine"
+    enum: [lammps]
+    default: lammps
+  observables:
+    description: "what the analysis should measure; decides the deck's computes, fixes and dumps"
+    type: array
+    uniqueItems: true
+    default: [rheology]
+    items:
+      enum: [rheology, structure, decomposition, accelerations, correlations, force_distribution, virial_check]
+  guards:
+    description: "run-time sanity bounds; the run stops when one is left"
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      every: {type: integer, minimum: 1, maximum: 1000000, default: 100, description: "steps between checks"}
+      temperature_factor: {type: number, exclusiveMinimum: 0, default: 1000, description: "stop when T > factor * T_scale (see deck)"}
+      height_ratio_max: {type: number, exclusiveMinimum: 1, default: 3, description: "stop when L_y / L_y(shear start) exceeds this"}
+      height_ratio_min: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "stop when L_y / L_y(shear start) falls below this"}
+      overlap_max: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.25, description: "stop when the largest overlap / d exceeds this"}

@@ -1,0 +1,19 @@
+# Conda environment for `snakemake --use-conda`; keep in step with pyproject.toml
+# (tests/test_packaging.py checks that every pin here matches).
+name: shearcell
+channels:
+  - conda-forge
+dependencies:
+  - python=3.11
+  - pip
+  - pip:
+      - lammps[mpi]==2025.7.22.4.0
+      - snakemake==9.27.1
+      - numpy==2.4.6
+      - pyarrow==26.0.1
+      - Jinja2==3.1.6
+      - jsonschema==4.26.0
+      - PyYAML==6.0.4
+      - scipy==1.17.1
+      - tqdm==4.70.1
+      - -e ..

@@ -1,0 +1,131 @@
+"""Command line: ``shearcell validate|deck|run|sweep|tabulate|analyse``.
+
+Expected failures (bad scene, refused deck, failed run, unusable files) print one clear message
+and exit non-zero, without a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _cmd_validate(args) -> int:
+    from .scene import Scene
+    for path in args.scenes:
+        s = Scene.from_file(path)
+        print(f"{path}: ok ({s.dimension}D, N = {s.N}, protocol {s.protocol}, "
+              f"gamma_dot = {s.gamma_dot:.6g}, dt = {s.dt:.6g})")
+    return 0
+
+
+def _cmd_deck(args) -> int:
+    from .deck import render
+    from .scene import Scene
+    scene = Scene.from_file(args.scene)
+    deck = render(scene, allow_unsafe_dt=args.unsafe_dt)
+    path = deck.write(args.output, "in.shear")
+    print(f"{path} (sha256 {deck.sha256[:12]}; writes {', '.join(deck.outputs)})")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from .run import run_scene
+    from .scene import Scene
+    scene = Scene.from_file(args.scene)
+    meta = run_scene(scene, args.output, np=args.np, timeout=args.timeout or None,
+                     allow_unsafe_dt=args.unsafe_dt)
+    print(f"{args.output}: ok, {meta['engine_version']}, {meta['mpi_ranks']} rank(s), "
+          f"{meta['cpu_seconds']:.1f} CPU s, {meta['wall_seconds']:.1f} wall s")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .scene import load_yaml
+    from .sweep import expand_config
+    runs = expand_config(load_yaml(args.config), args.config)
+    for name, s in runs.items():
+        extra = f"I = {s.inertial_number:g}" if s.inertial_number else f"nu = {s.data['loading']['nu']:g}"
+        print(f"{name}\t{s.dimension}D N = {s.N} {extra}")
+    if args.write:
+        for name, s in runs.items():
+            d = Path(args.write) / name
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "scene.yaml").write_text(s.to_yaml())
+    return 0
+
+
+def _cmd_tabulate(args) -> int:
+    from .analysis.tables import timeseries_row, write_rows
+    rows = [timeseries_row(d) for d in args.rundirs]
+    print(write_rows(rows, args.output))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="shearcell", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    v = sub.add_parser("validate", help="check scenes against the schema")
+    v.add_argument("scenes", nargs="+")
+    v.set_defaults(func=_cmd_validate)
+
+    d = sub.add_parser("deck", help="render a scene's LAMMPS deck")
+    d.add_argument("scene")
+    d.add_argument("-o", "--output", required=True, help="folder for in.shear")
+    d.add_argument("--unsafe-dt", action="store_true", help=argparse.SUPPRESS)
+    d.set_defaults(func=_cmd_deck)
+
+    r = sub.add_parser("run", help="render and run one scene")
+    r.add_argument("scene")
+    r.add_argument("-o", "--output", required=True, help="run directory")
+    r.add_argument("--np", type=int, default=1, help="MPI ranks (mpirun -np N)")
+    r.add_argument("--timeout", type=float, default=0, help="wall-clock limit in seconds")
+    r.add_argument("--unsafe-dt", action="store_true", help=argparse.SUPPRESS)
+    r.set_defaults(func=_cmd_run)
+
+    s = sub.add_parser("sweep", help="list (and optionally write) the runs of a config")
+    s.add_argument("config")
+    s.add_argument("--write", metavar="DIR", help="write DIR/<run>/scene.yaml for each run")
+    s.set_defaults(func=_cmd_sweep)
+
+    t = sub.add_parser("tabulate", help="time-series means over the sampling window, one row a run")
+    t.add_argument("rundirs", nargs="+")
+    t.add_argument("-o", "--output", required=True, help="CSV file")
+    t.set_defaults(func=_cmd_tabulate)
+
+    try:
+        from .analysis.cli import add_analyse_parser
+    except ImportError:  # pragma: no cover
+        pass
+    else:
+        add_analyse_parser(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .deck import DeckError
+    from .run import RunFailed
+    from .scene import SceneError
+    expected: tuple[type[BaseException], ...] = (SceneError, DeckError, RunFailed, OSError)
+    try:
+        from .analysis.errors import AnalysisError
+        expected += (AnalysisError,)
+    except ImportError:  # pragma: no cover
+        pass
+    from .analysis.tables import RunNotUsable
+    from .analysis.timeseries import TimeSeriesError
+    expected += (RunNotUsable, TimeSeriesError)
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except expected as exc:
+        print(f"shearcell: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("shearcell: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

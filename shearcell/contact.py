@@ -1,0 +1,109 @@
+"""Linear spring-dashpot contact law (LAMMPS ``gran/hooke[/history]``), in the symbols of PHYSICS.md.
+
+Natural units: mean diameter d = 1, material density rho = 1, stress unit = the imposed P
+(at fixed packing fraction, the stress unit in which kappa is given). In D dimensions
+
+    k_n   = kappa * P * d**(D-2)
+    F_n   = k_n delta - m_eff gamma_n v_n,    m_eff = m_i m_j / (m_i + m_j)
+    t_c   = pi / sqrt(k_n/m_eff - gamma_n**2/4)
+    e     = exp(-gamma_n t_c / 2)
+
+gamma_n is one number for all pairs (LAMMPS multiplies it by m_eff), so e depends on m_eff in a
+polydisperse packing: the scene's e is the value for two grains of the mean diameter d, and
+:func:`restitution` gives it for any pair.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+def grain_mass(diameter: float, dimension: int, density: float = 1.0) -> float:
+    """Mass of a grain: rho pi r^2 for a disk (2D, rho per area), rho 4/3 pi r^3 for a sphere."""
+    r = 0.5 * diameter
+    return density * (math.pi * r * r if dimension == 2 else 4.0 / 3.0 * math.pi * r ** 3)
+
+
+def grain_volume(diameter: float, dimension: int) -> float:
+    """Area (2D) or volume (3D) of one grain."""
+    return grain_mass(diameter, dimension, 1.0)
+
+
+def gamma_n_for(e: float, k_n: float, m_eff: float) -> float:
+    """Normal damping rate gamma_n [1/time] giving restitution e for a pair of effective mass m_eff."""
+    if not 0.0 < e <= 1.0:
+        raise ValueError(f"restitution e must be in (0, 1], got {e}")
+    if e == 1.0:
+        return 0.0
+    ln_e = math.log(e)
+    return 2.0 * math.sqrt(k_n / m_eff) * (-ln_e) / math.sqrt(math.pi ** 2 + ln_e ** 2)
+
+
+def contact_time(k_n: float, gamma_n: float, m_eff: float) -> float:
+    """Binary contact time t_c = pi / sqrt(k_n/m_eff - gamma_n^2/4); inf when overdamped."""
+    w2 = k_n / m_eff - 0.25 * gamma_n ** 2
+    return math.pi / math.sqrt(w2) if w2 > 0 else math.inf
+
+
+def restitution(k_n: float, gamma_n: float, m_eff: float) -> float:
+    """Normal restitution e = exp(-gamma_n t_c / 2) of a pair of effective mass m_eff (0 if overdamped)."""
+    t_c = contact_time(k_n, gamma_n, m_eff)
+    return 0.0 if math.isinf(t_c) else math.exp(-0.5 * gamma_n * t_c)
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """Every number the deck needs for the contact law, derived from the scene's dimensionless groups.
+
+    Attributes are in natural units (d = 1, rho = 1, stress unit P).
+    ``t_c_min`` is the contact time of the smallest pair (two grains of the smallest diameter),
+    which sets the time step; ``e_range`` is the restitution of the smallest and largest pairs.
+    """
+
+    dimension: int
+    kappa: float
+    pressure: float
+    e: float
+    mu_p: float
+    kt_over_kn: float
+    gammat_over_gamman: float
+    d_min: float
+    d_max: float
+
+    @property
+    def k_n(self) -> float:
+        return self.kappa * self.pressure  # times d**(D-2), and d = 1
+
+    @property
+    def k_t(self) -> float:
+        return self.kt_over_kn * self.k_n
+
+    def m_eff(self, d_a: float, d_b: float) -> float:
+        m_a, m_b = grain_mass(d_a, self.dimension), grain_mass(d_b, self.dimension)
+        return m_a * m_b / (m_a + m_b)
+
+    @property
+    def gamma_n(self) -> float:
+        return gamma_n_for(self.e, self.k_n, self.m_eff(1.0, 1.0))
+
+    @property
+    def gamma_t(self) -> float:
+        return self.gammat_over_gamman * self.gamma_n
+
+    @property
+    def frictional(self) -> bool:
+        return self.mu_p > 0.0
+
+    @property
+    def t_c_min(self) -> float:
+        return contact_time(self.k_n, self.gamma_n, self.m_eff(self.d_min, self.d_min))
+
+    @property
+    def t_c_mean(self) -> float:
+        return contact_time(self.k_n, self.gamma_n, self.m_eff(1.0, 1.0))
+
+    @property
+    def e_range(self) -> tuple[float, float]:
+        """(e of the smallest pair, e of the largest pair)."""
+        return (restitution(self.k_n, self.gamma_n, self.m_eff(self.d_min, self.d_min)),
+                restitution(self.k_n, self.gamma_n, self.m_eff(self.d_max, self.d_max)))

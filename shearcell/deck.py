@@ -1,0 +1,149 @@
+"""Decks: render a validated :class:`~shearcell.scene.Scene` into a LAMMPS input deck.
+
+Every value that reaches the deck passes through :func:`_num` (a finite int or float, written in
+full precision) or is one of the template's own keywords, so no string from a scene can reach
+LAMMPS (which has a ``shell`` command). The deck contains only what the scene's observables need.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import numbers
+from dataclasses import dataclass
+from pathlib import Path
+
+import jinja2
+
+from . import __version__
+from .resources import deck_template_dir
+from .scene import Scene
+
+#: largest dt / t_c (smallest pair) a deck may be rendered with
+DT_OVER_TC_LIMIT = 0.1
+#: packing fraction of the dilute box in which grains are inserted
+PHI_INSERT = {2: 0.2, 3: 0.1}
+#: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
+SKIN = 0.2
+
+
+class DeckError(ValueError):
+    """A scene that validates but cannot be rendered safely (message names the numbers)."""
+
+
+def _num(value) -> str:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"deck values must be numbers, got {value!r}")
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    value = float(value)
+    if not math.isfinite(value):
+        raise DeckError(f"non-finite number {value!r} would reach the deck")
+    return repr(value)
+
+
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(deck_template_dir("lammps"))),
+        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
+        keep_trailing_newline=True, autoescape=False)
+    env.filters["num"] = _num
+    return env
+
+
+@dataclass(frozen=True)
+class Deck:
+    """A rendered deck: its text, its sha256, and the numbers it was rendered from."""
+
+    text: str
+    params: dict
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+    @property
+    def outputs(self) -> list[str]:
+        """Files the run writes besides the log."""
+        out = ["timeseries.txt", "final.restart"]
+        if self.params["grains"]:
+            out.append("grains.bin")
+        if self.params["contacts"]:
+            out.append("contacts.txt")
+        if self.params["virial"]:
+            out.append("virial.txt")
+        return out
+
+    def write(self, directory: str | Path, name: str = "in.shear") -> Path:
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        path = directory / name
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text(self.text)
+        tmp.replace(path)
+        return path
+
+
+def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
+    """Every number and switch of the deck, derived from the scene (natural units)."""
+    c = scene.contact
+    ratio = scene.dt / c.t_c_min
+    if ratio > DT_OVER_TC_LIMIT * (1 + 1e-12) and not allow_unsafe_dt:
+        raise DeckError(
+            f"{scene.source}: time step dt = {scene.dt:.6g} is {ratio:.3g} t_c of the smallest pair "
+            f"(t_c = {c.t_c_min:.6g}); decks are refused above dt = {DT_OVER_TC_LIMIT} t_c "
+            f"(set timestep.dt_over_tc <= {DT_OVER_TC_LIMIT})")
+    D, N = scene.dimension, scene.N
+    obs = scene.observables
+    contacts = scene.needs_contacts
+    # contact analyses need grain positions and radii at the same steps
+    grains = scene.needs_grains or contacts
+    every_grains = scene.interval_steps("grains_every")
+    every_contacts = scene.interval_steps("contacts_every")
+    if contacts:
+        every_contacts = max(1, round(every_contacts / every_grains)) * every_grains
+    strain = scene.data["strain"]
+    steps_prep = scene.steps_for_strain(strain["preparation"])
+    steps_transient = scene.steps_for_strain(strain["transient"])
+    steps_sample = max(1, scene.steps_for_strain(strain["sampling"]))
+    steps_compress = max(1, int(round(strain["compression"] * scene.t_i / scene.dt)))
+    every_ts = scene.interval_steps("timeseries_every")
+    g = scene.data["guards"]
+    # temperature scale: m_mean * (P/rho) * max(1, I^2)   (stress unit P, d = 1)
+    I_like = scene.gamma_dot * scene.t_i
+    T_scale = scene.mean_grain_mass * scene.pressure * max(1.0, I_like ** 2)
+    L0 = (N * scene.mean_grain_volume / PHI_INSERT[D]) ** (1.0 / D)
+    e_small, e_large = c.e_range
+    params = dict(
+        version=__version__, D=D, N=N, protocol=scene.protocol,
+        seed=int(scene.data["seed"]), seed_diameter=int(scene.data["seed"]) % 899999999 + 7,
+        d_min=scene.d_min, d_max=scene.d_max, L0=L0,
+        kappa=c.kappa, e=c.e, e_small=e_small, e_large=e_large, mu_p=c.mu_p,
+        kt_over_kn=c.kt_over_kn, frictional=c.frictional,
+        kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
+        dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
+        P=scene.pressure, pdamp=float(scene.data["loading"]["pdamp"]) * scene.t_i,
+        ptemp=T_scale, nu=float(scene.data["loading"].get("nu", 0.0)),
+        steps_compress=steps_compress, steps_prep=steps_prep, steps_transient=steps_transient,
+        steps_sample=steps_sample, steps_shear=steps_prep + steps_transient + steps_sample,
+        step_sample0=steps_compress + steps_prep + steps_transient + 1,
+        every_ts=every_ts, every_thermo=max(every_ts, 10 * every_ts),
+        every_guard=int(g["every"]), every_grains=every_grains, every_contacts=every_contacts,
+        T_max=float(g["temperature_factor"]) * T_scale, overlap_max=float(g["overlap_max"]),
+        height_ratio_max=float(g["height_ratio_max"]), height_ratio_min=float(g["height_ratio_min"]),
+        skin=SKIN, grains=grains, grain_forces=scene.needs_grain_forces, contacts=contacts,
+        virial="virial_check" in obs,
+    )
+    names = (["dx", "dy", "dz", "fnx", "fny", "fnz", "ftx", "fty", "ftz"] if D == 3
+             else ["dx", "dy", "fnx", "fny", "ftx", "fty"])
+    params["contact_colnames"] = " ".join(f"colname {i + 3} {n}" for i, n in enumerate(names))
+    params["contact_columns"] = ["id1", "id2", *names]
+    return params
+
+
+def render(scene: Scene, allow_unsafe_dt: bool = False) -> Deck:
+    """Render the LAMMPS deck of a scene. ``allow_unsafe_dt`` exists only to test the guards."""
+    if scene.data["engine"] != "lammps":  # pragma: no cover - schema allows only lammps today
+        raise DeckError(f"{scene.source}: engine {scene.data['engine']!r} has no deck template")
+    params = deck_parameters(scene, allow_unsafe_dt)
+    text = _environment().get_template("shear.lmp.j2").render(**params)
+    return Deck(text, params)

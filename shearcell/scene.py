@@ -1,0 +1,259 @@
+"""Scenes: load, validate against ``config/scene.schema.yaml``, fill defaults, derive parameters.
+
+A scene is a short YAML document (see the schema for every field). Validation happens before
+anything runs; a bad scene raises :class:`SceneError` whose message names the field, the value and
+what is allowed. Nothing from a scene reaches a deck except validated numbers and keywords from
+fixed sets (the name is pattern-checked and never written into a deck).
+
+Derived quantities (natural units d = 1, rho = 1, stress unit P):
+  gamma_dot = I sqrt(P/rho)/d when I is given, and I = gamma_dot d sqrt(rho/P) otherwise.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import re
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import yaml
+
+from .contact import ContactLaw, grain_volume
+from .resources import schema
+
+# Observables that need the contact dump, and those that need the grain dump (with what columns).
+CONTACT_OBSERVABLES = {"rheology", "structure", "decomposition", "correlations",
+                       "force_distribution", "virial_check"}
+GRAIN_OBSERVABLES = {"rheology", "decomposition", "accelerations"}
+FORCE_OBSERVABLES = {"accelerations"}
+
+
+class SceneError(ValueError):
+    """A scene (or config) that cannot be used; the message says where and what was expected."""
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads 1e4 and 1e-3 as floats (YAML 1.1 would make them strings)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                    |[-+]?\.(?:inf|Inf|INF)
+                    |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Read a YAML file with float-friendly number parsing; errors name the file and line."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark else ""
+        raise SceneError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+
+
+def _with_defaults(validator_class):
+    validate_properties = validator_class.VALIDATORS["properties"]
+
+    def set_defaults(validator, properties, instance, sub_schema):
+        if isinstance(instance, dict):
+            for prop, sub in properties.items():
+                if "default" in sub and prop not in instance:
+                    instance[prop] = copy.deepcopy(sub["default"])
+        yield from validate_properties(validator, properties, instance, sub_schema)
+
+    return jsonschema.validators.extend(validator_class, {"properties": set_defaults})
+
+
+_DefaultFilling = _with_defaults(jsonschema.Draft7Validator)
+
+
+def _field(error: jsonschema.ValidationError) -> str:
+    path = ".".join(str(p) for p in error.absolute_path)
+    return path or "(top level)"
+
+
+def format_error(error: jsonschema.ValidationError, source: str) -> str:
+    """One line: source, field, what is wrong, what is allowed."""
+    field = _field(error)
+    allowed = error.schema.get("description") if isinstance(error.schema, dict) else None
+    if error.validator == "additionalProperties":
+        extra = sorted(set(error.instance) - set(error.schema.get("properties", {})))
+        known = ", ".join(sorted(error.schema.get("properties", {})))
+        return f"{source}: unknown field {', '.join(repr(e) for e in extra)} in {field}; known fields: {known}"
+    if error.validator == "required":
+        missing = error.message.split("'")[1] if "'" in error.message else error.message
+        sub = error.schema.get("properties", {}).get(missing, {})
+        hint = f" ({sub['description']})" if "description" in sub else ""
+        where = f"{field}." if field != "(top level)" else ""
+        return f"{source}: missing field '{where}{missing}'{hint}"
+    msg = f"{source}: field '{field}': {error.message}"
+    if allowed:
+        msg += f"; allowed: {allowed}"
+    return msg
+
+
+def validate(data: Any, source: str, schema_name: str = "scene") -> dict:
+    """Validate ``data`` against a schema, fill defaults in place, return it; raise SceneError."""
+    if not isinstance(data, dict):
+        raise SceneError(f"{source}: expected a mapping of fields, got {type(data).__name__}")
+    validator = _DefaultFilling(schema(schema_name))
+    errors = sorted(validator.iter_errors(data), key=lambda e: list(e.absolute_path))
+    if errors:
+        raise SceneError("\n".join(format_error(e, source) for e in errors))
+    return data
+
+
+def _check_loading(loading: dict, source: str) -> None:
+    proto = loading["protocol"]
+    given = {k for k in ("I", "gamma_dot", "nu") if k in loading}
+    if proto == "pressure":
+        if "nu" in given:
+            raise SceneError(f"{source}: field 'loading.nu' is for protocol 'volume'; "
+                             "protocol 'pressure' takes P with I or gamma_dot")
+        if given == {"I", "gamma_dot"}:
+            raise SceneError(f"{source}: fields 'loading.I' and 'loading.gamma_dot': "
+                             "give one of them, never both")
+        if not given:
+            raise SceneError(f"{source}: missing field 'loading.I' or 'loading.gamma_dot' "
+                             "(protocol 'pressure' needs the shear rate)")
+    else:
+        if "I" in given:
+            raise SceneError(f"{source}: field 'loading.I' needs a controlled pressure; "
+                             "protocol 'volume' takes nu and gamma_dot")
+        for k in ("nu", "gamma_dot"):
+            if k not in given:
+                raise SceneError(f"{source}: missing field 'loading.{k}' (protocol 'volume' needs nu and gamma_dot)")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene with every default filled (``data``) and its derived parameters."""
+
+    data: dict
+    source: str = "<scene>"
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "<scene>") -> "Scene":
+        data = validate(copy.deepcopy(data), source)
+        _check_loading(data["loading"], source)
+        return cls(data, source)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "Scene":
+        return cls.from_dict(load_yaml(path), str(path))
+
+    # --- plain fields -------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.data.get("name", "scene")
+
+    @property
+    def dimension(self) -> int:
+        return int(self.data["dimension"])
+
+    @property
+    def N(self) -> int:
+        return int(self.data["N"])
+
+    @property
+    def protocol(self) -> str:
+        return self.data["loading"]["protocol"]
+
+    @property
+    def pressure(self) -> float:
+        """Imposed P (protocol 'pressure') or the stress unit in which kappa is given ('volume')."""
+        return float(self.data["loading"]["P"])
+
+    @property
+    def observables(self) -> set[str]:
+        return set(self.data["observables"])
+
+    # --- derived ------------------------------------------------------------------------------
+    @property
+    def width(self) -> float:
+        return float(self.data["polydispersity"]["width"])
+
+    @property
+    def d_min(self) -> float:
+        return 1.0 - self.width
+
+    @property
+    def d_max(self) -> float:
+        return 1.0 + self.width
+
+    @cached_property
+    def contact(self) -> ContactLaw:
+        c = self.data["contact"]
+        return ContactLaw(self.dimension, float(c["kappa"]), self.pressure, float(c["e"]),
+                          float(c["mu_p"]), float(c["kt_over_kn"]), float(c["gammat_over_gamman"]),
+                          self.d_min, self.d_max)
+
+    @property
+    def t_i(self) -> float:
+        """Inertial time d sqrt(rho/P)."""
+        return math.sqrt(1.0 / self.pressure)
+
+    @property
+    def gamma_dot(self) -> float:
+        lo = self.data["loading"]
+        return float(lo["gamma_dot"]) if "gamma_dot" in lo else float(lo["I"]) / self.t_i
+
+    @property
+    def inertial_number(self) -> float | None:
+        """Imposed I (None at fixed volume, where P is an output)."""
+        return self.gamma_dot * self.t_i if self.protocol == "pressure" else None
+
+    @property
+    def dt(self) -> float:
+        return float(self.data["timestep"]["dt_over_tc"]) * self.contact.t_c_min
+
+    @property
+    def mean_grain_volume(self) -> float:
+        """Expected grain area/volume for diameters uniform in [d_min, d_max] (exact moments)."""
+        a, b, D = self.d_min, self.d_max, self.dimension
+        if b == a:
+            return grain_volume(a, D)
+        # <d^D> for a uniform distribution = (b^(D+1) - a^(D+1)) / ((D+1)(b-a))
+        moment = (b ** (D + 1) - a ** (D + 1)) / ((D + 1) * (b - a))
+        return grain_volume(1.0, D) * moment
+
+    @property
+    def mean_grain_mass(self) -> float:
+        return self.mean_grain_volume  # rho = 1
+
+    @property
+    def needs_contacts(self) -> bool:
+        return bool(self.observables & CONTACT_OBSERVABLES)
+
+    @property
+    def needs_grains(self) -> bool:
+        return bool(self.observables & GRAIN_OBSERVABLES)
+
+    @property
+    def needs_grain_forces(self) -> bool:
+        return bool(self.observables & FORCE_OBSERVABLES)
+
+    def steps_for_strain(self, strain: float) -> int:
+        """Steps needed to shear by ``strain`` at the true rate gamma_dot."""
+        return int(round(strain / (self.gamma_dot * self.dt)))
+
+    def interval_steps(self, key: str) -> int:
+        """A sampling interval from ``output`` (in strain) as a whole number of steps, at least 1."""
+        return max(1, self.steps_for_strain(float(self.data["output"][key])))
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.data, sort_keys=False)
+
