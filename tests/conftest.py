@@ -1,0 +1,59 @@
+"""Shared helpers: small scenes and real LAMMPS runs, cached per session where they are reused."""
+from __future__ import annotations
+
+import copy
+import os
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from shearcell.run import run_scene
+from shearcell.scene import Scene
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+# the console scripts (shearcell, lmp, mpirun, snakemake) live beside this Python
+os.environ["PATH"] = f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"
+
+SMALL = {
+    "dimension": 2,
+    "N": 200,
+    "seed": 7,
+    "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
+    "loading": {"protocol": "pressure", "I": 0.1},
+    "strain": {"compression": 15, "preparation": 0.5, "transient": 0.2, "sampling": 0.5},
+    "output": {"timeseries_every": 0.01, "grains_every": 0.1, "contacts_every": 0.1},
+    "observables": [],
+}
+
+
+def scene_dict(**over) -> dict:
+    """SMALL with nested overrides, e.g. scene_dict(contact={'mu_p': 0}, dimension=3).
+
+    Sub-mappings are updated, except ``loading``, which is replaced whole.
+    """
+    d = copy.deepcopy(SMALL)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(d.get(k), dict) and k != "loading":
+            d[k].update(v)
+        else:
+            d[k] = v
+    return d
+
+
+def write_scene(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope="session")
+def steady_run(tmp_path_factory):
+    """A 2D pressure-controlled run long enough to check P_yy and the true shear rate."""
+    scene = Scene.from_dict(scene_dict(
+        N=400, loading={"protocol": "pressure", "I": 0.1},
+        strain={"compression": 20, "preparation": 1, "transient": 0.5, "sampling": 3}))
+    out = tmp_path_factory.mktemp("steady")
+    meta = run_scene(scene, out)
+    return out, meta

@@ -1,0 +1,87 @@
+"""Real LAMMPS runs: pressure and shear-rate control, guards, failures, metadata, MPI."""
+import hashlib
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from shearcell.analysis.tables import RunNotUsable, load_meta, timeseries_row
+from shearcell.analysis.timeseries import read_timeseries
+from shearcell.run import RunFailed, run_scene
+from shearcell.scene import Scene
+
+from conftest import scene_dict, write_scene
+
+
+def test_short_run_holds_pressure_and_true_shear_rate(steady_run):
+    out, meta = steady_run
+    row = timeseries_row(out)
+    # looser than the benchmark (400 grains, 3 strain units), but real
+    assert abs(row["P_yy"] - 1.0) < 0.05
+    assert abs(row["gamma_dot_true"] / row["gamma_dot_imposed"] - 1) < 1e-3
+    ts = read_timeseries(out / "timeseries.txt").window(1.5)
+    assert np.std(ts["Pyy"]) / np.mean(ts["Pyy"]) < 0.3
+    # L_y breathes under the barostat, yet the true rate stays imposed
+    assert np.ptp(ts["ly"]) > 0
+    assert np.nanmax(np.abs(ts.true_shear_rate_series()[1:] / 0.1 - 1)) < 0.01
+    assert 0.7 < row["phi"] < 0.85 and 0.1 < row["mu"] < 0.6
+
+
+def test_metadata_records_engine_deck_and_cost(steady_run):
+    out, meta = steady_run
+    m = json.loads((out / "meta.json").read_text())
+    assert m["status"] == "ok" and m["engine"] == "lammps"
+    assert m["engine_version"] == "LAMMPS (22 Jul 2025 - Update 4)"
+    assert m["deck_sha256"] == hashlib.sha256((out / "in.shear").read_bytes()).hexdigest()
+    assert m["mpi_ranks"] == 1 and m["mpi_ranks_in_log"] == 1
+    assert m["cpu_seconds"] > 0 and m["wall_seconds"] > 0
+    assert m["scene"]["loading"]["I"] == 0.1
+    assert Scene.from_file(out / "scene.yaml").data == m["scene"]
+
+
+def test_fixed_volume_run_keeps_packing_fraction(tmp_path):
+    s = Scene.from_dict(scene_dict(loading={"protocol": "volume", "nu": 0.82, "gamma_dot": 0.1},
+                                   strain={"compression": 10, "preparation": 0.2,
+                                           "transient": 0.1, "sampling": 0.3}))
+    run_scene(s, tmp_path)
+    ts = read_timeseries(tmp_path / "timeseries.txt")
+    assert np.allclose(ts["phi"], 0.82, rtol=1e-9)
+    assert np.ptp(ts["ly"]) == 0
+    assert ts.true_shear_rate() == pytest.approx(0.1, rel=1e-6)
+
+
+def test_guards_stop_an_unstable_run(tmp_path):
+    s = Scene.from_dict(scene_dict(contact={"kappa": 1e5}, timestep={"dt_over_tc": 0.7},
+                                   strain={"compression": 20}))
+    with pytest.raises(RunFailed) as exc:
+        run_scene(s, tmp_path, allow_unsafe_dt=True)
+    msg = str(exc.value)
+    assert "guard guard_" in msg and "stopped the run at step" in msg
+    meta = json.loads((tmp_path / "meta.json").read_text())
+    assert meta["status"] == "failed" and meta["failure"] in msg
+    assert (tmp_path / "log.lammps").exists()
+    assert not (tmp_path / "timeseries.txt").exists()       # partial output is not left as data
+    with pytest.raises(RunNotUsable, match="run failed"):
+        load_meta(tmp_path)
+
+
+def test_cli_failed_run_quotes_the_lammps_error(tmp_path):
+    # frictionless grains packed far beyond jamming at fixed volume: the box cannot hold them
+    p = write_scene(tmp_path / "s.yaml", scene_dict(
+        contact={"kappa": 10, "mu_p": 0}, loading={"protocol": "volume", "nu": 0.95, "gamma_dot": 0.1},
+        guards={"overlap_max": 0.01}, strain={"compression": 3}))
+    r = subprocess.run(["shearcell", "run", str(p), "-o", str(tmp_path / "r")],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert "guard guard_overlap stopped the run" in r.stderr
+    assert "largest overlap delta/d" in r.stderr
+
+
+def test_two_mpi_ranks(tmp_path):
+    s = Scene.from_dict(scene_dict(strain={"compression": 3, "preparation": 0.05,
+                                           "transient": 0.0, "sampling": 0.1}))
+    meta = run_scene(s, tmp_path, np=2)
+    assert meta["mpi_ranks"] == 2 and meta["mpi_ranks_in_log"] == 2
+    assert "1 by 2 by 1 MPI processor grid" in (tmp_path / "log.lammps").read_text() or \
+        "2 by 1 by 1 MPI processor grid" in (tmp_path / "log.lammps").read_text()
