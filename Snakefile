@@ -25,3 +25,4 @@ include: "rules/summary.smk"
 rule all:
     input:
         f"{RES}/summary.csv",
+        f"{RES}/summary.parquet",

@@ -33,9 +33,12 @@ def test_pipeline_end_to_end(tmp_path):
     r = snakemake(tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     rows = list(csv.DictReader(open(tmp_path / "out" / "summary.csv")))
+    import pyarrow.parquet as pq
+    assert pq.read_table(tmp_path / "out" / "summary.parquet").column("run").to_pylist() == \
+        ["tiny-I0.1", "tiny-I0.3"]
     assert [row["run"] for row in rows] == ["tiny-I0.1", "tiny-I0.3"]
     for row, I in zip(rows, (0.1, 0.3)):
-        assert abs(float(row["gamma_dot_true"]) / I - 1) < 1e-3
+        assert abs(float(row["gamma_dot"]) / I - 1) < 1e-3
         assert 0.3 < float(row["P_yy"]) < 2
         assert float(row["mu_se"]) > 0
     # a second invocation has nothing to do

@@ -1,0 +1,60 @@
+"""``shearcell analyse`` and ``shearcell gather``."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def _cmd_analyse(args) -> int:
+    from .driver import analyse, analyse_rundir, parse_columns
+    from .errors import AnalysisError
+    if args.rundir:
+        if args.grains or args.contacts:
+            raise AnalysisError("give a run directory, or --grains/--contacts, not both")
+        res = analyse_rundir(args.rundir)
+        out = Path(args.output or args.rundir)
+    else:
+        if not args.output:
+            raise AnalysisError("--output is required with --grains/--contacts")
+        res = analyse(args.grains, args.contacts, columns=parse_columns(args.columns),
+                      density=args.density, shear_rate=args.shear_rate, dimension=args.dimension,
+                      name=Path(args.output).name)
+        out = Path(args.output)
+    js, pq = res.write(out)
+    s = res.summary
+    obs = s["observables"]
+    show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A") if k in obs]
+    print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)")
+    for k in show:
+        print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}")
+    for k, why in s["assumed"].items():
+        print(f"  assumed {k}: {why}")
+    if s["not_computed"]:
+        print(f"  not computed: {', '.join(sorted(s['not_computed']))} (reasons in summary.json)")
+    return 0
+
+
+def _cmd_gather(args) -> int:
+    from .gather import gather
+    csv, pq = gather(args.rundirs, args.output)
+    print(f"{csv} and {pq}")
+    return 0
+
+
+def add_analyse_parser(sub) -> None:
+    a = sub.add_parser("analyse", help="micromechanics of a run directory or of existing dumps",
+                       description="Analyse RUNDIR (written by 'shearcell run'), or existing dumps.")
+    a.add_argument("rundir", nargs="?", help="run directory")
+    a.add_argument("--grains", help="dump custom file(s): path or quoted glob (text, .gz or .bin)")
+    a.add_argument("--contacts", help="dump local file(s): path or quoted glob (text or .gz)")
+    a.add_argument("-o", "--output", help="output folder (default: the run directory)")
+    a.add_argument("--columns", help="canonical=name pairs, e.g. 'ftx=c_pc[5],fty=c_pc[6]'")
+    a.add_argument("--density", type=float, help="grain material density (if the dump has no mass)")
+    a.add_argument("--shear-rate", type=float, help="imposed shear rate (else the velocity profile's)")
+    a.add_argument("--dimension", type=int, choices=(2, 3), help="2 or 3 (default: from the files)")
+    a.set_defaults(func=_cmd_analyse)
+
+    g = sub.add_parser("gather", help="one row per run: results/summary.csv and .parquet")
+    g.add_argument("rundirs", nargs="+")
+    g.add_argument("-o", "--output", required=True, help="CSV path; the Parquet goes beside it")
+    g.set_defaults(func=_cmd_gather)

@@ -1,0 +1,196 @@
+"""The frame loop: readers -> per-frame records -> window summary -> summary.json + frames.parquet.
+
+One pass over the dumps (frames matched by timestep), one record per frame, then pure window
+statistics (:mod:`.summary`). Works on this project's run directories and on anybody's dumps.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import AnalysisError
+from .observables import frame_record, grains_from_frame, interactions_from_frame
+from .readers import DumpReader, FramePairs
+from .summary import Context, summarise
+from .tables import load_meta, timeseries_row
+from .timeseries import read_timeseries
+
+GRAIN_REQUIRED = ("id", "x", "y")
+CONTACT_REQUIRED = ("id1", "id2", "dx", "dy", "fnx", "fny", "ftx", "fty")
+
+
+@dataclass
+class AnalysisResult:
+    summary: dict
+    table: dict = field(repr=False)
+
+    def write(self, outdir: str | Path) -> tuple[Path, Path]:
+        """Write summary.json and frames.parquet atomically (temporary name, then rename)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        outdir = Path(outdir)
+        outdir.mkdir(parents=True, exist_ok=True)
+        pq_path, js_path = outdir / "frames.parquet", outdir / "summary.json"
+        tmp = pq_path.with_name(pq_path.name + ".tmp")
+        pq.write_table(pa.table({k: np.asarray(v) for k, v in self.table.items()}), tmp)
+        tmp.replace(pq_path)
+        tmp = js_path.with_name(js_path.name + ".tmp")
+        tmp.write_text(json.dumps(_jsonable(self.summary), indent=2) + "\n")
+        tmp.replace(js_path)
+        return js_path, pq_path
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _progress(iterable, label: str):
+    if not sys.stderr.isatty():
+        return iterable
+    from tqdm import tqdm
+    return tqdm(iterable, desc=label, unit=" frames", leave=False)
+
+
+def analyse(grains=None, contacts=None, *, columns: dict | None = None, density: float | None = None,
+            shear_rate: float | None = None, dimension: int | None = None,
+            strain_of_step=None, name: str = "dumps", extra: dict | None = None) -> AnalysisResult:
+    """Analyse grain and/or contact dumps (paths, lists or globs); see the module docstring.
+
+    ``density`` overrides the grain density found from masses and radii; ``shear_rate`` is the
+    imposed or true shear rate (without it the measured velocity profile is used);
+    ``strain_of_step`` maps timesteps to strain for the table.
+    """
+    if grains is None and contacts is None:
+        raise AnalysisError("nothing to analyse: give grain dumps, contact dumps, or both")
+    t0 = time.process_time()
+    gr = DumpReader(grains, "atoms", GRAIN_REQUIRED, columns, dimension) if grains is not None else None
+    cr = DumpReader(contacts, "entries", CONTACT_REQUIRED, columns, dimension) if contacts is not None else None
+    pairs = FramePairs(gr, cr)
+    rows: list[dict] = []
+    assumed: dict = {}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for gf, cf in _progress(pairs, f"reading {name}"):
+            g = grains_from_frame(gf, density) if gf is not None else None
+            box = g.box if g is not None else cf.box
+            it = interactions_from_frame(cf, box) if cf is not None else None
+            rec = {"step": (gf or cf).step}
+            D = box.dimension
+            rec.update(frame_record(g, it))
+            rows.append(rec)
+    for w in caught:
+        print(f"shearcell: warning: {w.message}", file=sys.stderr)
+    if not rows:
+        raise AnalysisError(f"{name}: no frames to analyse"
+                            + (" (no grain and contact frames share a timestep)" if gr and cr else ""))
+    keys = [k for k in rows[0]]
+    for r in rows[1:]:
+        if list(r) != keys:
+            raise AnalysisError(f"{name}: step {r['step']}: columns differ from the first frame's")
+    table = {k: np.array([r[k] for r in rows]) for k in keys}
+    if strain_of_step is not None:
+        table["strain"] = np.array([strain_of_step(s) for s in table["step"]], dtype=float)
+    if "d_mean" in table:
+        d = float(np.mean(table["d_mean"]))
+    else:
+        d = 1.0
+        assumed["d"] = "mean diameter 1 (no grain radii in the dumps)"
+    rho = float(density) if density is not None else (float(np.mean(table["rho"])) if "rho" in table else None)
+    if density is not None:
+        assumed["rho"] = f"grain density {density:g} from --density"
+    if shear_rate is None and "gamma_dot_profile" in table:
+        assumed["gamma_dot"] = "shear rate from the fitted velocity profile"
+    ctx = Context(D=D, d=d, rho=rho, shear_rate=shear_rate)
+    obs, missing = summarise(table, ctx)
+    dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
+    summary = {
+        "run": name,
+        "inputs": {"grains": [str(p) for p in gr.paths] if gr else [],
+                   "contacts": [str(p) for p in cr.paths] if cr else []},
+        "dimension": D, "d": d, "rho": rho, "shear_rate": shear_rate,
+        "assumed": assumed,
+        "frames": {"read": len(rows), "dropped": len(dropped),
+                   "dropped_detail": [vars(x) for x in dropped], "unmatched": pairs.unmatched},
+        "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1])},
+        "observables": obs,
+        "not_computed": missing,
+        "cost": {"analysis_cpu_seconds": time.process_time() - t0,
+                 "bytes_read": (gr.bytes_read if gr else 0) + (cr.bytes_read if cr else 0)},
+    }
+    if "strain" in table:
+        s = table["strain"]
+        spacing = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
+        summary["window"].update(strain_first=float(s[0]), strain_last=float(s[-1]),
+                                 sampled_strain=float(s[-1] - s[0] + spacing))
+    if extra:
+        summary.update(extra)
+    return AnalysisResult(summary, table)
+
+
+def analyse_rundir(rundir: str | Path) -> AnalysisResult:
+    """Analyse a run directory written by ``shearcell run`` (refuses failed runs)."""
+    rundir = Path(rundir)
+    meta = load_meta(rundir)
+    dv = meta["derived"]
+    grains = rundir / "grains.bin"
+    contacts = rundir / "contacts.txt"
+    g = grains if grains.exists() else None
+    c = contacts if contacts.exists() else None
+    lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
+    ts = read_timeseries(rundir / "timeseries.txt").window(lo, hi * (1 + 1e-9))
+    rate = ts.true_shear_rate()
+    ts_means = timeseries_row(rundir)
+    if g is None and c is None:
+        # the scene asked for no dumps: the engine's time series is all there is
+        obs = {k: {"value": ts_means[k], "se": ts_means[k + "_se"]} for k in ("mu", "P_yy", "P", "phi")}
+        obs["gamma_dot"] = {"value": ts_means["gamma_dot_true"], "se": ts_means["gamma_dot_true_se"]}
+        summary = {"run": meta["name"], "scene": meta["scene"], "source": "time series only",
+                   "frames": {"read": 0, "dropped": 0}, "window": {"strain_first": lo, "strain_last": hi,
+                                                                  "sampled_strain": hi - lo},
+                   "observables": obs, "assumed": {},
+                   "not_computed": {"all contact and grain observables": "the scene asked for no dumps"},
+                   "cost": {"analysis_cpu_seconds": 0.0, "run_cpu_seconds": meta["cpu_seconds"]}}
+        return AnalysisResult(summary, {"strain": ts["strain"], "P_yy": ts["Pyy"], "mu": ts["mu"]})
+    step0, dt, gdot = dv["steps_compress"], dv["dt"], dv["gamma_dot"]
+    res = analyse(g, c, shear_rate=rate, dimension=meta["scene"]["dimension"],
+                  strain_of_step=lambda s: (s - step0) * dt * gdot, name=meta["name"],
+                  extra={"scene": meta["scene"], "engine_version": meta["engine_version"],
+                         "deck_sha256": meta["deck_sha256"]})
+    res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"
+    res.summary["timeseries"] = ts_means
+    res.summary["cost"]["run_cpu_seconds"] = meta["cpu_seconds"]
+    res.summary["cost"]["analysis_fraction_of_run"] = (
+        res.summary["cost"]["analysis_cpu_seconds"] / meta["cpu_seconds"] if meta["cpu_seconds"] else None)
+    return res
+
+
+def parse_columns(spec: str | None) -> dict[str, str]:
+    """'ftx=c_pc[5],fty=c_pc[6]' -> {'ftx': 'c_pc[5]', 'fty': 'c_pc[6]'}."""
+    out: dict[str, str] = {}
+    if not spec:
+        return out
+    for part in spec.split(","):
+        if "=" not in part:
+            raise AnalysisError(f"--columns: {part!r} is not CANONICAL=NAME")
+        k, v = (s.strip() for s in part.split("=", 1))
+        if not k or not v:
+            raise AnalysisError(f"--columns: {part!r} is not CANONICAL=NAME")
+        out[k] = v
+    return out

@@ -1,0 +1,77 @@
+"""Sweep tables: one row per run from each run's summary.json, as CSV and Parquet.
+
+Beside each run's own numbers, the sweep-level f_0 is the intercept of the least-squares line of
+the runs' f against their A (fit covariance for its error), and mu^s_sweep = beta f_0(sweep).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import AnalysisError
+from .summary import linear_fit
+from .tables import load_meta, write_rows
+
+SCENE_COLUMNS = {
+    "dimension": ("dimension",), "N": ("N",), "I_imposed": ("loading", "I"),
+    "gamma_dot_imposed": ("loading", "gamma_dot"), "nu_imposed": ("loading", "nu"),
+    "kappa": ("contact", "kappa"), "e": ("contact", "e"), "mu_p": ("contact", "mu_p"),
+}
+
+
+def _get(d, path):
+    for p in path:
+        if not isinstance(d, dict) or p not in d:
+            return None
+        d = d[p]
+    return d
+
+
+def run_row(rundir: str | Path) -> dict:
+    rundir = Path(rundir)
+    meta = load_meta(rundir)
+    path = rundir / "summary.json"
+    if not path.exists():
+        raise AnalysisError(f"{rundir}: no summary.json (run 'shearcell analyse {rundir}' first)")
+    s = json.loads(path.read_text())
+    row = {"run": s["run"]}
+    for col, p in SCENE_COLUMNS.items():
+        row[col] = _get(meta["scene"], p)
+    for k, v in s["observables"].items():
+        row[k] = v["value"]
+        row[k + "_se"] = v.get("se")
+    row["frames"] = s["frames"]["read"]
+    row["frames_dropped"] = s["frames"]["dropped"]
+    row["sampled_strain"] = s["window"].get("sampled_strain")
+    row["run_cpu_seconds"] = meta["cpu_seconds"]
+    row["analysis_cpu_seconds"] = s["cost"]["analysis_cpu_seconds"]
+    row["engine_version"] = meta["engine_version"]
+    row["deck_sha256"] = meta["deck_sha256"]
+    return {k: (math.nan if v is None else v) for k, v in row.items()}
+
+
+def gather(rundirs, csv_path: str | Path) -> tuple[Path, Path]:
+    rows = [run_row(d) for d in rundirs]
+    f = np.array([r.get("f", math.nan) for r in rows], dtype=float)
+    A = np.array([r.get("A", math.nan) for r in rows], dtype=float)
+    fit = linear_fit(A, f)
+    for r in rows:
+        r["f0_sweep"], r["f0_sweep_se"] = fit["intercept"], fit["intercept_se"]
+        r["f0_sweep_slope"] = fit["slope"]
+        if "beta" in r:
+            r["mu_s_sweep"] = r["beta"] * fit["intercept"]
+    csv_path = write_rows(rows, csv_path)
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    table = pa.table({k: [r.get(k) for r in rows] for k in fields})
+    pq_path = csv_path.with_suffix(".parquet")
+    tmp = pq_path.with_name(pq_path.name + ".tmp")
+    pq.write_table(table, tmp)
+    tmp.replace(pq_path)
+    return csv_path, pq_path

@@ -1,0 +1,242 @@
+"""Observables of one frame: pure functions of a grain frame and/or a contact frame.
+
+Conventions (PHYSICS.md): Cauchy stress, tension positive, sigma_ab = (1/V) sum_contacts F_a l_b
++ sigma^kin_ab; each interaction gives two contacts, one on each grain, with F the force on that
+grain and l the branch vector from its centre to the contact point x_g + (r_g - delta/2) n.
+LAMMPS's ``pair/local`` rows give dx = x_i - x_j (minimum image, i = id1) and the force on i,
+normal (fn*) plus tangential (ft*). P = -(sigma_xx + sigma_yy)/2, P_yy = -sigma_yy,
+tau = (sigma_xy + sigma_yx)/2, mu = tau/P. V is an area in 2D.
+
+The per-frame record keeps raw sums (``s_*``) so that pooled window statistics (C, dF_y, dl_x,
+da, ...) are exact functions of column sums; see :mod:`shearcell.analysis.summary`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .box import Box
+from .errors import AnalysisError
+from .readers import Frame
+
+AXES = "xyz"
+
+
+@dataclass
+class Grains:
+    """Grain state of one frame, rows in id order of the dump. Units: the dump's own."""
+
+    ids: np.ndarray
+    box: Box
+    x: np.ndarray                 # (N, D)
+    radius: np.ndarray | None
+    mass: np.ndarray | None
+    v: np.ndarray | None          # (N, D)
+    f: np.ndarray | None          # (N, D) total force
+    row_of_id: np.ndarray         # id -> row (-1 if absent)
+
+    @property
+    def D(self) -> int:
+        return self.box.dimension
+
+    @property
+    def N(self) -> int:
+        return len(self.ids)
+
+
+def grains_from_frame(frame: Frame, density: float | None = None) -> Grains:
+    """Gather a grain frame's arrays; mass from ``mass`` or from ``density`` and ``radius``."""
+    D = frame.box.dimension
+    ids = frame["id"].astype(np.int64)
+    x = np.column_stack([frame[a] for a in AXES[:D]])
+    radius = frame.get("radius")
+    mass = frame.get("mass")
+    if density is not None and radius is not None:
+        mass = density * grain_volumes(radius, D)
+    v = np.column_stack([frame[f"v{a}"] for a in AXES[:D]]) if all(f"v{a}" in frame for a in AXES[:D]) else None
+    f = np.column_stack([frame[f"f{a}"] for a in AXES[:D]]) if all(f"f{a}" in frame for a in AXES[:D]) else None
+    row = np.full(int(ids.max()) + 1 if len(ids) else 1, -1, dtype=np.int64)
+    row[ids] = np.arange(len(ids))
+    return Grains(ids, frame.box, x, radius, mass, v, f, row)
+
+
+def grain_volumes(radius: np.ndarray, D: int) -> np.ndarray:
+    return np.pi * radius ** 2 if D == 2 else 4.0 / 3.0 * np.pi * radius ** 3
+
+
+@dataclass
+class Interactions:
+    """Touching pairs of one contact frame (one row per pair, i = id1)."""
+
+    i_id: np.ndarray
+    j_id: np.ndarray
+    dx: np.ndarray      # (n, D): x_i - x_j, minimum image
+    F: np.ndarray       # (n, D): total force on i
+    Fn: np.ndarray      # (n, D): normal force on i
+    box: Box
+
+    @property
+    def n(self) -> int:
+        return len(self.i_id)
+
+
+def interactions_from_frame(frame: Frame, box: Box | None = None) -> Interactions:
+    box = box or frame.box
+    D = box.dimension
+    dx = np.column_stack([frame[f"d{a}"] for a in AXES[:D]])
+    fn = np.column_stack([frame[f"fn{a}"] for a in AXES[:D]])
+    ft = np.column_stack([frame[f"ft{a}"] for a in AXES[:D]])
+    return Interactions(frame["id1"].astype(np.int64), frame["id2"].astype(np.int64), dx, fn + ft, fn, box)
+
+
+@dataclass
+class Contacts:
+    """Two contacts per interaction: forces F on, and branch vectors l from, each grain."""
+
+    F: np.ndarray       # (2n, D)
+    l: np.ndarray       # (2n, D)
+    grain: np.ndarray   # (2n,) row of the grain the contact belongs to
+    point: np.ndarray   # (n, D) contact point of each interaction, on grain i
+
+
+def contacts(g: Grains, it: Interactions) -> Contacts:
+    """Branch vectors and forces of both contacts of every interaction (needs grain radii)."""
+    if g.radius is None:
+        raise AnalysisError("branch vectors need grain radii (a 'radius' column in the grain dump)")
+    ri_row = _rows(g, it.i_id, "id1")
+    rj_row = _rows(g, it.j_id, "id2")
+    r_i, r_j = g.radius[ri_row], g.radius[rj_row]
+    dist = np.linalg.norm(it.dx, axis=1)
+    n = -it.dx / dist[:, None]                 # unit normal from i to j
+    delta = r_i + r_j - dist
+    l_i = (r_i - 0.5 * delta)[:, None] * n
+    l_j = -(r_j - 0.5 * delta)[:, None] * n
+    F = np.concatenate([it.F, -it.F])
+    l = np.concatenate([l_i, l_j])
+    grain = np.concatenate([ri_row, rj_row])
+    return Contacts(F, l, grain, g.x[ri_row] + l_i)
+
+
+def _rows(g: Grains, ids: np.ndarray, what: str) -> np.ndarray:
+    ok = ids < len(g.row_of_id)
+    rows = np.where(ok, g.row_of_id[np.minimum(ids, len(g.row_of_id) - 1)], -1)
+    if np.any(rows < 0):
+        bad = ids[rows < 0][0]
+        raise AnalysisError(f"contact {what} = {bad} is not a grain of the matching grain frame")
+    return rows
+
+
+def contact_stress(it: Interactions, volume: float) -> np.ndarray:
+    """sigma^c_ab = -(1/V) sum_pairs F_a dx_b  (= (1/V) sum_contacts F_a l_b, exactly)."""
+    return -(it.F.T @ it.dx) / volume
+
+
+def stress_from_contacts(c: Contacts, volume: float) -> np.ndarray:
+    """sigma^c_ab = (1/V) sum_contacts F_a l_b (the paper's definition, from branch vectors)."""
+    return (c.F.T @ c.l) / volume
+
+
+def mean_flow(g: Grains) -> tuple[float, float]:
+    """Least-squares fit v_x = u0 + gdot (y - ylo) over grains: (u0, gdot)."""
+    y = g.x[:, 1] - g.box.ylo
+    A = np.column_stack([np.ones_like(y), y])
+    (u0, gdot), *_ = np.linalg.lstsq(A, g.v[:, 0], rcond=None)
+    return float(u0), float(gdot)
+
+
+def fluctuating_velocity(g: Grains) -> tuple[np.ndarray, float, float]:
+    """Velocities relative to the frame's measured mean flow, with (u0, gdot).
+
+    The mean flow is the least-squares line v_x = u0 + gdot (y - ylo) plus the mean of every
+    other velocity component (a packing drifting as a whole carries no kinetic stress).
+    """
+    u0, gdot = mean_flow(g)
+    u = g.v - g.v.mean(axis=0)
+    u[:, 0] = g.v[:, 0] - (u0 + gdot * (g.x[:, 1] - g.box.ylo))
+    return u, u0, gdot
+
+
+def kinetic_stress(g: Grains, u: np.ndarray) -> np.ndarray:
+    """sigma^kin_ab = -(1/V) sum_grains m u_a u_b."""
+    return -((g.mass[:, None] * u).T @ u) / g.box.volume
+
+
+def rattlers(n_grains: int, i_row: np.ndarray, j_row: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
+    """(contacts per grain z_g, rattler mask): rattlers have fewer than D + 1 contacts (PHYSICS.md).
+
+    One pass, as PHYSICS.md defines them (not the iterative pruning used for jammed packings).
+    """
+    z = np.bincount(i_row, minlength=n_grains) + np.bincount(j_row, minlength=n_grains)
+    return z, z < D + 1
+
+
+def _moments(prefix: str, a: np.ndarray, b: np.ndarray, out: dict) -> None:
+    out[f"s_{prefix}a"] = float(a.sum())
+    out[f"s_{prefix}a2"] = float((a * a).sum())
+    out[f"s_{prefix}b"] = float(b.sum())
+    out[f"s_{prefix}b2"] = float((b * b).sum())
+    out[f"s_{prefix}ab"] = float((a * b).sum())
+
+
+def frame_record(g: Grains | None, it: Interactions | None) -> dict:
+    """Every per-frame observable that the available frames allow, plus raw sums for pooling.
+
+    Keys: step-independent physics only; the caller adds step and strain.
+    """
+    rec: dict = {}
+    box = (g or it).box
+    D, V = box.dimension, box.volume
+    rec["V"] = V
+    sig = np.zeros((D, D))
+    if it is not None:
+        sig_c = contact_stress(it, V)
+        sig += sig_c
+        rec["n_pairs"] = it.n
+        rec["N_c"] = 2 * it.n
+        rec["n_c"] = 2 * it.n / V
+        for a in range(D):
+            for b in range(D):
+                rec[f"sigc_{AXES[a]}{AXES[b]}"] = float(sig_c[a, b])
+        Fmag = np.linalg.norm(it.F, axis=1)
+        rec["F_mean"] = float(Fmag.mean()) if it.n else np.nan
+    if g is not None:
+        rec["N"] = g.N
+        if g.radius is not None:
+            rec["d_mean"] = float(2 * g.radius.mean())
+            rec["phi"] = float(grain_volumes(g.radius, D).sum() / V)
+            if g.mass is not None:
+                rec["rho"] = float(g.mass.sum() / grain_volumes(g.radius, D).sum())
+        if g.v is not None and g.mass is not None:
+            u, u0, gdot = fluctuating_velocity(g)
+            sig_k = kinetic_stress(g, u)
+            sig += sig_k
+            rec["u0"], rec["gamma_dot_profile"] = u0, gdot
+            rec["T"] = float((u * u).sum(axis=1).mean() / D)
+            for a in range(D):
+                for b in range(a, D):
+                    rec[f"sigk_{AXES[a]}{AXES[b]}"] = float(sig_k[a, b])
+        if g.f is not None and g.mass is not None:
+            amag = np.linalg.norm(g.f / g.mass[:, None], axis=1)
+            rec["n_a"] = g.N
+            rec["s_a"] = float(amag.sum())
+            rec["s_a2"] = float((amag * amag).sum())
+    have_kin = "sigk_xx" in rec
+    if it is not None:
+        rec["stress_has_kinetic"] = have_kin
+        rec["P"] = float(-(sig[0, 0] + sig[1, 1]) / 2)
+        rec["P_yy"] = float(-sig[1, 1])
+        rec["tau"] = float((sig[0, 1] + sig[1, 0]) / 2)
+        rec["sigma_yx"] = float(sig[1, 0])
+        rec["mu"] = rec["tau"] / rec["P"]
+    if g is not None and it is not None and g.radius is not None:
+        c = contacts(g, it)
+        _moments("Fyl", c.F[:, 1], c.l[:, 0], rec)   # a = F_y, b = l_x
+        _moments("Fxl", c.F[:, 0], c.l[:, 1], rec)   # a = F_x, b = l_y
+        rec["n_m"] = len(c.F)
+        i_row, j_row = c.grain[: it.n], c.grain[it.n:]
+        rec["Z"] = 2 * it.n / g.N
+        z, rattler = rattlers(g.N, i_row, j_row, D)
+        rec["rattler_fraction"] = float(rattler.mean())
+        rec["Z_nr"] = float(z[~rattler].mean()) if (~rattler).any() else 0.0
+    return rec
