@@ -39,7 +39,8 @@ class Box:
             xy = xz = yz = 0.0
             xlo, xhi, ylo, yhi = b[0, 0], b[0, 1], b[1, 0], b[1, 1]
         zlo, zhi = b[2, 0], b[2, 1]
-        return cls(xhi - xlo, yhi - ylo, zhi - zlo, xy, xz, yz, xlo, ylo, zlo, dimension)
+        v = [float(t) for t in (xhi - xlo, yhi - ylo, zhi - zlo, xy, xz, yz, xlo, ylo, zlo)]
+        return cls(*v, dimension=dimension)
 
     @property
     def h(self) -> np.ndarray:

@@ -125,8 +125,10 @@ class _LineStream:
 
     def __init__(self, path: Path):
         self.path = str(path)
-        opener = gzip.open if self.path.endswith(".gz") else open
-        self.fh = opener(self.path, "rb")
+        if self.path.endswith(".gz"):
+            self.fh = gzip.open(self.path, "rb")
+        else:
+            self.fh = open(self.path, "rb")
         self.buf = b""
         self.pos = 0
         self.line = 0  # lines consumed so far
@@ -135,15 +137,23 @@ class _LineStream:
     def close(self):
         self.fh.close()
 
-    def _fill(self, need_bytes: int = CHUNK) -> bool:
+    def _fill(self, need_bytes: int = 0) -> bool:
         if self.eof:
             return False
+        want = max(need_bytes, CHUNK)
+        parts, got = [], 0
         try:
-            chunk = self.fh.read(max(need_bytes, CHUNK))
-        except EOFError:  # gzip stream cut short: what was decompressed is all there is
-            chunk = b""
+            while got < want:  # read1: a gzip stream cut short still yields what came before the cut
+                part = self.fh.read1(want - got)
+                if not part:
+                    break
+                parts.append(part)
+                got += len(part)
+        except EOFError:
+            pass
         except (zlib.error, gzip.BadGzipFile, OSError) as exc:
             raise DumpFormatError(f"{self.path}: after line {self.line}: corrupted compressed data ({exc})") from None
+        chunk = b"".join(parts)
         if not chunk:
             self.eof = True
             return False
@@ -251,9 +261,9 @@ class DumpReader:
                                                   f"found {line[:60]!r}")
                         item = line[6:].decode(errors="replace").strip()
                         if item == "TIMESTEP":
-                            step = int(self._value(s, path, "a timestep"))
+                            step = self._int(s, path, "a timestep")
                         elif item == item_count:
-                            n = int(self._value(s, path, "a count"))
+                            n = self._int(s, path, f"the {item_count.lower()}")
                         elif item.startswith("BOX BOUNDS"):
                             triclinic = "xy" in item.split()
                             rows = [self._value(s, path, "box bounds") for _ in range(3)]
@@ -294,6 +304,15 @@ class DumpReader:
                 yield Frame(step, box, {k: data[:, i] for k, i in index.items()}, str(path), self.kind)
         finally:
             s.close()
+
+    @classmethod
+    def _int(cls, s: _LineStream, path, what) -> int:
+        line = cls._value(s, path, what)
+        try:
+            return int(line)
+        except ValueError:
+            raise DumpFormatError(f"{path}: line {s.line}: expected {what} (an integer), "
+                                  f"found {line[:60]!r}") from None
 
     @staticmethod
     def _value(s: _LineStream, path, what) -> bytes:

@@ -1,0 +1,238 @@
+"""Readers: formats agree, MDAnalysis agrees, truncation and corruption behave as specified,
+renamed and reordered columns give the same summary, and memory does not grow with file length."""
+import gzip
+import json
+import subprocess
+import tracemalloc
+import warnings
+
+import numpy as np
+import pytest
+
+from shearcell.analysis.driver import analyse, analyse_rundir
+from shearcell.analysis.readers import DumpFormatError, DumpReader, TruncatedDumpWarning
+from shearcell.deck import render
+from shearcell.run import find_executable, run_deck
+from shearcell.scene import Scene
+
+from conftest import scene_dict
+
+FORMATS_DECK = """
+units lj
+dimension 2
+atom_style sphere
+boundary p p p
+comm_modify vel yes
+region box prism 0 20 0 16 -0.5 0.5 3.0 0 0
+create_box 1 box
+create_atoms 1 random 120 4242 NULL overlap 1.2 maxtry 1000
+set group all diameter 1.0
+set group all density/disc 1.0
+pair_style gran/hooke/history 1e4 3000 10 5 0.5 1
+pair_coeff * *
+timestep 0.001
+fix e2d all enforce2d
+fix nve all nve/sphere disc
+fix shear all deform 1 xy erate 0.5 remap v flip yes
+velocity all create 1.0 1 dist uniform
+dump t all custom 40 g.txt id type radius mass x y z vx vy vz fx fy fz
+dump_modify t format float %.17g
+dump b all custom 40 g.bin id type radius mass x y z vx vy vz fx fy fz
+dump z all custom 40 g.txt.gz id type radius mass x y z vx vy vz fx fy fz
+dump_modify z format float %.17g
+dump p all custom 40 per.*.txt id type radius mass x y z vx vy vz fx fy fz
+dump_modify p format float %.17g
+run 400
+"""
+
+
+@pytest.fixture(scope="module")
+def formats(tmp_path_factory):
+    d = tmp_path_factory.mktemp("formats")
+    (d / "in.formats").write_text(FORMATS_DECK)
+    subprocess.run([find_executable("lmp"), "-in", "in.formats", "-log", "none", "-screen", "none"],
+                   cwd=d, check=True)
+    return d
+
+
+def frames(spec, **kw):
+    return list(DumpReader(spec, **kw))
+
+
+def test_text_gzip_binary_and_per_step_files_agree(formats):
+    ref = frames(formats / "g.txt")
+    assert len(ref) == 11 and ref[3].box.xy != 0
+    for other in (frames(formats / "g.bin"), frames(formats / "g.txt.gz"), frames(str(formats / "per.*.txt"))):
+        assert [f.step for f in other] == [f.step for f in ref]
+        for a, b in zip(ref, other):
+            assert a.box == b.box
+            for k in a.columns:
+                assert np.array_equal(a[k], b[k]), k
+
+
+def test_mdanalysis_reads_the_same_positions_box_and_ids(formats):
+    import MDAnalysis as mda
+    u = mda.Universe(str(formats / "g.txt"), format="LAMMPSDUMP", lammps_coordinate_convention="unscaled")
+    ours = frames(formats / "g.bin")
+    assert len(u.trajectory) == len(ours)
+    for ts, f in zip(u.trajectory, ours):
+        order = np.argsort(f["id"])
+        np.testing.assert_array_equal(u.atoms.ids, f["id"][order].astype(int))
+        np.testing.assert_allclose(u.atoms.positions[:, 0], f["x"][order] - f.box.xlo, rtol=0, atol=2e-5)
+        np.testing.assert_allclose(u.atoms.positions[:, 1], f["y"][order] - f.box.ylo, rtol=0, atol=2e-5)
+        # MDAnalysis's box: lengths and angles of the same edge vectors
+        a = np.array([f.box.lx, 0, 0])
+        b = np.array([f.box.xy, f.box.ly, 0])
+        gamma = np.degrees(np.arccos(a @ b / (np.linalg.norm(a) * np.linalg.norm(b))))
+        np.testing.assert_allclose(ts.dimensions[[0, 1, 5]], [f.box.lx, np.linalg.norm(b), gamma], rtol=1e-6)
+
+
+def test_box_minimum_image_matches_brute_force(formats):
+    f = frames(formats / "g.txt")[5]
+    box = f.box
+    rng = np.random.default_rng(3)
+    dr = rng.uniform(-30, 30, (2000, 2))
+    best = None
+    for i in range(-4, 5):
+        for j in range(-4, 5):
+            cand = dr + i * np.array([box.lx, 0]) + j * np.array([box.xy, box.ly])
+            best = cand if best is None else np.where(
+                (np.hypot(*cand.T) < np.hypot(*best.T))[:, None], cand, best)
+    np.testing.assert_allclose(box.minimum_image(dr), best, atol=1e-12)
+
+
+def test_truncated_last_frame_is_dropped_with_a_warning(formats, tmp_path):
+    text = (formats / "g.txt").read_bytes()
+    cut = text[: len(text) - 2000]
+    (tmp_path / "cut.txt").write_bytes(cut)
+    r = DumpReader(tmp_path / "cut.txt")
+    with pytest.warns(TruncatedDumpWarning, match=r"cut.txt: dropped the truncated last frame \(timestep 400\)"):
+        got = list(r)
+    assert len(got) == 10 and len(r.dropped) == 1 and r.dropped[0].step == 400
+    # through the analysis: counted in the results
+    res = analyse(tmp_path / "cut.txt")
+    assert res.summary["frames"] == {"read": 10, "dropped": 1, "dropped_detail": [
+        {"path": str(tmp_path / "cut.txt"), "step": 400, "reason": "the file ends inside this frame"}],
+        "unmatched": {"grains": 0, "contacts": 0}}
+
+
+def test_truncated_gzip_is_dropped_with_a_warning(formats, tmp_path):
+    gz = gzip.compress((formats / "g.txt").read_bytes())
+    (tmp_path / "cut.txt.gz").write_bytes(gz[: len(gz) - 300])
+    r = DumpReader(tmp_path / "cut.txt.gz")
+    with pytest.warns(TruncatedDumpWarning, match="cut.txt.gz: dropped the truncated last frame"):
+        got = list(r)
+    assert 8 <= len(got) <= 10 and len(r.dropped) == 1
+
+
+def test_truncated_binary_is_dropped_with_a_warning(formats, tmp_path):
+    raw = (formats / "g.bin").read_bytes()
+    (tmp_path / "cut.bin").write_bytes(raw[:-100])
+    r = DumpReader(tmp_path / "cut.bin")
+    with pytest.warns(TruncatedDumpWarning, match=r"timestep 400"):
+        assert len(list(r)) == 10
+
+
+def test_garbage_in_the_middle_names_file_and_line(formats, tmp_path):
+    lines = (formats / "g.txt").read_text().splitlines(keepends=True)
+    lines[200] = "1 2 3 garbage\n"
+    (tmp_path / "bad.txt").write_text("".join(lines))
+    with pytest.raises(DumpFormatError, match=r"bad.txt: line 201: .*expected 13 numbers a line"):
+        list(DumpReader(tmp_path / "bad.txt"))
+    lines = (formats / "g.txt").read_text().splitlines(keepends=True)
+    start = lines.index("ITEM: TIMESTEP\n", 10)
+    lines[start + 1] = "oops\n"
+    (tmp_path / "bad2.txt").write_text("".join(lines))
+    with pytest.raises(DumpFormatError, match=rf"bad2.txt: line {start + 2}: expected a timestep"):
+        list(DumpReader(tmp_path / "bad2.txt"))
+
+
+def test_missing_required_column_names_it_and_the_file(formats):
+    with pytest.raises(DumpFormatError, match=r"g.txt: step 0: missing required column\(s\) omegaz"):
+        list(DumpReader(formats / "g.txt", required=["id", "omegaz"]))
+
+
+def test_cli_reports_unreadable_dump_without_traceback(formats, tmp_path):
+    lines = (formats / "g.txt").read_text().splitlines(keepends=True)
+    lines[100] = "nonsense\n"
+    (tmp_path / "bad.txt").write_text("".join(lines))
+    r = subprocess.run(["shearcell", "analyse", "--grains", str(tmp_path / "bad.txt"), "-o", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "Traceback" not in r.stderr and "line 101" in r.stderr
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_streaming_memory_does_not_grow_with_file_length(formats, tmp_path, monkeypatch):
+    import shearcell.analysis.readers as readers
+    monkeypatch.setattr(readers, "CHUNK", 1 << 16)   # reads much smaller than the files
+    one = (formats / "g.txt").read_bytes()
+    (tmp_path / "short.txt").write_bytes(one * 2)
+    (tmp_path / "long.txt").write_bytes(one * 60)
+    peaks = {}
+    for name, count in (("short", 22), ("long", 660)):
+        tracemalloc.start()
+        n = sum(1 for _ in DumpReader(tmp_path / f"{name}.txt"))
+        peaks[name] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert n == count
+    assert peaks["long"] < 1.3 * peaks["short"], peaks
+
+
+@pytest.fixture(scope="module")
+def sheared_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reanalysis")
+    s = Scene.from_dict(scene_dict(
+        N=150, strain={"compression": 8, "preparation": 0.1, "transient": 0.0, "sampling": 0.2},
+        output={"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
+        observables=["rheology", "decomposition", "accelerations"]))
+    run_deck(render(s), s, out)
+    return out
+
+
+def test_reanalysis_with_renamed_reordered_columns_gives_the_same_summary(sheared_run, tmp_path):
+    out = sheared_run
+    original = analyse_rundir(out).summary
+    # rewrite both dumps: columns in another order, under other names, as text
+    from dumpwriter import frame_text
+    rename_g = {"x": "xu_custom", "vx": "c_vel[1]", "fx": "f_total[1]", "radius": "r"}
+    rename_c = {"ftx": "c_pc[5]", "fty": "c_pc[6]", "id1": "patom1", "id2": "patom2"}
+    gtext, ctext = [], []
+    for f in DumpReader(out / "grains.bin"):
+        cols = {rename_g.get(k, k): v for k, v in reversed(list(f.columns.items()))}
+        b = f.box
+        gtext.append(frame_text(f.step, cols, (b.xlo, b.xlo + b.lx, b.ylo, b.ylo + b.ly, b.zlo, b.zlo + b.lz), b.xy))
+    for f in DumpReader(out / "contacts.txt", "entries"):
+        cols = {rename_c.get(k, k): v for k, v in reversed(list(f.columns.items()))}
+        cols["extra"] = np.zeros(len(f))
+        b = f.box
+        ctext.append(frame_text(f.step, cols, (b.xlo, b.xlo + b.lx, b.ylo, b.ylo + b.ly, b.zlo, b.zlo + b.lz),
+                                b.xy, kind="entries"))
+    (tmp_path / "grains.txt").write_text("".join(gtext))
+    (tmp_path / "contacts.txt").write_text("".join(ctext))
+    mapping = ",".join(f"{k}={v}" for k, v in {**rename_g, **rename_c}.items())
+    r = subprocess.run(["shearcell", "analyse", "--grains", str(tmp_path / "grains.txt"),
+                        "--contacts", str(tmp_path / "contacts.txt"), "--columns", mapping,
+                        "--shear-rate", repr(original["shear_rate"]), "-o", str(tmp_path / "re")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    again = json.loads((tmp_path / "re" / "summary.json").read_text())
+    assert set(again["observables"]) == set(original["observables"])
+    for k, v in original["observables"].items():
+        assert again["observables"][k]["value"] == pytest.approx(v["value"], rel=1e-12, abs=1e-15), k
+    # without the mapping, the missing column is named
+    r = subprocess.run(["shearcell", "analyse", "--grains", str(tmp_path / "grains.txt"), "-o", str(tmp_path / "x")],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "missing required column(s) x" in r.stderr and "--columns" in r.stderr
+
+
+def test_contacts_only_and_grains_only_say_what_they_could_not(sheared_run, tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c_only = analyse(contacts=sheared_run / "contacts.txt").summary
+        g_only = analyse(grains=sheared_run / "grains.bin").summary
+    assert "mu" in c_only["observables"] and "C" in c_only["not_computed"]
+    assert "delta_a" in g_only["observables"] and "mu" in g_only["not_computed"]
+    assert "A" in g_only["not_computed"]  # a_i needs P, which needs contacts
+    full = analyse_rundir(sheared_run).summary
+    # the contact-only stress lacks only the kinetic part
+    assert c_only["observables"]["P_yy"]["value"] == pytest.approx(full["observables"]["P_yy"]["value"], rel=0.05)
