@@ -56,7 +56,7 @@ properties:
       I: {type: number, minimum: 1.0e-6, maximum: 10, description: "inertial number, 1e-6 to 10"}
       gamma_dot: {type: number, exclusiveMinimum: 0, maximum: 1.0e+3, description: "true shear rate > 0, in units of sqrt(P/rho)/d"}
       nu: {type: number, minimum: 0.05, maximum: 0.95, description: "packing fraction for protocol 'volume', 0.05 to 0.95"}
-      pdamp: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 2.0, description: "barostat period in inertial times t_i, > 0"}
+      pdamp: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 0.3, description: "barostat period in inertial times t_i, > 0 (raised to at least 20 t_c)"}
   strain:
     description: "shear strain of each stage: preparation (not recorded), transient (recorded, discarded), sampling"
     type: object

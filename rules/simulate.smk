@@ -6,12 +6,8 @@ rule scene:
         f"{RES}/runs/{{run}}/scene.yaml",
     params:
         text=lambda w: RUNS[w.run].to_yaml(),
-    run:
-        from pathlib import Path
-
-        tmp = Path(output[0] + ".tmp")
-        tmp.write_text(params.text)
-        tmp.replace(output[0])
+    script:
+        "../scripts/write_scene.py"
 
 
 rule simulate:

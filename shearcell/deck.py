@@ -22,6 +22,8 @@ from .scene import Scene
 DT_OVER_TC_LIMIT = 0.1
 #: packing fraction of the dilute box in which grains are inserted
 PHI_INSERT = {2: 0.2, 3: 0.1}
+#: the barostat period is never shorter than this many mean contact times
+PDAMP_MIN_TC = 20.0
 #: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
 
@@ -121,7 +123,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         kt_over_kn=c.kt_over_kn, frictional=c.frictional,
         kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
         dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
-        P=scene.pressure, pdamp=float(scene.data["loading"]["pdamp"]) * scene.t_i,
+        P=scene.pressure, pdamp=max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * c.t_c_mean),
         ptemp=T_scale, nu=float(scene.data["loading"].get("nu", 0.0)),
         steps_compress=steps_compress, steps_prep=steps_prep, steps_transient=steps_transient,
         steps_sample=steps_sample, steps_shear=steps_prep + steps_transient + steps_sample,

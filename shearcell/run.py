@@ -143,7 +143,7 @@ def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,
                                       "e_small", "e_large", "gamma_dot", "steps_compress",
                                       "steps_prep", "steps_transient", "steps_sample",
                                       "step_sample0", "every_ts", "every_grains",
-                                      "every_contacts", "T_max")},
+                                      "every_contacts", "T_max", "pdamp")},
         "sampling_strain": [float(scene.data["strain"]["preparation"]),
                             float(scene.data["strain"]["preparation"] + scene.data["strain"]["transient"]),
                             float(scene.data["strain"]["preparation"] + scene.data["strain"]["transient"]

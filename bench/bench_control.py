@@ -1,0 +1,68 @@
+"""Pressure and shear-rate control, and the cost of outputs and control, in one run.
+
+    python bench/bench_control.py [--N 2500] [--I 0.05] [--sampling 4]
+
+Runs the same 2D scene twice: (1) production: P_yy control and the default observables
+(rheology, structure, decomposition, accelerations) at the default intervals; (2) baseline: the
+same grains at the packing fraction the production run reached, fixed volume (no controller),
+no dumps, a time-series line only every 10 strain. Reports the cost per atom-step of each shear
+stage (LAMMPS loop time) and their ratio, and over the sampling window: <P_yy>/P - 1,
+std(P_yy)/P, and mean true shear rate / imposed - 1.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import OUT, loop_time, record  # noqa: E402
+
+from shearcell.analysis.timeseries import read_timeseries  # noqa: E402
+from shearcell.run import run_scene  # noqa: E402
+from shearcell.scene import Scene  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--N", type=int, default=2500)
+    ap.add_argument("--I", type=float, default=0.05)
+    ap.add_argument("--sampling", type=float, default=4.0)
+    args = ap.parse_args()
+    base = {"dimension": 2, "N": args.N, "seed": 11,
+            "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
+            "strain": {"compression": 20, "preparation": 1, "transient": 1, "sampling": args.sampling}}
+    prod = Scene.from_dict({**base, "loading": {"protocol": "pressure", "I": args.I},
+                            "observables": ["rheology", "structure", "decomposition", "accelerations"]})
+    d = OUT / "control"
+    run_scene(prod, d / "production")
+    lo, hi = 2.0, 2.0 + args.sampling
+    ts = read_timeseries(d / "production" / "timeseries.txt").window(lo, hi * (1 + 1e-9))
+    phi = float(np.mean(ts["phi"]))
+    bare = Scene.from_dict({**base, "loading": {"protocol": "volume", "nu": phi, "gamma_dot": prod.gamma_dot},
+                            "observables": [], "output": {"timeseries_every": 10.0},
+                            "guards": {"every": 1000000}})
+    run_scene(bare, d / "baseline")
+    cost = {}
+    for name in ("production", "baseline"):
+        t, steps, atoms = loop_time((d / name / "log.lammps").read_text())
+        cost[name] = {"loop_seconds": t, "steps": steps, "atoms": atoms, "us_per_atom_step": 1e6 * t / (steps * atoms)}
+    P = prod.pressure
+    record("control", {
+        "scene": {"N": args.N, "I": args.I, "kappa": 1e4, "e": 0.5, "mu_p": 0.5, "sampling_strain": args.sampling,
+                  "pdamp_t_i": prod.data["loading"]["pdamp"]},
+        "targets": {"mean_P_yy": "within 1 % of P", "std_P_yy": "under 5 % of P",
+                    "true_shear_rate": "mean within 0.1 % of imposed"},
+        "P_yy_mean_rel_error": float(np.mean(ts["Pyy"]) / P - 1),
+        "P_yy_std_rel": float(np.std(ts["Pyy"]) / P),
+        "true_shear_rate_rel_error": float(ts.true_shear_rate() / prod.gamma_dot - 1),
+        "timeseries_lines": len(ts),
+        "cost": cost,
+        "cost_ratio_production_over_baseline": cost["production"]["us_per_atom_step"] / cost["baseline"]["us_per_atom_step"],
+    })
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,43 @@
+"""Shared by the benchmarks: where to put data, and how to record a result with its command."""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+OUT = HERE / "out"          # generated data (not committed)
+RESULTS = HERE / "results"  # measured figures (committed)
+
+
+def record(name: str, data: dict) -> Path:
+    """Write bench/results/<name>.json with the command that produced it and the machine."""
+    RESULTS.mkdir(exist_ok=True)
+    doc = {
+        "benchmark": name,
+        "command": " ".join(shlex.quote(a) for a in [Path(sys.executable).name, *sys.argv]),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                    "python": platform.python_version()},
+        **data,
+    }
+    path = RESULTS / f"{name}.json"
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    tmp.replace(path)
+    print(json.dumps(doc, indent=2))
+    return path
+
+
+def loop_time(log_text: str) -> tuple[float, int, int]:
+    """(seconds, steps, atoms) of the last 'Loop time' line of a LAMMPS log."""
+    import re
+    m = re.findall(r"Loop time of (\S+) on \d+ procs for (\d+) steps with (\d+) atoms", log_text)
+    if not m:
+        raise ValueError("no 'Loop time' line in the log")
+    t, steps, atoms = m[-1]
+    return float(t), int(steps), int(atoms)
