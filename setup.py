@@ -1,5 +1,5 @@
-"""Build the optional C accelerator for text dumps; everything else is in pyproject.toml."""
+"""Build the optional C kernels (dump parsing, pair binning); everything else is in pyproject.toml."""
 from setuptools import Extension, setup
 
-setup(ext_modules=[Extension("shearcell.analysis._fastparse", ["analysis/_fastparse.c"],
+setup(ext_modules=[Extension("shearcell.analysis._native", ["analysis/_native.c"],
                              extra_compile_args=["-O3"], optional=True)])

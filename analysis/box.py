@@ -42,6 +42,14 @@ class Box:
         v = [float(t) for t in (xhi - xlo, yhi - ylo, zhi - zlo, xy, xz, yz, xlo, ylo, zlo)]
         return cls(*v, dimension=dimension)
 
+    def lattice_reduced(self) -> "Box":
+        """The same periodic lattice with tilts brought into [-l/2, l/2] (as a flip does)."""
+        k = round(self.yz / self.ly) if self.dimension == 3 else 0
+        yz, xz = self.yz - k * self.ly, self.xz - k * self.xy
+        xz -= round(xz / self.lx) * self.lx
+        xy = self.xy - round(self.xy / self.lx) * self.lx
+        return Box(self.lx, self.ly, self.lz, xy, xz, yz, self.xlo, self.ylo, self.zlo, self.dimension)
+
     @property
     def h(self) -> np.ndarray:
         return np.array([[self.lx, self.xy, self.xz], [0.0, self.ly, self.yz], [0.0, 0.0, self.lz]])

@@ -16,17 +16,25 @@ def _cmd_analyse(args) -> int:
     else:
         if not args.output:
             raise AnalysisError("--output is required with --grains/--contacts")
+        corr = None
+        if args.correlations:
+            corr = {"l_max": args.l_max, "dl": args.dl, "sectors": args.sectors, "force": args.force}
         res = analyse(args.grains, args.contacts, columns=parse_columns(args.columns),
                       density=args.density, shear_rate=args.shear_rate, dimension=args.dimension,
-                      name=Path(args.output).name)
+                      name=Path(args.output).name, correlation=corr,
+                      force_distribution=args.force_distribution)
         out = Path(args.output)
     js, pq = res.write(out)
     s = res.summary
     obs = s["observables"]
-    show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A") if k in obs]
+    show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "a0") if k in obs]
     print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)")
     for k in show:
         print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}")
+    if "force_distribution" in s:
+        fd = s["force_distribution"]
+        verdict = f"peak at F/<F> = {fd['peak_F_over_mean']:.2f}" if fd["has_peak"] else "no peak (monotonic)"
+        print(f"  P(F): {verdict}, exponential tail constant {fd['tail_decay']:.3g}")
     for k, why in s["assumed"].items():
         print(f"  assumed {k}: {why}")
     if s["not_computed"]:
@@ -36,7 +44,7 @@ def _cmd_analyse(args) -> int:
 
 def _cmd_gather(args) -> int:
     from .gather import gather
-    csv, pq = gather(args.rundirs, args.output)
+    csv, pq = gather(args.rundirs, args.output, reference=args.reference)
     print(f"{csv} and {pq}")
     return 0
 
@@ -52,9 +60,16 @@ def add_analyse_parser(sub) -> None:
     a.add_argument("--density", type=float, help="grain material density (if the dump has no mass)")
     a.add_argument("--shear-rate", type=float, help="imposed shear rate (else the velocity profile's)")
     a.add_argument("--dimension", type=int, choices=(2, 3), help="2 or 3 (default: from the files)")
+    a.add_argument("--correlations", action="store_true", help="force correlations C(l), xi, xi(theta)")
+    a.add_argument("--l-max", type=float, default=10.0, help="correlation range in d (default 10)")
+    a.add_argument("--dl", type=float, default=0.25, help="shell width in d (default 0.25)")
+    a.add_argument("--sectors", type=int, default=8, help="angular sectors for xi(theta) (0: none)")
+    a.add_argument("--force", choices=("normal", "total"), default="normal", help="force magnitude used")
+    a.add_argument("--force-distribution", action="store_true", help="P(F/<F>) with peak and tail")
     a.set_defaults(func=_cmd_analyse)
 
     g = sub.add_parser("gather", help="one row per run: results/summary.csv and .parquet")
     g.add_argument("rundirs", nargs="+")
     g.add_argument("-o", "--output", required=True, help="CSV path; the Parquet goes beside it")
+    g.add_argument("--reference", help="run whose xi is xi_el (for xi/xi_el)")
     g.set_defaults(func=_cmd_gather)

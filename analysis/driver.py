@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import AnalysisError
-from .observables import frame_record, grains_from_frame, interactions_from_frame
+from .correlations import ForceCorrelation, ForceHistogram, max_range
+from .observables import contacts as contacts_of, frame_record, grains_from_frame, interactions_from_frame
 from .readers import DumpReader, FramePairs
 from .summary import Context, summarise
 from .tables import load_meta, timeseries_row
@@ -30,6 +31,7 @@ CONTACT_REQUIRED = ("id1", "id2", "dx", "dy", "fnx", "fny", "ftx", "fty")
 class AnalysisResult:
     summary: dict
     table: dict = field(repr=False)
+    curves: dict = field(default_factory=dict, repr=False)   # name -> columns, one Parquet each
 
     def write(self, outdir: str | Path) -> tuple[Path, Path]:
         """Write summary.json and frames.parquet atomically (temporary name, then rename)."""
@@ -41,6 +43,11 @@ class AnalysisResult:
         tmp = pq_path.with_name(pq_path.name + ".tmp")
         pq.write_table(pa.table({k: np.asarray(v) for k, v in self.table.items()}), tmp)
         tmp.replace(pq_path)
+        for name, cols in self.curves.items():
+            path = outdir / f"{name}.parquet"
+            tmp = path.with_name(path.name + ".tmp")
+            pq.write_table(pa.table({k: np.asarray(v) for k, v in cols.items()}), tmp)
+            tmp.replace(path)
         tmp = js_path.with_name(js_path.name + ".tmp")
         tmp.write_text(json.dumps(_jsonable(self.summary), indent=2) + "\n")
         tmp.replace(js_path)
@@ -70,12 +77,14 @@ def _progress(iterable, label: str):
 
 def analyse(grains=None, contacts=None, *, columns: dict | None = None, density: float | None = None,
             shear_rate: float | None = None, dimension: int | None = None,
-            strain_of_step=None, name: str = "dumps", extra: dict | None = None) -> AnalysisResult:
+            strain_of_step=None, name: str = "dumps", extra: dict | None = None,
+            correlation: dict | None = None, force_distribution: bool = False) -> AnalysisResult:
     """Analyse grain and/or contact dumps (paths, lists or globs); see the module docstring.
 
     ``density`` overrides the grain density found from masses and radii; ``shear_rate`` is the
     imposed or true shear rate (without it the measured velocity profile is used);
-    ``strain_of_step`` maps timesteps to strain for the table.
+    ``strain_of_step`` maps timesteps to strain for the table. ``correlation`` (l_max, dl,
+    sectors, force, unnormalised) asks for C(l), xi and xi(theta); ``force_distribution`` for P(F).
     """
     if grains is None and contacts is None:
         raise AnalysisError("nothing to analyse: give grain dumps, contact dumps, or both")
@@ -85,6 +94,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     pairs = FramePairs(gr, cr)
     rows: list[dict] = []
     assumed: dict = {}
+    corr = ForceCorrelation(**{k: v for k, v in (correlation or {}).items()}) if correlation is not None else None
+    hist = ForceHistogram() if force_distribution else None
+    needs_points = corr is not None or hist is not None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for gf, cf in _progress(pairs, f"reading {name}"):
@@ -93,7 +105,24 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
             it = interactions_from_frame(cf, box) if cf is not None else None
             rec = {"step": (gf or cf).step}
             D = box.dimension
-            rec.update(frame_record(g, it))
+            c = None
+            if needs_points and it is not None:
+                if hist is not None:
+                    hist.add(it.Fn if (corr is None or corr.force == "normal") else it.F)
+                if corr is not None:
+                    if g is None or g.radius is None:
+                        raise AnalysisError("force correlations need contact points: grain dumps with radii")
+                    c = contacts_of(g, it)
+                    if corr.l_max > max_range(box):
+                        assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to half the smallest box "
+                                            f"height, {max_range(box):g}")
+                        corr.l_max = max_range(box) * (1 - 1e-9)
+                        corr.l_max = corr.dl * math.floor(corr.l_max / corr.dl)
+                        if corr.frames:
+                            raise AnalysisError("the box shrank below 2 l_max after the first frame; "
+                                                "give a smaller correlation l_max")
+                    corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
+            rec.update(frame_record(g, it, c))
             rows.append(rec)
     for w in caught:
         print(f"shearcell: warning: {w.message}", file=sys.stderr)
@@ -139,9 +168,61 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         spacing = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
         summary["window"].update(strain_first=float(s[0]), strain_last=float(s[-1]),
                                  sampled_strain=float(s[-1] - s[0] + spacing))
+    curves = {}
+    if corr is not None and corr.frames:
+        _correlation_results(corr, summary, curves)
+    elif correlation is not None:
+        missing["correlations"] = "needs contact frames"
+    if hist is not None and hist.n:
+        r = hist.result()
+        obs["PF_tail_decay"] = {"value": r["tail_decay"], "se": None}
+        summary["force_distribution"] = {"has_peak": r["has_peak"], "peak_F_over_mean": r["peak"],
+                                         "tail_decay": r["tail_decay"], "contacts": r["n"]}
+        curves["force_distribution"] = {"scale": np.array(["linear"] * len(r["linear"]["x"]) + ["log"] * len(r["log"]["x"])),
+                                        "F_over_mean": np.concatenate([r["linear"]["x"], r["log"]["x"]]),
+                                        "P": np.concatenate([r["linear"]["P"], r["log"]["P"]])}
     if extra:
         summary.update(extra)
-    return AnalysisResult(summary, table)
+    return AnalysisResult(summary, table, curves)
+
+
+def _correlation_results(corr: ForceCorrelation, summary: dict, curves: dict, n_blocks: int = 10) -> None:
+    """xi, xi_fit (and a_0, theta_0) with block errors; C(l) and xi(theta) curves."""
+    whole = corr.lengths()
+    nb = min(n_blocks, len(corr.frames))
+    edges = np.linspace(0, len(corr.frames), nb + 1).round().astype(int)
+    blocks = [corr.frames[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
+    per_block = [corr.lengths(b) for b in blocks] if nb >= 2 else []
+    block_curves = [corr.curves(b)["C"] for b in blocks] if nb >= 2 else []
+
+    def se(key):
+        vals = np.array([b[key] for b in per_block], dtype=float)
+        vals = vals[np.isfinite(vals)]
+        return float(vals.std(ddof=1) / math.sqrt(len(vals))) if len(vals) >= 2 else math.nan
+
+    obs = summary["observables"]
+    for key in ("xi", "xi_fit") + (("a0", "theta0") if corr.sectors else ()):
+        obs[key] = {"value": whole[key], "se": se(key), "n_blocks": nb}
+    summary["correlation"] = {"l_max": corr.l_max, "dl": corr.dl, "sectors": corr.sectors, "force": corr.force,
+                              "integrated_to": whole["l_upper"], "first_zero": whole["first_zero"],
+                              "normalisation": "mean removed, divided by var(F) of each frame"}
+    c = corr.curves()
+    cols = {"l": c["l"], "C": c["C"], "pairs": c["pairs"]}
+    if block_curves:
+        cols["C_se"] = np.std(np.array(block_curves), axis=0, ddof=1) / math.sqrt(len(block_curves))
+    if corr.unnormalised:
+        cols["unnormalised"] = c["unnormalised"]
+    curves["correlation"] = cols
+    if corr.sectors:
+        theta = (np.arange(corr.sectors) + 0.5) * np.pi / corr.sectors
+        xi_t = whole["xi_theta"]
+        xi_se = np.full(len(theta), np.nan)
+        if len(per_block) >= 2:
+            bt = np.array([b["xi_theta"] for b in per_block])
+            n_ok = np.isfinite(bt).sum(axis=0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                xi_se = np.where(n_ok >= 2, np.nanstd(bt, axis=0, ddof=1) / np.sqrt(n_ok), np.nan)
+        curves["xi_theta"] = {"theta": theta, "xi": xi_t, "xi_se": xi_se}
 
 
 def analyse_rundir(rundir: str | Path) -> AnalysisResult:
@@ -169,8 +250,11 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                    "cost": {"analysis_cpu_seconds": 0.0, "run_cpu_seconds": meta["cpu_seconds"]}}
         return AnalysisResult(summary, {"strain": ts["strain"], "P_yy": ts["Pyy"], "mu": ts["mu"]})
     step0, dt, gdot = dv["steps_compress"], dv["dt"], dv["gamma_dot"]
+    wanted = set(meta["scene"].get("observables", []))
     res = analyse(g, c, shear_rate=rate, dimension=meta["scene"]["dimension"],
                   strain_of_step=lambda s: (s - step0) * dt * gdot, name=meta["name"],
+                  correlation=dict(meta["scene"].get("correlation", {})) if "correlations" in wanted else None,
+                  force_distribution="force_distribution" in wanted,
                   extra={"scene": meta["scene"], "engine_version": meta["engine_version"],
                          "deck_sha256": meta["deck_sha256"]})
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"

@@ -1,6 +1,7 @@
 """Sweep tables: one row per run from each run's summary.json, as CSV and Parquet.
 
-Beside each run's own numbers, the sweep-level f_0 is the intercept of the least-squares line of
+Beside each run's own numbers, xi/xi_el against a named reference run (first-order propagated
+error, the two runs independent), and the sweep-level f_0 is the intercept of the least-squares line of
 the runs' f against their A (fit covariance for its error), and mu^s_sweep = beta f_0(sweep).
 """
 from __future__ import annotations
@@ -30,6 +31,11 @@ def _get(d, path):
     return d
 
 
+def _rel(row: dict, key: str) -> float:
+    se = row.get(key + "_se", math.nan)
+    return se / abs(row[key]) if row[key] else math.nan
+
+
 def run_row(rundir: str | Path) -> dict:
     rundir = Path(rundir)
     meta = load_meta(rundir)
@@ -53,8 +59,21 @@ def run_row(rundir: str | Path) -> dict:
     return {k: (math.nan if v is None else v) for k, v in row.items()}
 
 
-def gather(rundirs, csv_path: str | Path) -> tuple[Path, Path]:
+def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple[Path, Path]:
+    """Write the sweep table; ``reference`` names the run whose xi is xi_el (binary-collision state)."""
     rows = [run_row(d) for d in rundirs]
+    if reference is not None:
+        ref = next((r for r in rows if r["run"] == reference), None)
+        if ref is None:
+            raise AnalysisError(f"reference run {reference!r} is not among the gathered runs")
+        if not math.isfinite(ref.get("xi", math.nan)):
+            raise AnalysisError(f"reference run {reference!r} has no xi (ask for the 'correlations' observable)")
+        for r in rows:
+            if math.isfinite(r.get("xi", math.nan)):
+                ratio = r["xi"] / ref["xi"]
+                rel = math.hypot(_rel(r, "xi"), _rel(ref, "xi")) if r is not ref else 0.0
+                r["xi_over_xi_el"], r["xi_over_xi_el_se"] = ratio, abs(ratio) * rel
+                r["xi_el_reference"] = reference
     f = np.array([r.get("f", math.nan) for r in rows], dtype=float)
     A = np.array([r.get("A", math.nan) for r in rows], dtype=float)
     fit = linear_fit(A, f)

@@ -179,7 +179,7 @@ def _moments(prefix: str, a: np.ndarray, b: np.ndarray, out: dict) -> None:
     out[f"s_{prefix}ab"] = float((a * b).sum())
 
 
-def frame_record(g: Grains | None, it: Interactions | None) -> dict:
+def frame_record(g: Grains | None, it: Interactions | None, c: Contacts | None = None) -> dict:
     """Every per-frame observable that the available frames allow, plus raw sums for pooling.
 
     Keys: step-independent physics only; the caller adds step and strain.
@@ -230,7 +230,7 @@ def frame_record(g: Grains | None, it: Interactions | None) -> dict:
         rec["sigma_yx"] = float(sig[1, 0])
         rec["mu"] = rec["tau"] / rec["P"]
     if g is not None and it is not None and g.radius is not None:
-        c = contacts(g, it)
+        c = c if c is not None else contacts(g, it)
         _moments("Fyl", c.F[:, 1], c.l[:, 0], rec)   # a = F_y, b = l_x
         _moments("Fxl", c.F[:, 0], c.l[:, 1], rec)   # a = F_x, b = l_y
         rec["n_m"] = len(c.F)

@@ -26,7 +26,7 @@ from .box import Box
 from .errors import AnalysisError
 
 try:  # the C accelerator (built by pip install); a NumPy fallback keeps everything working
-    from ._fastparse import parse_table as _parse_table
+    from ._native import parse_table as _parse_table
 except ImportError:  # pragma: no cover - exercised only where the build failed
     _parse_table = None
 

@@ -22,6 +22,10 @@ properties:
     type: number
     minimum: 0
     default: 0
+  reference:
+    description: "run name of the binary-collision reference state (xi_el) for xi/xi_el"
+    type: string
+    pattern: "^[A-Za-z0-9][A-Za-z0-9_.=-]{0,79}$"
   defaults:
     description: "partial scene merged under every run"
     type: object

@@ -94,6 +94,17 @@ properties:
     default: [rheology]
     items:
       enum: [rheology, structure, decomposition, accelerations, correlations, force_distribution, virial_check]
+  correlation:
+    description: "settings of the force-correlation analysis (observable 'correlations')"
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      l_max: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 10, description: "largest distance in d (clipped to half the smallest box height)"}
+      dl: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.25, description: "shell width in d"}
+      sectors: {type: integer, minimum: 0, maximum: 360, default: 8, description: "angular sectors for xi(theta); 0: none"}
+      force: {enum: [normal, total], default: normal, description: "'normal' or 'total' force magnitude"}
+      unnormalised: {type: boolean, default: false, description: "also keep the talk's unnormalised sum"}
   guards:
     description: "run-time sanity bounds; the run stops when one is left"
     type: object

@@ -21,5 +21,6 @@ rule summary:
         parquet=f"{RES}/summary.parquet",
     params:
         rundirs=[f"{RES}/runs/{name}" for name in RUNS],
+        reference=f"--reference {config['reference']}" if config.get("reference") else "",
     shell:
-        "shearcell gather {params.rundirs} -o {output.csv}"
+        "shearcell gather {params.rundirs} -o {output.csv} {params.reference}"

@@ -129,7 +129,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         steps_sample=steps_sample, steps_shear=steps_prep + steps_transient + steps_sample,
         step_sample0=steps_compress + steps_prep + steps_transient + 1,
         every_ts=every_ts, every_thermo=max(every_ts, 10 * every_ts),
-        every_guard=int(g["every"]), every_grains=every_grains, every_contacts=every_contacts,
+        every_guard=int(g["every"]), every_overlap=10 * int(g["every"]), every_grains=every_grains, every_contacts=every_contacts,
         T_max=float(g["temperature_factor"]) * T_scale, overlap_max=float(g["overlap_max"]),
         height_ratio_max=float(g["height_ratio_max"]), height_ratio_min=float(g["height_ratio_min"]),
         skin=SKIN, grains=grains, grain_forces=scene.needs_grain_forces, contacts=contacts,

@@ -77,4 +77,10 @@ def expand_config(config: dict, source: str = "config.yaml") -> dict[str, Scene]
         add(data["name"], data, f"scenes[{i}]")
     if not scenes:
         raise SceneError(f"{source}: no runs: give 'sweeps' or 'scenes'")
+    ref = config.get("reference")
+    if ref is not None:
+        if ref not in scenes:
+            raise SceneError(f"{source}: reference run {ref!r} is not one of the runs ({', '.join(scenes)})")
+        if "correlations" not in scenes[ref].observables:
+            raise SceneError(f"{source}: reference run {ref!r} must ask for the 'correlations' observable")
     return scenes

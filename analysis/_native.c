@@ -1,4 +1,6 @@
-/* Fast, correctly rounded parser for whitespace-separated numeric tables (LAMMPS dump bodies).
+/* Native kernels of shearcell.analysis.
+ *
+ * 1. Fast, correctly rounded parser for whitespace-separated numeric tables (LAMMPS dump bodies).
  *
  * parse_table(data, ncols, out, max_rows) -> (nrows, consumed, bad_line, why)
  *   Parses up to `max_rows` lines of `data` (bytes-like) into `out` (a writable float64 buffer,
@@ -122,10 +124,120 @@ done:
     return Py_BuildValue("nnns", row, consumed, bad, why);
 }
 
+
+/* pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c)
+ *   pos: float64 (M, dim) row-major: the n_primary points of the cell first, then their periodic
+ *   images; w: float64 (M) weights (an image carries its source's weight). For every primary
+ *   point a and every other point b with 0 < |r_b - r_a| < nbins*dl, adds w_a*w_b to
+ *   out_s[sector*nbins + bin] and 1 to out_c[...], bin = floor(|r|/dl) and, if sectors > 1,
+ *   sector = floor(theta/pi*sectors) with theta the angle of (r_b - r_a) from x, mod pi.
+ *   Cell list with cells of side l_max: linear in M at fixed l_max.
+ */
+static PyObject *pair_bins(PyObject *self, PyObject *args) {
+    Py_buffer pb, wb, sb, cb;
+    Py_ssize_t np_, dim, nbins, sectors;
+    double dl;
+    if (!PyArg_ParseTuple(args, "y*nny*dnnw*w*", &pb, &np_, &dim, &wb, &dl, &nbins, &sectors, &sb, &cb))
+        return NULL;
+    const double *pos = (const double *)pb.buf, *w = (const double *)wb.buf;
+    double *os = (double *)sb.buf, *oc = (double *)cb.buf;
+    Py_ssize_t M = wb.len / (Py_ssize_t)sizeof(double);
+    double lmax = dl * (double)nbins, lmax2 = lmax * lmax;
+    int err = 0;
+    Py_BEGIN_ALLOW_THREADS
+    double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+    for (int d = 0; d < dim; d++) { lo[d] = 1e300; hi[d] = -1e300; }
+    for (Py_ssize_t i = 0; i < M; i++)
+        for (int d = 0; d < dim; d++) {
+            double v = pos[i * dim + d];
+            if (v < lo[d]) lo[d] = v;
+            if (v > hi[d]) hi[d] = v;
+        }
+    Py_ssize_t nc[3] = {1, 1, 1};
+    for (int d = 0; d < dim; d++) {
+        nc[d] = (Py_ssize_t)((hi[d] - lo[d]) / lmax) + 1;
+        if (nc[d] < 1) nc[d] = 1;
+    }
+    Py_ssize_t ncell = nc[0] * nc[1] * nc[2];
+    Py_ssize_t *start = calloc((size_t)ncell + 1, sizeof(Py_ssize_t));
+    Py_ssize_t *cell = malloc((size_t)M * sizeof(Py_ssize_t));
+    Py_ssize_t *order = malloc((size_t)M * sizeof(Py_ssize_t));
+    if (!start || !cell || !order) { err = 1; goto out; }
+    for (Py_ssize_t i = 0; i < M; i++) {
+        Py_ssize_t c = 0;
+        for (int d = dim - 1; d >= 0; d--) {
+            Py_ssize_t k = (Py_ssize_t)((pos[i * dim + d] - lo[d]) / lmax);
+            if (k >= nc[d]) k = nc[d] - 1;
+            c = c * nc[d] + k;
+        }
+        cell[i] = c;
+        start[c + 1]++;
+    }
+    for (Py_ssize_t c = 0; c < ncell; c++) start[c + 1] += start[c];
+    {
+        Py_ssize_t *fill = malloc((size_t)ncell * sizeof(Py_ssize_t));
+        if (!fill) { err = 1; goto out; }
+        memcpy(fill, start, (size_t)ncell * sizeof(Py_ssize_t));
+        for (Py_ssize_t i = 0; i < M; i++) order[fill[cell[i]]++] = i;
+        free(fill);
+    }
+    double inv_dl = 1.0 / dl;
+    for (Py_ssize_t a = 0; a < np_; a++) {
+        const double *ra = pos + a * dim;
+        double wa = w[a];
+        Py_ssize_t ka[3] = {0, 0, 0};
+        for (int d = 0; d < dim; d++) {
+            ka[d] = (Py_ssize_t)((ra[d] - lo[d]) / lmax);
+            if (ka[d] >= nc[d]) ka[d] = nc[d] - 1;
+        }
+        int z0 = dim == 3 ? -1 : 0, z1 = dim == 3 ? 1 : 0;
+        for (int dz = z0; dz <= z1; dz++) {
+            Py_ssize_t kz = ka[2] + dz;
+            if (kz < 0 || kz >= nc[2]) continue;
+            for (int dy = -1; dy <= 1; dy++) {
+                Py_ssize_t ky = ka[1] + dy;
+                if (ky < 0 || ky >= nc[1]) continue;
+                for (int dx = -1; dx <= 1; dx++) {
+                    Py_ssize_t kx = ka[0] + dx;
+                    if (kx < 0 || kx >= nc[0]) continue;
+                    Py_ssize_t c = (kz * nc[1] + ky) * nc[0] + kx;
+                    for (Py_ssize_t q = start[c]; q < start[c + 1]; q++) {
+                        Py_ssize_t b = order[q];
+                        if (b == a) continue;
+                        const double *rb = pos + b * dim;
+                        double ex = rb[0] - ra[0], ey = rb[1] - ra[1], ez = dim == 3 ? rb[2] - ra[2] : 0.0;
+                        double r2 = ex * ex + ey * ey + ez * ez;
+                        if (r2 >= lmax2 || r2 == 0.0) continue;
+                        Py_ssize_t k = (Py_ssize_t)(sqrt(r2) * inv_dl);
+                        if (k >= nbins) continue;
+                        if (sectors > 1) {
+                            double th = atan2(ey, ex);
+                            if (th < 0) th += M_PI;
+                            if (th >= M_PI) th -= M_PI;
+                            Py_ssize_t s = (Py_ssize_t)(th / M_PI * (double)sectors);
+                            if (s >= sectors) s = sectors - 1;
+                            k += s * nbins;
+                        }
+                        os[k] += wa * w[b];
+                        oc[k] += 1.0;
+                    }
+                }
+            }
+        }
+    }
+out:
+    free(start); free(cell); free(order);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&pb); PyBuffer_Release(&wb); PyBuffer_Release(&sb); PyBuffer_Release(&cb);
+    if (err) return PyErr_NoMemory();
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"parse_table", parse_table, METH_VARARGS, "parse_table(data, ncols, out, max_rows) -> (nrows, consumed, bad_line, why)"},
+    {"pair_bins", pair_bins, METH_VARARGS, "pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c)"},
     {NULL, NULL, 0, NULL}};
 
-static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_fastparse", NULL, -1, methods};
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_native", NULL, -1, methods};
 
-PyMODINIT_FUNC PyInit__fastparse(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__native(void) { return PyModule_Create(&module); }

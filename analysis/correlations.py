@@ -1,0 +1,311 @@
+"""Force correlations and distributions (Lois, Lemaitre & Carlson; PHYSICS.md).
+
+Each interaction is one point: its contact point r_k (on grain id1) and its force magnitude F_k
+(normal part by default, total with ``force="total"``). Per frame, with F_bar and var(F) of that
+frame,
+
+    C(l) = sum_{pairs a != b, |r_a - r_b| in the shell at l} (F_a - F_bar)(F_b - F_bar)
+           / (n_pairs in the shell * var(F)),
+
+distances by minimum image in the sheared periodic box. Frames are pooled (numerators and pair
+counts summed over frames). The unnormalised sum of the talk, sum F_a F_b over the shell, is kept
+beside it. xi = int l C dl / int C dl from 0 to the first zero of C (or l_max, never past half
+the smallest box height), and xi_fit from C ~ exp(-l/xi_fit) over the same range. With
+``sectors`` > 0 the same is done per angular sector of the pair direction theta in [0, pi) (from
+the flow direction x), and xi(theta) = (xi/2pi)(1 - a_0 sin[2(theta - theta_0)]) is fitted.
+
+Pair search: the primary cell's points are padded with their periodic images within l_max of the
+cell (shifts of the triclinic box vectors, any tilt); a C cell list with cells of side l_max then
+bins every pair (cost linear in the number of contacts at fixed l_max, exact). Without the C
+kernel, scipy's dual-tree ``count_neighbors`` gives the same sums.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .box import Box
+
+try:  # the C cell-list kernel; the k-d tree path below gives the same sums without it
+    from ._native import pair_bins as _pair_bins
+except ImportError:  # pragma: no cover
+    _pair_bins = None
+
+
+def padded_images(points: np.ndarray, box: Box, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points plus every periodic image within ``reach`` of the primary cell: (positions, source index)."""
+    box = box.lattice_reduced()
+    D = box.dimension
+    h = box.h[:D, :D]
+    hinv = np.linalg.inv(h)
+    origin = np.array([box.xlo, box.ylo, box.zlo][:D])
+    frac = (points - origin) @ hinv.T
+    frac -= np.floor(frac)                      # wrap into the primary cell
+    inside = origin + frac @ h.T
+    heights = np.array(box.heights)
+    eps = reach / heights                        # reach in fractional units, per box vector
+    nx = int(math.ceil(abs(box.xy) / box.lx + abs(box.xz) / box.lx)) + 1
+    ranges = [range(-nx - 1, nx + 2)] + [range(-1, 2)] * (D - 1)
+    pos, src = [inside], [np.arange(len(points))]
+    for shift in itertools.product(*ranges):
+        if not any(shift):
+            continue
+        f = frac + np.array(shift, dtype=float)
+        keep = np.all((f > -eps) & (f < 1 + eps), axis=1)
+        if keep.any():
+            pos.append(origin + f[keep] @ h.T)
+            src.append(np.nonzero(keep)[0])
+    return np.concatenate(pos), np.concatenate(src)
+
+
+def max_range(box: Box) -> float:
+    """The largest l_max allowed: half the smallest distance between opposite faces of the
+    (tilt-reduced) cell."""
+    return 0.5 * min(box.lattice_reduced().heights)
+
+
+def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray):
+    """(weighted sum of w_a w_b, pair count) per distance bin over ordered pairs a != b.
+
+    Exact for edges[-1] <= half the smallest box height (each pair has one image in range).
+    Ordered pairs: every unordered pair is counted twice.
+    """
+    l_max = edges[-1]
+    if l_max > max_range(box) * (1 + 1e-12):
+        raise ValueError(f"l_max = {l_max:g} exceeds half the smallest box height ({max_range(box):g})")
+    pos, src = padded_images(points, box, l_max)
+    dl = edges[1] - edges[0]
+    if _pair_bins is not None and np.allclose(edges, dl * np.arange(len(edges)), rtol=0, atol=1e-12 * l_max):
+        nb = len(edges) - 1
+        s, cnt = np.zeros(nb), np.zeros(nb)
+        _pair_bins(np.ascontiguousarray(pos, dtype=float), len(points), box.dimension,
+                   np.ascontiguousarray(w[src], dtype=float), float(dl), nb, 1, s, cnt)
+        return s, cnt
+    return _pair_sums_tree(points, w, pos, src, edges)
+
+
+def _pair_sums_tree(points, w, pos, src, edges):
+    t_p = cKDTree(pos[: len(points)])
+    t_q = cKDTree(pos)
+    r = np.concatenate([[0.0], edges[1:]])
+    cnt = np.diff(t_p.count_neighbors(t_q, r, cumulative=True).astype(float))
+    wq = w[src]
+    s = np.diff(t_p.count_neighbors(t_q, r, weights=(w, wq), cumulative=True))
+    # bins are (r_k-1, r_k]: the self pairs (distance 0) fall in no bin
+    return s, cnt
+
+
+def pair_sums_brute(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray):
+    """O(N^2) reference with explicit minimum images (for tests)."""
+    n = len(points)
+    s = np.zeros(len(edges) - 1)
+    cnt = np.zeros(len(edges) - 1)
+    for a in range(n):
+        dr = box.minimum_image(points - points[a])
+        d = np.sqrt((dr * dr).sum(axis=1))
+        d[a] = np.inf
+        k = np.searchsorted(edges, d, side="right") - 1
+        ok = (k >= 0) & (k < len(edges) - 1)
+        np.add.at(s, k[ok], w[a] * w[ok])
+        np.add.at(cnt, k[ok], 1.0)
+    return s, cnt
+
+
+def sector_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, sectors: int,
+                chunk: int = 4096):
+    """Like :func:`pair_sums` but binned also by pair direction theta in [0, pi): arrays (sectors, bins)."""
+    l_max = edges[-1]
+    pos, src = padded_images(points, box, l_max)
+    nb = len(edges) - 1
+    dl = edges[1] - edges[0]
+    if _pair_bins is not None and np.allclose(edges, dl * np.arange(len(edges)), rtol=0, atol=1e-12 * l_max):
+        s, cnt = np.zeros(sectors * nb), np.zeros(sectors * nb)
+        _pair_bins(np.ascontiguousarray(pos, dtype=float), len(points), box.dimension,
+                   np.ascontiguousarray(w[src], dtype=float), float(dl), nb, sectors, s, cnt)
+        return s.reshape(sectors, nb), cnt.reshape(sectors, nb)
+    t_q = cKDTree(pos)
+    s = np.zeros(sectors * nb)
+    cnt = np.zeros(sectors * nb)
+    inside = pos[: len(points)]
+    for lo in range(0, len(points), chunk):
+        t_p = cKDTree(inside[lo: lo + chunk])
+        m = t_p.sparse_distance_matrix(t_q, l_max, output_type="ndarray")
+        i = m["i"] + lo
+        j = m["j"]
+        d = m["v"]
+        keep = src[j] != i
+        i, j, d = i[keep], j[keep], d[keep]
+        dv = pos[j] - inside[i]
+        theta = np.mod(np.arctan2(dv[:, 1], dv[:, 0]), np.pi)
+        kb = np.searchsorted(edges, d, side="right") - 1
+        ks = np.minimum((theta / np.pi * sectors).astype(int), sectors - 1)
+        ok = (kb >= 0) & (kb < nb)
+        idx = ks[ok] * nb + kb[ok]
+        s += np.bincount(idx, weights=w[i[ok]] * w[src[j[ok]]], minlength=sectors * nb)
+        cnt += np.bincount(idx, minlength=sectors * nb)
+    return s.reshape(sectors, nb), cnt.reshape(sectors, nb)
+
+
+def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = None,
+                       min_pairs: int = 50) -> dict:
+    """xi = int_0 l C dl / int_0 C dl over the bins (centres l, equal widths) before the first
+    zero of C (midpoint rule; shells with no usable pairs contribute nothing), and xi_fit from a
+    weighted straight line through log C over the same bins.
+
+    Bins with fewer pairs than ``min_pairs`` or than 5 % of the median bin (the nearly empty
+    shells below the closest approach of two contact points) are not used.
+    """
+    l, C = np.asarray(l, float), np.asarray(C, float)
+    dl = l[1] - l[0] if len(l) > 1 else 1.0
+    usable = np.isfinite(C)
+    if pairs is not None:
+        usable &= pairs >= max(min_pairs, 0.05 * np.median(pairs))
+    idx = np.nonzero(usable)[0]
+    nan = {"xi": math.nan, "xi_fit": math.nan, "l_upper": math.nan, "first_zero": None}
+    if len(idx) < 2 or C[idx[0]] <= 0:
+        return nan
+    neg = idx[C[idx] <= 0]
+    first_zero = None
+    if len(neg):
+        k = neg[0]
+        prev = idx[idx < k][-1]
+        first_zero = float(l[prev] + (l[k] - l[prev]) * C[prev] / (C[prev] - C[k]))
+        use = idx[idx < k]
+    else:
+        use = idx
+    xi = float(np.sum(l[use] * C[use]) / np.sum(C[use]))
+    fit = math.nan
+    if len(use) >= 2:
+        slope, _ = np.polyfit(l[use], np.log(C[use]), 1, w=np.sqrt(C[use]))
+        fit = float(-1.0 / slope) if slope < 0 else math.inf
+    return {"xi": xi, "xi_fit": fit, "l_upper": float(l[use[-1]] + 0.5 * dl), "first_zero": first_zero}
+
+
+def fit_anisotropy(theta: np.ndarray, xi_theta: np.ndarray) -> dict:
+    """Fit xi(theta) = (xi/2pi)(1 - a_0 sin[2(theta - theta_0)]) by linear least squares."""
+    ok = np.isfinite(xi_theta)
+    t, y = theta[ok], xi_theta[ok]
+    if len(t) < 3:
+        return {"xi_scale": math.nan, "a0": math.nan, "theta0": math.nan}
+    M = np.column_stack([np.ones_like(t), np.sin(2 * t), np.cos(2 * t)])
+    (c0, c1, c2), *_ = np.linalg.lstsq(M, y, rcond=None)
+    a0 = math.hypot(c1, c2) / c0
+    theta0 = 0.5 * math.atan2(c2, -c1)
+    return {"xi_scale": float(2 * math.pi * c0), "a0": float(a0), "theta0": float(theta0)}
+
+
+@dataclass
+class ForceCorrelation:
+    """Frame-by-frame accumulation of C(l) (and optionally of its angular sectors)."""
+
+    l_max: float = 10.0
+    dl: float = 0.25
+    sectors: int = 0
+    force: str = "normal"          # "normal" or "total"
+    unnormalised: bool = False     # also accumulate the talk's sum of F_a F_b per shell
+    frames: list = field(default_factory=list)
+
+    @property
+    def edges(self) -> np.ndarray:
+        return np.arange(0.0, self.l_max + 0.5 * self.dl, self.dl)
+
+    def frame(self, points: np.ndarray, F: np.ndarray, box: Box) -> None:
+        """Accumulate one frame: contact points (n, D) and force vectors (n, D)."""
+        mag = np.linalg.norm(F, axis=1)
+        var = mag.var()
+        w = (mag - mag.mean()) / math.sqrt(var) if var > 0 else np.zeros_like(mag)
+        s, cnt = pair_sums(points, w, box, self.edges)
+        rec = {"s": s, "cnt": cnt, "V": box.volume}
+        if self.unnormalised:
+            rec["raw"], _ = pair_sums(points, mag, box, self.edges)
+        if self.sectors:
+            rec["ss"], rec["sc"] = sector_sums(points, w, box, self.edges, self.sectors)
+        self.frames.append(rec)
+
+    def curves(self, frames=None) -> dict:
+        frames = self.frames if frames is None else frames
+        s = sum(f["s"] for f in frames)
+        cnt = sum(f["cnt"] for f in frames)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = {"l": 0.5 * (self.edges[1:] + self.edges[:-1]), "C": s / cnt, "pairs": cnt}
+            if self.unnormalised:
+                out["unnormalised"] = sum(f["raw"] for f in frames) / len(frames)
+            if self.sectors:
+                out["sector_pairs"] = sum(f["sc"] for f in frames)
+                out["C_sector"] = sum(f["ss"] for f in frames) / out["sector_pairs"]
+        return out
+
+    def lengths(self, frames=None) -> dict:
+        c = self.curves(frames)
+        res = correlation_length(c["l"], c["C"], c["pairs"])
+        if self.sectors:
+            theta = (np.arange(self.sectors) + 0.5) * np.pi / self.sectors
+            xi_t = np.array([correlation_length(c["l"], row, cnt)["xi"]
+                             for row, cnt in zip(c["C_sector"], c["sector_pairs"])])
+            res["xi_theta"] = xi_t
+            res.update(fit_anisotropy(theta, xi_t))
+        return res
+
+
+@dataclass
+class ForceHistogram:
+    """P(F/<F>) accumulated frame by frame on fixed linear and logarithmic bins.
+
+    Each frame's forces are normalised by that frame's mean. Peak: the highest linear bin lies at
+    F/<F> > 0 (not the first bin) and stands above the first bin by more than 3 combined Poisson
+    errors. Tail: P ~ exp(-x/x_tail) fitted (weighted by counts) for x in [1.5, 4].
+    """
+
+    x_max: float = 5.0
+    linear_bins: int = 40
+    log_bins: int = 40
+    log_min: float = 1e-3
+    log_max: float = 100.0
+
+    def __post_init__(self):
+        self.lin_edges = np.linspace(0, self.x_max, self.linear_bins + 1)
+        self.log_edges = np.logspace(math.log10(self.log_min), math.log10(self.log_max), self.log_bins + 1)
+        self.lin = np.zeros(self.linear_bins)
+        self.log = np.zeros(self.log_bins)
+        self.n = 0
+
+    def add(self, F: np.ndarray) -> None:
+        mag = np.asarray(F, dtype=float)
+        if mag.ndim == 2:
+            mag = np.linalg.norm(mag, axis=1)
+        if len(mag) == 0 or mag.mean() <= 0:
+            return
+        x = mag / mag.mean()
+        self.lin += np.histogram(x, self.lin_edges)[0]
+        self.log += np.histogram(x, self.log_edges)[0]
+        self.n += len(x)
+
+    def result(self) -> dict:
+        n, counts, edges = self.n, self.lin, self.lin_edges
+        width = edges[1] - edges[0]
+        density = counts / (n * width)
+        err = np.sqrt(np.maximum(counts, 1)) / (n * width)
+        k = int(np.argmax(counts))
+        significant = k > 0 and (density[k] - density[0]) > 3 * math.hypot(err[k], err[0])
+        peak = float(0.5 * (edges[k] + edges[k + 1])) if significant else None
+        centres = 0.5 * (edges[1:] + edges[:-1])
+        tail = (centres >= 1.5) & (centres <= 4.0) & (counts > 0)
+        x_tail = math.nan
+        if tail.sum() >= 3:
+            slope, _ = np.polyfit(centres[tail], np.log(density[tail]), 1, w=np.sqrt(counts[tail]))
+            x_tail = float(-1.0 / slope) if slope < 0 else math.inf
+        return {"peak": peak, "has_peak": peak is not None, "tail_decay": x_tail, "n": n,
+                "linear": {"x": centres, "P": density, "P_err": err},
+                "log": {"x": np.sqrt(self.log_edges[1:] * self.log_edges[:-1]),
+                        "P": self.log / (n * np.diff(self.log_edges))}}
+
+
+def force_distribution(F_over_mean: np.ndarray, **kw) -> dict:
+    """P(F/<F>) of one set of magnitudes (see :class:`ForceHistogram`)."""
+    h = ForceHistogram(**kw)
+    h.add(F_over_mean)
+    return h.result()

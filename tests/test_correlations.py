@@ -1,0 +1,193 @@
+"""Force correlations and P(F): brute force, freud, synthetic fields with known answers, real runs."""
+import math
+
+import numpy as np
+import pytest
+
+from shearcell.analysis import correlations as corr
+from shearcell.analysis.box import Box
+from shearcell.analysis.correlations import (ForceCorrelation, correlation_length, fit_anisotropy,
+                                             force_distribution, pair_sums, pair_sums_brute, sector_sums)
+from shearcell.analysis.driver import analyse_rundir
+from shearcell.deck import render
+from shearcell.run import run_deck
+from shearcell.scene import Scene
+
+from conftest import scene_dict
+
+
+def random_points(box, n, rng):
+    D = box.dimension
+    return rng.uniform(0, 1, (n, D)) @ box.h[:D, :D].T + np.array([box.xlo, box.ylo, box.zlo][:D])
+
+
+@pytest.mark.parametrize("xy", [0.0, 3.7, -4.9, 13.0, -21.5])   # |xy| > lx/2 is beyond a flip
+def test_cell_list_and_tree_equal_brute_force_in_a_tilted_box(xy):
+    rng = np.random.default_rng(abs(int(xy * 10)) + 1)
+    box = Box(10.0, 8.0, 1.0, xy, dimension=2, xlo=-3.0, ylo=2.0)
+    p = random_points(box, 250, rng)
+    w = rng.normal(size=len(p))
+    edges = np.linspace(0, 3.5, 15)
+    s_ref, c_ref = pair_sums_brute(p, w, box, edges)
+    s, c = pair_sums(p, w, box, edges)                      # C cell list
+    pos, src = corr.padded_images(p, box, edges[-1])
+    s_t, c_t = corr._pair_sums_tree(p, w, pos, src, edges)  # scipy k-d tree
+    ss, sc = sector_sums(p, w, box, edges, 6)
+    assert np.array_equal(c, c_ref) and np.array_equal(c_t, c_ref) and np.array_equal(sc.sum(0), c_ref)
+    np.testing.assert_allclose(s, s_ref, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(s_t, s_ref, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(ss.sum(0), s_ref, rtol=0, atol=1e-11)
+
+
+def test_three_dimensional_triclinic_box_brute_force():
+    rng = np.random.default_rng(5)
+    box = Box(9.0, 8.0, 7.0, 2.0, 1.0, -1.5, dimension=3)
+    p = random_points(box, 200, rng)
+    w = rng.normal(size=len(p))
+    edges = np.linspace(0, 3.0, 7)
+    s_ref, c_ref = pair_sums_brute(p, w, box, edges)
+    s, c = pair_sums(p, w, box, edges)
+    assert np.array_equal(c, c_ref)
+    np.testing.assert_allclose(s, s_ref, atol=1e-11)
+
+
+def test_range_past_half_the_box_height_is_refused():
+    box = Box(10.0, 8.0, 1.0, 0.0, dimension=2)
+    with pytest.raises(ValueError, match="exceeds half the smallest box height"):
+        pair_sums(np.zeros((2, 2)), np.ones(2), box, np.linspace(0, 4.5, 4))
+
+
+def test_agrees_with_freud_correlation_function():
+    """freud returns the mean of w_a w_b over ordered pairs a != b in each bin; our sum / count
+    is the same estimator. freud works in single precision, so bins whose edges some pair sits
+    within 1e-4 of are skipped and the rest compared to 1e-10 (values are float64 products)."""
+    freud = pytest.importorskip("freud")
+    rng = np.random.default_rng(11)
+    lx, ly, xy = 20.0, 16.0, 5.0
+    box = Box(lx, ly, 1.0, xy, dimension=2, xlo=-lx / 2, ylo=-ly / 2)
+    p = random_points(box, 150, rng)
+    w = rng.normal(size=len(p))
+    nb, r_max = 20, 6.0
+    edges = np.linspace(0, r_max, nb + 1)
+    s, c = pair_sums(p, w, box, edges)
+    fbox = freud.box.Box(Lx=lx, Ly=ly, xy=xy / ly, is2D=True)
+    pts = np.column_stack([p, np.zeros(len(p))]).astype(np.float32)
+    # freud's box is centred on the origin, like ours here
+    cf = freud.density.CorrelationFunction(bins=nb, r_max=r_max)
+    cf.compute(system=(fbox, pts), values=w.astype(np.complex128))
+    ours = s / c
+    # bins with a pair near an edge are compared loosely (single-precision distances)
+    d = []
+    for a in range(len(p)):
+        dr = box.minimum_image(p - p[a])
+        dd = np.hypot(dr[:, 0], dr[:, 1])
+        d.append(dd[(dd > 0) & (dd < r_max)])
+    d = np.concatenate(d)
+    near = np.abs(d[:, None] - edges[None, :]) < 1e-4
+    risky = set(np.nonzero(near.any(axis=0))[0]) | {k - 1 for k in np.nonzero(near.any(axis=0))[0]}
+    safe = [k for k in range(nb) if k not in risky and c[k] > 0]
+    assert len(safe) >= nb - 4
+    np.testing.assert_allclose(cf.correlation.real[safe], ours[safe], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(cf.bin_counts[safe], c[safe])
+
+
+def test_uncorrelated_forces_give_no_correlation():
+    rng = np.random.default_rng(2)
+    box = Box(40.0, 40.0, 1.0, 7.0, dimension=2)
+    fc = ForceCorrelation(l_max=10, dl=0.5)
+    for _ in range(5):
+        p = random_points(box, 1500, rng)
+        F = np.column_stack([rng.exponential(size=1500), np.zeros(1500)])
+        fc.frame(p, F, box)
+    c = fc.curves()
+    # C ~ 0 with noise ~ 1/sqrt(pairs) in every shell
+    assert np.all(np.abs(c["C"][c["pairs"] > 0]) < 5 / np.sqrt(c["pairs"][c["pairs"] > 0]) + 1e-3)
+    assert fc.lengths()["xi"] < 2.0 or math.isnan(fc.lengths()["xi"])
+
+
+def test_exponentially_correlated_field_returns_its_length():
+    """A Gaussian field with covariance exp(-r/lam) (positive definite in 2D) on random points."""
+    rng = np.random.default_rng(7)
+    lam = 1.5
+    box = Box(30.0, 30.0, 1.0, 0.0, dimension=2)
+    fc = ForceCorrelation(l_max=12, dl=0.25)
+    for _ in range(4):
+        p = random_points(box, 1400, rng)
+        dr = p[:, None, :] - p[None, :, :]
+        dr = box.minimum_image(dr.reshape(-1, 2)).reshape(len(p), len(p), 2)
+        cov = np.exp(-np.hypot(dr[..., 0], dr[..., 1]) / lam)
+        L = np.linalg.cholesky(cov + 1e-9 * np.eye(len(p)))
+        field = 5.0 + L @ rng.normal(size=len(p))       # force magnitudes around a mean of 5
+        fc.frame(p, np.column_stack([field, np.zeros_like(field)]), box)
+    res = fc.lengths()
+    assert res["xi_fit"] == pytest.approx(lam, rel=0.2)
+    assert res["xi"] == pytest.approx(lam, rel=0.3)
+
+
+def test_correlation_length_of_a_known_curve_and_first_zero():
+    edges = np.linspace(0, 30, 601)
+    l = 0.5 * (edges[1:] + edges[:-1])
+    r = correlation_length(l, np.exp(-l / 2.0))
+    assert r["xi"] == pytest.approx(2.0, rel=1e-3) and r["xi_fit"] == pytest.approx(2.0, rel=1e-6)
+    r = correlation_length(l, np.exp(-l / 2.0) - 0.05)      # crosses zero at 2 ln 20
+    assert r["first_zero"] == pytest.approx(2 * math.log(20), rel=1e-3)
+    assert r["l_upper"] == pytest.approx(r["first_zero"], abs=0.05)
+    z = 2 * math.log(20)                                      # xi of the truncated curve, exactly
+    num = 4 - 2 * (z + 2) * math.exp(-z / 2) - 0.05 * z ** 2 / 2
+    den = 2 - 2 * math.exp(-z / 2) - 0.05 * z
+    assert r["xi"] == pytest.approx(num / den, rel=0.02)
+
+
+def test_anisotropy_fit_recovers_a0_and_theta0():
+    theta = (np.arange(12) + 0.5) * np.pi / 12
+    xi, a0, t0 = 3.0, 0.21, math.radians(0.75)
+    r = fit_anisotropy(theta, xi / (2 * np.pi) * (1 - a0 * np.sin(2 * (theta - t0))))
+    assert r["a0"] == pytest.approx(a0, rel=1e-10) and r["theta0"] == pytest.approx(t0, abs=1e-10)
+    assert r["xi_scale"] == pytest.approx(xi, rel=1e-10)
+
+
+def test_force_distribution_peak_detector():
+    rng = np.random.default_rng(3)
+    exp = force_distribution(rng.exponential(size=200000))
+    assert not exp["has_peak"] and exp["tail_decay"] == pytest.approx(1.0, rel=0.05)
+    g = rng.gamma(3.0, size=200000)               # mode at 2, mean 3: peak at F/<F> = 2/3
+    got = force_distribution(g)
+    assert got["has_peak"] and got["peak"] == pytest.approx(2 / 3, abs=0.125)
+
+
+@pytest.fixture(scope="module")
+def correlation_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("corr")
+    s = Scene.from_dict(scene_dict(
+        N=400, strain={"compression": 10, "preparation": 0.3, "transient": 0.0, "sampling": 0.3},
+        output={"timeseries_every": 0.01, "grains_every": 0.03, "contacts_every": 0.03},
+        observables=["correlations", "force_distribution"],
+        correlation={"l_max": 4.0, "dl": 0.25, "sectors": 6}))
+    run_deck(render(s), s, out)
+    return out
+
+
+def test_run_with_correlations_reports_xi_and_curves(correlation_run):
+    res = analyse_rundir(correlation_run)
+    res.write(correlation_run)
+    o = res.summary["observables"]
+    assert 0.2 < o["xi"]["value"] < 4 and o["xi"]["se"] > 0
+    assert {"a0", "theta0", "xi_fit"} <= set(o)
+    assert res.summary["force_distribution"]["has_peak"] in (True, False)
+    import pyarrow.parquet as pq
+    c = pq.read_table(correlation_run / "correlation.parquet").to_pydict()
+    assert len(c["l"]) == 16 and max(c["pairs"]) > 0
+    assert len(pq.read_table(correlation_run / "xi_theta.parquet").to_pydict()["theta"]) == 6
+    assert (correlation_run / "force_distribution.parquet").exists()
+
+
+def test_correlation_observable_decides_the_deck():
+    base = scene_dict(observables=["rheology"])
+    with_xi = scene_dict(observables=["correlations"])
+    d0 = render(Scene.from_dict(base)).text
+    d1 = render(Scene.from_dict(with_xi)).text
+    assert "dump            contacts" in d1 and "fx fy fz" not in d1.split("dump            grains")[1].split("\n")[0]
+    assert "dump            contacts" in render(Scene.from_dict(scene_dict(observables=["force_distribution"]))).text
+    assert "dump            contacts" in d0
+    none = render(Scene.from_dict(scene_dict(observables=[]))).text
+    assert "dump " not in none
