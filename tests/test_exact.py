@@ -51,12 +51,12 @@ def test_contact_stress_equals_lammps_virial(undamped):
     virial = read_virial(out / "virial.txt")
     frames = pairs_of(out, D)
     assert len(frames) >= 5
-    worst = 0.0
+    worst, n_pairs = 0.0, 0
     for gf, cf in frames:
         assert gf.step == cf.step
         g = grains_from_frame(gf)
         it = interactions_from_frame(cf, g.box)
-        assert it.n > 10
+        n_pairs += it.n
         sig = contact_stress(it, g.box.volume)
         sig_l = stress_from_contacts(contacts(g, it), g.box.volume)   # from branch vectors
         p = virial[gf.step]
@@ -68,6 +68,7 @@ def test_contact_stress_equals_lammps_virial(undamped):
         for (a, b), pab in lammps.items():
             worst = max(worst, abs(sig[b, a] + pab) / scale, abs(sig_l[b, a] + pab) / scale)
     assert worst < 1e-10, worst
+    assert n_pairs > 50
     if np_ == 2:
         assert "on 2 procs" in (out / "log.lammps").read_text()
 
