@@ -8,11 +8,13 @@
  *   consumed (through the last row's newline), and on the first bad line its 0-based index and a
  *   reason (bad_line is -1 when all is well).
  *
- * Correct rounding: the decimal mantissa (up to 19 digits) is exact in a uint64; m * 10^k (or
- * m / 10^k) for |k| <= 27 is computed in x87 long double (64-bit mantissa, 10^k exact), which
- * rounds once; the conversion to double is then exact unless the 64-bit result sits within one
- * unit of a double halfway point, in which case (and for longer mantissas, larger exponents,
- * inf/nan) the token goes to strtod.
+ * Correct rounding: the decimal mantissa (up to 19 significant digits) is exact in a uint64.
+ * With m < 2^53 and |k| <= 22, m * 10^k in double is exact up to one rounding (Clinger).
+ * Otherwise, for |k| <= 27, m * 10^k is formed in x87 long double (64-bit significand): exactly
+ * rounded once for k >= 0 (10^k exact), within 2 units of the last place for k < 0 (10^-k
+ * rounded); the conversion to double is then correctly rounded unless the long double result
+ * lies within that error of a double halfway point. Such tokens, and longer mantissas, larger
+ * exponents, inf and nan, go to strtod.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -25,14 +27,45 @@ static const long double POW10[28] = {
     1e0L, 1e1L, 1e2L, 1e3L, 1e4L, 1e5L, 1e6L, 1e7L, 1e8L, 1e9L, 1e10L, 1e11L, 1e12L, 1e13L,
     1e14L, 1e15L, 1e16L, 1e17L, 1e18L, 1e19L, 1e20L, 1e21L, 1e22L, 1e23L, 1e24L, 1e25L,
     1e26L, 1e27L};
+/* 10^-k rounded to long double: m * 10^-k is then within 2 units of the last long double place */
+static const long double NPOW10[28] = {
+    1e-0L, 1e-1L, 1e-2L, 1e-3L, 1e-4L, 1e-5L, 1e-6L, 1e-7L, 1e-8L, 1e-9L, 1e-10L, 1e-11L, 1e-12L,
+    1e-13L, 1e-14L, 1e-15L, 1e-16L, 1e-17L, 1e-18L, 1e-19L, 1e-20L, 1e-21L, 1e-22L, 1e-23L,
+    1e-24L, 1e-25L, 1e-26L, 1e-27L};
 
-static int ambiguous(long double v) {
-    /* low 11 bits of the 64-bit significand near the halfway pattern 0x400 */
+static inline int ambiguous(long double v, unsigned window) {
+    /* low 11 bits of the 64-bit significand within `window` of the double halfway pattern 0x400 */
     union { long double ld; struct { uint64_t mant; uint16_t sexp; } p; } u;
     u.ld = v;
     unsigned low = (unsigned)(u.p.mant & 0x7FF);
-    return low >= 0x3FF && low <= 0x401;
+    return low + window >= 0x400 && low <= 0x400 + window;
 }
+
+/* eight ASCII digits at once (little-endian SWAR, as in fast_float and simdjson) */
+static inline int is_eight_digits(uint64_t v) {
+    return (((v & 0xF0F0F0F0F0F0F0F0ULL) | (((v + 0x0606060606060606ULL) & 0xF0F0F0F0F0F0F0F0ULL) >> 4))
+            == 0x3333333333333333ULL);
+}
+static inline uint64_t eight_digits(uint64_t v) {
+    v -= 0x3030303030303030ULL;
+    v = (v * 10) + (v >> 8);
+    return (((v & 0x000000FF000000FFULL) * 0x000F424000000064ULL)
+            + (((v >> 16) & 0x000000FF000000FFULL) * 0x0000271000000001ULL)) >> 32;
+}
+static inline const char *digits(const char *p, const char *end, uint64_t *m) {
+    uint64_t v, acc = *m;
+    while (p + 8 <= end) {
+        memcpy(&v, p, 8);
+        if (!is_eight_digits(v)) break;
+        acc = acc * 100000000ULL + eight_digits(v);
+        p += 8;
+    }
+    while (p < end && (unsigned)(*p - '0') < 10) { acc = acc * 10 + (uint64_t)(*p - '0'); p++; }
+    *m = acc;
+    return p;
+}
+
+static inline int is_space(char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r'; }
 
 /* Parse one token starting at p (not whitespace). Returns pointer after it, or NULL if invalid. */
 static const char *parse_number(const char *p, const char *end, double *out) {
@@ -40,21 +73,25 @@ static const char *parse_number(const char *p, const char *end, double *out) {
     int neg = 0;
     if (p < end && (*p == '-' || *p == '+')) { neg = (*p == '-'); p++; }
     uint64_t m = 0;
-    int digits = 0, dexp = 0, any = 0;
-    while (p < end && (unsigned)(*p - '0') < 10) {
-        if (digits < 19) { m = m * 10 + (uint64_t)(*p - '0'); if (m) digits++; }
-        else dexp++;
-        any = 1; p++;
-    }
+    int dexp = 0;
+    const char *d0 = p;
+    p = digits(p, end, &m);
+    int ndig = (int)(p - d0), any = ndig > 0;
+    if (m == 0) ndig = 0;                       /* leading zeros are not significant */
     if (p < end && *p == '.') {
         p++;
-        while (p < end && (unsigned)(*p - '0') < 10) {
-            if (digits < 19) { m = m * 10 + (uint64_t)(*p - '0'); if (m) digits++; dexp--; }
-            any = 1; p++;
+        if (m == 0) {                           /* 0.000ddd: skip zeros into the exponent */
+            const char *z0 = p;
+            while (p < end && *p == '0') p++;
+            dexp -= (int)(p - z0);
+            any |= p > z0;
         }
+        const char *f0 = p;
+        p = digits(p, end, &m);
+        int nf = (int)(p - f0);
+        ndig += nf; dexp -= nf; any |= nf > 0;
     }
-    int slow = 0;
-    if (!any) slow = 1;  /* inf, nan, or garbage: let strtod decide */
+    int slow = !any || ndig > 19;               /* inf, nan, garbage, or a mantissa past uint64 */
     if (!slow && p < end && (*p == 'e' || *p == 'E')) {
         const char *q = p + 1;
         int eneg = 0, e = 0, edig = 0;
@@ -64,18 +101,26 @@ static const char *parse_number(const char *p, const char *end, double *out) {
         dexp += eneg ? -e : e;
         p = q;
     }
-    if (!slow && p < end && !(*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r')) slow = 1;
-    if (!slow && digits >= 19) slow = 1;  /* mantissa may have been truncated */
+    if (!slow && p < end && !is_space(*p)) slow = 1;
     if (!slow) {
         if (m == 0) { *out = neg ? -0.0 : 0.0; return p; }
-        if (dexp >= -27 && dexp <= 27) {
-            long double v = dexp >= 0 ? (long double)m * POW10[dexp] : (long double)m / POW10[-dexp];
-            if (!ambiguous(v)) { double d = (double)v; *out = neg ? -d : d; return p; }
+        if (m < (1ULL << 53) && dexp >= -22 && dexp <= 22) {
+            /* Clinger's fast path: both operands exact in double, one rounding */
+            double d = dexp >= 0 ? (double)m * (double)POW10[dexp] : (double)m / (double)POW10[-dexp];
+            *out = neg ? -d : d;
+            return p;
+        }
+        if (dexp >= 0 && dexp <= 27) {
+            long double v = (long double)m * POW10[dexp];          /* one rounding */
+            if (!ambiguous(v, 1)) { double d = (double)v; *out = neg ? -d : d; return p; }
+        } else if (dexp < 0 && dexp >= -27) {
+            long double v = (long double)m * NPOW10[-dexp];        /* within 2 units */
+            if (!ambiguous(v, 3)) { double d = (double)v; *out = neg ? -d : d; return p; }
         }
     }
     /* slow path: strtod on a NUL-terminated copy of the token */
     const char *t = start;
-    while (t < end && !(*t == ' ' || *t == '\t' || *t == '\n' || *t == '\r')) t++;
+    while (t < end && !is_space(*t)) t++;
     size_t len = (size_t)(t - start);
     if (len == 0 || len > 400) return NULL;
     char buf[512];

@@ -93,44 +93,45 @@ def expand_paths(spec: str | os.PathLike | Iterable[str | os.PathLike]) -> list[
     return [Path(p) for p in sorted(paths, key=natural)]
 
 
-def _parse_body(buf: memoryview, ncols: int, nrows: int, path: str, first_line: int):
-    """Parse nrows lines from buf; return (array, bytes consumed)."""
-    out = np.empty(nrows * ncols, dtype=float)
+def _parse_into(buf: memoryview, ncols: int, out: np.ndarray, max_rows: int, path: str, first_line: int):
+    """Parse up to max_rows complete lines of buf into out (flat); return (rows, bytes used)."""
     if _parse_table is not None:
-        rows, used, bad, why = _parse_table(buf, ncols, out, nrows)
+        rows, used, bad, why = _parse_table(buf, ncols, out, max_rows)
         if bad >= 0:
             raise DumpFormatError(f"{path}: line {first_line + bad}: {why} "
                                   f"(expected {ncols} numbers a line)")
-        return out.reshape(nrows, ncols), used
-    # NumPy fallback
+        return rows, used
+    # NumPy fallback (no C kernel): the same checks, line by line
     data = bytes(buf)
-    end, pos = 0, 0
-    for _ in range(nrows):
-        end = data.index(b"\n", pos) + 1
-        pos = end
-    lines = data[:end].split(b"\n")[:nrows]
+    lines = data.split(b"\n")[:-1][:max_rows]
     for i, line in enumerate(lines):
         if len(line.split()) != ncols:
             raise DumpFormatError(f"{path}: line {first_line + i}: {len(line.split())} numbers "
                                   f"(expected {ncols} numbers a line)")
+    used = sum(len(line) + 1 for line in lines)
     try:
-        arr = np.array(data[:end].split(), dtype=float)
+        arr = np.array(data[:used].split(), dtype=float)
     except ValueError as exc:
-        raise DumpFormatError(f"{path}: lines {first_line}-{first_line + nrows - 1}: not a number ({exc})") from None
-    return arr.reshape(nrows, ncols), end
+        raise DumpFormatError(f"{path}: lines {first_line}-{first_line + len(lines) - 1}: "
+                              f"not a number ({exc})") from None
+    out[: arr.size] = arr
+    return len(lines), used
 
 
 class _LineStream:
-    """Buffered binary line access over a plain or gzip file, counting lines."""
+    """Buffered binary line access over a plain or gzip file, counting lines.
+
+    One growable bytearray holds the unread data [pos, end); plain files are read straight into
+    it (``readinto``), so a byte is copied once from the page cache and then parsed in place.
+    """
 
     def __init__(self, path: Path):
         self.path = str(path)
-        if self.path.endswith(".gz"):
-            self.fh = gzip.open(self.path, "rb")
-        else:
-            self.fh = open(self.path, "rb")
-        self.buf = b""
+        self.gz = self.path.endswith(".gz")
+        self.fh = gzip.open(self.path, "rb") if self.gz else open(self.path, "rb", buffering=0)
+        self.buf = bytearray(CHUNK)
         self.pos = 0
+        self.end = 0
         self.line = 0  # lines consumed so far
         self.eof = False
 
@@ -138,55 +139,67 @@ class _LineStream:
         self.fh.close()
 
     def _fill(self, need_bytes: int = 0) -> bool:
+        """Read at least one more chunk (about ``need_bytes`` if larger); False at end of file."""
         if self.eof:
             return False
         want = max(need_bytes, CHUNK)
-        parts, got = [], 0
+        if self.pos:  # move the unread part to the front
+            n = self.end - self.pos
+            self.buf[:n] = self.buf[self.pos:self.end]
+            self.pos, self.end = 0, n
+        if len(self.buf) - self.end < want:  # grow with a chunk of slack, so small remainders never ratchet it up
+            self.buf.extend(bytes(self.end + want + CHUNK - len(self.buf)))
+        got = 0
+        view = memoryview(self.buf)
         try:
-            while got < want:  # read1: a gzip stream cut short still yields what came before the cut
-                part = self.fh.read1(want - got)
-                if not part:
-                    break
-                parts.append(part)
-                got += len(part)
+            if self.gz:
+                while got < want:  # read1: a gzip stream cut short still yields what came before the cut
+                    part = self.fh.read1(want - got)
+                    if not part:
+                        break
+                    view[self.end + got:self.end + got + len(part)] = part
+                    got += len(part)
+            else:
+                while got < want:
+                    k = self.fh.readinto(view[self.end + got:self.end + want])
+                    if not k:
+                        break
+                    got += k
         except EOFError:
             pass
         except (zlib.error, gzip.BadGzipFile, OSError) as exc:
             raise DumpFormatError(f"{self.path}: after line {self.line}: corrupted compressed data ({exc})") from None
-        chunk = b"".join(parts)
-        if not chunk:
+        finally:
+            view.release()
+        self.end += got
+        if not got:
             self.eof = True
             return False
-        self.buf = self.buf[self.pos:] + chunk
-        self.pos = 0
         return True
 
     def readline(self) -> bytes | None:
-        """The next line without its newline; None at a clean end of file; b'' never for EOF."""
+        """The next line without its newline; None at a clean end of file."""
         while True:
-            i = self.buf.find(b"\n", self.pos)
+            i = self.buf.find(b"\n", self.pos, self.end)
             if i >= 0:
-                line = self.buf[self.pos:i]
+                line = bytes(self.buf[self.pos:i])
                 self.pos = i + 1
                 self.line += 1
                 return line
             if not self._fill():
-                if self.pos < len(self.buf):  # last line without newline: incomplete
-                    rest = self.buf[self.pos:]
-                    self.pos = len(self.buf)
+                if self.pos < self.end:  # last line without newline: incomplete
+                    rest = bytes(self.buf[self.pos:self.end])
+                    self.pos = self.end
                     raise EOFError(rest)
                 return None
 
-    def body(self, nrows: int) -> memoryview | None:
-        """A view holding at least nrows complete lines, or None if the file ends first."""
-        have = self.buf.count(b"\n", self.pos)
-        while have < nrows:
-            # read about what the missing lines need, judged from the lines already here
-            per_line = (len(self.buf) - self.pos) / max(have, 1)
-            if not self._fill(int((nrows - have) * per_line * 1.05) + 4096):
-                return None
-            have = self.buf.count(b"\n", self.pos)
-        return memoryview(self.buf)[self.pos:]
+    def complete_lines(self) -> memoryview:
+        """A view of the unread data up to its last newline (empty if there is none)."""
+        last = self.buf.rfind(b"\n", self.pos, self.end)
+        return memoryview(self.buf)[self.pos:last + 1] if last >= 0 else memoryview(b"")
+
+    def more(self, rows_left: int, bytes_per_row: float) -> bool:
+        return self._fill(int(rows_left * bytes_per_row * 1.05) + 4096)
 
     def advance(self, nbytes: int, nlines: int) -> None:
         self.pos += nbytes
@@ -287,16 +300,7 @@ class DumpReader:
                         raise DumpFormatError(f"{path}: line {s.line}: frame header lacks TIMESTEP, "
                                               f"{item_count} or BOX BOUNDS")
                     index = _resolve(names, self.columns, self.required, str(path), step)
-                    if n == 0:
-                        data = np.empty((0, len(names)))
-                    else:
-                        view = s.body(n)
-                        if view is None:
-                            raise EOFError(b"")
-                        data, used = _parse_body(view, len(names), n, str(path), s.line + 1)
-                        del view
-                        s.advance(used, n)
-                        self.bytes_read += used
+                    data = self._body(s, n, len(names), path)
                 except EOFError:
                     self._drop(path, step, "the file ends inside this frame")
                     return
@@ -304,6 +308,27 @@ class DumpReader:
                 yield Frame(step, box, {k: data[:, i] for k, i in index.items()}, str(path), self.kind)
         finally:
             s.close()
+
+    def _body(self, s: _LineStream, n: int, ncols: int, path) -> np.ndarray:
+        """Parse the n body lines of a frame, reading more of the file as the parser needs."""
+        out = np.empty((n, ncols), dtype=float)
+        flat = out.reshape(-1)
+        done = 0
+        while done < n:
+            view = s.complete_lines()
+            if len(view):
+                rows, used = _parse_into(view, ncols, flat[done * ncols:], n - done, str(path), s.line + 1)
+                view.release()
+                s.advance(used, rows)
+                self.bytes_read += used
+                done += rows
+                per_row = used / rows if rows else 100.0 * ncols
+            else:
+                view.release()
+                per_row = 100.0 * ncols
+            if done < n and not s.more(n - done, per_row):
+                raise EOFError(b"")
+        return out
 
     @classmethod
     def _int(cls, s: _LineStream, path, what) -> int:

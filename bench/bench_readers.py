@@ -67,13 +67,15 @@ READERS = {
     # name: code run in a fresh interpreter with PATH and KIND bound; prints the frame count
     "shearcell": """
 from shearcell.analysis.readers import DumpReader
+T0 = time.process_time()
 n = 0
 for f in DumpReader(PATH, KIND):
     n += len(f)
-print(n)
 """,
     "pandas": """
 import pandas as pd
+import io
+T0 = time.process_time()
 n = 0
 with open(PATH, 'rb') as fh:
     while True:
@@ -86,25 +88,24 @@ with open(PATH, 'rb') as fh:
         names = fh.readline().split()[2:]
         pos = fh.tell()
         body = b''.join(fh.readline() for _ in range(count))
-        import io
         df = pd.read_csv(io.BytesIO(body), sep=' ', header=None, usecols=range(len(names)),
                          engine='c', float_precision='round_trip')
         n += len(df)
-print(n)
 """,
     "MDAnalysis": """
 import MDAnalysis as mda
+T0 = time.process_time()
 u = mda.Universe(PATH, format='LAMMPSDUMP', lammps_coordinate_convention='unscaled')
 n = 0
 for ts in u.trajectory:
     n += len(ts.positions)
-print(n)
 """,
 }
 
 
 def run_one(reader: str, path: Path, kind: str) -> dict:
-    code = f"PATH = {str(path)!r}; KIND = {kind!r}\n" + READERS[reader]
+    code = (f"import resource, time\nPATH = {str(path)!r}; KIND = {kind!r}\n" + READERS[reader]
+            + "print(n, time.process_time() - T0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -112,9 +113,11 @@ def run_one(reader: str, path: Path, kind: str) -> dict:
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
     size = path.stat().st_size
-    return {"reader": reader, "file": path.name, "MB": size / 1e6, "rows": int(out.stdout.split()[-1]),
-            "cpu_seconds": cpu, "wall_seconds": wall, "MB_per_s_cpu": size / 1e6 / cpu,
-            "peak_rss_MB": after.ru_maxrss / 1024}
+    rows, loop_cpu, rss_kb = out.stdout.split()[-3:]
+    return {"reader": reader, "file": path.name, "MB": size / 1e6, "rows": int(rows),
+            "process_cpu_seconds": cpu, "read_cpu_seconds": float(loop_cpu), "wall_seconds": wall,
+            "MB_per_s_cpu": size / 1e6 / float(loop_cpu), "MB_per_s_process": size / 1e6 / cpu,
+            "peak_rss_MB": int(rss_kb) / 1024}
 
 
 def main() -> None:
@@ -137,7 +140,8 @@ def main() -> None:
         "contacts_text_vs_pandas": by["shearcell", "contacts.txt"]["MB_per_s_cpu"] / by["pandas", "contacts.txt"]["MB_per_s_cpu"],
     }
     record("readers", {"target": "text parsing >= 400 MB/s on one core; binary faster still",
-                       "note": "MB/s = file bytes / CPU seconds of a fresh interpreter (imports included)",
+                       "note": "MB_per_s_cpu = file bytes / CPU seconds of the read loop (after imports); "
+                               "MB_per_s_process includes interpreter start-up and imports; peak RSS of each reader's own process",
                        "results": rows, "ratios": ratios})
 
 

@@ -165,17 +165,19 @@ def test_cli_reports_unreadable_dump_without_traceback(formats, tmp_path):
 def test_streaming_memory_does_not_grow_with_file_length(formats, tmp_path, monkeypatch):
     import shearcell.analysis.readers as readers
     monkeypatch.setattr(readers, "CHUNK", 1 << 16)   # reads much smaller than the files
-    one = (formats / "g.txt").read_bytes()
-    (tmp_path / "short.txt").write_bytes(one * 2)
-    (tmp_path / "long.txt").write_bytes(one * 60)
+    one = (formats / "g.txt").read_bytes()        # 11 frames of about 14 kB
+    (tmp_path / "long.txt").write_bytes(one * 80)
+    (tmp_path / "longer.txt").write_bytes(one * 240)
     peaks = {}
-    for name, count in (("short", 22), ("long", 660)):
+    for name, count in (("long", 880), ("longer", 2640)):
         tracemalloc.start()
         n = sum(1 for _ in DumpReader(tmp_path / f"{name}.txt"))
         peaks[name] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         assert n == count
-    assert peaks["long"] < 1.3 * peaks["short"], peaks
+    # three times the file, the same peak: a few frames and a read buffer, never the file
+    assert peaks["longer"] < 1.1 * peaks["long"], peaks
+    assert peaks["longer"] < 0.1 * (tmp_path / "longer.txt").stat().st_size, peaks
 
 
 @pytest.fixture(scope="module")
@@ -236,3 +238,21 @@ def test_contacts_only_and_grains_only_say_what_they_could_not(sheared_run, tmp_
     full = analyse_rundir(sheared_run).summary
     # the contact-only stress lacks only the kinetic part
     assert c_only["observables"]["P_yy"]["value"] == pytest.approx(full["observables"]["P_yy"]["value"], rel=0.05)
+
+
+@pytest.mark.parametrize("fmt", ["%.17g", "%.16g", "%.15g", "%.6g", "%.3e", "%.20f", "%.0f"])
+def test_native_parser_is_correctly_rounded(fmt):
+    """Every token parses to exactly the double Python's float() gives (the C fast paths fall
+    back to strtod whenever rounding could be ambiguous)."""
+    from shearcell.analysis import readers
+    if readers._parse_table is None:
+        pytest.skip("C kernel not built; the NumPy fallback is exact by construction")
+    rng = np.random.default_rng(abs(hash(fmt)) % 2 ** 32)
+    a = rng.standard_normal(100000) * 10.0 ** rng.integers(-30, 30, 100000)
+    a[::5] = np.round(a[::5])
+    text = ("\n".join(" ".join(fmt % x for x in a[i:i + 4]) for i in range(0, len(a), 4)) + "\n").encode()
+    out = np.empty(len(a))
+    rows, used, bad, why = readers._parse_table(text, 4, out, len(a) // 4)
+    assert (rows, used, bad) == (len(a) // 4, len(text), -1), why
+    ref = np.array([float(t) for t in text.split()])
+    assert np.array_equal(out, ref) and np.array_equal(np.signbit(out), np.signbit(ref))

@@ -1,0 +1,10 @@
+"""Run every benchmark in sequence (each records bench/results/<name>.json)."""
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+for script, args in [("bench_readers.py", []), ("bench_correlations.py", []), ("bench_control.py", []),
+                     ("bench_analysis_cost.py", []), ("bench_analysis_cost.py", ["--correlations"])]:
+    print(f"== {script} {' '.join(args)}", flush=True)
+    subprocess.run([sys.executable, str(HERE / script), *args], check=True)
