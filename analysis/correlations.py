@@ -150,6 +150,51 @@ def sector_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, 
     return s.reshape(sectors, nb), cnt.reshape(sectors, nb)
 
 
+def pair_sums_fft(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray,
+                  spacing: float | None = None):
+    """Grid estimate of :func:`pair_sums` for long ranges: O(M log M) in the number of grid cells.
+
+    Points are assigned to the nearest node of a grid laid on the box's own (sheared) axes, with
+    about ``spacing`` (default dl/2) between nodes; the periodic autocorrelations of the weight and
+    count fields (FFT) are binned by the minimum-image length of each lag vector, and the
+    zero-lag self pairs removed. Distances are then known to within about one grid spacing: use it
+    when l_max spans many d and the exact cell list would be slow; compare with the exact mode.
+    """
+    D = box.dimension
+    b = box.lattice_reduced()
+    h = b.h[:D, :D]
+    dl = edges[1] - edges[0]
+    spacing = spacing or dl / 2
+    if edges[-1] > max_range(box) * (1 + 1e-12):
+        raise ValueError(f"l_max = {edges[-1]:g} exceeds half the smallest box height ({max_range(box):g})")
+    lengths = np.array([b.lx, b.ly, b.lz][:D])
+    n = np.maximum(8, np.ceil(lengths / spacing)).astype(int)
+    origin = np.array([b.xlo, b.ylo, b.zlo][:D])
+    frac = (points - origin) @ np.linalg.inv(h).T
+    idx = np.mod(np.floor(frac * n + 0.5).astype(int), n)
+    flat = np.ravel_multi_index(tuple(idx.T), tuple(n))
+    size = int(np.prod(n))
+    W = np.bincount(flat, weights=w, minlength=size).reshape(n)
+    Ncnt = np.bincount(flat, minlength=size).astype(float).reshape(n)
+    auto_w = np.fft.irfftn(np.abs(np.fft.rfftn(W)) ** 2, s=tuple(n)).ravel()
+    auto_n = np.fft.irfftn(np.abs(np.fft.rfftn(Ncnt)) ** 2, s=tuple(n)).ravel()
+    auto_w[0] -= float(np.dot(w, w))           # self pairs
+    auto_n[0] -= len(points)
+    # lag vectors as fractions in [-1/2, 1/2): for |r| below half the smallest height this is
+    # the minimum image (every fraction of such a vector is below 1/2 in magnitude)
+    grids = np.meshgrid(*[np.fft.fftfreq(k) for k in n], indexing="ij", sparse=True)
+    r2 = 0.0
+    for row in h:
+        comp = sum(row[j] * grids[j] for j in range(D))
+        r2 = r2 + comp * comp
+    r = np.sqrt(r2).ravel()
+    k = np.floor(r / dl).astype(int)
+    ok = k < len(edges) - 1
+    nb = len(edges) - 1
+    return (np.bincount(k[ok], weights=auto_w[ok], minlength=nb)[:nb],
+            np.bincount(k[ok], weights=auto_n[ok], minlength=nb)[:nb])
+
+
 def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = None,
                        min_pairs: int = 50) -> dict:
     """xi = int_0 l C dl / int_0 C dl over the bins (centres l, equal widths) before the first
@@ -207,6 +252,7 @@ class ForceCorrelation:
     sectors: int = 0
     force: str = "normal"          # "normal" or "total"
     unnormalised: bool = False     # also accumulate the talk's sum of F_a F_b per shell
+    mode: str = "exact"            # "exact" (cell list) or "fft" (grid estimate, long ranges)
     frames: list = field(default_factory=list)
 
     @property
@@ -218,10 +264,11 @@ class ForceCorrelation:
         mag = np.linalg.norm(F, axis=1)
         var = mag.var()
         w = (mag - mag.mean()) / math.sqrt(var) if var > 0 else np.zeros_like(mag)
-        s, cnt = pair_sums(points, w, box, self.edges)
+        sums = pair_sums_fft if self.mode == "fft" else pair_sums
+        s, cnt = sums(points, w, box, self.edges)
         rec = {"s": s, "cnt": cnt, "V": box.volume}
         if self.unnormalised:
-            rec["raw"], _ = pair_sums(points, mag, box, self.edges)
+            rec["raw"], _ = sums(points, mag, box, self.edges)
         if self.sectors:
             rec["ss"], rec["sc"] = sector_sums(points, w, box, self.edges, self.sectors)
         self.frames.append(rec)

@@ -19,7 +19,8 @@ from .errors import AnalysisError
 from .correlations import ForceCorrelation, ForceHistogram, max_range
 from .observables import contacts as contacts_of, frame_record, grains_from_frame, interactions_from_frame
 from .readers import DumpReader, FramePairs
-from .summary import Context, summarise
+from .stats import drift, transient_end
+from .summary import Context, choose_blocks, summarise
 from .tables import load_meta, timeseries_row
 from .timeseries import read_timeseries
 
@@ -78,7 +79,8 @@ def _progress(iterable, label: str):
 def analyse(grains=None, contacts=None, *, columns: dict | None = None, density: float | None = None,
             shear_rate: float | None = None, dimension: int | None = None,
             strain_of_step=None, name: str = "dumps", extra: dict | None = None,
-            correlation: dict | None = None, force_distribution: bool = False) -> AnalysisResult:
+            correlation: dict | None = None, force_distribution: bool = False,
+            keep_step=None) -> AnalysisResult:
     """Analyse grain and/or contact dumps (paths, lists or globs); see the module docstring.
 
     ``density`` overrides the grain density found from masses and radii; ``shear_rate`` is the
@@ -100,6 +102,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for gf, cf in _progress(pairs, f"reading {name}"):
+            if keep_step is not None and not keep_step((gf or cf).step):
+                continue
             g = grains_from_frame(gf, density) if gf is not None else None
             box = g.box if g is not None else cf.box
             it = interactions_from_frame(cf, box) if cf is not None else None
@@ -147,7 +151,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if shear_rate is None and "gamma_dot_profile" in table:
         assumed["gamma_dot"] = "shear rate from the fitted velocity profile"
     ctx = Context(D=D, d=d, rho=rho, shear_rate=shear_rate)
-    obs, missing = summarise(table, ctx)
+    blocks = choose_blocks(table)
+    obs, missing = summarise(table, ctx, blocks["n_blocks"])
     dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
     summary = {
         "run": name,
@@ -160,6 +165,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1])},
         "observables": obs,
         "not_computed": missing,
+        "blocks": blocks,
         "cost": {"analysis_cpu_seconds": time.process_time() - t0,
                  "bytes_read": (gr.bytes_read if gr else 0) + (cr.bytes_read if cr else 0)},
     }
@@ -235,6 +241,8 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     g = grains if grains.exists() else None
     c = contacts if contacts.exists() else None
     lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
+    steady = steady_state(read_timeseries(rundir / "timeseries.txt"), lo, hi)
+    lo = steady["window_start_strain"]
     ts = read_timeseries(rundir / "timeseries.txt").window(lo, hi * (1 + 1e-9))
     rate = ts.true_shear_rate()
     ts_means = timeseries_row(rundir)
@@ -245,7 +253,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
         summary = {"run": meta["name"], "scene": meta["scene"], "source": "time series only",
                    "frames": {"read": 0, "dropped": 0}, "window": {"strain_first": lo, "strain_last": hi,
                                                                   "sampled_strain": hi - lo},
-                   "observables": obs, "assumed": {},
+                   "observables": obs, "assumed": {}, "steady_state": steady,
                    "not_computed": {"all contact and grain observables": "the scene asked for no dumps"},
                    "cost": {"analysis_cpu_seconds": 0.0, "run_cpu_seconds": meta["cpu_seconds"]}}
         return AnalysisResult(summary, {"strain": ts["strain"], "P_yy": ts["Pyy"], "mu": ts["mu"]})
@@ -255,14 +263,49 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                   strain_of_step=lambda s: (s - step0) * dt * gdot, name=meta["name"],
                   correlation=dict(meta["scene"].get("correlation", {})) if "correlations" in wanted else None,
                   force_distribution="force_distribution" in wanted,
+                  keep_step=lambda s: (s - step0) * dt * gdot >= lo - 1e-9,
                   extra={"scene": meta["scene"], "engine_version": meta["engine_version"],
                          "deck_sha256": meta["deck_sha256"]})
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"
+    res.summary["steady_state"] = steady
     res.summary["timeseries"] = ts_means
     res.summary["cost"]["run_cpu_seconds"] = meta["cpu_seconds"]
     res.summary["cost"]["analysis_fraction_of_run"] = (
         res.summary["cost"]["analysis_cpu_seconds"] / meta["cpu_seconds"] if meta["cpu_seconds"] else None)
     return res
+
+
+STEADY_SERIES = ("Pyy", "mu", "phi", "T")
+
+
+def steady_state(ts, scene_start: float, end: float) -> dict:
+    """Where the steady window starts, and whether the run has one.
+
+    The transient end is the latest MSER truncation (:func:`stats.transient_end`) of the P_yy,
+    mu, phi and T series from the start of shear; the window starts there or at the scene's
+    sampling start, whichever is later. The run is steady unless one of those series drifts over
+    the window (:func:`stats.drift`: a linear change beyond 4 standard errors and 2 %).
+    """
+    whole = ts.window(0.0, end * (1 + 1e-9))
+    s = whole["strain"]
+    detected = 0.0
+    for k in STEADY_SERIES:
+        if k in whole.columns and len(s) >= 8:
+            detected = max(detected, float(s[transient_end(whole[k])]))
+    start = max(scene_start, detected)
+    if start >= end:
+        start = scene_start
+    win = ts.window(start, end * (1 + 1e-9))
+    drifts = {}
+    for k in STEADY_SERIES:
+        if k in win.columns:
+            d = drift(win["strain"], win[k])
+            drifts[k] = {"change_over_window": d.change, "se_of_mean": d.se_mean, "drifting": d.drifting}
+    bad = [k for k, d in drifts.items() if d["drifting"]]
+    verdict = "steady" if not bad else "no steady state: drift in " + ", ".join(bad)
+    return {"verdict": verdict, "steady": not bad, "window_start_strain": start,
+            "scene_window_start_strain": scene_start, "detected_transient_end_strain": detected,
+            "window_end_strain": end, "drift": drifts}
 
 
 def parse_columns(spec: str | None) -> dict[str, str]:

@@ -49,6 +49,10 @@ def run_row(rundir: str | Path) -> dict:
     for k, v in s["observables"].items():
         row[k] = v["value"]
         row[k + "_se"] = v.get("se")
+    st = s.get("steady_state", {})
+    row["steady"] = st.get("steady", True)
+    row["steady_verdict"] = st.get("verdict", "not assessed")
+    row["window_start_strain"] = st.get("window_start_strain", math.nan)
     row["frames"] = s["frames"]["read"]
     row["frames_dropped"] = s["frames"]["dropped"]
     row["sampled_strain"] = s["window"].get("sampled_strain")
@@ -74,8 +78,9 @@ def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple
                 rel = math.hypot(_rel(r, "xi"), _rel(ref, "xi")) if r is not ref else 0.0
                 r["xi_over_xi_el"], r["xi_over_xi_el_se"] = ratio, abs(ratio) * rel
                 r["xi_el_reference"] = reference
-    f = np.array([r.get("f", math.nan) for r in rows], dtype=float)
-    A = np.array([r.get("A", math.nan) for r in rows], dtype=float)
+    # runs without a steady state give no means to fits
+    f = np.array([r.get("f", math.nan) if r["steady"] else math.nan for r in rows], dtype=float)
+    A = np.array([r.get("A", math.nan) if r["steady"] else math.nan for r in rows], dtype=float)
     fit = linear_fit(A, f)
     for r in rows:
         r["f0_sweep"], r["f0_sweep_se"] = fit["intercept"], fit["intercept_se"]

@@ -1,26 +1,148 @@
-"""Statistics: means with standard errors that respect time correlation.
+"""Statistics: standard errors that respect time correlation, steady-state detection, bootstrap.
 
-``block_mean`` splits a series (ordered in strain) into ``n_blocks`` contiguous blocks and returns
-the mean and the standard error of the block means (ddof = 1). Blocks must be longer than the
-correlation time for the error to be honest; a later issue chooses the block length automatically.
+- :func:`blocking` — Flyvbjerg-Petersen reblocking: the series is repeatedly halved by averaging
+  neighbouring pairs; the standard error at each level is sqrt(var/(n-1)). The optimal level is
+  the smallest block size B with B^3 > 2 n (SE_k/SE_0)^4 (Lee, Kent, Needs and Rios' criterion,
+  as in pyblock), which lies on the plateau once blocks outlast the correlation time. The
+  effective number of independent samples is n_eff = var / SE^2.
+- :func:`block_mean` — mean and standard error with that automatic block length.
+- :func:`transient_end` — MSER (marginal standard error rule): the truncation d (at most half the
+  series) minimising var(x[d:]) / (n - d); the steady window starts after it.
+- :func:`drift` — the slope of a straight line through the retained window and the change it
+  implies over the window, compared with the blocked standard error of the mean.
+- :func:`block_bootstrap` — errors of derived quantities by resampling contiguous blocks.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 
-def block_mean(x, n_blocks: int = 10) -> tuple[float, float, int]:
-    """(mean, standard error, number of blocks used) of a series; the error is NaN below 2 blocks."""
+@dataclass
+class Blocking:
+    mean: float
+    se: float
+    block_size: int        # samples per block at the chosen level
+    n_blocks: int
+    n_eff: float           # effective number of independent samples
+    plateau: bool          # False: no level satisfied the criterion (the error is a lower bound)
+    levels: list           # (block size, n blocks, SE, error of SE) per level
+
+
+def blocking(x) -> Blocking:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    n = len(x)
+    if n < 2:
+        return Blocking(float(x.mean()) if n else math.nan, math.nan, 1, n, float(n), False, [])
+    mean = float(x.mean())
+    levels = []
+    y = x.copy()
+    B = 1
+    while len(y) >= 2:
+        m = len(y)
+        se = float(np.sqrt(y.var(ddof=1) / m))
+        levels.append((B, m, se, se / math.sqrt(2 * (m - 1))))
+        if m < 4:
+            break
+        y = 0.5 * (y[: m // 2 * 2: 2] + y[1: m // 2 * 2: 2])
+        B *= 2
+    se0 = levels[0][2]
+    chosen = None
+    for B_k, m_k, se_k, _ in levels:
+        if se0 == 0:
+            chosen = levels[0]
+            break
+        if B_k ** 3 > 2 * n * (se_k / se0) ** 4:
+            chosen = (B_k, m_k, se_k, _)
+            break
+    plateau = chosen is not None
+    if chosen is None:  # correlation time comparable to the series: take the last reliable level
+        usable = [lv for lv in levels if lv[1] >= 4] or levels
+        chosen = max(usable, key=lambda lv: lv[2])
+    B_k, m_k, se_k, _ = chosen
+    var = float(x.var(ddof=1))
+    n_eff = var / se_k ** 2 if se_k > 0 else float(n)
+    return Blocking(mean, se_k, B_k, m_k, min(n_eff, float(n)), plateau, levels)
+
+
+def block_mean(x, n_blocks: int | None = None) -> tuple[float, float, int]:
+    """(mean, standard error, number of blocks): automatic (reblocking) unless n_blocks is given."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     n = len(x)
     if n == 0:
         return math.nan, math.nan, 0
+    if n_blocks is None:
+        b = blocking(x)
+        return b.mean, b.se, b.n_blocks
     nb = min(n_blocks, n)
     if nb < 2:
         return float(x.mean()), math.nan, nb
     size = n // nb
     blocks = x[: nb * size].reshape(nb, size).mean(axis=1)
     return float(x.mean()), float(blocks.std(ddof=1) / math.sqrt(nb)), nb
+
+
+def n_blocks_for(x, minimum: int = 4, maximum: int = 64) -> int:
+    """Number of equal blocks to use for pooled statistics of a series: n / optimal block size."""
+    b = blocking(x)
+    n = int(np.isfinite(np.asarray(x, dtype=float)).sum())
+    return int(min(max(n // max(b.block_size, 1), minimum), maximum, n))
+
+
+def transient_end(x) -> int:
+    """MSER truncation index: samples before it belong to the transient."""
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    if n < 8:
+        return 0
+    # cumulative sums from the end give var(x[d:]) for all d in O(n)
+    rev = x[::-1]
+    c1 = np.cumsum(rev)[::-1]
+    c2 = np.cumsum(rev * rev)[::-1]
+    m = np.arange(n, 0, -1, dtype=float)
+    var = c2 / m - (c1 / m) ** 2
+    score = var / m
+    half = n // 2
+    return int(np.argmin(score[: half + 1]))
+
+
+@dataclass
+class Drift:
+    slope: float           # per unit of the abscissa
+    change: float          # slope * window length
+    se_mean: float
+    drifting: bool
+
+
+def drift(t, x, sigmas: float = 4.0, relative: float = 0.02) -> Drift:
+    """A straight line through (t, x): drifting when its change over the window exceeds both
+    ``sigmas`` blocked standard errors of the mean and ``relative`` of |mean|."""
+    t, x = np.asarray(t, float), np.asarray(x, float)
+    ok = np.isfinite(t) & np.isfinite(x)
+    t, x = t[ok], x[ok]
+    if len(x) < 8:
+        return Drift(math.nan, math.nan, math.nan, False)
+    slope = float(np.polyfit(t, x, 1)[0])
+    change = slope * float(t[-1] - t[0])
+    se = blocking(x).se
+    drifting = abs(change) > sigmas * se and abs(change) > relative * abs(float(np.mean(x)))
+    return Drift(slope, change, se, bool(drifting))
+
+
+def block_bootstrap(n: int, statistic, n_blocks: int, samples: int = 200, seed: int = 0) -> float:
+    """Standard deviation of ``statistic(indices)`` over resamplings of ``n_blocks`` contiguous
+    blocks of range(n) with replacement (the bootstrap standard error)."""
+    rng = np.random.default_rng(seed)
+    edges = np.linspace(0, n, n_blocks + 1).round().astype(int)
+    blocks = [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+    vals = []
+    for _ in range(samples):
+        pick = rng.integers(0, len(blocks), len(blocks))
+        vals.append(statistic(np.concatenate([blocks[k] for k in pick])))
+    vals = np.asarray(vals, dtype=float)
+    vals = vals[np.isfinite(vals)]
+    return float(vals.std(ddof=1)) if len(vals) > 1 else math.nan

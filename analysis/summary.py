@@ -4,7 +4,10 @@ Input: the per-frame table (dict of equal-length arrays) of :func:`observables.f
 Every window observable is a function of the table; pooled ones (C, dF_y, dl_x, da, ...) use
 column sums, so "over all contacts and all frames" is exact. The standard error comes from
 blocks of consecutive frames (equal strain blocks for equally spaced frames): the observable is
-evaluated on each block and SE = std(block values, ddof=1)/sqrt(n_blocks). f_0 is the intercept
+evaluated on each block and SE = std(block values, ddof=1)/sqrt(n_blocks). The number of blocks
+is chosen once per run by Flyvbjerg-Petersen reblocking of the per-frame P, tau, P_yy, phi and
+Z series (:func:`stats.n_blocks_for`; the smallest count wins, so the blocks outlast the longest
+correlation time among them). f_0 is the intercept
 of the least-squares line of per-frame f against per-frame A (its SE from the fit covariance);
 mu^s = beta f_0 and mu^i = beta A carry first-order propagated errors.
 
@@ -19,7 +22,11 @@ from typing import Callable
 
 import numpy as np
 
-N_BLOCKS = 10
+from .stats import blocking, n_blocks_for
+
+N_BLOCKS = 10  # used only where a caller fixes the block count
+
+KEY_SERIES = ("P", "tau", "P_yy", "phi", "Z", "T")
 
 
 @dataclass
@@ -182,9 +189,21 @@ def _product(a: dict, b: dict) -> dict:
     return {"value": v, "se": se}
 
 
-def summarise(t: dict, ctx: Context) -> tuple[dict, dict]:
+def choose_blocks(t: dict) -> dict:
+    """Block count for the run and the reblocking facts behind it."""
+    n = len(next(iter(t.values())))
+    per = {k: n_blocks_for(t[k]) for k in KEY_SERIES if k in t and n >= 8}
+    nb = min(per.values()) if per else min(N_BLOCKS, n)
+    n_eff = {k: blocking(t[k]).n_eff for k in per}
+    return {"n_blocks": int(nb), "frames_per_block": n / nb if nb else math.nan,
+            "blocks_by_series": per, "n_eff": n_eff}
+
+
+def summarise(t: dict, ctx: Context, n_blocks: int | None = None) -> tuple[dict, dict]:
     """(window observables, {observable: reason}) for every observable the columns allow."""
     results, missing = {}, {}
+    if n_blocks is None:
+        n_blocks = choose_blocks(t)["n_blocks"]
     for name, (needs, fn) in OBSERVABLES.items():
         absent = [k for k in needs if k not in t]
         if name in ("I", "a_i", "A") and ctx.rho is None:
@@ -192,13 +211,13 @@ def summarise(t: dict, ctx: Context) -> tuple[dict, dict]:
         if absent:
             missing[name] = "needs " + ", ".join(absent)
             continue
-        results[name] = estimate(t, fn, ctx)
+        results[name] = estimate(t, fn, ctx, n_blocks)
     derived = per_frame_derived(t, ctx)
     if "f_frame" in derived and "A_frame" in derived:
         fit = linear_fit(derived["A_frame"], derived["f_frame"])
         results["f0"] = {"value": fit["intercept"], "se": fit["intercept_se"], "method": "snapshot fit"}
         results["f0_slope"] = {"value": fit["slope"], "se": fit["slope_se"]}
-        results["f_minus_A"] = estimate(t, lambda tt, c: _f(tt, c) - _A(tt, c), ctx)
+        results["f_minus_A"] = estimate(t, lambda tt, c: _f(tt, c) - _A(tt, c), ctx, n_blocks)
         beta = results["beta"]
         results["mu_s"] = _product(beta, results["f0"])
         results["mu_i"] = _product(beta, results["A"])

@@ -191,3 +191,27 @@ def test_correlation_observable_decides_the_deck():
     assert "dump            contacts" in d0
     none = render(Scene.from_dict(scene_dict(observables=[]))).text
     assert "dump " not in none
+
+
+def test_fft_mode_estimates_the_exact_correlation():
+    """The grid (FFT) estimate agrees with the exact cell list to within its grid resolution."""
+    rng = np.random.default_rng(9)
+    lam = 2.0
+    box = Box(40.0, 32.0, 1.0, 6.0, dimension=2)
+    p = random_points(box, 1600, rng)
+    dr = box.minimum_image((p[:, None, :] - p[None, :, :]).reshape(-1, 2)).reshape(len(p), len(p), 2)
+    cov = np.exp(-np.hypot(dr[..., 0], dr[..., 1]) / lam)
+    field = 3.0 + np.linalg.cholesky(cov + 1e-9 * np.eye(len(p))) @ rng.normal(size=len(p))
+    F = np.column_stack([field, np.zeros_like(field)])
+    exact = ForceCorrelation(l_max=12, dl=0.5)
+    fft = ForceCorrelation(l_max=12, dl=0.5, mode="fft")
+    exact.frame(p, F, box)
+    fft.frame(p, F, box)
+    ce, cf = exact.curves(), fft.curves()
+    # grid snapping moves pairs between neighbouring shells, not in or out of range:
+    # cumulative pair counts agree within a few per cent beyond the first shells
+    far = ce["l"] > 3
+    np.testing.assert_allclose(np.cumsum(cf["pairs"])[far], np.cumsum(ce["pairs"])[far], rtol=0.03)
+    assert fft.lengths()["xi"] == pytest.approx(exact.lengths()["xi"], rel=0.1)
+    with pytest.raises(ValueError, match="exceeds half the smallest box height"):
+        corr.pair_sums_fft(p, field, box, np.linspace(0, 20, 5))

@@ -50,7 +50,7 @@ def test_deck_contains_what_the_scene_needs(D, protocol, frictional):
     assert has(text, r"^pair_style gran/hooke \$") == (not frictional)
     # pressure controller only under the pressure protocol
     assert has(text, r"^fix barostat all nph/sphere y ") == (protocol == "pressure")
-    assert has(text, r"^fix_modify barostat temp T_flow$") == (protocol == "pressure")
+    assert has(text, r"^fix barostat all nph/sphere y .* mtk no$") == (protocol == "pressure")
     assert has(text, r"xy variable v_xy_displacement v_xy_rate remap v flip yes") == (protocol == "pressure")
     assert has(text, r"^fix shear all deform 1 xy erate \$\{gamma_dot\} remap v flip yes$") == (protocol == "volume")
     assert has(text, r"^fix guard_height_high ") == (protocol == "pressure")

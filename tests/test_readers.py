@@ -193,7 +193,8 @@ def sheared_run(tmp_path_factory):
 
 def test_reanalysis_with_renamed_reordered_columns_gives_the_same_summary(sheared_run, tmp_path):
     out = sheared_run
-    original = analyse_rundir(out).summary
+    rate = analyse_rundir(out).summary["shear_rate"]
+    original = analyse(out / "grains.bin", out / "contacts.txt", shear_rate=rate).summary
     # rewrite both dumps: columns in another order, under other names, as text
     from dumpwriter import frame_text
     rename_g = {"x": "xu_custom", "vx": "c_vel[1]", "fx": "f_total[1]", "radius": "r"}
