@@ -176,8 +176,9 @@ def pair_sums_fft(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray
     size = int(np.prod(n))
     W = np.bincount(flat, weights=w, minlength=size).reshape(n)
     Ncnt = np.bincount(flat, minlength=size).astype(float).reshape(n)
-    auto_w = np.fft.irfftn(np.abs(np.fft.rfftn(W)) ** 2, s=tuple(n)).ravel()
-    auto_n = np.fft.irfftn(np.abs(np.fft.rfftn(Ncnt)) ** 2, s=tuple(n)).ravel()
+    axes = tuple(range(D))
+    auto_w = np.fft.irfftn(np.abs(np.fft.rfftn(W)) ** 2, s=tuple(n), axes=axes).ravel()
+    auto_n = np.fft.irfftn(np.abs(np.fft.rfftn(Ncnt)) ** 2, s=tuple(n), axes=axes).ravel()
     auto_w[0] -= float(np.dot(w, w))           # self pairs
     auto_n[0] -= len(points)
     # lag vectors as fractions in [-1/2, 1/2): for |r| below half the smallest height this is

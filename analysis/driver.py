@@ -18,7 +18,7 @@ import numpy as np
 from .errors import AnalysisError
 from .correlations import ForceCorrelation, ForceHistogram, max_range
 from .observables import contacts as contacts_of, frame_record, grains_from_frame, interactions_from_frame
-from .readers import DumpReader, FramePairs
+from .readers import DumpReader, FramePairs, TruncatedDumpWarning
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, summarise
 from .tables import load_meta, timeseries_row
@@ -128,8 +128,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                     corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
             rec.update(frame_record(g, it, c))
             rows.append(rec)
-    for w in caught:
-        print(f"shearcell: warning: {w.message}", file=sys.stderr)
+    for w in caught:   # the reader's truncation warnings reach the user; numeric noise does not
+        if issubclass(w.category, TruncatedDumpWarning):
+            print(f"shearcell: warning: {w.message}", file=sys.stderr)
     if not rows:
         raise AnalysisError(f"{name}: no frames to analyse"
                             + (" (no grain and contact frames share a timestep)" if gr and cr else ""))
@@ -152,7 +153,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         assumed["gamma_dot"] = "shear rate from the fitted velocity profile"
     ctx = Context(D=D, d=d, rho=rho, shear_rate=shear_rate)
     blocks = choose_blocks(table)
-    obs, missing = summarise(table, ctx, blocks["n_blocks"])
+    obs, missing = summarise(table, ctx)
     dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
     summary = {
         "run": name,
@@ -174,7 +175,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         spacing = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
         summary["window"].update(strain_first=float(s[0]), strain_last=float(s[-1]),
                                  sampled_strain=float(s[-1] - s[0] + spacing))
-    curves = {}
+    curves = {"error_vs_strain": _error_vs_strain(table, ctx, corr)}
     if corr is not None and corr.frames:
         _correlation_results(corr, summary, curves)
     elif correlation is not None:
@@ -190,6 +191,41 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if extra:
         summary.update(extra)
     return AnalysisResult(summary, table, curves)
+
+
+MAIN_OBSERVABLES = ("mu", "P_yy", "phi", "Z", "C", "beta", "A", "f")
+PREFIXES = (1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0)
+
+
+def _error_vs_strain(table: dict, ctx: Context, corr: ForceCorrelation | None) -> dict:
+    """Standard error of the main observables using only the first fraction q of the window.
+
+    Columns: fraction, frames, and <observable> / <observable>_se for each main observable (and
+    xi). The caller converts frames to sampled strain and CPU seconds.
+    """
+    n = len(table["step"])
+    out: dict = {"fraction": [], "frames": []}
+    for q in PREFIXES:
+        k = int(round(q * n))
+        if k < 8:
+            continue
+        sub = {key: v[:k] for key, v in table.items()}
+        obs, _ = summarise(sub, ctx)
+        out["fraction"].append(q)
+        out["frames"].append(k)
+        for name in MAIN_OBSERVABLES:
+            if name in obs:
+                out.setdefault(name, []).append(obs[name]["value"])
+                out.setdefault(name + "_se", []).append(obs[name]["se"])
+        if corr is not None and len(corr.frames) == n:
+            nb = choose_blocks(sub)["n_blocks"]
+            edges = np.linspace(0, k, nb + 1).round().astype(int)
+            vals = [corr.lengths(corr.frames[a:b])["xi"] for a, b in zip(edges[:-1], edges[1:]) if b > a]
+            vals = np.array(vals, dtype=float)
+            vals = vals[np.isfinite(vals)]
+            out.setdefault("xi", []).append(corr.lengths(corr.frames[:k])["xi"])
+            out.setdefault("xi_se", []).append(float(vals.std(ddof=1) / math.sqrt(len(vals))) if len(vals) > 1 else math.nan)
+    return {key: np.asarray(v, dtype=float) for key, v in out.items()}
 
 
 def _correlation_results(corr: ForceCorrelation, summary: dict, curves: dict, n_blocks: int = 10) -> None:
@@ -266,6 +302,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                   keep_step=lambda s: (s - step0) * dt * gdot >= lo - 1e-9,
                   extra={"scene": meta["scene"], "engine_version": meta["engine_version"],
                          "deck_sha256": meta["deck_sha256"]})
+    _cost_columns(res, meta, lo)
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"
     res.summary["steady_state"] = steady
     res.summary["timeseries"] = ts_means
@@ -273,6 +310,28 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     res.summary["cost"]["analysis_fraction_of_run"] = (
         res.summary["cost"]["analysis_cpu_seconds"] / meta["cpu_seconds"] if meta["cpu_seconds"] else None)
     return res
+
+
+def _cost_columns(res: AnalysisResult, meta: dict, window_start: float) -> None:
+    """Sampled strain and CPU seconds for each prefix of error_vs_strain.
+
+    CPU seconds to reach the end of a prefix = the run's CPU seconds times the fraction of its
+    steps done by then (compression and the unsampled strain included): the cost a user pays.
+    """
+    ev = res.curves.get("error_vs_strain")
+    if not ev or "strain" not in res.table or not len(ev.get("frames", [])):
+        return
+    dv = meta["derived"]
+    s = res.table["strain"]
+    spacing = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
+    end_strain = s[ev["frames"].astype(int) - 1] + spacing
+    ev["sampled_strain"] = end_strain - window_start
+    total_steps = dv["steps_compress"] + dv["steps_prep"] + dv["steps_transient"] + dv["steps_sample"]
+    steps_at = dv["steps_compress"] + end_strain / (dv["gamma_dot"] * dv["dt"])
+    ev["cpu_seconds"] = meta["cpu_seconds"] * np.minimum(steps_at / total_steps, 1.0)
+    res.summary["cost"]["cpu_seconds_per_strain"] = meta["cpu_seconds"] / (total_steps * dv["gamma_dot"] * dv["dt"])
+    res.summary["cost"]["cpu_seconds_fixed"] = meta["cpu_seconds"] * (
+        dv["steps_compress"] + window_start / (dv["gamma_dot"] * dv["dt"])) / total_steps
 
 
 STEADY_SERIES = ("Pyy", "mu", "phi", "T")

@@ -71,7 +71,9 @@ def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple
         if ref is None:
             raise AnalysisError(f"reference run {reference!r} is not among the gathered runs")
         if not math.isfinite(ref.get("xi", math.nan)):
-            raise AnalysisError(f"reference run {reference!r} has no xi (ask for the 'correlations' observable)")
+            raise AnalysisError(f"reference run {reference!r} has no finite xi: it needs the 'correlations' "
+                                "observable and enough contact pairs within l_max (a dilute reference "
+                                "state needs more grains or frames)")
         for r in rows:
             if math.isfinite(r.get("xi", math.nan)):
                 ratio = r["xi"] / ref["xi"]

@@ -9,7 +9,8 @@
 - :func:`transient_end` — MSER (marginal standard error rule): the truncation d (at most half the
   series) minimising var(x[d:]) / (n - d); the steady window starts after it.
 - :func:`drift` — the slope of a straight line through the retained window and the change it
-  implies over the window, compared with the blocked standard error of the mean.
+  implies over the window, compared with that change's standard error (sqrt(12) times the
+  blocked standard error of the mean).
 - :func:`block_bootstrap` — errors of derived quantities by resampling contiguous blocks.
 """
 from __future__ import annotations
@@ -120,16 +121,22 @@ class Drift:
 
 def drift(t, x, sigmas: float = 4.0, relative: float = 0.02) -> Drift:
     """A straight line through (t, x): drifting when its change over the window exceeds both
-    ``sigmas`` blocked standard errors of the mean and ``relative`` of |mean|."""
+    ``sigmas`` standard errors of that change and ``relative`` of |mean|.
+
+    For evenly spread samples the change L * slope has sqrt(12) times the standard error of the
+    mean; that error is the blocked one of the residuals about the line, so it carries the time
+    correlation of the noise and not the trend.
+    """
     t, x = np.asarray(t, float), np.asarray(x, float)
     ok = np.isfinite(t) & np.isfinite(x)
     t, x = t[ok], x[ok]
     if len(x) < 8:
         return Drift(math.nan, math.nan, math.nan, False)
-    slope = float(np.polyfit(t, x, 1)[0])
+    slope, icpt = np.polyfit(t, x, 1)
+    slope = float(slope)
     change = slope * float(t[-1] - t[0])
-    se = blocking(x).se
-    drifting = abs(change) > sigmas * se and abs(change) > relative * abs(float(np.mean(x)))
+    se = blocking(x - (icpt + slope * t)).se   # the residuals' correlated noise, not the trend
+    drifting = abs(change) > sigmas * math.sqrt(12.0) * se and abs(change) > relative * abs(float(np.mean(x)))
     return Drift(slope, change, se, bool(drifting))
 
 

@@ -4,10 +4,11 @@ Input: the per-frame table (dict of equal-length arrays) of :func:`observables.f
 Every window observable is a function of the table; pooled ones (C, dF_y, dl_x, da, ...) use
 column sums, so "over all contacts and all frames" is exact. The standard error comes from
 blocks of consecutive frames (equal strain blocks for equally spaced frames): the observable is
-evaluated on each block and SE = std(block values, ddof=1)/sqrt(n_blocks). The number of blocks
-is chosen once per run by Flyvbjerg-Petersen reblocking of the per-frame P, tau, P_yy, phi and
-Z series (:func:`stats.n_blocks_for`; the smallest count wins, so the blocks outlast the longest
-correlation time among them). f_0 is the intercept
+evaluated on each block and SE = std(block values, ddof=1)/sqrt(n_blocks). Each observable's
+number of blocks comes from Flyvbjerg-Petersen reblocking of its own per-frame series (the
+observable evaluated on single frames; :func:`stats.n_blocks_for`), so its blocks outlast its
+correlation time; the effective number of independent samples is reported per series in
+``blocks``. f_0 is the intercept
 of the least-squares line of per-frame f against per-frame A (its SE from the fit covariance);
 mu^s = beta f_0 and mu^i = beta A carry first-order propagated errors.
 
@@ -48,6 +49,8 @@ def _mean(t, k):
 def pooled(t: dict, prefix: str) -> dict:
     """Means, fluctuations and Pearson correlation of (a, b) pooled over contacts and frames."""
     n = _sum(t, "n_m")
+    if n == 0:
+        return {k: math.nan for k in ("mean_a", "mean_b", "d_a", "d_b", "C", "mean_ab")}
     ma, mb = _sum(t, f"s_{prefix}a") / n, _sum(t, f"s_{prefix}b") / n
     va = _sum(t, f"s_{prefix}a2") / n - ma * ma
     vb = _sum(t, f"s_{prefix}b2") / n - mb * mb
@@ -67,6 +70,8 @@ def _rate(t, ctx: Context):
 
 def _delta_a(t):
     n = _sum(t, "n_a")
+    if n == 0:
+        return math.nan
     m = _sum(t, "s_a") / n
     return math.sqrt(max(_sum(t, "s_a2") / n - m * m, 0.0))
 
@@ -132,16 +137,42 @@ def block_values(t: dict, fn: Callable, ctx: Context, n_blocks: int) -> np.ndarr
     out = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         if hi > lo:
-            with np.errstate(all="ignore"):
-                out.append(fn({k: v[lo:hi] for k, v in t.items()}, ctx))
+            try:
+                with np.errstate(all="ignore"):
+                    out.append(fn({k: v[lo:hi] for k, v in t.items()}, ctx))
+            except (ZeroDivisionError, ValueError):
+                out.append(math.nan)
     return np.array(out, dtype=float)
 
 
-def estimate(t: dict, fn: Callable, ctx: Context, n_blocks: int = N_BLOCKS) -> dict:
-    """{'value', 'se', 'n_blocks'} of one window observable."""
-    with np.errstate(all="ignore"):
-        value = float(fn(t, ctx))
+def per_frame_values(t: dict, fn: Callable, ctx: Context) -> np.ndarray:
+    """The observable evaluated on each frame alone (its own time series)."""
     n = len(next(iter(t.values())))
+    out = np.full(n, math.nan)
+    with np.errstate(all="ignore"):
+        for i in range(n):
+            try:
+                out[i] = fn({k: v[i:i + 1] for k, v in t.items()}, ctx)
+            except (ZeroDivisionError, ValueError):   # a frame without contacts, say
+                pass
+    return out
+
+
+def estimate(t: dict, fn: Callable, ctx: Context, n_blocks: int | None = None) -> dict:
+    """{'value', 'se', 'n_blocks'} of one window observable.
+
+    Without ``n_blocks`` the block count comes from reblocking the observable's own per-frame
+    series (:func:`stats.n_blocks_for`).
+    """
+    try:
+        with np.errstate(all="ignore"):
+            value = float(fn(t, ctx))
+    except (ZeroDivisionError, ValueError):
+        value = math.nan
+    n = len(next(iter(t.values())))
+    if n_blocks is None:
+        series = per_frame_values(t, fn, ctx)
+        n_blocks = n_blocks_for(series[np.isfinite(series)]) if np.isfinite(series).sum() >= 8 else min(N_BLOCKS, n)
     nb = min(n_blocks, n)
     se = math.nan
     if nb >= 2:
@@ -155,6 +186,11 @@ def estimate(t: dict, fn: Callable, ctx: Context, n_blocks: int = N_BLOCKS) -> d
 def per_frame_derived(t: dict, ctx: Context) -> dict:
     """Per-snapshot f, A, C and beta (each frame pooled over its own contacts)."""
     out = {}
+    with np.errstate(all="ignore"):
+        return _per_frame_derived(t, ctx, out)
+
+
+def _per_frame_derived(t: dict, ctx: Context, out: dict) -> dict:
     if "n_m" in t and "P" in t:
         n = t["n_m"]
         ma, mb = t["s_Fyla"] / n, t["s_Fylb"] / n
@@ -200,10 +236,11 @@ def choose_blocks(t: dict) -> dict:
 
 
 def summarise(t: dict, ctx: Context, n_blocks: int | None = None) -> tuple[dict, dict]:
-    """(window observables, {observable: reason}) for every observable the columns allow."""
+    """(window observables, {observable: reason}) for every observable the columns allow.
+
+    ``n_blocks`` None: each observable's block count from reblocking its own per-frame series.
+    """
     results, missing = {}, {}
-    if n_blocks is None:
-        n_blocks = choose_blocks(t)["n_blocks"]
     for name, (needs, fn) in OBSERVABLES.items():
         absent = [k for k in needs if k not in t]
         if name in ("I", "a_i", "A") and ctx.rho is None:

@@ -26,6 +26,11 @@ properties:
     description: "run name of the binary-collision reference state (xi_el) for xi/xi_el"
     type: string
     pattern: "^[A-Za-z0-9][A-Za-z0-9_.=-]{0,79}$"
+  target_error:
+    description: "relative standard errors to aim for, e.g. {mu: 0.02}; the report predicts the run length"
+    type: object
+    default: {mu: 0.02}
+    additionalProperties: {type: number, exclusiveMinimum: 0, maximum: 1}
   defaults:
     description: "partial scene merged under every run"
     type: object

@@ -1,4 +1,4 @@
-# Default sweep: the demo (2D, 1000 disks, five inertial numbers), about 3 CPU minutes.
+# Default sweep: the demo (2D, 1000 disks, five inertial numbers), about 6 CPU minutes.
 # Every scene field is documented in config/scene.schema.yaml; run names are <sweep>-<key><value>.
 results: results
 mpi_ranks: 1
@@ -13,7 +13,8 @@ defaults:
   loading: {protocol: pressure, P: 1.0}
   strain: {compression: 20, preparation: 1, transient: 1, sampling: 4}
   output: {timeseries_every: 0.01, grains_every: 0.05, contacts_every: 0.05}
-  observables: [rheology, structure, decomposition, accelerations]
+  observables: [rheology, structure, decomposition, accelerations, correlations, force_distribution]
+  correlation: {l_max: 8, dl: 0.25, sectors: 8}
 
 sweeps:
   - name: demo

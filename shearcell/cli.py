@@ -62,6 +62,32 @@ def _cmd_tabulate(args) -> int:
     return 0
 
 
+def _cmd_plan(args) -> int:
+    from .plan import plan_config
+    from .scene import load_yaml
+    from .sweep import expand_config
+    cfg = load_yaml(args.config)
+    runs = expand_config(cfg, args.config)
+    ranks = args.np or int(cfg.get("mpi_ranks", 1))
+    plans = plan_config(runs, ranks)
+    print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s}")
+    for p in plans:
+        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} {p.wall_seconds:10.0f}")
+    total = sum(p.cpu_seconds for p in plans)
+    print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import build_report
+    target = {}
+    for part in (args.target or "mu=0.02").split(","):
+        k, _, v = part.partition("=")
+        target[k.strip()] = float(v)
+    print(build_report(args.rundirs, args.output, target=target))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="shearcell", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -93,6 +119,17 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("rundirs", nargs="+")
     t.add_argument("-o", "--output", required=True, help="CSV file")
     t.set_defaults(func=_cmd_tabulate)
+
+    pl = sub.add_parser("plan", help="predicted steps and CPU time of each run of a config")
+    pl.add_argument("config")
+    pl.add_argument("--np", type=int, default=0, help="MPI ranks per run (default: the config's)")
+    pl.set_defaults(func=_cmd_plan)
+
+    rp = sub.add_parser("report", help="HTML report with the paper's figures, fits and errors against cost")
+    rp.add_argument("rundirs", nargs="+")
+    rp.add_argument("-o", "--output", required=True, help="report folder (index.html, PNG/SVG, CSV)")
+    rp.add_argument("--target", help="target relative errors, e.g. 'mu=0.02' (the default)")
+    rp.set_defaults(func=_cmd_report)
 
     try:
         from .analysis.cli import add_analyse_parser

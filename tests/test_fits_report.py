@@ -1,0 +1,157 @@
+"""Sweep fits recover known laws; the report builds from a small real sweep with every figure
+and table; plan predicts steps exactly and CPU time from the cost model."""
+import json
+import math
+import os
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from shearcell.analysis.fits import LAWS, compare_published, fit_law, mu_law, sweep_fits
+from shearcell.deck import deck_parameters
+from shearcell.plan import plan_scene
+from shearcell.report import FIGURES
+from shearcell.scene import Scene
+
+from conftest import REPO, scene_dict
+
+
+def synthetic_rows(rng, noise=0.01):
+    I = np.array([0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 0.6])
+    truth = {"mu": mu_law(I, 0.26, 0.88, 0.29), "phi": 0.81 - 0.29 * I, "Z": 4.0 - 3.7 * I ** 0.21,
+             "C": 0.46 - 0.25 * np.exp(-I / 0.29), "A": 11 * I}
+    truth["f"] = 1.1 + truth["A"]
+    rows = []
+    for k in range(len(I)):
+        row = {"run": f"r{k}", "I": I[k], "steady": True, "alpha_l": 0.36, "alpha_l_se": 0.002,
+               "beta": truth["mu"][k] / truth["f"][k], "beta_se": 0.001}
+        for key, v in truth.items():
+            se = noise * max(abs(v[k]), 0.05)
+            row[key] = v[k] + rng.normal(scale=se)
+            row[key + "_se"] = se
+        rows.append(row)
+    return rows
+
+
+def test_fits_recover_the_published_laws_inside_their_intervals():
+    rng = np.random.default_rng(0)
+    fits = sweep_fits(synthetic_rows(rng))
+    expected = {"mu(I)": {"mu_0": 0.26, "mu_2": 0.88, "I_0": 0.29}, "phi(I)": {"phi_0": 0.81, "phi_slope": 0.29},
+                "Z(I)": {"Z_0": 4.0, "Z_a": 3.7, "Z_b": 0.21}, "C(I)": {"C_inf": 0.46, "C_c": 0.25, "I_c": 0.29},
+                "A(I)": {"A_slope": 11.0}, "f(A)": {"f_0": 1.1, "f_slope": 1.0}}
+    for law, params in expected.items():
+        assert fits[law]["ok"], (law, fits[law])
+        for k, true in params.items():
+            lo, hi = fits[law]["params"][k]["ci95"]
+            # a 95 % interval: allow 3 sigma so that the test fails for a wrong fit, not for bad luck
+            se = fits[law]["params"][k]["se"]
+            assert abs(fits[law]["params"][k]["value"] - true) < 3 * se + 1e-12, (law, k, lo, hi)
+    assert fits["closure"]["max_relative_difference"] < 0.1
+    table = compare_published(fits)
+    assert {r["constant"] for r in table} >= {"mu_0", "mu_2", "I_0", "f_0", "alpha_l"}
+
+
+def test_unsteady_runs_are_left_out_of_fits():
+    rng = np.random.default_rng(1)
+    rows = synthetic_rows(rng)
+    rows[3]["mu"] = 5.0                       # a blown value in an unsteady run
+    rows[3]["steady"] = False
+    fits = sweep_fits(rows)
+    assert fits["mu(I)"]["n"] == len(rows) - 1
+    assert abs(fits["mu(I)"]["params"]["mu_0"]["value"] - 0.26) < 0.02
+
+
+def test_a_fit_with_too_few_runs_says_so():
+    res = fit_law([0.1, 0.2], [0.3, 0.4], [0.01, 0.01], mu_law, ("mu_0", "mu_2", "I_0"), (0.2, 0.8, 0.3))
+    assert not res["ok"] and "2 usable runs for 3 parameters" in res["reason"]
+
+
+def test_plan_counts_the_decks_steps():
+    s = Scene.from_dict(scene_dict(N=800))
+    p = plan_scene(s)
+    d = deck_parameters(s)
+    assert p.steps == d["steps_compress"] + d["steps_prep"] + d["steps_transient"] + d["steps_sample"]
+    assert p.cpu_seconds == pytest.approx(p.steps * 800 * p.us_per_atom_step * 1e-6)
+    # faster shear means more neighbour rebuilds per step
+    fast = plan_scene(Scene.from_dict(scene_dict(N=800, loading={"protocol": "pressure", "I": 0.5})))
+    assert fast.us_per_atom_step > p.us_per_atom_step
+    assert plan_scene(Scene.from_dict(scene_dict(N=800, dimension=3))).us_per_atom_step > p.us_per_atom_step
+
+
+def test_plan_command_on_the_paper_config():
+    r = subprocess.run(["shearcell", "plan", str(REPO / "config" / "paper.yaml")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "paper-I0.001" in r.stdout and "paper-el" in r.stdout and "CPU hours" in r.stdout
+
+
+SWEEP = {
+    "results": "out",
+    "reference": "small-el",
+    "defaults": {
+        "dimension": 2, "N": 200, "seed": 3,
+        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
+        "loading": {"protocol": "pressure"},
+        "strain": {"compression": 8, "preparation": 0.3, "transient": 0.2, "sampling": 0.8},
+        "output": {"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
+        "observables": ["rheology", "structure", "decomposition", "accelerations", "correlations", "force_distribution"],
+        "correlation": {"l_max": 3.0, "dl": 0.25, "sectors": 4},
+    },
+    "sweeps": [{"name": "small", "product": {"loading.I": [0.05, 0.1, 0.2, 0.4]}}],
+    # a nearly elastic reference; a truly dilute one needs far more grains or frames than a test
+    # affords to have contact pairs at all (its C(l) is then noise, and xi undefined)
+    "scenes": [{"name": "small-el", "contact": {"e": 0.99}, "loading": {"protocol": "pressure", "I": 0.3}}],
+}
+
+
+@pytest.fixture(scope="module")
+def small_sweep(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sweep")
+    (d / "sweep.yaml").write_text(yaml.safe_dump(SWEEP))
+    env = dict(os.environ, XDG_CACHE_HOME=str(d / "cache"))
+    r = subprocess.run(["timeout", "-s", "INT", "900", "snakemake", "--snakefile", str(REPO / "Snakefile"),
+                        "--directory", str(d), "--configfile", str(d / "sweep.yaml"), "--cores", "2"],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr[-4000:]
+    return d
+
+
+def test_report_contains_every_figure_and_table(small_sweep):
+    rep = small_sweep / "out" / "report"
+    page = (rep / "index.html").read_text()
+    for name in FIGURES:
+        assert (rep / f"{name}.png").stat().st_size > 5000, name
+        assert (rep / f"{name}.svg").read_text().lstrip().startswith("<?xml"), name
+        assert f'<figure id="{name}"><img alt="{name}" src="data:image/png;base64,' in page, name
+    assert "src=\"http" not in page and "<script" not in page      # self-contained
+    for table in ("published", "sweep", "provenance", "run_length_for_target", "error_vs_cost"):
+        assert (rep / f"{table}.csv").stat().st_size > 50, table
+    import csv
+    prov = list(csv.DictReader(open(rep / "provenance.csv")))
+    assert {p["run"] for p in prov} == {"small-I0.05", "small-I0.1", "small-I0.2", "small-I0.4", "small-el"}
+    assert all(p["engine_version"] == "LAMMPS (22 Jul 2025 - Update 4)" and len(p["deck_sha256"]) == 64 for p in prov)
+    pub = list(csv.DictReader(open(rep / "published.csv")))
+    assert {"phi_0", "alpha_l", "A_slope"} <= {p["constant"] for p in pub}
+    for p in pub:
+        assert float(p["ci95_low"]) <= float(p["value"]) <= float(p["ci95_high"])
+        assert float(p["ratio"]) == pytest.approx(float(p["value"]) / float(p["published"]))
+    fits = json.loads((rep / "fits.json").read_text())
+    # a law that a tiny noisy sweep cannot fit says why (too few steady runs), it is not silently absent
+    assert all(f["ok"] or f["reason"] for f in fits.values())
+    for h in ("Fitted constants against the published ones", "Error against run time", "Provenance"):
+        assert h in page
+
+
+def test_sweep_table_has_errors_steadiness_and_xi_ratio(small_sweep):
+    import csv
+    rows = {r["run"]: r for r in csv.DictReader(open(small_sweep / "out" / "summary.csv"))}
+    assert float(rows["small-el"]["xi_over_xi_el"]) == 1.0
+    assert math.isfinite(float(rows["small-I0.1"]["xi_over_xi_el"]))
+    for r in rows.values():
+        assert r["steady_verdict"] in ("steady",) or r["steady_verdict"].startswith("no steady state")
+        assert float(r["mu_se"]) > 0
+    s = json.loads((small_sweep / "out" / "runs" / "small-I0.1" / "summary.json").read_text())
+    assert s["steady_state"]["window_start_strain"] >= 0.5 - 1e-9
+    ev = s["observables"]
+    assert {"xi", "a0", "mu_s", "mu_i", "f0"} <= set(ev)
