@@ -7,7 +7,6 @@ PNG), every figure as PNG and SVG, and the tables as CSV.
 from __future__ import annotations
 
 import base64
-import csv
 import html
 import io
 import json
@@ -18,7 +17,7 @@ import numpy as np
 
 from .analysis.fits import LAWS, PUBLISHED, compare_published, mu_law, sweep_fits
 from .analysis.gather import run_row
-from .analysis.tables import load_meta
+from .analysis.tables import load_meta, write_rows
 
 FIGURES = ["fig1a_mu_of_I", "fig2a_f_of_A", "fig3a_beta_of_I", "correlation_length",
            "xi_theta", "force_distribution", "error_vs_cost", "sweep_cost"]
@@ -29,18 +28,6 @@ def _table(path: Path):
         return None
     import pyarrow.parquet as pq
     return {k: np.asarray(v) for k, v in pq.read_table(path).to_pydict().items()}
-
-
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    fields: list[str] = []
-    for r in rows:
-        fields += [k for k in r if k not in fields]
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
-    tmp.replace(path)
 
 
 def _v(row, k):
@@ -260,17 +247,17 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
 
     # Tables
     published = compare_published(fits)
-    _write_csv(outdir / "published.csv", published)
-    _write_csv(outdir / "sweep.csv", rows)
+    write_rows(published, outdir / "published.csv")
+    write_rows(rows, outdir / "sweep.csv")
     if ev_rows:
-        _write_csv(outdir / "error_vs_cost.csv", ev_rows)
+        write_rows(ev_rows, outdir / "error_vs_cost.csv")
     predictions = [{"run": r["row"]["run"], "observable": k, "target_relative_error": t,
                     "relative_error_now": _v(r["row"], k + "_se") / abs(_v(r["row"], k)) if _v(r["row"], k) else math.nan,
                     "sampled_strain_now": _v(r["row"], "sampled_strain"),
                     "strain_needed": r.get("prediction", {}).get(k, {}).get("strain", math.nan),
                     "cpu_seconds_needed": r.get("prediction", {}).get(k, {}).get("cpu_seconds", math.nan)}
                    for r in runs for k, t in target.items()]
-    _write_csv(outdir / "run_length_for_target.csv", predictions)
+    write_rows(predictions, outdir / "run_length_for_target.csv")
     provenance = [{"run": r["row"]["run"], "engine_version": r["meta"]["engine_version"],
                    "deck_sha256": r["meta"]["deck_sha256"], "seed": r["meta"]["scene"].get("seed"),
                    "mpi_ranks": r["meta"]["mpi_ranks"], "run_cpu_seconds": r["meta"]["cpu_seconds"],
@@ -278,8 +265,10 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
                    "verdict": r["row"].get("steady_verdict"),
                    "window_start_strain": r["row"].get("window_start_strain"),
                    "sampled_strain": r["row"].get("sampled_strain")} for r in runs]
-    _write_csv(outdir / "provenance.csv", provenance)
-    (outdir / "fits.json").write_text(json.dumps(fits, indent=2, default=float) + "\n")
+    write_rows(provenance, outdir / "provenance.csv")
+    tmp = outdir / "fits.json.tmp"
+    tmp.write_text(json.dumps(fits, indent=2, default=float) + "\n")
+    tmp.replace(outdir / "fits.json")
 
     # HTML
     def tab(rows_, cols):
