@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/snakemake --cores 2 --snakefile Snakefile
-	@echo "results: $(abspath results)/summary.csv (runs in $(abspath results)/runs/)"
+	@echo "report: $(abspath results)/report/index.html  (table: $(abspath results)/summary.csv, runs: $(abspath results)/runs/)"
 
 test: $(STAMP)
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/pytest -q -ra

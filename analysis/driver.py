@@ -20,7 +20,7 @@ from .correlations import ForceCorrelation, ForceHistogram, max_range
 from .observables import contacts as contacts_of, frame_record, grains_from_frame, interactions_from_frame
 from .readers import DumpReader, FramePairs, TruncatedDumpWarning
 from .stats import drift, transient_end
-from .summary import Context, choose_blocks, summarise
+from .summary import Context, choose_blocks, per_frame_derived, summarise
 from .tables import load_meta, timeseries_row
 from .timeseries import read_timeseries
 
@@ -154,6 +154,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     ctx = Context(D=D, d=d, rho=rho, shear_rate=shear_rate)
     blocks = choose_blocks(table)
     obs, missing = summarise(table, ctx)
+    table.update(per_frame_derived(table, ctx))   # snapshot f, A, C, beta for the frames table
     dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
     summary = {
         "run": name,

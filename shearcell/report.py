@@ -228,6 +228,11 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
             ev_rows.append({"run": r["row"]["run"], "sampled_strain": ev["sampled_strain"][i],
                             "cpu_seconds": ev["cpu_seconds"][i],
                             **{k: ev[k][i] for k in ev if k.endswith("_se")}})
+    if ev_rows:
+        s_all = np.array([e["sampled_strain"] for e in ev_rows])
+        xs = np.array([s_all.min(), s_all.max()])
+        ref = np.nanmedian([e["mu_se"] for e in ev_rows]) / abs(np.nanmedian([_v(r, "mu") for r in rows]))
+        ax.loglog(xs, ref * np.sqrt(np.median(s_all) / xs), "k--", lw=0.8, label=r"$\propto$ strain$^{-1/2}$")
     for a in (ax, ax2):
         a.axhline(target.get("mu", 0.02), color="gray", ls=":", lw=1)
         a.set_ylabel(r"relative standard error of $\mu$")
