@@ -49,6 +49,10 @@ def run_row(rundir: str | Path) -> dict:
     for k, v in s["observables"].items():
         row[k] = v["value"]
         row[k + "_se"] = v.get("se")
+    fd = s.get("force_distribution")
+    if fd:
+        row["PF_has_peak"] = fd["has_peak"]
+        row["PF_peak_F_over_mean"] = fd["peak_F_over_mean"]
     st = s.get("steady_state", {})
     row["steady"] = st.get("steady", True)
     row["steady_verdict"] = st.get("verdict", "not assessed")

@@ -20,7 +20,7 @@ from .analysis.gather import run_row
 from .analysis.tables import load_meta, write_rows
 
 FIGURES = ["fig1a_mu_of_I", "fig2a_f_of_A", "fig3a_beta_of_I", "correlation_length",
-           "xi_theta", "force_distribution", "error_vs_cost", "sweep_cost"]
+           "xi_theta", "force_distribution", "error_vs_strain_all", "error_vs_cost", "sweep_cost"]
 
 
 def _table(path: Path):
@@ -212,7 +212,27 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
     ax.legend(fontsize=7)
     save(fig, "force_distribution")
 
-    # Errors against run time
+    # Errors against run time: every main observable against sampled strain
+    main = ["mu", "P_yy", "phi", "Z", "C", "beta", "A", "f", "xi"]
+    fig, axs = plt.subplots(3, 3, figsize=(11, 9), sharex=True)
+    for a, key in zip(axs.ravel(), main):
+        for r in runs:
+            ev = r["ev"]
+            if ev is None or "sampled_strain" not in ev or f"{key}_se" not in ev:
+                continue
+            val = _v(r["row"], key)
+            a.loglog(ev["sampled_strain"], ev[f"{key}_se"] / abs(val) if val else ev[f"{key}_se"], "o-", ms=3,
+                     label=r["row"]["run"])
+        a.set_title(key, fontsize=9)
+        a.axhline(target.get(key, math.nan), color="gray", ls=":", lw=1)
+    for a in axs[-1]:
+        a.set_xlabel("sampled strain")
+    for a in axs[:, 0]:
+        a.set_ylabel("relative standard error")
+    axs[0, 0].legend(fontsize=6)
+    save(fig, "error_vs_strain_all")
+
+    # Errors against run time: mu against strain and CPU seconds
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9, 4))
     ev_rows = []
     for r in runs:
@@ -309,6 +329,7 @@ by those errors with 95 % intervals from the fit covariance; runs without a stea
 {img("xi_theta", "xi(theta) with the fit (xi/2pi)(1 - a_0 sin 2(theta - theta_0))")}
 {img("force_distribution", "P(F/<F>) on linear and logarithmic axes")}
 <h2>Error against run time</h2>
+{img("error_vs_strain_all", "relative standard error of each main observable against the sampled strain")}
 {img("error_vs_cost", "relative standard error of mu against sampled strain and CPU seconds")}
 {img("sweep_cost", "cost of each point against its error")}
 <p>Sampled strain and CPU seconds predicted to reach the target error (SE = a/sqrt(strain), a from
