@@ -3,8 +3,8 @@
     python bench/bench_analysis_cost.py [--I 0.1] [--N 1000]
 
 Runs the demo scene (config/config.yaml defaults) at one inertial number, then `analyse` on it,
-and reports analysis CPU seconds / run CPU seconds (target: at most 10 %). With --correlations
-the analysis also computes C(l), xi(theta) and P(F) (the deck then writes the same dumps).
+and reports analysis CPU seconds / run CPU seconds (target: at most 10 %). The default
+observables include C(l), xi(theta) and P(F); --no-correlations leaves them out.
 """
 from __future__ import annotations
 
@@ -28,20 +28,20 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--I", type=float, default=0.1)
     ap.add_argument("--N", type=int, default=1000)
-    ap.add_argument("--correlations", action="store_true")
+    ap.add_argument("--no-correlations", action="store_true")
     args = ap.parse_args()
     cfg = load_yaml(REPO / "config" / "config.yaml")
     data = deep_merge(cfg["defaults"], {"N": args.N, "loading": {"I": args.I}})
-    if args.correlations:
-        data["observables"] = list(data["observables"]) + ["correlations", "force_distribution"]
+    if args.no_correlations:
+        data["observables"] = [o for o in data["observables"] if o not in ("correlations", "force_distribution")]
     scene = Scene.from_dict(data)
-    out = OUT / f"analysis_cost_I{args.I}{'_corr' if args.correlations else ''}"
+    out = OUT / f"analysis_cost_I{args.I}{'_nocorr' if args.no_correlations else ''}"
     meta = run_scene(scene, out)
     t0 = time.process_time()
     res = analyse_rundir(out)
     res.write(out)
     cpu = time.process_time() - t0
-    record("analysis_cost" + ("_correlations" if args.correlations else ""), {
+    record("analysis_cost" + ("_no_correlations" if args.no_correlations else ""), {
         "target": "whole analysis of a run <= 10 % of the run's CPU time at default outputs",
         "scene": {"N": args.N, "I": args.I, "observables": data["observables"]},
         "run_cpu_seconds": meta["cpu_seconds"], "analysis_cpu_seconds": cpu,
