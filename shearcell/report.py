@@ -108,7 +108,15 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
     # Fig. 1a: mu, mu^s, mu^i against I
     fig, ax = plt.subplots(figsize=(5.5, 4))
     errbar(ax, I, "mu", r"$\mu$", color="k", fmt="s")
-    errbar(ax, I, "mu_s", r"$\mu^s=\beta f_0$", color="tab:blue")
+    if fits.get("f(A)", {}).get("ok"):   # the paper's f_0: one value for the sweep
+        f0 = fits["f(A)"]["params"]["f_0"]
+        for r in rows:
+            b, bse = _v(r, "beta"), _v(r, "beta_se")
+            r["mu_s_sweep"] = b * f0["value"]
+            r["mu_s_sweep_se"] = abs(r["mu_s_sweep"]) * math.hypot(bse / b if b else math.nan, f0["se"] / f0["value"])
+        errbar(ax, I, "mu_s_sweep", r"$\mu^s=\beta f_0$ ($f_0$ of the sweep)", color="tab:blue")
+    else:
+        errbar(ax, I, "mu_s", r"$\mu^s=\beta f_0$ ($f_0$ of each run)", color="tab:blue")
     errbar(ax, I, "mu_i", r"$\mu^i=\beta\mathcal{A}$", color="tab:red")
     law_curve(ax, "mu(I)", color="k", label="fit")
     if Igrid is not None:
