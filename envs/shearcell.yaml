@@ -16,4 +16,5 @@ dependencies:
       - PyYAML==6.0.4
       - scipy==1.17.1
       - tqdm==4.70.1
+      - matplotlib==3.11.2
       - -e ..

@@ -3,6 +3,8 @@ import itertools
 import re
 import subprocess
 
+import numpy as np
+
 import pytest
 
 from shearcell.deck import DeckError, render
@@ -125,3 +127,11 @@ def test_every_variant_runs_in_lammps(D, protocol, frictional, tmp_path):
     expected = ["id1", "id2", "dx", "dy"] + (["dz"] if D == 3 else []) + ["fnx", "fny"] + \
         (["fnz"] if D == 3 else []) + ["ftx", "fty"] + (["ftz"] if D == 3 else [])
     assert head == expected
+    # 2D grains are disks (ENGINES.md: without density/disc LAMMPS gives them sphere masses)
+    from shearcell.analysis.readers import DumpReader
+    f = next(iter(DumpReader(tmp_path / "grains.bin")))
+    r = f["radius"]
+    volume = np.pi * r ** 2 if D == 2 else 4 / 3 * np.pi * r ** 3
+    np.testing.assert_allclose(f["mass"], volume, rtol=1e-12)
+    assert (f.box.dimension == 2) == (D == 2) and f.box.xy != 0.0
+    assert 0.8 - 1e-12 <= 2 * r.min() and 2 * r.max() <= 1.2 + 1e-12
