@@ -215,3 +215,21 @@ def test_fft_mode_estimates_the_exact_correlation():
     assert fft.lengths()["xi"] == pytest.approx(exact.lengths()["xi"], rel=0.1)
     with pytest.raises(ValueError, match="exceeds half the smallest box height"):
         corr.pair_sums_fft(p, field, box, np.linspace(0, 20, 5))
+
+
+def test_three_dimensional_run_is_analysed_end_to_end(tmp_path):
+    s = Scene.from_dict(scene_dict(
+        dimension=3, N=300, strain={"compression": 8, "preparation": 0.2, "transient": 0.1, "sampling": 0.3},
+        output={"timeseries_every": 0.01, "grains_every": 0.03, "contacts_every": 0.03},
+        observables=["rheology", "decomposition", "accelerations", "correlations", "force_distribution"],
+        correlation={"l_max": 2.5, "sectors": 4}))
+    run_deck(render(s), s, tmp_path)
+    res = analyse_rundir(tmp_path)
+    o = res.summary["observables"]
+    assert res.summary["dimension"] == 3
+    assert 0.5 < o["phi"]["value"] < 0.7 and 0.1 < o["mu"]["value"] < 0.8
+    assert o["I"]["value"] == pytest.approx(0.1, rel=0.05)
+    # 3D normalisations: beta f reproduces mu up to the kinetic and mean terms
+    closure = o["beta_f"]["value"] + o["closure_mean_term"]["value"] + o["closure_kinetic_term"]["value"]
+    assert closure == pytest.approx(o["mu"]["value"], abs=0.01)
+    assert math.isfinite(o["xi"]["value"]) and "sigc_zz" in res.table
