@@ -425,17 +425,11 @@ class DumpReader:
         return data
 
 
-def matched_frames(grains: DumpReader | None, contacts: DumpReader | None):
-    """Pairs (grain frame, contact frame) with equal timesteps; a missing reader gives None.
-
-    Frames present in only one set are counted in ``unmatched`` of the returned iterator's
-    owner (see :class:`FramePairs`).
-    """
-    return FramePairs(grains, contacts)
-
-
 @dataclass
 class FramePairs:
+    """Pairs (grain frame, contact frame) with equal timesteps; with one reader, (frame, None)
+    or (None, frame). Frames present in only one set are counted in ``unmatched``."""
+
     grains: DumpReader | None
     contacts: DumpReader | None
     unmatched: dict = field(default_factory=lambda: {"grains": 0, "contacts": 0})

@@ -9,7 +9,8 @@ number of blocks comes from Flyvbjerg-Petersen reblocking of its own per-frame s
 observable evaluated on single frames; :func:`stats.n_blocks_for`), so its blocks outlast its
 correlation time; the effective number of independent samples is reported per series in
 ``blocks``. f_0 is the intercept
-of the least-squares line of per-frame f against per-frame A (its SE from the fit covariance);
+of the least-squares line of per-frame f against per-frame A (its SE the larger of a bootstrap
+over blocks of frames, since snapshots are correlated, and the fit covariance);
 mu^s = beta f_0 and mu^i = beta A carry first-order propagated errors.
 
 Normalisations (PHYSICS.md): d = mean grain diameter of the frames, rho = material density,
@@ -23,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from .stats import blocking, n_blocks_for
+from .stats import block_bootstrap, blocking, n_blocks_for
 
 N_BLOCKS = 10  # used only where a caller fixes the block count
 
@@ -251,9 +252,20 @@ def summarise(t: dict, ctx: Context, n_blocks: int | None = None) -> tuple[dict,
         results[name] = estimate(t, fn, ctx, n_blocks)
     derived = per_frame_derived(t, ctx)
     if "f_frame" in derived and "A_frame" in derived:
-        fit = linear_fit(derived["A_frame"], derived["f_frame"])
-        results["f0"] = {"value": fit["intercept"], "se": fit["intercept_se"], "method": "snapshot fit"}
-        results["f0_slope"] = {"value": fit["slope"], "se": fit["slope_se"]}
+        A_t, f_t = derived["A_frame"], derived["f_frame"]
+        fit = linear_fit(A_t, f_t)
+        # snapshots are correlated in time: errors by resampling blocks of frames (not the fit's
+        # own covariance, which treats every snapshot as independent)
+        nb = n_blocks_for(f_t[np.isfinite(f_t)]) if np.isfinite(f_t).sum() >= 8 else 0
+        se_i = se_s = math.nan
+        if nb >= 3:
+            se_i = block_bootstrap(len(f_t), lambda idx: linear_fit(A_t[idx], f_t[idx])["intercept"], nb)
+            se_s = block_bootstrap(len(f_t), lambda idx: linear_fit(A_t[idx], f_t[idx])["slope"], nb)
+        # the larger of the two: the fit's own error ignores correlation, a bootstrap over few
+        # blocks is itself noisy
+        results["f0"] = {"value": fit["intercept"], "se": float(np.nanmax([se_i, fit["intercept_se"]])),
+                         "n_blocks": nb, "method": "snapshot fit; error max(block bootstrap, fit covariance)"}
+        results["f0_slope"] = {"value": fit["slope"], "se": float(np.nanmax([se_s, fit["slope_se"]]))}
         results["f_minus_A"] = estimate(t, lambda tt, c: _f(tt, c) - _A(tt, c), ctx, n_blocks)
         beta = results["beta"]
         results["mu_s"] = _product(beta, results["f0"])
