@@ -5,6 +5,7 @@ statistics (:mod:`.summary`). Works on this project's run directories and on any
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -118,13 +119,18 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                         raise AnalysisError("force correlations need contact points: grain dumps with radii")
                     c = contacts_of(g, it)
                     if corr.l_max > max_range(box):
-                        assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to half the smallest box "
-                                            f"height, {max_range(box):g}")
-                        corr.l_max = max_range(box) * (1 - 1e-9)
-                        corr.l_max = corr.dl * math.floor(corr.l_max / corr.dl)
                         if corr.frames:
-                            raise AnalysisError("the box shrank below 2 l_max after the first frame; "
-                                                "give a smaller correlation l_max")
+                            raise AnalysisError(
+                                f"step {rec['step']}: the box's smallest half height {max_range(box):g} "
+                                f"fell below the correlation l_max {corr.l_max:g} used so far; "
+                                "give a smaller l_max")
+                        # the worst tilt a flip allows (|xy| = lx/2) and a margin for a breathing
+                        # box, so that every later frame keeps the same range
+                        worst = dataclasses.replace(box, xy=0.5 * box.lx)
+                        clipped = corr.dl * math.floor(0.95 * max_range(worst) / corr.dl)
+                        assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
+                                            f"(half the smallest box height is {max_range(box):g})")
+                        corr.l_max = clipped
                     corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
             rec.update(frame_record(g, it, c))
             rows.append(rec)

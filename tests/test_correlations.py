@@ -233,3 +233,13 @@ def test_three_dimensional_run_is_analysed_end_to_end(tmp_path):
     closure = o["beta_f"]["value"] + o["closure_mean_term"]["value"] + o["closure_kinetic_term"]["value"]
     assert closure == pytest.approx(o["mu"]["value"], abs=0.01)
     assert math.isfinite(o["xi"]["value"]) and "sigc_zz" in res.table
+
+
+def test_l_max_past_half_the_box_is_clipped_and_said(correlation_run):
+    from shearcell.analysis.driver import analyse
+    res = analyse(correlation_run / "grains.bin", correlation_run / "contacts.txt",
+                  correlation={"l_max": 100.0, "dl": 0.5, "sectors": 0})
+    assert "l_max clipped from 100" in res.summary["assumed"]["l_max"]
+    used = res.summary["correlation"]["l_max"]
+    assert 1.0 < used < 100 and used % 0.5 == 0
+    assert math.isfinite(res.summary["observables"]["xi"]["value"])
