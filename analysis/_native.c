@@ -75,7 +75,8 @@ static const char *parse_number(const char *p, const char *end, double *out) {
     uint64_t m = 0;
     int dexp = 0;
     const char *d0 = p;
-    p = digits(p, end, &m);
+    /* the integer part is short in dumps (ids, and one digit before the point of %g): scalar */
+    while (p < end && (unsigned)(*p - '0') < 10) { m = m * 10 + (uint64_t)(*p - '0'); p++; }
     int ndig = (int)(p - d0), any = ndig > 0;
     if (m == 0) ndig = 0;                       /* leading zeros are not significant */
     if (p < end && *p == '.') {
