@@ -22,7 +22,7 @@ from .observables import contacts as contacts_of, frame_record, grains_from_fram
 from .readers import DumpReader, FramePairs, TruncatedDumpWarning
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, per_frame_derived, summarise
-from .tables import load_meta, timeseries_row
+from .tables import load_meta, timeseries_means
 from .timeseries import read_timeseries
 
 GRAIN_REQUIRED = ("id", "x", "y")
@@ -284,11 +284,12 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     g = grains if grains.exists() else None
     c = contacts if contacts.exists() else None
     lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
-    steady = steady_state(read_timeseries(rundir / "timeseries.txt"), lo, hi)
+    whole = read_timeseries(rundir / "timeseries.txt")
+    steady = steady_state(whole, lo, hi)
     lo = steady["window_start_strain"]
-    ts = read_timeseries(rundir / "timeseries.txt").window(lo, hi * (1 + 1e-9))
+    ts = whole.window(lo, hi * (1 + 1e-9))
     rate = ts.true_shear_rate()
-    ts_means = timeseries_row(rundir)
+    ts_means = timeseries_means(ts, meta)   # the same (steady) window as the dump analysis
     if g is None and c is None:
         # the scene asked for no dumps: the engine's time series is all there is
         obs = {k: {"value": ts_means[k], "se": ts_means[k + "_se"]} for k in ("mu", "P_yy", "P", "phi")}

@@ -25,24 +25,28 @@ def load_meta(rundir: str | Path) -> dict:
     return meta
 
 
-def timeseries_row(rundir: str | Path) -> dict:
-    """Means over the sampling window of the time series, each with a block standard error."""
-    rundir = Path(rundir)
-    meta = load_meta(rundir)
-    lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
-    ts = read_timeseries(rundir / "timeseries.txt").window(lo, hi * (1 + 1e-9))
-    row = {"run": meta["name"], "strain_lo": lo, "strain_hi": hi, "lines": len(ts)}
+def timeseries_means(ts, meta: dict) -> dict:
+    """Means of a time-series window (a :class:`TimeSeries`), each with a blocked standard error."""
+    s = ts["strain"]
+    row = {"run": meta["name"], "strain_lo": float(s[0]) if len(s) else float("nan"),
+           "strain_hi": float(s[-1]) if len(s) else float("nan"), "lines": len(ts)}
     for col, key in [("mu", "mu"), ("P_yy", "Pyy"), ("P", "P"), ("phi", "phi"), ("T", "T")]:
         m, se, _ = block_mean(ts[key])
         row[col], row[col + "_se"] = m, se
-    rate = ts.true_shear_rate_series()
-    imposed = meta["derived"]["gamma_dot"]
-    row["gamma_dot_imposed"] = imposed
+    row["gamma_dot_imposed"] = meta["derived"]["gamma_dot"]
     row["gamma_dot_true"] = ts.true_shear_rate()
-    row["gamma_dot_true_se"] = block_mean(rate)[1]
+    row["gamma_dot_true_se"] = block_mean(ts.true_shear_rate_series())[1]
     row["cpu_seconds"] = meta["cpu_seconds"]
     row["engine_version"] = meta["engine_version"]
     return row
+
+
+def timeseries_row(rundir: str | Path) -> dict:
+    """Time-series means over the scene's sampling window of a finished run."""
+    rundir = Path(rundir)
+    meta = load_meta(rundir)
+    lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
+    return timeseries_means(read_timeseries(rundir / "timeseries.txt").window(lo, hi * (1 + 1e-9)), meta)
 
 
 def write_rows(rows: list[dict], path: str | Path) -> Path:

@@ -80,10 +80,16 @@ def _cmd_plan(args) -> int:
 
 def _cmd_report(args) -> int:
     from .report import build_report
+    from .analysis.errors import AnalysisError
     target = {}
     for part in (args.target or "mu=0.02").split(","):
         k, _, v = part.partition("=")
-        target[k.strip()] = float(v)
+        try:
+            target[k.strip()] = float(v)
+        except ValueError:
+            raise AnalysisError(f"--target: {part!r} is not OBSERVABLE=RELATIVE_ERROR (e.g. mu=0.02)") from None
+        if not k.strip() or not 0 < target[k.strip()] < 1:
+            raise AnalysisError(f"--target: {part!r}: give a name and a relative error between 0 and 1")
     print(build_report(args.rundirs, args.output, target=target))
     return 0
 

@@ -44,9 +44,6 @@ class Plan:
     wall_seconds: float
     ranks: int
 
-    def row(self) -> dict:
-        return dict(vars(self))
-
 
 def shear_cost(scene: Scene) -> float:
     """Cost of one sheared atom-step, microseconds."""

@@ -9,6 +9,7 @@ says ``"status": "failed"``.
 """
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import re
@@ -144,10 +145,9 @@ def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,
                                       "steps_prep", "steps_transient", "steps_sample",
                                       "step_sample0", "every_ts", "every_grains",
                                       "every_contacts", "T_max", "pdamp")},
-        "sampling_strain": [float(scene.data["strain"]["preparation"]),
-                            float(scene.data["strain"]["preparation"] + scene.data["strain"]["transient"]),
-                            float(scene.data["strain"]["preparation"] + scene.data["strain"]["transient"]
-                                  + scene.data["strain"]["sampling"])],
+        # strain at the end of preparation, of the transient, of sampling
+        "sampling_strain": list(itertools.accumulate(
+            float(scene.data["strain"][k]) for k in ("preparation", "transient", "sampling"))),
         "outputs": deck.outputs,
     }
     reason = None
