@@ -15,10 +15,25 @@ class RunNotUsable(ValueError):
 
 
 def load_meta(rundir: str | Path) -> dict:
+    """A complete run's meta.json; RunNotUsable (with what happened) for any other folder."""
     path = Path(rundir) / "meta.json"
     if not path.exists():
-        raise RunNotUsable(f"{rundir}: no meta.json (the run did not finish)")
-    meta = json.loads(path.read_text())
+        work = Path(rundir) / "incomplete" / "meta.json"
+        if work.exists():
+            try:
+                w = json.loads(work.read_text())
+            except ValueError:
+                w = {}
+            why = {"failed": f"run failed ({w.get('failure', 'unknown reason')})",
+                   "interrupted": f"run interrupted ({w.get('interruption', '')}; checkpoint at step "
+                                  f"{w.get('checkpoint_step')}): run it again to resume"}.get(
+                w.get("status"), f"run not finished (status {w.get('status')!r})")
+            raise RunNotUsable(f"{rundir}: {why}; its numbers are not reported")
+        raise RunNotUsable(f"{rundir}: no meta.json (not a shearcell run, or the run did not finish)")
+    try:
+        meta = json.loads(path.read_text())
+    except ValueError as exc:
+        raise RunNotUsable(f"{path}: not valid JSON ({exc})") from None
     if meta.get("status") != "ok":
         raise RunNotUsable(f"{rundir}: run failed ({meta.get('failure', 'unknown reason')}); "
                            "its numbers are not reported")

@@ -76,6 +76,7 @@ properties:
       timeseries_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.01, description: "strain between time-series lines"}
       grains_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.05, description: "strain between grain frames"}
       contacts_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.05, description: "strain between contact frames"}
+      checkpoint_every: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, default: 1, description: "strain between checkpoints (the shear stage runs in segments of this strain, each ending with a restart file; never more than 2^31-1 steps)"}
   timestep:
     description: "time step"
     type: object

@@ -30,13 +30,23 @@ def _cmd_deck(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .run import run_scene
+    from .run import RunInterrupted, run_scene
     from .scene import Scene
     scene = Scene.from_file(args.scene)
-    meta = run_scene(scene, args.output, np=args.np, timeout=args.timeout or None,
-                     allow_unsafe_dt=args.unsafe_dt)
-    print(f"{args.output}: ok, {meta['engine_version']}, {meta['mpi_ranks']} rank(s), "
-          f"{meta['cpu_seconds']:.1f} CPU s, {meta['wall_seconds']:.1f} wall s")
+    try:
+        meta = run_scene(scene, args.output, np=args.np, timeout=args.timeout or None,
+                         allow_unsafe_dt=args.unsafe_dt, walltime=args.walltime or None,
+                         launcher=args.launcher, force=args.force)
+    except RunInterrupted as exc:
+        print(f"shearcell: {exc}", file=sys.stderr)
+        return exc.exit_code
+    if meta.get("already_complete"):
+        print(f"{args.output}: already complete (same scene and deck); nothing to do")
+        return 0
+    resumed = f", resumed at step(s) {', '.join(map(str, meta['restarts']))}" if meta["restarts"] else ""
+    print(f"{args.output}: ok, {meta['engine_version']}, {meta['mpi_ranks']} rank(s) ({meta['launcher']}), "
+          f"{meta['cpu_seconds']:.1f} CPU s, {meta['wall_seconds']:.1f} wall s in "
+          f"{len(meta['sessions'])} session(s){resumed}")
     return 0
 
 
@@ -111,8 +121,17 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="render and run one scene")
     r.add_argument("scene")
     r.add_argument("-o", "--output", required=True, help="run directory")
-    r.add_argument("--np", type=int, default=1, help="MPI ranks (mpirun -np N)")
-    r.add_argument("--timeout", type=float, default=0, help="wall-clock limit in seconds")
+    r.add_argument("--np", type=int, default=1, help="MPI ranks")
+    r.add_argument("--launcher", default="auto", choices=["auto", "mpirun", "srun"],
+                   help="how ranks are started (auto: srun --mpi=pmi2 inside a SLURM job, else mpirun)")
+    r.add_argument("--walltime", type=float, default=0,
+                   help="seconds this job may run: the engine checkpoints and stops before (default: "
+                        "the SLURM job's time left, else no limit)")
+    r.add_argument("--timeout", type=float, default=0,
+                   help="hard wall-clock limit in seconds, after which the engine is killed")
+    r.add_argument("--force", action="store_true",
+                   help="run in a folder holding other files or another scene's run (nothing shearcell "
+                        "did not write is deleted; a previous run is replaced only on success)")
     r.add_argument("--unsafe-dt", action="store_true", help=argparse.SUPPRESS)
     r.set_defaults(func=_cmd_run)
 
@@ -148,9 +167,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from .deck import DeckError
-    from .run import RunFailed
+    from .engine import EngineError
+    from .run import RunFailed, RunRefused
     from .scene import SceneError
-    expected: tuple[type[BaseException], ...] = (SceneError, DeckError, RunFailed, OSError)
+    expected: tuple[type[BaseException], ...] = (SceneError, DeckError, RunFailed, RunRefused,
+                                                 EngineError, OSError)
     try:
         from .analysis.errors import AnalysisError
         expected += (AnalysisError,)

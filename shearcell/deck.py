@@ -20,8 +20,8 @@ from .scene import Scene
 
 #: largest dt / t_c (smallest pair) a deck may be rendered with
 DT_OVER_TC_LIMIT = 0.1
-#: packing fraction of the dilute box in which grains are inserted
-PHI_INSERT = {2: 0.2, 3: 0.1}
+#: LAMMPS refuses a ``run`` of more steps (ENGINES.md): no segment is longer
+MAX_RUN_STEPS = 2 ** 31 - 1
 #: the barostat period is never shorter than this many mean contact times
 PDAMP_MIN_TC = 20.0
 #: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
@@ -65,7 +65,7 @@ class Deck:
 
     @property
     def outputs(self) -> list[str]:
-        """Files the run writes besides the log."""
+        """Data files a complete run holds besides its log (grains.bin joined from the sessions)."""
         out = ["timeseries.txt", "final.restart"]
         if self.params["grains"]:
             out.append("grains.bin")
@@ -74,6 +74,13 @@ class Deck:
         if self.params["virial"]:
             out.append("virial.txt")
         return out
+
+    @property
+    def segment_ends(self) -> list[int]:
+        """Steps at which shear segments end (each with a checkpoint); the last is the run's end."""
+        p = self.params
+        return [min(p["steps_compress"] + k * p["segment_steps"], p["step_end"])
+                for k in range(1, p["n_segments"] + 1)]
 
     def write(self, directory: str | Path, name: str = "in.shear") -> Path:
         directory = Path(directory)
@@ -108,17 +115,23 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     steps_transient = scene.steps_for_strain(strain["transient"])
     steps_sample = max(1, scene.steps_for_strain(strain["sampling"]))
     steps_compress = max(1, int(round(strain["compression"] * scene.t_i / scene.dt)))
+    if steps_compress > MAX_RUN_STEPS:
+        raise DeckError(
+            f"{scene.source}: field 'strain.compression': {strain['compression']:g} t_i is {steps_compress} "
+            f"steps of dt = {scene.dt:.6g}, more than LAMMPS runs in one command ({MAX_RUN_STEPS}); "
+            "shorten the compression")
     every_ts = scene.interval_steps("timeseries_every")
+    steps_shear = steps_prep + steps_transient + steps_sample
+    segment_steps = min(MAX_RUN_STEPS, max(1, scene.steps_for_strain(scene.data["output"]["checkpoint_every"])))
+    n_segments = -(-steps_shear // segment_steps)
     g = scene.data["guards"]
     # temperature scale: m_mean * (P/rho) * max(1, I^2)   (stress unit P, d = 1)
     I_like = scene.gamma_dot * scene.t_i
     T_scale = scene.mean_grain_mass * scene.pressure * max(1.0, I_like ** 2)
-    L0 = (N * scene.mean_grain_volume / PHI_INSERT[D]) ** (1.0 / D)
     e_small, e_large = c.e_range
     params = dict(
         version=__version__, D=D, N=N, protocol=scene.protocol,
-        seed=int(scene.data["seed"]), seed_diameter=int(scene.data["seed"]) % 899999999 + 7,
-        d_min=scene.d_min, d_max=scene.d_max, L0=L0,
+        seed=int(scene.data["seed"]), d_min=scene.d_min, d_max=scene.d_max,
         kappa=c.kappa, e=c.e, e_small=e_small, e_large=e_large, mu_p=c.mu_p,
         kt_over_kn=c.kt_over_kn, frictional=c.frictional,
         kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
@@ -126,8 +139,9 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         P=scene.pressure, pdamp=max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * c.t_c_mean),
         ptemp=T_scale, nu=float(scene.data["loading"].get("nu", 0.0)),
         steps_compress=steps_compress, steps_prep=steps_prep, steps_transient=steps_transient,
-        steps_sample=steps_sample, steps_shear=steps_prep + steps_transient + steps_sample,
+        steps_sample=steps_sample, steps_shear=steps_shear,
         step_sample0=steps_compress + steps_prep + steps_transient + 1,
+        step_end=steps_compress + steps_shear, segment_steps=segment_steps, n_segments=n_segments,
         every_ts=every_ts, every_thermo=max(every_ts, 10 * every_ts),
         every_guard=int(g["every"]), every_overlap=10 * int(g["every"]), every_grains=every_grains, every_contacts=every_contacts,
         T_max=float(g["temperature_factor"]) * T_scale, overlap_max=float(g["overlap_max"]),

@@ -1,31 +1,57 @@
-"""Runs: render a scene's deck, run the engine under guards, record metadata.
+"""Runs: a scene's deck run by the engine under guards, checkpointed, resumable, never lying.
 
-A run directory holds ``scene.yaml`` (validated, defaults filled), ``in.shear`` (the deck),
-``log.lammps``, the outputs the deck writes, and ``meta.json``, written last and atomically:
-a run is complete only when ``meta.json`` says ``"status": "ok"``. When LAMMPS aborts, a guard
-stops it, or the time limit passes, :class:`RunFailed` carries the quoted ERROR line or the
-guard's reason, the log is kept, the data outputs are renamed ``*.incomplete`` and ``meta.json``
-says ``"status": "failed"``.
+A run directory ``DIR`` is complete when ``DIR/meta.json`` says ``"status": "ok"``; it then holds
+``scene.yaml``, ``in.shear`` (the deck), ``grains.data`` (the initial grains, made from the seed),
+``log.lammps``, the data outputs and ``meta.json`` (with the size and sha256 of every file).
+
+A run is built in ``DIR/incomplete/`` and moved into ``DIR`` only when it has succeeded, so a
+previous good run is replaced only by a good one. The shear stage runs in segments, each ending
+with a checkpoint (a restart file with the contact history). An engine session ends in one of:
+
+- done: the outputs are finalised (time series de-duplicated, per-session dumps joined,
+  hashed) and swapped in; ``meta.json`` says ``ok``;
+- stopped (SIGTERM/SIGINT/SIGHUP, or the wall-time limit through LAMMPS's ``timer timeout``):
+  the engine writes a checkpoint at the step it reached; ``incomplete/meta.json`` says
+  ``"interrupted"`` with that checkpoint, and ``shearcell run`` on the same folder resumes;
+- killed (SIGKILL, node failure, a timeout): the folder still holds the last segment's
+  checkpoint, and a later ``shearcell run`` resumes from it (``meta.json`` may still say
+  ``running``: the lock file tells a live run from a dead one);
+- failed (LAMMPS ERROR, a guard): ``incomplete/meta.json`` says ``failed`` with the quoted reason
+  and the log is kept; no numbers are ever reported from it and it is not resumed.
+
+A folder that holds something other than a shearcell run is refused unless ``force``; files that
+the workflow did not write are never deleted (with ``force``, one whose name a run output takes
+is renamed ``<name>.before-shearcell``). A folder holding a run of another scene is refused with
+the differing fields named.
 """
 from __future__ import annotations
 
-import itertools
+import fcntl
 import json
 import os
 import re
-import resource
 import shutil
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 from . import __version__
 from .deck import Deck, render
+from .engine import (EngineError, Outcome, choose_launcher, find_executable, launch_prefix,
+                     supervise)
+from .outputs import (file_record, join_files, strictly_increasing, truncate_binary_dump,
+                      truncate_text_dump)
+from .packing import make_packing
 from .scene import Scene
 
 ENGINE = "lammps"
+WORK = "incomplete"
+#: exit status of ``shearcell run`` for a run stopped with a checkpoint (resubmit to resume)
+EXIT_INTERRUPTED = 75
+#: names a complete run folder may hold besides the data outputs (the run's own files)
+RUN_FILES = ("meta.json", "scene.yaml", "in.shear", "grains.data", "log.lammps", "shear_start.txt")
+#: seconds kept free before a wall-time limit to write the checkpoint and exit
+WALLTIME_MARGIN = (60.0, 0.05)   # the larger of 60 s and 5 % of the time left
 
 #: what each deck guard means, keyed by its fix id
 GUARD_REASONS = {
@@ -39,23 +65,26 @@ GUARD_REASONS = {
                      "(time step too large for the stiffness, or grains passing through each other)",
 }
 _HALT = re.compile(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)")
+_CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
 
 
 class RunFailed(RuntimeError):
     """The engine did not finish cleanly; the message says why (ERROR line or guard)."""
 
 
-def find_executable(name: str) -> str:
-    """An executable from this Python's environment first (the lammps wheel), then PATH."""
-    here = Path(sys.executable).parent / name
-    if here.exists():
-        return str(here)
-    found = shutil.which(name)
-    if not found:
-        raise RunFailed(f"cannot find '{name}': install the package with pip (it brings lammps[mpi])")
-    return found
+class RunInterrupted(RuntimeError):
+    """The run stopped with a checkpoint (signal or wall time); running it again resumes it."""
+
+    def __init__(self, message: str, signum: int | None = None):
+        super().__init__(message)
+        self.exit_code = 128 + signum if signum else EXIT_INTERRUPTED
 
 
+class RunRefused(RuntimeError):
+    """The run folder holds something this run must not touch; the message says what."""
+
+
+# --- log parsing ----------------------------------------------------------------------------------
 def engine_version(log_text: str) -> str | None:
     """The exact version line LAMMPS prints first, e.g. 'LAMMPS (22 Jul 2025 - Update 4)'."""
     m = re.search(r"^(LAMMPS \([^)]*\))", log_text, re.M)
@@ -69,9 +98,10 @@ def mpi_ranks_in_log(log_text: str) -> int | None:
 
 def failure_reason(log_text: str, params: dict) -> str | None:
     """The guard's reason, or the first LAMMPS ERROR line quoted, or None if none is in the log."""
-    m = _HALT.search(log_text)
-    if m:
+    for m in _HALT.finditer(log_text):
         fix_id, step, value = m.groups()
+        if fix_id == "stop_requested":
+            continue
         template = GUARD_REASONS.get(fix_id, "fix halt " + fix_id + " tripped with value {value}")
         return f"guard {fix_id} stopped the run at step {step}: " + template.format(value=value, **params)
     m = re.search(r"^SHEARCELL-ERROR (.*)$", log_text, re.M)
@@ -89,88 +119,365 @@ def _write_json(path: Path, data: dict) -> None:
     tmp.replace(path)
 
 
-def engine_command(deck_name: str, np: int) -> list[str]:
-    lmp = find_executable("lmp")
-    cmd = [lmp, "-in", deck_name, "-log", "log.lammps", "-screen", "none", "-nocite"]
-    if np > 1:
-        cmd = [find_executable("mpirun"), "-np", str(np), *cmd]
-    return cmd
+def _read_json(path: Path) -> dict | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+# --- scenes and folders ---------------------------------------------------------------------------
+def scene_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    """Dotted fields whose values differ, as 'field: old -> new'."""
+    out = []
+    for key in sorted(set(old) | set(new), key=str):
+        a, b = old.get(key, "(absent)"), new.get(key, "(absent)")
+        name = f"{prefix}{key}"
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += scene_differences(a, b, name + ".")
+        elif a != b:
+            out.append(f"{name}: {a!r} -> {b!r}")
+    return out
+
+
+def walltime_from_slurm() -> float | None:
+    """Seconds left in this SLURM job (``squeue -o %L``), or None outside a job or when unknown."""
+    job = os.environ.get("SLURM_JOB_ID")
+    squeue = shutil.which("squeue")
+    if not job or not squeue:
+        return None
+    import subprocess
+    try:
+        left = subprocess.run([squeue, "-h", "-j", job, "-o", "%L"], capture_output=True, text=True,
+                              timeout=20).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return parse_slurm_time(left)
+
+
+def parse_slurm_time(text: str) -> float | None:
+    """SLURM's [days-]hours:minutes:seconds (or minutes:seconds) in seconds; None if unlimited."""
+    m = re.fullmatch(r"(?:(\d+)-)?(?:(\d+):)?(\d+):(\d+)", text.strip())
+    if not m:
+        return None
+    d, h, mi, s = (int(g) if g else 0 for g in m.groups())
+    return ((d * 24 + h) * 60 + mi) * 60 + s
+
+
+def _checkpoints(work: Path) -> list[int]:
+    return sorted(int(m.group(1)) for p in work.iterdir() if (m := _CHECKPOINT.match(p.name)))
+
+
+class RunFolder:
+    """The run directory and its work folder ``incomplete/`` (see the module docstring)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.work = self.path / WORK
+
+    def meta(self) -> dict | None:
+        m = _read_json(self.path / "meta.json")
+        return m if m and "shearcell_version" in m else None
+
+    def work_meta(self) -> dict | None:
+        m = _read_json(self.work / "meta.json")
+        return m if m and "shearcell_version" in m else None
+
+    def own_files(self, meta: dict | None) -> set[str]:
+        """Names in DIR that a previous shearcell run (or its analysis) wrote."""
+        if meta is None:
+            return set()
+        names = set(RUN_FILES) | set(meta.get("files", {})) | set(meta.get("outputs", []))
+        names |= {"engine.out", "summary.json"}
+        names |= {p.name for p in self.path.glob("*.parquet")} if (self.path / "summary.json").exists() else set()
+        return names
+
+    def foreign_files(self, meta: dict | None, scene_text: str) -> list[str]:
+        own = self.own_files(meta)
+        out = []
+        if not self.path.exists():
+            return out
+        for p in sorted(self.path.iterdir()):
+            if p.name in own or p.name == WORK or p.name.startswith(".snakemake"):
+                continue
+            if p.name == "scene.yaml" and p.is_file() and p.read_text(errors="replace") == scene_text:
+                continue        # the scene itself, placed here by the workflow
+            out.append(p.name)
+        return out
+
+
+# --- the run --------------------------------------------------------------------------------------
+def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | None = None,
+              allow_unsafe_dt: bool = False, walltime: float | None = None, launcher: str = "auto",
+              force: bool = False) -> dict:
+    """Run (or resume, or find complete) one scene in ``outdir``; return the run's metadata.
+
+    ``walltime``: seconds this job may still run (default: what SLURM says is left, else none);
+    the engine checkpoints and stops ``WALLTIME_MARGIN`` before it. ``timeout``: a hard limit
+    after which the engine is killed. Raises RunFailed, RunInterrupted or RunRefused.
+    """
+    deck = render(scene, allow_unsafe_dt=allow_unsafe_dt)
+    return Run(scene, deck, RunFolder(outdir), np, launcher, force).execute(timeout, walltime)
 
 
 def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,
-             timeout: float | None = None) -> dict:
-    """Run a rendered deck in ``outdir``; return the metadata written to ``meta.json``."""
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    for stale in ["meta.json", *deck.outputs, "log.lammps"]:
-        (outdir / stale).unlink(missing_ok=True)
-    scene_file = outdir / "scene.yaml"
-    if not scene_file.exists() or scene_file.read_text() != scene.to_yaml():
-        scene_file.write_text(scene.to_yaml())
-    deck.write(outdir, "in.shear")
-    cmd = engine_command("in.shear", np)
-    env = dict(os.environ, OMP_NUM_THREADS="1")
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.monotonic()
-    timed_out = False
-    with open(outdir / "engine.out", "wb") as out:
-        proc = subprocess.Popen(cmd, cwd=outdir, stdout=out, stderr=subprocess.STDOUT, env=env,
-                                start_new_session=True)
+             timeout: float | None = None, **kw) -> dict:
+    """Run an already rendered deck (see :func:`run_scene`)."""
+    return Run(scene, deck, RunFolder(outdir), np, kw.pop("launcher", "auto"),
+               kw.pop("force", False)).execute(timeout, kw.pop("walltime", None))
+
+
+class Run:
+    def __init__(self, scene: Scene, deck: Deck, folder: RunFolder, np: int, launcher: str, force: bool):
+        self.scene, self.deck, self.folder, self.np, self.force = scene, deck, folder, np, force
+        self.launcher = choose_launcher(np, launcher)
+        self.scene_text = scene.to_yaml()
+
+    # -- deciding what to do with the folder --
+    def _check_folder(self) -> str:
+        """'complete', 'resume' or 'fresh'; raises RunRefused for a folder this run must not use."""
+        f = self.folder
+        old = f.meta()
+        if old is not None:
+            diff = scene_differences(old.get("scene", {}), self.scene.data)
+            if diff and not self.force:
+                raise RunRefused(f"{f.path} holds a run of another scene ({'; '.join(diff[:8])}); "
+                                 "choose another folder, or give --force to replace it once the new "
+                                 "run has succeeded")
+            if not diff and old.get("status") == "ok" and old.get("deck_sha256") == self.deck.sha256 \
+                    and not self.force:
+                return "complete"
+        foreign = f.foreign_files(old, self.scene_text)
+        if foreign and not self.force:
+            raise RunRefused(f"{f.path} is not a shearcell run folder (it holds {', '.join(foreign[:5])}"
+                             f"{' ...' if len(foreign) > 5 else ''}); choose an empty or new folder, or give "
+                             "--force to run there (files shearcell did not write are never deleted)")
+        work = f.work_meta()
+        if work is not None:
+            diff = scene_differences(work.get("scene", {}), self.scene.data)
+            reason = None
+            if diff:
+                reason = f"an unfinished run of another scene ({'; '.join(diff[:8])})"
+            elif work.get("deck_sha256") != self.deck.sha256:
+                reason = "an unfinished run whose deck differs (another shearcell version rendered it)"
+            elif work.get("status") == "failed":
+                reason = f"a run that failed ({work.get('failure')})"
+            if reason:
+                if not self.force:
+                    raise RunRefused(f"{f.work} holds {reason}; give --force to discard it and start over")
+                return "fresh"
+            if _checkpoints(f.work) or (f.work / "final.restart").exists():
+                return "resume"
+        elif f.work.exists() and any(f.work.iterdir()) and not self.force:
+            raise RunRefused(f"{f.work} exists but holds no shearcell run record; remove it or give --force")
+        return "fresh"
+
+    def execute(self, timeout: float | None, walltime: float | None) -> dict:
+        f = self.folder
+        f.path.mkdir(parents=True, exist_ok=True)
+        state = self._check_folder()
+        if state == "complete":
+            meta = f.meta()
+            meta["already_complete"] = True
+            return meta
+        f.work.mkdir(exist_ok=True)
+        lock = open(f.work / ".lock", "w")
         try:
-            rc = proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            timed_out = True
-            os.killpg(proc.pid, signal.SIGKILL)
-            rc = proc.wait()
-    wall = time.monotonic() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    log_path = outdir / "log.lammps"
-    log_text = log_path.read_text(errors="replace") if log_path.exists() else ""
-    p = deck.params
-    meta = {
-        "shearcell_version": __version__,
-        "name": scene.name,
-        "scene": scene.data,
-        "deck_sha256": deck.sha256,
-        "engine": ENGINE,
-        "engine_version": engine_version(log_text),
-        "command": cmd,
-        "mpi_ranks": np,
-        "mpi_ranks_in_log": mpi_ranks_in_log(log_text),
-        "cpu_seconds": cpu,
-        "wall_seconds": wall,
-        "derived": {k: p[k] for k in ("kn", "kt", "gamma_n", "gamma_t", "dt", "t_c", "dt_over_tc",
-                                      "e_small", "e_large", "gamma_dot", "steps_compress",
-                                      "steps_prep", "steps_transient", "steps_sample",
-                                      "step_sample0", "every_ts", "every_grains",
-                                      "every_contacts", "T_max", "pdamp")},
-        # strain at the end of preparation, of the transient, of sampling
-        "sampling_strain": list(itertools.accumulate(
-            float(scene.data["strain"][k]) for k in ("preparation", "transient", "sampling"))),
-        "outputs": deck.outputs,
-    }
-    reason = None
-    if timed_out:
-        reason = (f"the run exceeded its time limit of {timeout:g} s and was killed "
-                  "(a blown-up box can make LAMMPS crawl without stopping)")
-    elif rc != 0 or not re.search(r"^SHEARCELL-DONE", log_text, re.M):
-        reason = failure_reason(log_text, p) or (
-            f"LAMMPS exited with code {rc} without an ERROR line; see {outdir / 'engine.out'}")
-    if reason:
-        for name in deck.outputs:
-            f = outdir / name
-            if f.exists():
-                f.replace(f.with_name(f.name + ".incomplete"))
-        meta.update(status="failed", failure=reason)
-        _write_json(outdir / "meta.json", meta)
-        raise RunFailed(f"run {outdir} failed: {reason} (log kept: {log_path})")
-    meta["status"] = "ok"
-    _write_json(outdir / "meta.json", meta)
-    return meta
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunRefused(f"{f.work} is being run by another shearcell process right now") from None
+        try:
+            if state == "fresh":
+                self._start_fresh()
+            meta = self._work_record()
+            if walltime is None:
+                walltime = walltime_from_slurm()
+            return self._session(meta, timeout, walltime)
+        finally:
+            lock.close()
+
+    # -- the work folder --
+    def _start_fresh(self) -> None:
+        w = self.folder.work
+        for p in w.iterdir():
+            if p.name != ".lock":
+                shutil.rmtree(p) if p.is_dir() else p.unlink()
+        s = self.scene
+        (w / "scene.yaml").write_text(self.scene_text)
+        self.deck.write(w, "in.shear")
+        make_packing(s.N, s.dimension, s.d_min, s.d_max, s.mean_grain_volume,
+                     int(s.data["seed"])).write_data(w / "grains.data")
+        p = self.deck.params
+        _write_json(w / "meta.json", {
+            "shearcell_version": __version__, "name": s.name, "status": "new", "scene": s.data,
+            "deck_sha256": self.deck.sha256, "engine": ENGINE,
+            "derived": {k: p[k] for k in ("kn", "kt", "gamma_n", "gamma_t", "dt", "t_c", "dt_over_tc",
+                                          "e_small", "e_large", "gamma_dot", "steps_compress",
+                                          "steps_prep", "steps_transient", "steps_sample",
+                                          "step_sample0", "step_end", "segment_steps", "n_segments",
+                                          "every_ts", "every_grains", "every_contacts", "T_max",
+                                          "pdamp")},
+            "segment_ends": self.deck.segment_ends,
+            "sessions": [],
+        })
+
+    def _work_record(self) -> dict:
+        return _read_json(self.folder.work / "meta.json")
+
+    def _resume_point(self) -> int:
+        """Cut every output back to the latest checkpoint; return its step (0: none)."""
+        w = self.folder.work
+        steps = _checkpoints(w)
+        if not steps:
+            return 0
+        s = steps[-1]
+        for old in steps[:-1]:
+            (w / f"checkpoint.{old}.restart").unlink(missing_ok=True)
+        truncate_text_dump(w / "contacts.txt", s)
+        for part in w.glob("grains.*.bin"):
+            truncate_binary_dump(part, s)
+        for name in ("timeseries.txt", "virial.txt"):
+            strictly_increasing(w / name, upto=s)
+        return s
+
+    def _session(self, meta: dict, timeout: float | None, walltime: float | None) -> dict:
+        w, p = self.folder.work, self.deck.params
+        if (w / "final.restart").exists():          # finished, but not yet finalised
+            return self._finalise(meta)
+        resume = self._resume_point()
+        n = len(meta["sessions"]) + 1
+        var = {"resume": resume, "session": n, "walltime": 0,
+               "dump_first": max(p["step_sample0"], resume + 1)}
+        if resume:
+            var["k_first"] = (resume - p["steps_compress"]) // p["segment_steps"] + 1
+            var["ly_shear0_resumed"] = float((w / "shear_start.txt").read_text().split()[0])
+        if walltime is not None:
+            margin = max(WALLTIME_MARGIN[0], WALLTIME_MARGIN[1] * walltime)
+            if walltime - margin < 1:
+                raise RunInterrupted(f"run {self.folder.path}: only {walltime:.0f} s of wall time left; "
+                                     "not starting (resubmit with more time)")
+            var["walltime"] = int(walltime - margin)
+        log_name = f"log.{n}.lammps"
+        lmp = find_executable("lmp")
+        cmd = [*launch_prefix(self.np, self.launcher), lmp, "-in", "in.shear", "-log", log_name,
+               "-screen", "none", "-nocite"]
+        for k, v in var.items():
+            cmd += ["-var", k, repr(v) if isinstance(v, float) else str(v)]
+        session = {"session": n, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "pid": os.getpid(),
+                   "host": os.uname().nodename, "launcher": self.launcher, "mpi_ranks": self.np,
+                   "resumed_from_step": resume or None, "command": cmd, "walltime_seconds": walltime}
+        meta["sessions"].append(session)
+        meta["status"] = "running"
+        _write_json(w / "meta.json", meta)
+        out = supervise(cmd, w, w / "engine.out", timeout)
+        log_text = (w / log_name).read_text(errors="replace") if (w / log_name).exists() else ""
+        session.update(returncode=out.returncode, cpu_seconds=out.cpu_seconds,
+                       wall_seconds=out.wall_seconds, engine_version=engine_version(log_text),
+                       mpi_ranks_in_log=mpi_ranks_in_log(log_text))
+        steps = _checkpoints(w)
+        session["checkpoint_step"] = steps[-1] if steps else None
+        return self._conclude(meta, session, out, log_text, timeout)
+
+    def _conclude(self, meta: dict, session: dict, out: Outcome, log_text: str, timeout) -> dict:
+        w, where = self.folder.work, self.folder.path
+        done = re.search(r"^SHEARCELL-DONE", log_text, re.M) and out.returncode == 0 and not out.killed
+        stopped = bool(re.search(r"^SHEARCELL-STOPPED", log_text, re.M)) and out.returncode == 0
+        if done:
+            session["outcome"] = "done"
+            return self._finalise(meta)
+        reason = None
+        if out.timed_out:
+            reason = (f"the run exceeded its time limit of {timeout:g} s and was killed "
+                      "(a blown-up box can make LAMMPS crawl without stopping)")
+        elif not out.stop_signal and not stopped:
+            reason = failure_reason(log_text, self.deck.params) or (
+                f"LAMMPS exited with code {out.returncode} without an ERROR line; see {w / 'engine.out'}")
+        if reason:
+            session["outcome"] = "failed"
+            meta.update(status="failed", failure=reason)
+            _write_json(w / "meta.json", meta)
+            raise RunFailed(f"run {where} failed: {reason} (log and meta.json kept in {w})")
+        ckpt = session["checkpoint_step"]
+        if out.stop_signal:
+            why = f"stopped by {signal.Signals(out.stop_signal).name}"
+        else:
+            why = "stopped before the wall-time limit"
+        if out.killed:
+            why += " (the engine did not stop in time and was killed)"
+        where_ckpt = (f"checkpoint at step {ckpt}" if ckpt else "no checkpoint yet (it restarts from the beginning)")
+        session["outcome"] = "interrupted"
+        meta.update(status="interrupted", interruption=why, checkpoint_step=ckpt)
+        _write_json(w / "meta.json", meta)
+        raise RunInterrupted(f"run {where} interrupted: {why}; {where_ckpt}; run the same command again "
+                             "to resume", out.stop_signal)
+
+    # -- completion: finalise in the work folder, then swap into the run folder --
+    def _finalise(self, meta: dict) -> dict:
+        w, f = self.folder.work, self.folder
+        for name in ("timeseries.txt", "virial.txt"):
+            strictly_increasing(w / name)
+        if self.deck.params["grains"]:
+            parts = sorted(w.glob("grains.*.bin"), key=lambda q: int(q.name.split(".")[1]))
+            join_files(parts, w / "grains.bin")
+        logs = sorted(w.glob("log.*.lammps"), key=lambda q: int(q.name.split(".")[1]))
+        join_files(logs, w / "log.lammps")
+        sessions = meta["sessions"]
+        log_text = (w / "log.lammps").read_text(errors="replace")
+        names = [*self.deck.outputs, "in.shear", "grains.data", "scene.yaml"]
+        missing = [n for n in names if not (w / n).exists()]
+        if missing:
+            meta.update(status="failed", failure=f"the engine finished without writing {', '.join(missing)}")
+            _write_json(w / "meta.json", meta)
+            raise RunFailed(f"run {f.path} failed: {meta['failure']}")
+        meta.update(
+            status="ok",
+            engine_version=engine_version(log_text),
+            command=sessions[-1]["command"],
+            mpi_ranks=self.np,
+            mpi_ranks_in_log=mpi_ranks_in_log(log_text),
+            launcher=self.launcher,
+            cpu_seconds=sum(s.get("cpu_seconds", 0.0) for s in sessions),
+            wall_seconds=sum(s.get("wall_seconds", 0.0) for s in sessions),
+            sampling_strain=_sampling_strain(self.scene),
+            outputs=self.deck.outputs,
+            restarts=[s["resumed_from_step"] for s in sessions if s.get("resumed_from_step")],
+            scene_sha256=file_record(w / "scene.yaml")["sha256"],
+            files={n: file_record(w / n) for n in names},
+        )
+        meta.pop("interruption", None)
+        meta.pop("checkpoint_step", None)
+        self._swap_in(meta)
+        return meta
+
+    def _swap_in(self, meta: dict) -> None:
+        """Move the finished run from incomplete/ into the run folder, meta.json last."""
+        f, w = self.folder, self.folder.work
+        old = f.meta()
+        own = f.own_files(old)
+        incoming = [n for n in meta["files"] if n != "scene.yaml"] + ["log.lammps", "shear_start.txt"]
+        # what the previous run (or its analysis) left goes: it is stale now
+        for name in sorted(own):
+            p = f.path / name
+            if name == "scene.yaml" or not p.is_file():
+                continue
+            p.unlink()
+        for name in incoming:
+            target = f.path / name
+            if target.exists():             # not ours (ours were removed above): keep it aside
+                target.replace(f.path / f"{name}.before-shearcell")
+            (w / name).replace(target)
+        scene_file = f.path / "scene.yaml"
+        if not scene_file.exists() or scene_file.read_text(errors="replace") != self.scene_text:
+            if scene_file.exists() and "scene.yaml" not in own:
+                scene_file.replace(f.path / "scene.yaml.before-shearcell")
+            (w / "scene.yaml").replace(scene_file)
+        _write_json(f.path / "meta.json", meta)
+        shutil.rmtree(w)
 
 
-def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | None = None,
-              allow_unsafe_dt: bool = False) -> dict:
-    """Render and run one scene (see :func:`run_deck`)."""
-    return run_deck(render(scene, allow_unsafe_dt=allow_unsafe_dt), scene, outdir, np, timeout)
+def _sampling_strain(scene: Scene) -> list[float]:
+    """Strain at the end of preparation, of the transient, of sampling."""
+    import itertools
+    return list(itertools.accumulate(float(scene.data["strain"][k])
+                                     for k in ("preparation", "transient", "sampling")))

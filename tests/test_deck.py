@@ -59,7 +59,12 @@ def test_deck_contains_what_the_scene_needs(D, protocol, frictional):
     # no observable asked: no dumps, no contact computes beyond the overlap guard
     assert not has(text, r"^dump ")
     assert not has(text, r"property/local")
-    assert has(text, r"^comm_modify vel yes$") and has(text, r"^write_restart final.restart$")
+    assert has(text, r"^comm_modify vel yes$")
+    # the shear runs in segments that end with a checkpoint; the last one becomes final.restart
+    assert has(text, r"^run \$\(v_seg_end:%\.0f\) upto$") and has(text, r"^write_restart checkpoint.tmp$")
+    assert has(text, r"^shell mv checkpoint\.\$\(step:%\.0f\)\.restart final\.restart$")
+    # grains come from the data file made from the seed, never from LAMMPS's per-rank random()
+    assert has(text, r"^read_data grains.data$") and not has(text, r"random\(") and not has(text, "create_atoms")
 
 
 def test_outputs_follow_observables():
@@ -69,8 +74,8 @@ def test_outputs_follow_observables():
     vir = render(variant(2, "pressure", True, ["virial_check"])).text
     assert not has(none, "^dump ")
     assert has(rheo, r"^dump contacts all local ") and has(rheo, r"^dump grains all custom ")
-    assert not has(rheo, r"grains.bin .* fx fy fz")          # no per-grain forces unless asked
-    assert has(acc, r"grains.bin .* fx fy fz") and not has(acc, r"^dump contacts ")
+    assert not has(rheo, r"grains.\$\{session\}.bin .* fx fy fz")          # no per-grain forces unless asked
+    assert has(acc, r"grains.\$\{session\}.bin .* fx fy fz") and not has(acc, r"^dump contacts ")
     assert has(vir, r"pressure NULL virial") and not has(rheo, r"pressure NULL virial")
 
 
@@ -79,13 +84,18 @@ def test_deck_values_are_validated_numbers_only():
     text = render(s).text
     # the parameter block (everything before 'units') defines variables as plain numbers
     cmds = commands(text)
-    block = cmds[:cmds.index("units lj")]
+    block = [c for c in cmds[:cmds.index("units lj")] if not c.startswith("if ")]
     assert len(block) > 20
     for c in block:
         name, style, value = c.split()[1:]
-        assert c.startswith("variable ") and style == "equal", c
+        assert c.startswith("variable ") and style in ("equal", "index"), c
         assert re.fullmatch(r"-?[0-9]+(\.[0-9]*)?(e[-+]?[0-9]+)?", value), c
-    assert not has(text, r"^shell ")
+    # the only shell commands move and remove the deck's own checkpoint files
+    for c in cmds:
+        if c.startswith("shell") or "shell " in c:
+            assert re.search(r"shell (mv checkpoint\.tmp checkpoint\.\$\(step:%\.0f\)\.restart|"
+                             r"rm checkpoint\.\$\{ckpt_prev\}\.restart|"
+                             r"mv checkpoint\.\$\(step:%\.0f\)\.restart final\.restart)", c), c
     named = Scene.from_dict(scene_dict(name="my-run.v2"))
     assert "my-run.v2" not in render(named).text
 

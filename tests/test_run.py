@@ -8,7 +8,7 @@ import pytest
 
 from shearcell.analysis.tables import RunNotUsable, load_meta, timeseries_row
 from shearcell.analysis.timeseries import read_timeseries
-from shearcell.run import RunFailed, run_scene
+from shearcell.run import RunFailed, RunRefused, run_scene
 from shearcell.scene import Scene
 
 from conftest import scene_dict, write_scene
@@ -58,10 +58,15 @@ def test_guards_stop_an_unstable_run(tmp_path):
         run_scene(s, tmp_path, allow_unsafe_dt=True)
     msg = str(exc.value)
     assert "guard guard_" in msg and "stopped the run at step" in msg
-    meta = json.loads((tmp_path / "meta.json").read_text())
+    # the failure record stays in the work folder; nothing is presented as a run
+    assert not (tmp_path / "meta.json").exists() and not (tmp_path / "timeseries.txt").exists()
+    meta = json.loads((tmp_path / "incomplete" / "meta.json").read_text())
     assert meta["status"] == "failed" and meta["failure"] in msg
-    assert (tmp_path / "log.lammps").exists()
-    assert not (tmp_path / "timeseries.txt").exists()       # partial output is not left as data
+    assert meta["sessions"][-1]["outcome"] == "failed"
+    assert "Fix halt condition for fix-id guard_" in (tmp_path / "incomplete" / "log.1.lammps").read_text()
+    # a failed run is not resumed: running it again is refused with the reason
+    with pytest.raises(RunRefused, match="a run that failed"):
+        run_scene(s, tmp_path, allow_unsafe_dt=True)
     with pytest.raises(RunNotUsable, match="run failed"):
         load_meta(tmp_path)
 

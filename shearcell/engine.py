@@ -1,0 +1,159 @@
+"""The engine process: how it is launched (serial, mpirun, srun) and how it is supervised.
+
+The engine never outlives the workflow:
+
+- it runs in its own session (a terminal's Ctrl-C reaches the workflow, which decides), with
+  ``PR_SET_PDEATHSIG`` = SIGKILL, so it dies when ``shearcell run`` is killed, even by SIGKILL;
+- SIGTERM, SIGINT and SIGHUP to ``shearcell run`` ask the engine to stop cleanly: the workflow
+  creates the stop file that the deck's ``fix halt`` watches, the engine finishes its step, writes a
+  checkpoint and exits. After ``STOP_GRACE_SECONDS`` (or a second signal) the whole process group
+  is killed;
+- a wall-clock ``timeout`` kills it outright (a blown-up box can make LAMMPS crawl forever).
+
+Under SLURM (``SLURM_JOB_ID`` set and ``srun`` found) MPI ranks are started with
+``srun --mpi=pmi2`` (Slurm's default ``--mpi=none`` would start independent one-rank copies);
+elsewhere with the ``mpirun`` of the lammps wheel.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+#: seconds between a stop request and killing the engine if it has not stopped by itself
+STOP_GRACE_SECONDS = 20.0
+#: name of the file whose existence asks the deck to checkpoint and stop
+STOP_FILE = "shearcell.stop"
+_PR_SET_PDEATHSIG = 1
+_STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+
+
+class EngineError(RuntimeError):
+    """The engine cannot be found or started."""
+
+
+def find_executable(name: str) -> str:
+    """An executable from this Python's environment first (the lammps wheel), then PATH."""
+    here = Path(sys.executable).parent / name
+    if here.exists():
+        return str(here)
+    found = shutil.which(name)
+    if not found:
+        raise EngineError(f"cannot find '{name}': install the package with pip (it brings lammps[mpi])")
+    return found
+
+
+def choose_launcher(np: int, launcher: str = "auto") -> str:
+    """'serial', 'mpirun' or 'srun' for ``np`` ranks (``auto``: srun inside a SLURM job)."""
+    if launcher not in ("auto", "mpirun", "srun"):
+        raise EngineError(f"launcher {launcher!r}: expected auto, mpirun or srun")
+    if np == 1 and launcher == "auto":
+        return "serial"
+    if launcher == "auto":
+        return "srun" if os.environ.get("SLURM_JOB_ID") and shutil.which("srun") else "mpirun"
+    return launcher
+
+
+def launch_prefix(np: int, launcher: str) -> list[str]:
+    if launcher == "serial":
+        return []
+    if launcher == "srun":
+        srun = shutil.which("srun")
+        if not srun:
+            raise EngineError("launcher srun: no srun on PATH")
+        return [srun, "--mpi=pmi2", "-n", str(np)]
+    return [find_executable("mpirun"), "-np", str(np)]
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+    # signals ignored or blocked by the workflow must not be inherited
+    signal.pthread_sigmask(signal.SIG_SETMASK, [])
+
+
+@dataclass
+class Outcome:
+    """How an engine session ended."""
+
+    returncode: int
+    stop_signal: int | None     # the signal that asked for a stop (SIGTERM, SIGINT, SIGHUP)
+    killed: bool                # the process group had to be killed
+    timed_out: bool             # the wall-clock timeout passed
+    wall_seconds: float
+    cpu_seconds: float
+
+
+def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None = None,
+              grace: float = STOP_GRACE_SECONDS) -> Outcome:
+    """Run ``cmd`` in ``cwd`` until it exits; stop it cleanly on SIGTERM/SIGINT/SIGHUP."""
+    import resource
+    stop_file = cwd / STOP_FILE
+    stop_file.unlink(missing_ok=True)
+    requested: list[int] = []
+
+    def on_signal(signum, frame):
+        requested.append(signum)
+        try:
+            stop_file.touch()
+        except OSError:
+            pass
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.monotonic()
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    previous = {s: signal.signal(s, on_signal) for s in _STOP_SIGNALS}
+    killed = timed_out = False
+    try:
+        with open(log_path, "ab") as out:
+            proc = subprocess.Popen(cmd, cwd=cwd, stdout=out, stderr=subprocess.STDOUT, env=env,
+                                    start_new_session=True, preexec_fn=_die_with_parent)
+        stop_at = None
+        while True:
+            try:
+                rc = proc.wait(timeout=0.2)
+                break
+            except subprocess.TimeoutExpired:
+                pass
+            now = time.monotonic()
+            if requested and stop_at is None:
+                stop_at = now + grace
+            if timeout is not None and now - t0 > timeout:
+                timed_out = True
+            if timed_out or len(requested) > 1 or (stop_at is not None and now > stop_at):
+                killed = True
+                _kill_group(proc)
+                rc = proc.wait()
+                break
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        stop_file.unlink(missing_ok=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return Outcome(rc, requested[0] if requested else None, killed, timed_out,
+                   time.monotonic() - t0, cpu)
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    for sig, wait in ((signal.SIGTERM, 3.0), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        if wait is None:
+            return
+        try:
+            proc.wait(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
