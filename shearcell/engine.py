@@ -49,6 +49,33 @@ def find_executable(name: str) -> str:
     return found
 
 
+def engine_binary() -> tuple[str, dict]:
+    """The LAMMPS executable itself and the environment it needs.
+
+    The wheel's ``lmp`` console script is a Python wrapper that starts the real binary as its
+    child: a signal or PR_SET_PDEATHSIG aimed at the wrapper would leave the engine running. So
+    the binary inside the ``lammps`` package is started directly, with the MPICH library folder on
+    ``LD_LIBRARY_PATH`` as the wrapper would set it. Elsewhere (a LAMMPS built by hand), ``lmp``.
+    """
+    import importlib.util
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    spec = importlib.util.find_spec("lammps")
+    for folder in (spec.submodule_search_locations or []) if spec else []:
+        binary = Path(folder) / "lmp"
+        if binary.is_file() and os.access(binary, os.X_OK):
+            try:
+                from importlib import metadata
+                libmpi = [f for f in metadata.files("mpich") or [] if "libmpi.so" in str(f)]
+                if libmpi:
+                    lib = str(Path(libmpi[0].locate()).parent.resolve())
+                    env["LD_LIBRARY_PATH"] = os.pathsep.join(
+                        filter(None, [env.get("LD_LIBRARY_PATH", ""), lib]))
+            except Exception:        # no MPICH distribution: a serial wheel
+                pass
+            return str(binary), env
+    return find_executable("lmp"), env
+
+
 def choose_launcher(np: int, launcher: str = "auto") -> str:
     """'serial', 'mpirun' or 'srun' for ``np`` ranks (``auto``: srun inside a SLURM job)."""
     if launcher not in ("auto", "mpirun", "srun"):
@@ -94,7 +121,7 @@ class Outcome:
 
 
 def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None = None,
-              grace: float = STOP_GRACE_SECONDS) -> Outcome:
+              grace: float = STOP_GRACE_SECONDS, env: dict | None = None) -> Outcome:
     """Run ``cmd`` in ``cwd`` until it exits; stop it cleanly on SIGTERM/SIGINT/SIGHUP."""
     import resource
     stop_file = cwd / STOP_FILE
@@ -110,7 +137,7 @@ def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None =
 
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.monotonic()
-    env = dict(os.environ, OMP_NUM_THREADS="1")
+    env = env if env is not None else dict(os.environ, OMP_NUM_THREADS="1")
     previous = {s: signal.signal(s, on_signal) for s in _STOP_SIGNALS}
     killed = timed_out = False
     try:

@@ -37,7 +37,7 @@ from pathlib import Path
 
 from . import __version__
 from .deck import Deck, render
-from .engine import (EngineError, Outcome, choose_launcher, find_executable, launch_prefix,
+from .engine import (Outcome, choose_launcher, engine_binary, find_executable, launch_prefix,  # noqa: F401
                      supervise)
 from .outputs import (file_record, join_files, strictly_increasing, truncate_binary_dump,
                       truncate_text_dump)
@@ -50,8 +50,14 @@ WORK = "incomplete"
 EXIT_INTERRUPTED = 75
 #: names a complete run folder may hold besides the data outputs (the run's own files)
 RUN_FILES = ("meta.json", "scene.yaml", "in.shear", "grains.data", "log.lammps", "shear_start.txt")
-#: seconds kept free before a wall-time limit to write the checkpoint and exit
-WALLTIME_MARGIN = (60.0, 0.05)   # the larger of 60 s and 5 % of the time left
+#: seconds kept free before a wall-time limit to write the checkpoint and exit:
+#: 20 % of the time left, at least 5 s and at most 120 s
+WALLTIME_MARGIN = (0.2, 5.0, 120.0)
+
+
+def walltime_margin(walltime: float) -> float:
+    frac, lo, hi = WALLTIME_MARGIN
+    return min(hi, max(lo, frac * walltime))
 
 #: what each deck guard means, keyed by its fix id
 GUARD_REASONS = {
@@ -353,13 +359,13 @@ class Run:
             var["k_first"] = (resume - p["steps_compress"]) // p["segment_steps"] + 1
             var["ly_shear0_resumed"] = float((w / "shear_start.txt").read_text().split()[0])
         if walltime is not None:
-            margin = max(WALLTIME_MARGIN[0], WALLTIME_MARGIN[1] * walltime)
+            margin = walltime_margin(walltime)
             if walltime - margin < 1:
                 raise RunInterrupted(f"run {self.folder.path}: only {walltime:.0f} s of wall time left; "
                                      "not starting (resubmit with more time)")
             var["walltime"] = int(walltime - margin)
         log_name = f"log.{n}.lammps"
-        lmp = find_executable("lmp")
+        lmp, env = engine_binary()
         cmd = [*launch_prefix(self.np, self.launcher), lmp, "-in", "in.shear", "-log", log_name,
                "-screen", "none", "-nocite"]
         for k, v in var.items():
@@ -370,7 +376,7 @@ class Run:
         meta["sessions"].append(session)
         meta["status"] = "running"
         _write_json(w / "meta.json", meta)
-        out = supervise(cmd, w, w / "engine.out", timeout)
+        out = supervise(cmd, w, w / "engine.out", timeout, env=env)
         log_text = (w / log_name).read_text(errors="replace") if (w / log_name).exists() else ""
         session.update(returncode=out.returncode, cpu_seconds=out.cpu_seconds,
                        wall_seconds=out.wall_seconds, engine_version=engine_version(log_text),

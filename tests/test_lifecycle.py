@@ -1,0 +1,274 @@
+"""The run lifecycle with the real engine: checkpoints, resume, signals, folders that never lie."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shearcell.analysis.readers import DumpReader
+from shearcell.analysis.tables import timeseries_row
+from shearcell.deck import MAX_RUN_STEPS, DeckError, render
+from shearcell.engine import find_executable
+from shearcell.outputs import binary_frame_spans
+from shearcell.packing import make_packing
+from shearcell.run import RunRefused, run_scene
+from shearcell.scene import Scene
+
+from conftest import scene_dict, write_scene
+
+LIFE = scene_dict(
+    N=300, strain={"compression": 5, "preparation": 0.3, "transient": 0.1, "sampling": 1.4},
+    output={"timeseries_every": 0.01, "grains_every": 0.05, "contacts_every": 0.05,
+            "checkpoint_every": 0.2},
+    observables=["rheology"])
+
+
+def engine_processes(folder: Path) -> list[int]:
+    """Live processes whose working directory is inside ``folder`` (the engine runs there)."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            cwd = os.readlink(f"/proc/{pid}/cwd")
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z" and cwd.startswith(str(folder)):
+            found.append(int(pid))
+    return found
+
+
+def wait_for(predicate, seconds: float, what: str):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError(f"timed out after {seconds} s waiting for {what}")
+
+
+def checkpoint_after(work: Path, step: int):
+    def check():
+        steps = [int(p.name.split(".")[1]) for p in work.glob("checkpoint.*.restart")]
+        return max(steps, default=0) > step and max(steps)
+    return check
+
+
+def start_run(scene_file: Path, rundir: Path, *extra) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "shearcell.cli", "run", str(scene_file), "-o",
+                             str(rundir), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def frame_steps(rundir: Path) -> dict:
+    ts = np.loadtxt(rundir / "timeseries.txt", ndmin=2)
+    return {"grains": [s for s, _, _ in binary_frame_spans(rundir / "grains.bin")],
+            "contacts": [f.step for f in DumpReader(rundir / "contacts.txt", kind="entries")],
+            "timeseries": ts[:, 0].astype(int).tolist()}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("uninterrupted")
+    meta = run_scene(Scene.from_dict(LIFE), out)
+    return out, meta
+
+
+def test_segments_end_with_checkpoints(uninterrupted):
+    out, meta = uninterrupted
+    assert meta["status"] == "ok" and meta["restarts"] == [] and len(meta["sessions"]) == 1
+    d = meta["derived"]
+    assert d["n_segments"] == math.ceil((d["step_end"] - d["steps_compress"]) / d["segment_steps"]) > 5
+    log = (out / "log.lammps").read_text()
+    printed = [int(line.split()[-1]) for line in log.splitlines() if line.startswith("SHEARCELL-CHECKPOINT")]
+    assert printed == [d["steps_compress"], *meta["segment_ends"]]
+    assert not list(out.glob("checkpoint.*")) and (out / "final.restart").exists()
+    # one time-series line per interval, no setup repeats at the segment boundaries
+    steps = frame_steps(out)["timeseries"]
+    assert steps == sorted(set(steps)) and len(steps) == len(range(steps[0], steps[-1] + 1, d["every_ts"]))
+    # every file of the run is recorded with its hash
+    for name, rec in meta["files"].items():
+        assert rec["bytes"] == (out / name).stat().st_size, name
+
+
+def test_sigterm_checkpoints_and_resume_loses_and_doubles_no_frame(uninterrupted, tmp_path):
+    ref, ref_meta = uninterrupted
+    scene_file = write_scene(tmp_path / "s.yaml", LIFE)
+    rundir = tmp_path / "run"
+    proc = start_run(scene_file, rundir)
+    work = rundir / "incomplete"
+    shear0 = ref_meta["derived"]["steps_compress"]
+    wait_for(checkpoint_after(work, shear0), 120, "a checkpoint inside the shear stage")
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "interrupted: stopped by SIGTERM; checkpoint at step" in err and "Traceback" not in err
+    assert engine_processes(rundir) == []
+    m = json.loads((work / "meta.json").read_text())
+    assert m["status"] == "interrupted" and m["checkpoint_step"] > shear0
+    assert m["sessions"][0]["outcome"] == "interrupted"
+    assert not (rundir / "meta.json").exists()        # nothing presented as a result
+    # the same command resumes from that checkpoint
+    r = subprocess.run([sys.executable, "-m", "shearcell.cli", "run", str(scene_file), "-o", str(rundir)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((rundir / "meta.json").read_text())
+    assert meta["restarts"] == [m["checkpoint_step"]] and len(meta["sessions"]) == 2
+    assert frame_steps(rundir) == frame_steps(ref)
+    assert not work.exists()
+    # statistics agree with the uninterrupted run within their errors
+    a, b = timeseries_row(rundir), timeseries_row(ref)
+    for key in ("P_yy", "mu", "phi"):
+        assert abs(a[key] - b[key]) < 4 * math.hypot(a[key + "_se"], b[key + "_se"]), key
+
+
+def test_walltime_limit_stops_cleanly_and_the_next_job_finishes(uninterrupted, tmp_path):
+    ref, _ = uninterrupted
+    scene_file = write_scene(tmp_path / "s.yaml", LIFE)
+    rundir = tmp_path / "run"
+    # 6 s of wall time: the engine stops itself (timer timeout) 5 s before, at about 1 s
+    r = subprocess.run([sys.executable, "-m", "shearcell.cli", "run", str(scene_file), "-o", str(rundir),
+                        "--walltime", "6"], capture_output=True, text=True)
+    assert r.returncode == 75, r.stderr
+    assert "stopped before the wall-time limit" in r.stderr
+    m = json.loads((rundir / "incomplete" / "meta.json").read_text())
+    assert m["status"] == "interrupted" and m["sessions"][0]["walltime_seconds"] == 6
+    assert "Wall time limit reached" in (rundir / "incomplete" / "log.1.lammps").read_text()
+    for _ in range(10):
+        r = subprocess.run([sys.executable, "-m", "shearcell.cli", "run", str(scene_file), "-o", str(rundir),
+                            "--walltime", "8"], capture_output=True, text=True)
+        if r.returncode == 0:
+            break
+        assert r.returncode == 75, r.stderr
+    assert r.returncode == 0
+    meta = json.loads((rundir / "meta.json").read_text())
+    assert len(meta["sessions"]) >= 2 and len(meta["restarts"]) == len(meta["sessions"]) - 1
+    assert frame_steps(rundir) == frame_steps(ref)
+
+
+@pytest.mark.parametrize("np_", [1, 2])
+def test_sigkill_of_the_workflow_leaves_no_engine_and_the_run_resumes(tmp_path, np_):
+    scene_file = write_scene(tmp_path / "s.yaml", LIFE)
+    rundir = tmp_path / "run"
+    proc = start_run(scene_file, rundir, "--np", str(np_))
+    work = rundir / "incomplete"
+    wait_for(lambda: engine_processes(work), 60, "the engine to start")
+    wait_for(checkpoint_after(work, 0), 120, "the first checkpoint")
+    proc.kill()
+    proc.communicate()
+    # PR_SET_PDEATHSIG: the engine (and, with MPI, every rank) dies with the workflow
+    wait_for(lambda: not engine_processes(rundir), 10, "the engine to die with its parent")
+    m = json.loads((work / "meta.json").read_text())
+    assert m["status"] == "running"                      # it could not say more: it was killed
+    r = subprocess.run([sys.executable, "-m", "shearcell.cli", "run", str(scene_file), "-o", str(rundir),
+                        "--np", str(np_)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((rundir / "meta.json").read_text())
+    assert meta["restarts"] and meta["mpi_ranks_in_log"] == np_
+
+
+def test_folders_are_never_clobbered(uninterrupted, tmp_path):
+    ref, ref_meta = uninterrupted
+    s = Scene.from_dict(LIFE)
+    # a folder of the user's own files is refused, and with --force they survive
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "notes.txt").write_text("mine")
+    (user / "log.lammps").write_text("my own log")
+    with pytest.raises(RunRefused, match=r"not a shearcell run folder \(it holds log.lammps, notes.txt\)"):
+        run_scene(s, user)
+    assert sorted(p.name for p in user.iterdir()) == ["log.lammps", "notes.txt"]
+    # the CLI says the same without a traceback
+    r = subprocess.run([sys.executable, "-m", "shearcell.cli", "run", str(write_scene(tmp_path / "s.yaml", LIFE)),
+                        "-o", str(user)], capture_output=True, text=True)
+    assert r.returncode == 1 and "not a shearcell run folder" in r.stderr and "Traceback" not in r.stderr
+    # the same scene again into a complete run: nothing to do, nothing touched
+    before = (ref / "meta.json").read_text()
+    assert run_scene(s, ref)["already_complete"] and (ref / "meta.json").read_text() == before
+    # another scene into an analysed run: refused, with the difference named
+    (ref / "summary.json").write_text("{}")
+    other = Scene.from_dict(dict(LIFE, loading={"protocol": "pressure", "I": 0.2}))
+    with pytest.raises(RunRefused, match=r"another scene \(loading.I: 0.1 -> 0.2\)"):
+        run_scene(other, ref)
+    assert (ref / "meta.json").read_text() == before and (ref / "summary.json").exists()
+
+
+def test_force_keeps_files_the_workflow_did_not_write(tmp_path):
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "notes.txt").write_text("mine")
+    (user / "log.lammps").write_text("my own log")
+    s = Scene.from_dict(scene_dict(strain={"compression": 2, "preparation": 0.05, "transient": 0.0,
+                                           "sampling": 0.05}))
+    run_scene(s, user, force=True)
+    assert (user / "notes.txt").read_text() == "mine"
+    assert (user / "log.lammps.before-shearcell").read_text() == "my own log"
+    assert json.loads((user / "meta.json").read_text())["status"] == "ok"
+
+
+def test_a_failed_replacement_keeps_the_previous_good_run(tmp_path):
+    s = Scene.from_dict(scene_dict(strain={"compression": 2, "preparation": 0.05, "transient": 0.0,
+                                           "sampling": 0.05}))
+    run_scene(s, tmp_path)
+    good = (tmp_path / "meta.json").read_text()
+    bad = Scene.from_dict(scene_dict(contact={"kappa": 1e5}, timestep={"dt_over_tc": 0.7},
+                                     strain={"compression": 20}))
+    with pytest.raises(Exception, match="guard"):
+        run_scene(bad, tmp_path, allow_unsafe_dt=True, force=True)
+    assert (tmp_path / "meta.json").read_text() == good and (tmp_path / "timeseries.txt").exists()
+
+
+def test_no_run_command_exceeds_the_engine_limit():
+    # I = 1e-6 needs ~10^10 shear steps: segments of at most 2^31 - 1 steps, refused nowhere
+    s = Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 1e-6},
+                                   strain={"compression": 1, "preparation": 0.0, "transient": 0.0,
+                                           "sampling": 1.0},
+                                   output={"checkpoint_every": 1e3}))
+    d = render(s)
+    p = d.params
+    assert p["steps_shear"] > MAX_RUN_STEPS and p["segment_steps"] <= MAX_RUN_STEPS
+    ends = [p["steps_compress"], *d.segment_ends]
+    assert max(np.diff(ends)) <= MAX_RUN_STEPS and ends[-1] == p["step_end"]
+    # a compression too long for one run command is refused before anything runs
+    long = Scene.from_dict(scene_dict(contact={"kappa": 1e9}, strain={"compression": 1e4}))
+    with pytest.raises(DeckError, match=r"field 'strain.compression'"):
+        render(long)
+
+
+def test_packing_is_the_same_for_any_number_of_ranks(tmp_path):
+    s = Scene.from_dict(scene_dict(N=500, polydispersity={"width": 0.4}))
+    pk = make_packing(s.N, 2, s.d_min, s.d_max, s.mean_grain_volume, 7)
+    again = make_packing(s.N, 2, s.d_min, s.d_max, s.mean_grain_volume, 7)
+    assert np.array_equal(pk.positions, again.positions) and np.array_equal(pk.diameters, again.diameters)
+    # no two grains overlap and all lie in the box
+    from scipy.spatial import cKDTree
+    pairs = cKDTree(pk.positions[:, :2]).query_pairs(s.d_max)
+    for i, j in pairs:
+        assert np.linalg.norm(pk.positions[i] - pk.positions[j]) >= 0.5 * (pk.diameters[i] + pk.diameters[j])
+    assert (pk.positions[:, :2] > 0).all() and (pk.positions[:, :2] < pk.L0).all()
+    assert np.ptp(pk.diameters) > 0.7
+    # LAMMPS reads the same grains on 1 and on 2 ranks
+    pk.write_data(tmp_path / "grains.data")
+    (tmp_path / "in.read").write_text(
+        "units lj\ndimension 2\natom_style sphere\nboundary p p p\nread_data grains.data\n"
+        "write_dump all custom initial.np${np}.txt id diameter x y z modify sort id format float %.17g\n")
+    for np_ in (1, 2):
+        cmd = [find_executable("lmp"), "-in", "in.read", "-var", "np", str(np_), "-log", "none", "-screen", "none"]
+        if np_ > 1:
+            cmd = [find_executable("mpirun"), "-np", "2", *cmd]
+        subprocess.run(cmd, cwd=tmp_path, check=True)
+    one = np.loadtxt(tmp_path / "initial.np1.txt", skiprows=9)
+    two = np.loadtxt(tmp_path / "initial.np2.txt", skiprows=9)
+    assert np.array_equal(one, two)
+    assert np.array_equal(one[:, 1], pk.diameters)
+    assert np.allclose(one[:, 2:4], pk.positions[:, :2], rtol=0, atol=1e-12)   # LAMMPS remaps into the box
+    # a different seed gives other grains
+    assert not np.array_equal(make_packing(s.N, 2, s.d_min, s.d_max, s.mean_grain_volume, 8).diameters,
+                              pk.diameters)
