@@ -22,8 +22,8 @@ from .observables import contacts as contacts_of, frame_record, grains_from_fram
 from .readers import DumpReader, FramePairs, TruncatedDumpWarning
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, per_frame_derived, summarise
-from .tables import load_meta, timeseries_means
-from .timeseries import read_timeseries
+from .tables import load_meta, run_provenance, timeseries_means
+from .timeseries import read_timeseries, restart_effect
 
 GRAIN_REQUIRED = ("id", "x", "y")
 CONTACT_REQUIRED = ("id1", "id2", "dx", "dy", "fnx", "fny", "ftx", "fty")
@@ -278,6 +278,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     """Analyse a run directory written by ``shearcell run`` (refuses failed runs)."""
     rundir = Path(rundir)
     meta = load_meta(rundir)
+    provenance = run_provenance(rundir, meta)
     dv = meta["derived"]
     grains = rundir / "grains.bin"
     contacts = rundir / "contacts.txt"
@@ -290,6 +291,8 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     ts = whole.window(lo, hi * (1 + 1e-9))
     rate = ts.true_shear_rate()
     ts_means = timeseries_means(ts, meta)   # the same (steady) window as the dump analysis
+    # every run command's setup (segment boundaries) and every resume from a checkpoint
+    setups = restart_effect(ts, [*meta.get("segment_ends", [])[:-1], *meta.get("restarts", [])])
     if g is None and c is None:
         # the scene asked for no dumps: the engine's time series is all there is
         obs = {k: {"value": ts_means[k], "se": ts_means[k + "_se"]} for k in ("mu", "P_yy", "P", "phi")}
@@ -299,7 +302,8 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                                                                   "sampled_strain": hi - lo},
                    "observables": obs, "assumed": {}, "steady_state": steady,
                    "not_computed": {"all contact and grain observables": "the scene asked for no dumps"},
-                   "cost": {"analysis_cpu_seconds": 0.0, "run_cpu_seconds": meta["cpu_seconds"]}}
+                   "cost": {"analysis_cpu_seconds": 0.0, "run_cpu_seconds": meta["cpu_seconds"]},
+                   "run_setups": setups, "provenance": provenance}
         return AnalysisResult(summary, {"strain": ts["strain"], "P_yy": ts["Pyy"], "mu": ts["mu"]})
     step0, dt, gdot = dv["steps_compress"], dv["dt"], dv["gamma_dot"]
     wanted = set(meta["scene"].get("observables", []))
@@ -313,6 +317,8 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     _cost_columns(res, meta, lo)
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"
     res.summary["steady_state"] = steady
+    res.summary["run_setups"] = setups
+    res.summary["provenance"] = provenance
     res.summary["timeseries"] = ts_means
     res.summary["cost"]["run_cpu_seconds"] = meta["cpu_seconds"]
     res.summary["cost"]["analysis_fraction_of_run"] = (

@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import AnalysisError
 from .summary import linear_fit
-from .tables import load_meta, write_rows
+from .tables import check_summary, load_meta, write_rows
 
 SCENE_COLUMNS = {
     "dimension": ("dimension",), "N": ("N",), "I_imposed": ("loading", "I"),
@@ -43,6 +43,7 @@ def run_row(rundir: str | Path) -> dict:
     if not path.exists():
         raise AnalysisError(f"{rundir}: no summary.json (run 'shearcell analyse {rundir}' first)")
     s = json.loads(path.read_text())
+    check_summary(rundir, s)
     row = {"run": s["run"]}
     for col, p in SCENE_COLUMNS.items():
         row[col] = _get(meta["scene"], p)
@@ -64,6 +65,10 @@ def run_row(rundir: str | Path) -> dict:
     row["analysis_cpu_seconds"] = s["cost"]["analysis_cpu_seconds"]
     row["engine_version"] = meta["engine_version"]
     row["deck_sha256"] = meta["deck_sha256"]
+    setups = s.get("run_setups", {})
+    row["run_setups"] = len(setups.get("setup_steps", []))
+    row["run_setups_matter"] = setups.get("matters", False)
+    row["restarts"] = len(meta.get("restarts", []))
     return {k: (math.nan if v is None else v) for k, v in row.items()}
 
 

@@ -79,3 +79,46 @@ def write_rows(rows: list[dict], path: str | Path) -> Path:
             w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()})
     tmp.replace(path)
     return path
+
+
+#: the data files of a run that an analysis reads
+RUN_INPUTS = ("timeseries.txt", "grains.bin", "contacts.txt")
+
+
+def run_provenance(rundir: str | Path, meta: dict) -> dict:
+    """What a run folder's analysis is computed from: meta.json's sha256, the scene and deck
+    hashes, and each input file with its recorded size and sha256 (the sizes are checked now;
+    a file that changed since the run is refused, naming it)."""
+    from ..outputs import sha256
+    rundir = Path(rundir)
+    files = meta.get("files", {})
+    inputs = []
+    for name in RUN_INPUTS:
+        path = rundir / name
+        if not path.exists():
+            continue
+        rec = files.get(name)
+        if rec is None:
+            raise RunNotUsable(f"{path}: not recorded in meta.json (a run of an older shearcell?); "
+                               "run it again")
+        if path.stat().st_size != rec["bytes"]:
+            raise RunNotUsable(f"{path}: {path.stat().st_size} bytes, but the run wrote {rec['bytes']}: "
+                               "the file changed after the run")
+        inputs.append({"path": name, **rec})
+    return {"run_meta_sha256": sha256(rundir / "meta.json"), "scene_sha256": meta.get("scene_sha256"),
+            "deck_sha256": meta.get("deck_sha256"), "inputs": inputs}
+
+
+def check_summary(rundir: str | Path, summary: dict) -> None:
+    """Refuse a run folder's summary.json that was not computed from the run now in the folder."""
+    from ..outputs import sha256
+    rundir = Path(rundir)
+    prov = summary.get("provenance") or {}
+    if "run_meta_sha256" not in prov:
+        if prov.get("inputs") is not None:
+            return          # an analysis of external dumps: it has no run to match
+        raise RunNotUsable(f"{rundir}: summary.json records no provenance (an older analysis); "
+                           f"run 'shearcell analyse {rundir}' again")
+    if prov["run_meta_sha256"] != sha256(rundir / "meta.json"):
+        raise RunNotUsable(f"{rundir}: summary.json was computed from another run than the one in the "
+                           f"folder now (meta.json changed); run 'shearcell analyse {rundir}' again")

@@ -73,3 +73,44 @@ def read_timeseries(path: str | Path) -> TimeSeries:
     if data.shape[1] != len(names):
         raise TimeSeriesError(f"{path}: {data.shape[1]} columns but the header names {len(names)}")
     return TimeSeries({n: data[:, i] for i, n in enumerate(names)}, str(path))
+
+
+#: time-series lines after a run setup that are compared with the rest of the window
+RESTART_LINES = 5
+#: |Z| above which the setups are said to matter
+RESTART_Z = 3.0
+
+
+def restart_effect(ts: TimeSeries, setup_steps, columns=("Pyy", "mu"), lines: int = RESTART_LINES) -> dict:
+    """Does a run setup (a segment boundary or a resume from a checkpoint) disturb the flow?
+
+    Every ``run`` command recomputes the forces at its setup, where the Lees-Edwards velocity of
+    ghost images is not yet applied (ENGINES.md), and a resume starts from a restart file. For
+    each setup step inside the series, the mean of the ``lines`` lines after it is compared with
+    the series mean, in units of the spread of all means of ``lines`` consecutive lines (their
+    standard deviation); Z = mean of those deviations x sqrt(number of setups) is ~N(0, 1) when
+    the setups do not matter. The verdict says "matters" when |Z| > RESTART_Z for any column.
+    """
+    steps = ts["step"]
+    setups = sorted(int(s) for s in setup_steps if steps.size and steps[0] <= s < steps[-1])
+    out = {"setup_steps": setups, "lines_after_each": lines, "z_bound": RESTART_Z}
+    n_blocks = len(steps) // lines
+    if not setups or n_blocks < 4:
+        out["verdict"] = "no run setup inside the window" if not setups else "too few lines to assess"
+        return out
+    z_all = {}
+    for col in columns:
+        x = ts[col]
+        spread = float(np.std(x[: n_blocks * lines].reshape(n_blocks, lines).mean(axis=1), ddof=1))
+        dev = []
+        for s in setups:
+            i = int(np.searchsorted(steps, s, side="right"))
+            if i + lines <= len(x):
+                dev.append((float(np.mean(x[i:i + lines])) - float(np.mean(x))) / spread)
+        z_all[col] = float(np.mean(dev) * np.sqrt(len(dev))) if dev and spread > 0 else float("nan")
+    out["z"] = z_all
+    matters = any(abs(z) > RESTART_Z for z in z_all.values() if np.isfinite(z))
+    out["matters"] = matters
+    out["verdict"] = ("the setups disturb the flow: compare with a run of fewer segments" if matters
+                      else "no effect of the setups within the statistics")
+    return out

@@ -272,3 +272,40 @@ def test_packing_is_the_same_for_any_number_of_ranks(tmp_path):
     # a different seed gives other grains
     assert not np.array_equal(make_packing(s.N, 2, s.d_min, s.d_max, s.mean_grain_volume, 8).diameters,
                               pk.diameters)
+
+
+def test_summary_knows_its_run_and_gather_refuses_another(uninterrupted, tmp_path):
+    import shutil
+    from shearcell.analysis.driver import analyse_rundir
+    from shearcell.analysis.gather import gather
+    from shearcell.analysis.tables import RunNotUsable
+    ref, meta = uninterrupted
+    run = tmp_path / "run"
+    shutil.copytree(ref, run)
+    analyse_rundir(run).write(run)
+    s = json.loads((run / "summary.json").read_text())
+    prov = s["provenance"]
+    assert prov["deck_sha256"] == meta["deck_sha256"] and prov["scene_sha256"] == meta["scene_sha256"]
+    assert {i["path"] for i in prov["inputs"]} == {"timeseries.txt", "grains.bin", "contacts.txt"}
+    assert all(i["sha256"] == meta["files"][i["path"]]["sha256"] for i in prov["inputs"])
+    # the segment boundaries are known and assessed
+    setups = s["run_setups"]
+    assert setups["setup_steps"] and set(setups["setup_steps"]) <= set(meta["segment_ends"])
+    assert setups["matters"] is False, setups
+    gather([run], tmp_path / "ok.csv")
+    # the run is replaced by another scene's run while the old summary stays behind
+    old_summary = (run / "summary.json").read_text()
+    other = Scene.from_dict(dict(LIFE, loading={"protocol": "pressure", "I": 0.2},
+                                 strain={"compression": 2, "preparation": 0.05, "transient": 0.0,
+                                         "sampling": 0.1}))
+    run_scene(other, run, force=True)
+    assert not (run / "summary.json").exists()           # the swap removed the stale analysis
+    (run / "summary.json").write_text(old_summary)
+    with pytest.raises(RunNotUsable, match="summary.json was computed from another run"):
+        gather([run], tmp_path / "bad.csv")
+    assert not (tmp_path / "bad.csv").exists()
+    # a dump changed after the run is refused by the analysis, naming the file
+    with open(run / "timeseries.txt", "a") as fh:
+        fh.write("# appended by hand\n")
+    with pytest.raises(RunNotUsable, match=r"timeseries.txt: \d+ bytes, but the run wrote"):
+        analyse_rundir(run)
