@@ -1,20 +1,28 @@
 # shearcell workflow: config -> scenes -> LAMMPS runs -> per-run analysis -> sweep tables -> report.
-#   snakemake --report report.html           (Snakemake's own report of the figures)
-#   snakemake --cores 2                       (the default config, config/config.yaml)
-#   snakemake --cores 2 --configfile my.yaml  (another sweep)
+#   snakemake --cores 2                                  (the default config, config/config.yaml)
+#   snakemake --cores 2 --configfile my.yaml             (another sweep: it replaces the default)
+#   snakemake --workflow-profile profiles/slurm          (on a SLURM cluster; see README)
+#   snakemake --report report.html                       (Snakemake's own report of the figures)
 import re
 
 from snakemake.utils import validate
 
+from shearcell.deck import render
+from shearcell.plan import job_resources
 from shearcell.report import FIGURES as REPORT_FIGURES
 from shearcell.resources import schema_path
 from shearcell.sweep import expand_config
 
-configfile: "config/config.yaml"
+# the default sweep only when the user gave none: --configfile replaces it, never merges with it
+if not workflow.overwrite_configfiles:
+    configfile: "config/config.yaml"
 
 validate(config, schema_path("config"))
 RUNS = expand_config(config, "config")
 RES = config["results"]
+RANKS = config["mpi_ranks"]
+DECKS = {name: render(scene) for name, scene in RUNS.items()}
+RESOURCES = {name: job_resources(scene, RANKS, config["max_runtime"]) for name, scene in RUNS.items()}
 
 wildcard_constraints:
     run="|".join(re.escape(name) for name in RUNS),

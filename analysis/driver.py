@@ -22,6 +22,7 @@ from .observables import contacts as contacts_of, frame_record, grains_from_fram
 from .readers import DumpReader, FramePairs, TruncatedDumpWarning
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, per_frame_derived, summarise
+from ..outputs import record_own_files
 from .tables import load_meta, run_provenance, timeseries_means
 from .timeseries import read_timeseries, restart_effect
 
@@ -53,6 +54,7 @@ class AnalysisResult:
         tmp = js_path.with_name(js_path.name + ".tmp")
         tmp.write_text(json.dumps(_jsonable(self.summary), indent=2) + "\n")
         tmp.replace(js_path)
+        record_own_files(outdir, [js_path.name, pq_path.name, *(f"{n}.parquet" for n in self.curves)])
         return js_path, pq_path
 
 

@@ -22,6 +22,12 @@ properties:
     type: number
     minimum: 0
     default: 0
+  max_runtime:
+    description: "longest batch job in minutes (a cluster's limit); longer runs continue from their checkpoints in further jobs"
+    type: integer
+    minimum: 5
+    maximum: 525600
+    default: 1440
   reference:
     description: "run name of the binary-collision reference state (xi_el) for xi/xi_el"
     type: string

@@ -1,4 +1,14 @@
-# One scene -> one run directory.
+# One scene -> one run directory. Every file a run writes is declared: the data files depend on
+# the scene's observables, so runs are grouped by the files their decks write, one rule a group.
+# A run is built in <run>/incomplete/ (not declared: a failed or interrupted run keeps its log and
+# meta.json there, and the next attempt resumes from its checkpoint).
+
+RUN_FILES = ["meta.json", "in.shear", "grains.data", "log.lammps", "shear_start.txt"]
+
+
+def run_files(name):
+    """Every file of a complete run folder, meta.json first."""
+    return [f"{RES}/runs/{name}/{f}" for f in RUN_FILES + DECKS[name].outputs]
 
 
 rule scene:
@@ -6,23 +16,38 @@ rule scene:
         f"{RES}/runs/{{run}}/scene.yaml",
     params:
         text=lambda w: RUNS[w.run].to_yaml(),
+    resources:
+        runtime=5,
+        mem_mb=200,
+    localrule: True
     script:
         "../scripts/write_scene.py"
 
 
-rule simulate:
-    input:
-        f"{RES}/runs/{{run}}/scene.yaml",
-    output:
-        meta=f"{RES}/runs/{{run}}/meta.json",
-        timeseries=f"{RES}/runs/{{run}}/timeseries.txt",
-    log:
-        f"{RES}/runs/{{run}}/log.lammps",
-    threads: config["mpi_ranks"]
-    resources:
-        tasks=config["mpi_ranks"],
-    params:
-        rundir=lambda w: f"{RES}/runs/{w.run}",
-        timeout=config["timeout"],
-    shell:
-        "shearcell run {input} -o {params.rundir} --np {resources.tasks} --timeout {params.timeout}"
+MPI = {"mpi": "srun", "cpus_per_task": 1} if RANKS > 1 else {}
+GROUPS = {}
+for _name in RUNS:
+    GROUPS.setdefault(tuple(DECKS[_name].outputs), []).append(_name)
+
+for _outputs, _names in GROUPS.items():
+    rule:
+        name:
+            "simulate_" + "_".join(o.split(".")[0] for o in _outputs)
+        input:
+            f"{RES}/runs/{{run}}/scene.yaml",
+        output:
+            [f"{RES}/runs/{{run}}/{f}" for f in RUN_FILES + list(_outputs)],
+        wildcard_constraints:
+            run="|".join(re.escape(n) for n in _names),
+        threads: RANKS
+        resources:
+            runtime=lambda w: RESOURCES[w.run]["simulate"]["runtime"],
+            mem_mb=lambda w: RESOURCES[w.run]["simulate"]["mem_mb"],
+            tasks=RANKS,
+            **MPI,
+        retries: max(RESOURCES[n]["simulate"]["attempts"] for n in _names) - 1
+        params:
+            rundir=lambda w: f"{RES}/runs/{w.run}",
+            timeout=f"--timeout {config['timeout']}" if config["timeout"] else "",
+        shell:
+            "shearcell run {input} -o {params.rundir} --np {resources.tasks} {params.timeout}"

@@ -3,10 +3,13 @@
 
 rule analyse:
     input:
-        meta=f"{RES}/runs/{{run}}/meta.json",
+        lambda w: run_files(w.run),
     output:
         summary=f"{RES}/runs/{{run}}/summary.json",
         frames=f"{RES}/runs/{{run}}/frames.parquet",
+    resources:
+        runtime=lambda w: RESOURCES[w.run]["analyse"]["runtime"],
+        mem_mb=lambda w: RESOURCES[w.run]["analyse"]["mem_mb"],
     params:
         rundir=lambda w: f"{RES}/runs/{w.run}",
     shell:
@@ -22,6 +25,9 @@ rule summary:
     params:
         rundirs=[f"{RES}/runs/{name}" for name in RUNS],
         reference=f"--reference {config['reference']}" if config.get("reference") else "",
+    resources:
+        runtime=10,
+        mem_mb=1000,
     shell:
         "shearcell gather {params.rundirs} -o {output.csv} {params.reference}"
 
@@ -37,5 +43,8 @@ rule report:
     params:
         rundirs=[f"{RES}/runs/{name}" for name in RUNS],
         target=",".join(f"{k}={v}" for k, v in config["target_error"].items()),
+    resources:
+        runtime=20,
+        mem_mb=2000,
     shell:
         "shearcell report {params.rundirs} -o {RES}/report --target {params.target}"

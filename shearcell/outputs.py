@@ -190,3 +190,28 @@ def join_files(parts: list[Path], target: Path) -> Path:
     for p in parts:
         p.unlink()
     return target
+
+
+#: names of the files that shearcell wrote into a folder (kept when a workflow manager deletes
+#: meta.json, so stale files can still be told from the user's own)
+MANIFEST = ".shearcell-files"
+
+
+def own_files(folder: str | Path) -> set[str]:
+    """Names recorded in the folder's manifest."""
+    import json
+    try:
+        names = json.loads((Path(folder) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return set()
+    return {n for n in names if isinstance(n, str) and "/" not in n} if isinstance(names, list) else set()
+
+
+def record_own_files(folder: str | Path, names) -> None:
+    """Add ``names`` to the folder's manifest (atomically), dropping names no longer present."""
+    import json
+    folder = Path(folder)
+    keep = {n for n in own_files(folder) | set(names) if (folder / n).exists()}
+    tmp = folder / (MANIFEST + ".tmp")
+    tmp.write_text(json.dumps(sorted(keep)) + "\n")
+    os.replace(tmp, folder / MANIFEST)

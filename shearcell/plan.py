@@ -69,3 +69,33 @@ def plan_scene(scene: Scene, ranks: int = 1) -> Plan:
 
 def plan_config(runs: dict[str, Scene], ranks: int = 1) -> list[Plan]:
     return [plan_scene(s, ranks) for s in runs.values()]
+
+
+#: a job's runtime = SAFETY x predicted wall time + SLACK minutes (the model is within +-30 %
+#: on this project's machines: bench/bench_plan.py), at most the config's max_runtime
+RUNTIME_SAFETY = 2.0
+RUNTIME_SLACK_MINUTES = 10
+#: memory: LAMMPS ~2 kB per granular grain (atoms, neighbour lists, contact history) + a base
+#: per rank; the analysis ~3 kB per grain of one frame (frames stream) + correlations + a base
+MEM_BASE_MB, MEM_PER_RANK_MB, MEM_PER_GRAIN_KB = 300, 150, 2.0
+ANALYSIS_BASE_MB, ANALYSIS_PER_GRAIN_KB = 500, 3.0
+
+
+def job_resources(scene: Scene, ranks: int = 1, max_runtime_minutes: int = 1440) -> dict:
+    """Batch resources of a run's two jobs: ``simulate`` and ``analyse``.
+
+    A run longer than ``max_runtime_minutes`` is split across jobs by its checkpoints: each job
+    stops itself before its limit (``shearcell run`` reads the time left from SLURM) and the
+    next attempt resumes, so ``attempts`` jobs are allowed.
+    """
+    plan = plan_scene(scene, ranks)
+    need = math.ceil(RUNTIME_SAFETY * plan.wall_seconds / 60.0) + RUNTIME_SLACK_MINUTES
+    runtime = min(need, max_runtime_minutes)
+    attempts = math.ceil(need / max_runtime_minutes) + 1
+    mem = MEM_BASE_MB + MEM_PER_RANK_MB * ranks + scene.N * MEM_PER_GRAIN_KB / 1024.0
+    return {
+        "simulate": {"runtime": runtime, "mem_mb": math.ceil(mem), "tasks": ranks,
+                     "attempts": attempts, "predicted_wall_seconds": plan.wall_seconds},
+        "analyse": {"runtime": max(10, math.ceil(runtime / 10)), "tasks": 1,
+                    "mem_mb": math.ceil(ANALYSIS_BASE_MB + scene.N * ANALYSIS_PER_GRAIN_KB / 1024.0)},
+    }

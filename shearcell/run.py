@@ -39,8 +39,8 @@ from . import __version__
 from .deck import Deck, render
 from .engine import (Outcome, choose_launcher, engine_binary, find_executable, launch_prefix,  # noqa: F401
                      supervise)
-from .outputs import (file_record, join_files, strictly_increasing, truncate_binary_dump,
-                      truncate_text_dump)
+from .outputs import (MANIFEST, file_record, join_files, own_files, record_own_files, strictly_increasing,
+                      truncate_binary_dump, truncate_text_dump)
 from .packing import make_packing
 from .scene import Scene
 
@@ -192,11 +192,9 @@ class RunFolder:
 
     def own_files(self, meta: dict | None) -> set[str]:
         """Names in DIR that a previous shearcell run (or its analysis) wrote."""
-        if meta is None:
-            return set()
-        names = set(RUN_FILES) | set(meta.get("files", {})) | set(meta.get("outputs", []))
-        names |= {"engine.out", "summary.json"}
-        names |= {p.name for p in self.path.glob("*.parquet")} if (self.path / "summary.json").exists() else set()
+        names = own_files(self.path) | {MANIFEST}
+        if meta is not None:
+            names |= set(RUN_FILES) | set(meta.get("files", {})) | set(meta.get("outputs", []))
         return names
 
     def foreign_files(self, meta: dict | None, scene_text: str) -> list[str]:
@@ -479,6 +477,7 @@ class Run:
                 scene_file.replace(f.path / "scene.yaml.before-shearcell")
             (w / "scene.yaml").replace(scene_file)
         _write_json(f.path / "meta.json", meta)
+        record_own_files(f.path, [*incoming, "scene.yaml", "meta.json"])
         shutil.rmtree(w)
 
 

@@ -93,7 +93,7 @@ SWEEP = {
         "dimension": 2, "N": 200, "seed": 3,
         "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
         "loading": {"protocol": "pressure"},
-        "strain": {"compression": 8, "preparation": 0.3, "transient": 0.2, "sampling": 0.8},
+        "strain": {"compression": 8, "preparation": 1.0, "transient": 0.2, "sampling": 1.0},
         "output": {"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
         "observables": ["rheology", "structure", "decomposition", "accelerations", "correlations", "force_distribution"],
         "correlation": {"l_max": 3.0, "dl": 0.25, "sectors": 4},
@@ -101,7 +101,7 @@ SWEEP = {
     "sweeps": [{"name": "small", "product": {"loading.I": [0.05, 0.1, 0.2, 0.4]}}],
     # a nearly elastic reference; a truly dilute one needs far more grains or frames than a test
     # affords to have contact pairs at all (its C(l) is then noise, and xi undefined)
-    "scenes": [{"name": "small-el", "contact": {"e": 0.99}, "loading": {"protocol": "pressure", "I": 0.3}}],
+    "scenes": [{"name": "small-el", "contact": {"e": 0.99}, "loading": {"protocol": "pressure", "I": 0.05}}],
 }
 
 
