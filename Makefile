@@ -1,5 +1,5 @@
 # make demo : virtual environment with everything, then the default sweep (config/config.yaml)
-# make test : the same environment, then the whole test suite
+# make test : the same environment (and Debian's SLURM for the cluster tests), then the whole test suite
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -20,6 +20,7 @@ demo: $(STAMP)
 	@echo "report: $(abspath results)/report/index.html  (table: $(abspath results)/summary.csv, runs: $(abspath results)/runs/)"
 
 test: $(STAMP)
+	bash scripts/install-slurm.sh
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/pytest -q -ra
 
 bench: $(STAMP)

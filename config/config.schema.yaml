@@ -25,7 +25,7 @@ properties:
   max_runtime:
     description: "longest batch job in minutes (a cluster's limit); longer runs continue from their checkpoints in further jobs"
     type: integer
-    minimum: 5
+    minimum: 1
     maximum: 525600
     default: 1440
   reference:

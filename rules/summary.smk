@@ -28,6 +28,8 @@ rule summary:
     resources:
         runtime=10,
         mem_mb=1000,
+    # light work on small files: on the submitting host, not a batch job of its own
+    localrule: True
     shell:
         "shearcell gather {params.rundirs} -o {output.csv} {params.reference}"
 
@@ -46,5 +48,6 @@ rule report:
     resources:
         runtime=20,
         mem_mb=2000,
+    localrule: True
     shell:
         "shearcell report {params.rundirs} -o {RES}/report --target {params.target}"

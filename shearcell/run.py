@@ -364,6 +364,9 @@ class Run:
             var["walltime"] = int(walltime - margin)
         log_name = f"log.{n}.lammps"
         lmp, env = engine_binary()
+        if self.launcher == "serial":
+            # inside a SLURM step (srun --mpi=pmi2) a serial engine must not try to join its PMI
+            env = {k: v for k, v in env.items() if not k.startswith(("PMI_", "PMIX_", "PMI2_"))}
         cmd = [*launch_prefix(self.np, self.launcher), lmp, "-in", "in.shear", "-log", log_name,
                "-screen", "none", "-nocite"]
         for k, v in var.items():
