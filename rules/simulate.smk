@@ -45,7 +45,8 @@ for _outputs, _names in GROUPS.items():
             mem_mb=lambda w: RESOURCES[w.run]["simulate"]["mem_mb"],
             tasks=RANKS,
             **MPI,
-        retries: max(RESOURCES[n]["simulate"]["attempts"] for n in _names) - 1
+        # new attempts are new jobs (each with its own time limit), never a retry inside a job
+        retries: 0 if workflow.remote_exec else max(RESOURCES[n]["simulate"]["attempts"] for n in _names) - 1
         params:
             rundir=lambda w: f"{RES}/runs/{w.run}",
             timeout=f"--timeout {config['timeout']}" if config["timeout"] else "",

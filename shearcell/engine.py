@@ -6,8 +6,8 @@ The engine never outlives the workflow:
   ``PR_SET_PDEATHSIG`` = SIGKILL, so it dies when ``shearcell run`` is killed, even by SIGKILL;
 - SIGTERM, SIGINT and SIGHUP to ``shearcell run`` ask the engine to stop cleanly: the workflow
   creates the stop file that the deck's ``fix halt`` watches, the engine finishes its step, writes a
-  checkpoint and exits. After ``STOP_GRACE_SECONDS`` (or a second signal) the whole process group
-  is killed;
+  checkpoint and exits. After ``STOP_GRACE_SECONDS`` (or the same signal a second time) the whole
+  process group is killed;
 - a wall-clock ``timeout`` kills it outright (a blown-up box can make LAMMPS crawl forever).
 
 Under SLURM (``SLURM_JOB_ID`` set and ``srun`` found) MPI ranks are started with
@@ -156,7 +156,10 @@ def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None =
                 stop_at = now + grace
             if timeout is not None and now - t0 > timeout:
                 timed_out = True
-            if timed_out or len(requested) > 1 or (stop_at is not None and now > stop_at):
+            # the same signal twice (Ctrl-C pressed again) does not wait; a terminal's SIGINT
+            # followed by the workflow manager's SIGTERM does
+            repeated = len(requested) > len(set(requested))
+            if timed_out or repeated or (stop_at is not None and now > stop_at):
                 killed = True
                 _kill_group(proc)
                 rc = proc.wait()

@@ -309,3 +309,27 @@ def test_summary_knows_its_run_and_gather_refuses_another(uninterrupted, tmp_pat
         fh.write("# appended by hand\n")
     with pytest.raises(RunNotUsable, match=r"timeseries.txt: \d+ bytes, but the run wrote"):
         analyse_rundir(run)
+
+
+def test_ctrl_c_of_snakemake_stops_the_engine_and_the_rerun_resumes(tmp_path):
+    import yaml
+    from conftest import REPO
+    cfg = {"results": "out", "scenes": [dict(LIFE, name="life")]}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
+    cmd = ["snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory", str(tmp_path),
+           "--configfile", str(tmp_path / "c.yaml"), "--cores", "2", f"{'out'}/runs/life/meta.json"]
+    # its own process group, as a terminal's foreground job: Ctrl-C reaches the whole group
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    work = tmp_path / "out" / "runs" / "life" / "incomplete"
+    wait_for(lambda: work.exists() and checkpoint_after(work, 20000)(), 120, "a shear checkpoint")
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.communicate(timeout=120)
+    wait_for(lambda: not engine_processes(tmp_path), 30, "no engine left after Ctrl-C")
+    m = json.loads((work / "meta.json").read_text())
+    assert m["status"] == "interrupted" and m["checkpoint_step"], m.get("status")
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    meta = json.loads((tmp_path / "out" / "runs" / "life" / "meta.json").read_text())
+    assert meta["restarts"] == [m["checkpoint_step"]]

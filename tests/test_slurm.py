@@ -127,7 +127,8 @@ def test_a_job_stopped_by_its_time_limit_is_resumed_by_the_next(cluster, tmp_pat
     meta = json.loads((run / "meta.json").read_text())
     assert len(meta["sessions"]) >= 2, "the first job was expected to reach its limit"
     assert all(s["outcome"] == "interrupted" for s in meta["sessions"][:-1])
-    assert all(s["walltime_seconds"] and s["walltime_seconds"] <= 60 for s in meta["sessions"])
+    # each job read its time left from SLURM (one minute, less what Snakemake took to start)
+    assert all(0 < s["walltime_seconds"] <= 60 for s in meta["sessions"]), meta["sessions"]
     assert meta["restarts"] == [s["resumed_from_step"] for s in meta["sessions"][1:]]
     # exactly the frames of an uninterrupted run, no frame lost or doubled
     want = expected_steps(meta)
@@ -143,5 +144,8 @@ def test_a_job_stopped_by_its_time_limit_is_resumed_by_the_next(cluster, tmp_pat
     for key in ("mu", "P_yy", "phi", "Z"):
         va, vb = a["observables"][key], b["observables"][key]
         assert abs(va["value"] - vb["value"]) < 4 * math.hypot(va["se"], vb["se"]), key
-    assert set(meta["restarts"]) <= set(a["run_setups"]["setup_steps"]) | {meta["derived"]["steps_compress"]}
-    assert "matters" in a["run_setups"]
+    d = meta["derived"]
+    lo = d["steps_compress"] + a["timeseries"]["strain_lo"] / (d["gamma_dot"] * d["dt"])
+    inside = {s for s in meta["restarts"] if lo <= s < d["step_end"]}
+    assert inside and inside <= set(a["run_setups"]["setup_steps"])
+    assert a["run_setups"]["matters"] is False, a["run_setups"]
