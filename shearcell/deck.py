@@ -122,8 +122,11 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
             "shorten the compression")
     every_ts = scene.interval_steps("timeseries_every")
     steps_shear = steps_prep + steps_transient + steps_sample
-    segment_steps = min(MAX_RUN_STEPS, max(1, scene.steps_for_strain(scene.data["output"]["checkpoint_every"])))
+    # one run command per MAX_RUN_STEPS (each run's setup recomputes the forces without the
+    # ghosts' Lees-Edwards velocity: ENGINES.md), checkpoints written during the run
+    segment_steps = MAX_RUN_STEPS
     n_segments = -(-steps_shear // segment_steps)
+    every_checkpoint = min(MAX_RUN_STEPS, max(1, scene.steps_for_strain(scene.data["output"]["checkpoint_every"])))
     g = scene.data["guards"]
     # temperature scale: m_mean * (P/rho) * max(1, I^2)   (stress unit P, d = 1)
     I_like = scene.gamma_dot * scene.t_i
@@ -142,6 +145,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         steps_sample=steps_sample, steps_shear=steps_shear,
         step_sample0=steps_compress + steps_prep + steps_transient + 1,
         step_end=steps_compress + steps_shear, segment_steps=segment_steps, n_segments=n_segments,
+        every_checkpoint=every_checkpoint,
         every_ts=every_ts, every_thermo=max(every_ts, 10 * every_ts),
         every_guard=int(g["every"]), every_overlap=10 * int(g["every"]), every_grains=every_grains, every_contacts=every_contacts,
         T_max=float(g["temperature_factor"]) * T_scale, overlap_max=float(g["overlap_max"]),

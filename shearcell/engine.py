@@ -121,8 +121,9 @@ class Outcome:
 
 
 def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None = None,
-              grace: float = STOP_GRACE_SECONDS, env: dict | None = None) -> Outcome:
-    """Run ``cmd`` in ``cwd`` until it exits; stop it cleanly on SIGTERM/SIGINT/SIGHUP."""
+              grace: float = STOP_GRACE_SECONDS, env: dict | None = None, every_5s=None) -> Outcome:
+    """Run ``cmd`` in ``cwd`` until it exits; stop it cleanly on SIGTERM/SIGINT/SIGHUP.
+    ``every_5s`` is called every 5 s while it runs (housekeeping, e.g. old checkpoints)."""
     import resource
     stop_file = cwd / STOP_FILE
     stop_file.unlink(missing_ok=True)
@@ -145,6 +146,7 @@ def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None =
             proc = subprocess.Popen(cmd, cwd=cwd, stdout=out, stderr=subprocess.STDOUT, env=env,
                                     start_new_session=True, preexec_fn=_die_with_parent)
         stop_at = None
+        tick = time.monotonic()
         while True:
             try:
                 rc = proc.wait(timeout=0.2)
@@ -152,6 +154,9 @@ def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None =
             except subprocess.TimeoutExpired:
                 pass
             now = time.monotonic()
+            if every_5s is not None and now - tick > 5.0:
+                tick = now
+                every_5s()
             if requested and stop_at is None:
                 stop_at = now + grace
             if timeout is not None and now - t0 > timeout:

@@ -72,6 +72,7 @@ GUARD_REASONS = {
 }
 _HALT = re.compile(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)")
 _CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
+_PERIODIC = re.compile(r"^periodic\.(\d+)\.restart$")
 
 
 class RunFailed(RuntimeError):
@@ -172,7 +173,49 @@ def parse_slurm_time(text: str) -> float | None:
 
 
 def _checkpoints(work: Path) -> list[int]:
+    """Steps of the checkpoints written by the deck's write_restart (renamed into place: whole)."""
     return sorted(int(m.group(1)) for p in work.iterdir() if (m := _CHECKPOINT.match(p.name)))
+
+
+def _last_record_step(path: Path) -> int:
+    """Step of the last complete line of a time series (-1 if none)."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            fh.seek(max(0, fh.tell() - 65536))
+            lines = fh.read().split(b"\n")[:-1]
+    except OSError:
+        return -1
+    for line in reversed(lines):
+        try:
+            return int(line.split(None, 1)[0])
+        except (ValueError, IndexError):
+            continue
+    return -1
+
+
+def whole_periodic_checkpoints(work: Path) -> list[int]:
+    """Steps of the restart files LAMMPS wrote during a run (``restart N periodic.*.restart``)
+    that are known whole: a later one exists, or the time series went past their step (its
+    lines are written after the restart file of the same step is closed)."""
+    steps = sorted(int(m.group(1)) for p in work.iterdir() if (m := _PERIODIC.match(p.name)))
+    if not steps:
+        return []
+    past = _last_record_step(work / "timeseries.txt")
+    return steps[:-1] + ([steps[-1]] if past > steps[-1] else [])
+
+
+def prune_checkpoints(work: Path) -> None:
+    """Keep the newest whole checkpoint (and any newer file still being written); remove the rest."""
+    whole = whole_periodic_checkpoints(work)
+    atomic = _checkpoints(work)
+    newest = max(whole + atomic, default=None)
+    if newest is None:
+        return
+    for p in work.iterdir():
+        m = _PERIODIC.match(p.name) or _CHECKPOINT.match(p.name)
+        if m and int(m.group(1)) < newest:
+            p.unlink(missing_ok=True)
 
 
 class RunFolder:
@@ -271,7 +314,7 @@ class Run:
                 if not self.force:
                     raise RunRefused(f"{f.work} holds {reason}; give --force to discard it and start over")
                 return "fresh"
-            if _checkpoints(f.work) or (f.work / "final.restart").exists():
+            if _checkpoints(f.work) or whole_periodic_checkpoints(f.work) or (f.work / "final.restart").exists():
                 return "resume"
         elif f.work.exists() and any(f.work.iterdir()) and not self.force:
             raise RunRefused(f"{f.work} exists but holds no shearcell run record; remove it or give --force")
@@ -319,7 +362,7 @@ class Run:
             "derived": {k: p[k] for k in ("kn", "kt", "gamma_n", "gamma_t", "dt", "t_c", "dt_over_tc",
                                           "e_small", "e_large", "gamma_dot", "steps_compress",
                                           "steps_prep", "steps_transient", "steps_sample",
-                                          "step_sample0", "step_end", "segment_steps", "n_segments",
+                                          "step_sample0", "step_end", "segment_steps", "n_segments", "every_checkpoint",
                                           "every_ts", "every_grains", "every_contacts", "T_max",
                                           "pdamp")},
             "segment_ends": self.deck.segment_ends,
@@ -332,12 +375,16 @@ class Run:
     def _resume_point(self) -> int:
         """Cut every output back to the latest checkpoint; return its step (0: none)."""
         w = self.folder.work
-        steps = _checkpoints(w)
-        if not steps:
+        periodic, atomic = whole_periodic_checkpoints(w), _checkpoints(w)
+        if not periodic and not atomic:
             return 0
-        s = steps[-1]
-        for old in steps[:-1]:
-            (w / f"checkpoint.{old}.restart").unlink(missing_ok=True)
+        s = max(periodic + atomic)
+        if s not in atomic:
+            os.replace(w / f"periodic.{s}.restart", w / f"checkpoint.{s}.restart")
+        for p in list(w.iterdir()):          # older checkpoints, and a restart file cut short
+            m = _PERIODIC.match(p.name) or _CHECKPOINT.match(p.name)
+            if m and int(m.group(1)) != s or (m and p.name.startswith("periodic.")):
+                p.unlink()
         truncate_text_dump(w / "contacts.txt", s)
         for part in w.glob("grains.*.bin"):
             truncate_binary_dump(part, s)
@@ -377,13 +424,14 @@ class Run:
         meta["sessions"].append(session)
         meta["status"] = "running"
         _write_json(w / "meta.json", meta)
-        out = supervise(cmd, w, w / "engine.out", timeout, env=env)
+        out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=lambda: prune_checkpoints(w))
         log_text = (w / log_name).read_text(errors="replace") if (w / log_name).exists() else ""
         session.update(returncode=out.returncode, cpu_seconds=out.cpu_seconds,
                        wall_seconds=out.wall_seconds, engine_version=engine_version(log_text),
                        mpi_ranks_in_log=mpi_ranks_in_log(log_text))
-        steps = _checkpoints(w)
-        session["checkpoint_step"] = steps[-1] if steps else None
+        prune_checkpoints(w)
+        steps = _checkpoints(w) + whole_periodic_checkpoints(w)
+        session["checkpoint_step"] = max(steps) if steps else None
         return self._conclude(meta, session, out, log_text, timeout)
 
     def _conclude(self, meta: dict, session: dict, out: Outcome, log_text: str, timeout) -> dict:

@@ -55,7 +55,7 @@ def wait_for(predicate, seconds: float, what: str):
 
 def checkpoint_after(work: Path, step: int):
     def check():
-        steps = [int(p.name.split(".")[1]) for p in work.glob("checkpoint.*.restart")]
+        steps = [int(p.name.split(".")[1]) for p in [*work.glob("checkpoint.*.restart"), *work.glob("periodic.*.restart")]]
         return max(steps, default=0) > step and max(steps)
     return check
 
@@ -84,11 +84,16 @@ def test_segments_end_with_checkpoints(uninterrupted):
     out, meta = uninterrupted
     assert meta["status"] == "ok" and meta["restarts"] == [] and len(meta["sessions"]) == 1
     d = meta["derived"]
-    assert d["n_segments"] == math.ceil((d["step_end"] - d["steps_compress"]) / d["segment_steps"]) > 5
+    # one run command for the shear (each setup disturbs the ghosts' velocities), checkpoints
+    # written during it every checkpoint_every of strain
+    assert d["n_segments"] == 1 and meta["segment_ends"] == [d["step_end"]]
+    assert d["every_checkpoint"] == round(0.2 / (d["gamma_dot"] * d["dt"]))
     log = (out / "log.lammps").read_text()
     printed = [int(line.split()[-1]) for line in log.splitlines() if line.startswith("SHEARCELL-CHECKPOINT")]
-    assert printed == [d["steps_compress"], *meta["segment_ends"]]
-    assert not list(out.glob("checkpoint.*")) and (out / "final.restart").exists()
+    assert printed == [d["steps_compress"], d["step_end"]]
+    assert f"restart         {d['every_checkpoint']} periodic.*.restart" in (out / "in.shear").read_text()
+    assert not list(out.glob("checkpoint.*")) and not list(out.glob("periodic.*"))
+    assert (out / "final.restart").exists()
     # one time-series line per interval, no setup repeats at the segment boundaries
     steps = frame_steps(out)["timeseries"]
     assert steps == sorted(set(steps)) and len(steps) == len(range(steps[0], steps[-1] + 1, d["every_ts"]))
@@ -288,10 +293,8 @@ def test_summary_knows_its_run_and_gather_refuses_another(uninterrupted, tmp_pat
     assert prov["deck_sha256"] == meta["deck_sha256"] and prov["scene_sha256"] == meta["scene_sha256"]
     assert {i["path"] for i in prov["inputs"]} == {"timeseries.txt", "grains.bin", "contacts.txt"}
     assert all(i["sha256"] == meta["files"][i["path"]]["sha256"] for i in prov["inputs"])
-    # the segment boundaries are known and assessed
-    setups = s["run_setups"]
-    assert setups["setup_steps"] and set(setups["setup_steps"]) <= set(meta["segment_ends"])
-    assert setups["matters"] is False, setups
+    # an uninterrupted run has no run setup inside its window (resumed ones: tests/test_slurm.py)
+    assert s["run_setups"]["setup_steps"] == [] and "no run setup" in s["run_setups"]["verdict"]
     gather([run], tmp_path / "ok.csv")
     # the run is replaced by another scene's run while the old summary stays behind
     old_summary = (run / "summary.json").read_text()

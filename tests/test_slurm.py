@@ -86,6 +86,24 @@ def test_sweep_on_the_cluster_equals_the_local_sweep(cluster, tmp_path):
     assert "tasks=2, mpi=srun, cpus_per_task=1" in r.stderr
 
 
+def strain_block_mean(path, key: str, strain_lo: float, block: float = 2.0):
+    """Mean of a column over strain >= strain_lo and its error from means of ``block`` strain."""
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+        t = pq.read_table(path).to_pydict()
+        s, x = np.array(t["strain"]), np.array(t[key], dtype=float)
+    else:
+        cols = open(path).readline().split()[1:]
+        data = np.loadtxt(path)
+        s, x = data[:, cols.index("strain")], data[:, cols.index(key)]
+    keep = s >= strain_lo
+    s, x = s[keep], x[keep]
+    edges = np.arange(strain_lo, s.max() + 1e-9, block)
+    means = [x[(s >= e) & (s < e + block)].mean() for e in edges if ((s >= e) & (s < e + block)).sum() > 1]
+    assert len(means) >= 4
+    return float(np.mean(x)), float(np.std(means, ddof=1) / math.sqrt(len(means)))
+
+
 def expected_steps(meta: dict) -> dict:
     d = meta["derived"]
     first = d["step_sample0"]
@@ -137,13 +155,18 @@ def test_a_job_stopped_by_its_time_limit_is_resumed_by_the_next(cluster, tmp_pat
     assert np.loadtxt(run / "timeseries.txt")[:, 0].astype(int).tolist() == want["timeseries"]
     ref_meta = json.loads((local / "run" / "meta.json").read_text())
     assert expected_steps(ref_meta) == want
-    # statistics within their errors of the uninterrupted run; the analysis says where restarts were
+    # statistics within their errors of the uninterrupted run, over the same strain window, with
+    # errors from means of 2-strain blocks (Z stays correlated over a strain; the trajectories
+    # differ after a restart, only
+    # their statistics can agree)
     a = json.loads((run / "summary.json").read_text())
     subprocess.run(["shearcell", "analyse", str(local / "run")], check=True, capture_output=True)
     b = json.loads((local / "run" / "summary.json").read_text())
-    for key in ("mu", "P_yy", "phi", "Z"):
-        va, vb = a["observables"][key], b["observables"][key]
-        assert abs(va["value"] - vb["value"]) < 4 * math.hypot(va["se"], vb["se"]), key
+    lo = max(a["steady_state"]["window_start_strain"], b["steady_state"]["window_start_strain"])
+    for name, key in (("timeseries.txt", "Pyy"), ("timeseries.txt", "mu"), ("timeseries.txt", "phi"),
+                      ("frames.parquet", "Z")):
+        (ma, sa), (mb, sb) = (strain_block_mean(d / name, key, lo) for d in (run, local / "run"))
+        assert abs(ma - mb) < 4 * math.hypot(sa, sb), (key, ma, sa, mb, sb)
     d = meta["derived"]
     lo = d["steps_compress"] + a["timeseries"]["strain_lo"] / (d["gamma_dot"] * d["dt"])
     inside = {s for s in meta["restarts"] if lo <= s < d["step_end"]}
