@@ -12,6 +12,12 @@
   implies over the window, compared with that change's standard error (sqrt(12) times the
   blocked standard error of the mean).
 - :func:`block_bootstrap` — errors of derived quantities by resampling contiguous blocks.
+- :func:`block_plan` — blocks for pooled statistics, with the reblocking's plateau verdict
+  ("lower bound: no plateau in n blocks").
+- :func:`integrated_time` — the integrated autocorrelation time (Sokal's window), which
+  predicts a standard error sigma(T) = sqrt(2 tau var / n_T) for any run length.
+- :func:`se_at_block_size` — the error of a prefix with the full window's block length, and its
+  error.
 """
 from __future__ import annotations
 
@@ -87,11 +93,110 @@ def block_mean(x, n_blocks: int | None = None) -> tuple[float, float, int]:
     return float(x.mean()), float(blocks.std(ddof=1) / math.sqrt(nb)), nb
 
 
+@dataclass
+class BlockPlan:
+    """How many equal blocks a series' pooled statistics use, and whether that error is trusted."""
+    n_blocks: int
+    block_size: int        # samples per block (n // n_blocks)
+    plateau: bool          # False: the error from these blocks is a lower bound
+    note: str              # "" or "lower bound: no plateau in <n> blocks" (and why)
+
+
+def block_plan(x, minimum: int = 4, maximum: int = 64) -> BlockPlan:
+    """Blocks for pooled statistics of a series: n / (the reblocking's optimal block size).
+
+    When reblocking finds no plateau, or its blocks are so long that fewer than ``minimum``
+    remain (then ``minimum`` shorter blocks are used), the blocks may not outlast the correlation
+    time and the standard error is a lower bound: ``plateau`` is False and ``note`` says so.
+    """
+    xs = np.asarray(x, dtype=float)
+    n = int(np.isfinite(xs).sum())
+    if n < 2:
+        return BlockPlan(n, 1, False, f"lower bound: {n} samples")
+    b = blocking(xs)
+    nb = n // max(b.block_size, 1)
+    plateau, why = b.plateau, "" if b.plateau else " (no level met the criterion)"
+    if nb < minimum:
+        nb, plateau = min(minimum, n), False
+        why = f" (blocks shortened below the {b.block_size} samples reblocking asks for)"
+    nb = int(min(nb, maximum, n))
+    note = "" if plateau else f"lower bound: no plateau in {nb} blocks{why}"
+    return BlockPlan(nb, n // nb, plateau, note)
+
+
 def n_blocks_for(x, minimum: int = 4, maximum: int = 64) -> int:
-    """Number of equal blocks to use for pooled statistics of a series: n / optimal block size."""
-    b = blocking(x)
-    n = int(np.isfinite(np.asarray(x, dtype=float)).sum())
-    return int(min(max(n // max(b.block_size, 1), minimum), maximum, n))
+    """Number of equal blocks to use for pooled statistics of a series (:func:`block_plan`)."""
+    return block_plan(x, minimum, maximum).n_blocks
+
+
+def se_at_block_size(x, block_size: int) -> tuple[float, float, int]:
+    """(standard error of the mean, its error, n_blocks) from blocks of ``block_size`` consecutive
+    samples (a trailing partial block dropped); the error of the error is SE / sqrt(2 (n_b - 1))."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    B = max(int(block_size), 1)
+    nb = len(x) // B
+    if nb < 2:
+        return math.nan, math.nan, nb
+    m = x[: nb * B].reshape(nb, B).mean(axis=1)
+    se = float(m.std(ddof=1) / math.sqrt(nb))
+    return se, se / math.sqrt(2 * (nb - 1)), nb
+
+
+def se_in_blocks(x, n_blocks: int) -> float:
+    """Standard error of the mean from ``n_blocks`` equal blocks of consecutive samples (the
+    block edges of :func:`summary.block_values`)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    nb = min(int(n_blocks), len(x))
+    if nb < 2:
+        return math.nan
+    edges = np.linspace(0, len(x), nb + 1).round().astype(int)
+    m = np.array([x[a:b].mean() for a, b in zip(edges[:-1], edges[1:]) if b > a])
+    return float(m.std(ddof=1) / math.sqrt(len(m)))
+
+
+@dataclass
+class IntegratedTime:
+    """Integrated autocorrelation time of a series, in samples (Sokal's automatic window)."""
+    tau: float             # tau_int = 1/2 + sum_{t=1}^{W} rho(t); white noise: 1/2
+    tau_se: float          # sqrt(2 (2W + 1) / n) tau (Sokal / Madras-Sokal)
+    var: float             # variance of the samples
+    n: int
+    window: int
+    converged: bool        # False: no window W >= c tau_int(W) within n / 4 (tau is a lower bound)
+
+    def se(self, n_samples) -> np.ndarray:
+        """Predicted standard error of the mean of ``n_samples`` consecutive samples:
+        sqrt(2 tau var / n), the sigma(T) ~ T^(-1/2) law."""
+        return np.sqrt(2 * self.tau * self.var / np.asarray(n_samples, dtype=float))
+
+    def se_band(self, n_samples) -> np.ndarray:
+        """Uncertainty of :meth:`se` from that of tau (relative tau_se / (2 tau))."""
+        return self.se(n_samples) * 0.5 * self.tau_se / self.tau
+
+
+def integrated_time(x, c: float = 5.0) -> IntegratedTime:
+    """tau_int of a series with Sokal's self-consistent window (the smallest W >= c tau_int(W))."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    n = len(x)
+    if n < 4:
+        return IntegratedTime(math.nan, math.nan, math.nan, n, 0, False)
+    y = x - x.mean()
+    var = float(y.var())
+    if var == 0:
+        return IntegratedTime(0.5, 0.0, 0.0, n, 0, True)
+    f = np.fft.rfft(y, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n] / (var * n)      # rho(t), biased estimator
+    tau_w = 0.5 + np.cumsum(acf[1:])                          # tau_int(W) for W = 1 .. n-1
+    W = np.arange(1, n)
+    ok = np.nonzero(W >= c * tau_w)[0]
+    converged = bool(len(ok)) and W[ok[0]] <= n // 4
+    w = int(W[ok[0]]) if len(ok) else n // 4
+    w = max(min(w, n - 1), 1)
+    tau = max(float(tau_w[w - 1]), 0.5 / n)
+    return IntegratedTime(tau, tau * math.sqrt(2 * (2 * w + 1) / n), var, n, w, converged)
 
 
 def transient_end(x) -> int:
