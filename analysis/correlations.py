@@ -29,6 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .box import Box
+from .stats import block_plan, se_in_blocks
 
 try:  # the C cell-list kernel; the k-d tree path below gives the same sums without it
     from ._native import pair_bins as _pair_bins
@@ -196,22 +197,33 @@ def pair_sums_fft(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray
             np.bincount(k[ok], weights=auto_n[ok], minlength=nb)[:nb])
 
 
-def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = None,
-                       min_pairs: int = 50) -> dict:
-    """xi = int_0 l C dl / int_0 C dl over the bins (centres l, equal widths) before the first
-    zero of C (midpoint rule; shells with no usable pairs contribute nothing), and xi_fit from a
-    weighted straight line through log C over the same bins.
+#: ordered pairs a shell needs to enter xi: for uncorrelated unit weights the shell mean of
+#: w_a w_b over m ordered (m/2 distinct) pairs has standard error sqrt(2/m), 0.05 at 800.
+MIN_PAIRS = 800
 
-    Bins with fewer pairs than ``min_pairs`` or than 5 % of the median bin (the nearly empty
-    shells below the closest approach of two contact points) are not used.
+
+def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = None,
+                       min_pairs: int = MIN_PAIRS, usable: np.ndarray | None = None) -> dict:
+    """xi = int_0 l C dl / int_0 C dl over the shells (centres l, equal widths) before the first
+    zero of C, or up to the last shell (l_max) when C has no zero inside; midpoint rule.
+    xi_fit from a weighted straight line through log C over the same shells.
+
+    A shell enters when it holds at least ``min_pairs`` ordered pairs (an absolute rule, the same
+    whatever l_max: :data:`MIN_PAIRS` gives C to about 0.05); shells below it (the nearly empty
+    ones under the closest approach of two contact points) contribute nothing. ``usable`` (a
+    mask) overrides the rule, so that resamplings of the same frames use the same shells.
+
+    Returns xi, xi_fit, l_upper (where the integral stops), first_zero (None without a zero),
+    ``integrated_to`` ("first zero" or "l_max": then xi depends on l_max) and shells_used.
     """
     l, C = np.asarray(l, float), np.asarray(C, float)
     dl = l[1] - l[0] if len(l) > 1 else 1.0
-    usable = np.isfinite(C)
-    if pairs is not None:
-        usable &= pairs >= max(min_pairs, 0.05 * np.median(pairs))
+    if usable is None:
+        usable = np.ones(len(l), bool) if pairs is None else np.asarray(pairs, float) >= min_pairs
+    usable = usable & np.isfinite(C)
     idx = np.nonzero(usable)[0]
-    nan = {"xi": math.nan, "xi_fit": math.nan, "l_upper": math.nan, "first_zero": None}
+    nan = {"xi": math.nan, "xi_fit": math.nan, "l_upper": math.nan, "first_zero": None,
+           "integrated_to": None, "shells_used": 0}
     if len(idx) < 2 or C[idx[0]] <= 0:
         return nan
     neg = idx[C[idx] <= 0]
@@ -228,7 +240,8 @@ def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = 
     if len(use) >= 2:
         slope, _ = np.polyfit(l[use], np.log(C[use]), 1, w=np.sqrt(C[use]))
         fit = float(-1.0 / slope) if slope < 0 else math.inf
-    return {"xi": xi, "xi_fit": fit, "l_upper": float(l[use[-1]] + 0.5 * dl), "first_zero": first_zero}
+    return {"xi": xi, "xi_fit": fit, "l_upper": float(l[use[-1]] + 0.5 * dl), "first_zero": first_zero,
+            "integrated_to": "first zero" if first_zero is not None else "l_max", "shells_used": int(len(use))}
 
 
 def fit_anisotropy(theta: np.ndarray, xi_theta: np.ndarray) -> dict:
@@ -254,6 +267,7 @@ class ForceCorrelation:
     force: str = "normal"          # "normal" or "total"
     unnormalised: bool = False     # also accumulate the talk's sum of F_a F_b per shell
     mode: str = "exact"            # "exact" (cell list) or "fft" (grid estimate, long ranges)
+    min_pairs: int = MIN_PAIRS     # ordered pairs a shell needs to enter xi (absolute rule)
     frames: list = field(default_factory=list)
 
     @property
@@ -287,16 +301,67 @@ class ForceCorrelation:
                 out["C_sector"] = sum(f["ss"] for f in frames) / out["sector_pairs"]
         return out
 
-    def lengths(self, frames=None) -> dict:
+    def masks(self, c: dict) -> dict:
+        """Shells (and sector shells) with at least ``min_pairs`` ordered pairs in curves ``c``."""
+        m = {"shells": c["pairs"] >= self.min_pairs}
+        if self.sectors:
+            m["sectors"] = c["sector_pairs"] >= self.min_pairs
+        return m
+
+    def lengths(self, frames=None, masks: dict | None = None) -> dict:
+        """xi, xi_fit (and xi(theta), a_0, theta_0) of the pooled frames; ``masks`` fixes the
+        shells (default: those of these frames with at least ``min_pairs`` pairs)."""
         c = self.curves(frames)
-        res = correlation_length(c["l"], c["C"], c["pairs"])
+        return self._lengths(c, masks or self.masks(c))
+
+    def _lengths(self, c: dict, m: dict) -> dict:
+        res = correlation_length(c["l"], c["C"], usable=m["shells"])
         if self.sectors:
             theta = (np.arange(self.sectors) + 0.5) * np.pi / self.sectors
-            xi_t = np.array([correlation_length(c["l"], row, cnt)["xi"]
-                             for row, cnt in zip(c["C_sector"], c["sector_pairs"])])
+            xi_t = np.array([correlation_length(c["l"], row, usable=mk)["xi"]
+                             for row, mk in zip(c["C_sector"], m["sectors"])])
             res["xi_theta"] = xi_t
             res.update(fit_anisotropy(theta, xi_t))
         return res
+
+    def pseudo_values(self, frames=None) -> tuple[dict, dict]:
+        """(whole-window lengths, per-frame jackknife pseudo-values n x - (n-1) x_(-i)).
+
+        The pseudo-values of xi, xi_fit, a0, theta0 (and of each xi(theta) and each shell's C)
+        form per-frame series whose mean is the estimate and whose reblocking gives its standard
+        error with the frames' time correlation (the shells are those of the whole window in
+        every leave-one-out).
+        """
+        frames = self.frames if frames is None else frames
+        n = len(frames)
+        c = self.curves(frames)
+        m = self.masks(c)
+        whole = self._lengths(c, m)
+        keys = ["xi", "xi_fit"] + (["a0", "theta0"] if self.sectors else [])
+        S, N = np.array([f["s"] for f in frames]), np.array([f["cnt"] for f in frames])
+        St, Nt = S.sum(0), N.sum(0)
+        if self.sectors:
+            SS, SC = np.array([f["ss"] for f in frames]), np.array([f["sc"] for f in frames])
+            SSt, SCt = SS.sum(0), SC.sum(0)
+        out = {k: np.full(n, math.nan) for k in keys}
+        out["xi_theta"] = np.full((n, self.sectors), math.nan)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out["C"] = n * c["C"] - (n - 1) * (St - S) / (Nt - N)
+            if n < 2:
+                return whole, out
+            for i in range(n):
+                ci = {"l": c["l"], "C": (St - S[i]) / (Nt - N[i])}
+                if self.sectors:
+                    ci["C_sector"] = (SSt - SS[i]) / (SCt - SC[i])
+                li = self._lengths(ci, m)
+                for k in keys:
+                    v = li[k]
+                    if k == "theta0" and math.isfinite(v) and math.isfinite(whole[k]):
+                        v = whole[k] + (v - whole[k] + 0.5 * np.pi) % np.pi - 0.5 * np.pi   # period pi
+                    out[k][i] = n * whole[k] - (n - 1) * v if math.isfinite(v) else math.nan
+                if self.sectors:
+                    out["xi_theta"][i] = n * whole["xi_theta"] - (n - 1) * li["xi_theta"]
+        return whole, out
 
 
 @dataclass
@@ -305,7 +370,8 @@ class ForceHistogram:
 
     Each frame's forces are normalised by that frame's mean. Peak: the highest linear bin lies at
     F/<F> > 0 (not the first bin) and stands above the first bin by more than 3 combined Poisson
-    errors. Tail: P ~ exp(-x/x_tail) fitted (weighted by counts) for x in [1.5, 4].
+    errors. Tail: P ~ exp(-x/x_tail) fitted (weighted by counts) for x in [1.5, 4]; its standard
+    error from reblocking the per-frame jackknife pseudo-values (frames are correlated).
     """
 
     x_max: float = 5.0
@@ -320,6 +386,7 @@ class ForceHistogram:
         self.lin = np.zeros(self.linear_bins)
         self.log = np.zeros(self.log_bins)
         self.n = 0
+        self.frames: list = []      # (linear counts, contacts) per frame, for the tail's error
 
     def add(self, F: np.ndarray) -> None:
         mag = np.asarray(F, dtype=float)
@@ -328,9 +395,14 @@ class ForceHistogram:
         if len(mag) == 0 or mag.mean() <= 0:
             return
         x = mag / mag.mean()
-        self.lin += np.histogram(x, self.lin_edges)[0]
+        lin = np.histogram(x, self.lin_edges)[0]
+        self.lin += lin
         self.log += np.histogram(x, self.log_edges)[0]
         self.n += len(x)
+        self.frames.append((lin, len(x)))
+
+    def _tail(self, counts, n) -> float:
+        return _tail_of(self.lin_edges, counts, n)
 
     def result(self) -> dict:
         n, counts, edges = self.n, self.lin, self.lin_edges
@@ -341,15 +413,33 @@ class ForceHistogram:
         significant = k > 0 and (density[k] - density[0]) > 3 * math.hypot(err[k], err[0])
         peak = float(0.5 * (edges[k] + edges[k + 1])) if significant else None
         centres = 0.5 * (edges[1:] + edges[:-1])
-        tail = (centres >= 1.5) & (centres <= 4.0) & (counts > 0)
-        x_tail = math.nan
-        if tail.sum() >= 3:
-            slope, _ = np.polyfit(centres[tail], np.log(density[tail]), 1, w=np.sqrt(counts[tail]))
-            x_tail = float(-1.0 / slope) if slope < 0 else math.inf
+        x_tail = self._tail(counts, n)
+        tail = {"se": math.nan, "plateau": False, "note": "lower bound: fewer than 4 frames"}
+        if len(self.frames) >= 4 and math.isfinite(x_tail):
+            m = len(self.frames)
+            ps = np.array([m * x_tail - (m - 1) * self._tail(counts - c, n - nk) for c, nk in self.frames])
+            ok = np.isfinite(ps)
+            if ok.sum() >= 4:
+                plan = block_plan(ps[ok])
+                tail = {"se": se_in_blocks(ps[ok], plan.n_blocks), "plateau": plan.plateau,
+                        "note": plan.note}
         return {"peak": peak, "has_peak": peak is not None, "tail_decay": x_tail, "n": n,
+                "tail_decay_se": tail["se"], "tail_decay_plateau": tail["plateau"],
+                "tail_decay_note": tail["note"],
                 "linear": {"x": centres, "P": density, "P_err": err},
                 "log": {"x": np.sqrt(self.log_edges[1:] * self.log_edges[:-1]),
                         "P": self.log / (n * np.diff(self.log_edges))}}
+
+
+def _tail_of(edges, counts, n) -> float:
+    """x_tail of P ~ exp(-x/x_tail), counts-weighted line through log P for x in [1.5, 4]."""
+    width = edges[1] - edges[0]
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    tail = (centres >= 1.5) & (centres <= 4.0) & (counts > 0)
+    if tail.sum() < 3 or n <= 0:
+        return math.nan
+    slope, _ = np.polyfit(centres[tail], np.log(counts[tail] / (n * width)), 1, w=np.sqrt(counts[tail]))
+    return float(-1.0 / slope) if slope < 0 else math.inf
 
 
 def force_distribution(F_over_mean: np.ndarray, **kw) -> dict:
@@ -357,3 +447,52 @@ def force_distribution(F_over_mean: np.ndarray, **kw) -> dict:
     h = ForceHistogram(**kw)
     h.add(F_over_mean)
     return h.result()
+
+
+def correlation_results(corr: ForceCorrelation) -> tuple[dict, dict, dict]:
+    """(observables, settings and range, curves) of an accumulated :class:`ForceCorrelation`.
+
+    xi, xi_fit (and a_0, theta_0) with standard errors from Flyvbjerg-Petersen reblocking of
+    their per-frame jackknife pseudo-values (:meth:`ForceCorrelation.pseudo_values`), the
+    plateau verdict carried ("lower bound: ..." when there is none); C(l) and xi(theta) with
+    errors from blocks of the same length.
+    """
+    whole, ps = corr.pseudo_values()
+    n = len(corr.frames)
+    obs = {}
+    plan = None
+    for key in ("xi", "xi_fit") + (("a0", "theta0") if corr.sectors else ()):
+        x = ps[key]
+        ok = np.isfinite(x)
+        se, nb, plateau, note = math.nan, int(ok.sum()), False, f"lower bound: {int(ok.sum())} frames"
+        if ok.sum() >= 4:
+            p = block_plan(x[ok])
+            se, nb, plateau, note = se_in_blocks(x[ok], p.n_blocks), p.n_blocks, p.plateau, p.note
+            if key == "xi":
+                plan = p
+        obs[key] = {"value": whole[key], "se": se, "n_blocks": nb, "plateau": plateau, "note": note,
+                    "method": "reblocking of per-frame jackknife pseudo-values"}
+    if ps["xi"] is not None and not np.isfinite(ps["xi"]).all() and math.isfinite(whole["xi"]):
+        obs["xi"]["note"] = (obs["xi"]["note"] + "; " if obs["xi"]["note"] else "") + \
+            f"{int((~np.isfinite(ps['xi'])).sum())} leave-one-out values undefined"
+    nb = plan.n_blocks if plan else min(10, n)
+    info = {"l_max": corr.l_max, "dl": corr.dl, "sectors": corr.sectors, "force": corr.force,
+            "min_pairs": corr.min_pairs, "shells_used": whole["shells_used"],
+            "integrated_to": whole["l_upper"], "range_end": whole["integrated_to"],
+            "first_zero": whole["first_zero"],
+            "shell_rule": f"a shell enters xi with at least {corr.min_pairs} ordered pairs (absolute)",
+            "normalisation": "mean removed, divided by var(F) of each frame"}
+    if whole["integrated_to"] == "l_max":
+        info["warning"] = "C has no zero below l_max: xi is integrated to l_max and depends on it"
+    c = corr.curves()
+    cols = {"l": c["l"], "C": c["C"], "pairs": c["pairs"],
+            "C_se": np.array([se_in_blocks(col, nb) for col in ps["C"].T]),
+            "used": corr.masks(c)["shells"]}
+    if corr.unnormalised:
+        cols["unnormalised"] = c["unnormalised"]
+    curves = {"correlation": cols}
+    if corr.sectors:
+        theta = (np.arange(corr.sectors) + 0.5) * np.pi / corr.sectors
+        curves["xi_theta"] = {"theta": theta, "xi": whole["xi_theta"],
+                              "xi_se": np.array([se_in_blocks(col, nb) for col in ps["xi_theta"].T])}
+    return obs, info, curves

@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import AnalysisError
-from .correlations import ForceCorrelation, ForceHistogram, max_range
+from .correlations import ForceCorrelation, ForceHistogram, correlation_results, max_range
 from .observables import contacts as contacts_of, frame_record, grains_from_frame, interactions_from_frame
 from .readers import DumpReader, FramePairs, TruncatedDumpWarning
 from .stats import drift, transient_end
-from .summary import Context, choose_blocks, per_frame_derived, summarise
+from .summary import Context, choose_blocks, error_vs_time, per_frame_derived, summarise
 from .tables import load_meta, timeseries_means
 from .timeseries import read_timeseries
 
@@ -182,96 +182,27 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         spacing = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
         summary["window"].update(strain_first=float(s[0]), strain_last=float(s[-1]),
                                  sampled_strain=float(s[-1] - s[0] + spacing))
-    curves = {"error_vs_strain": _error_vs_strain(table, ctx, corr)}
+    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr)
+    curves = {"error_vs_strain": ev}
     if corr is not None and corr.frames:
-        _correlation_results(corr, summary, curves)
+        xi_obs, summary["correlation"], xi_curves = correlation_results(corr)
+        obs.update(xi_obs)
+        curves.update(xi_curves)
     elif correlation is not None:
         missing["correlations"] = "needs contact frames"
     if hist is not None and hist.n:
         r = hist.result()
-        obs["PF_tail_decay"] = {"value": r["tail_decay"], "se": None}
+        obs["PF_tail_decay"] = {"value": r["tail_decay"], "se": r["tail_decay_se"],
+                                "plateau": r["tail_decay_plateau"], "note": r["tail_decay_note"]}
         summary["force_distribution"] = {"has_peak": r["has_peak"], "peak_F_over_mean": r["peak"],
-                                         "tail_decay": r["tail_decay"], "contacts": r["n"]}
+                                         "tail_decay": r["tail_decay"], "tail_decay_se": r["tail_decay_se"],
+                                         "contacts": r["n"]}
         curves["force_distribution"] = {"scale": np.array(["linear"] * len(r["linear"]["x"]) + ["log"] * len(r["log"]["x"])),
                                         "F_over_mean": np.concatenate([r["linear"]["x"], r["log"]["x"]]),
                                         "P": np.concatenate([r["linear"]["P"], r["log"]["P"]])}
     if extra:
         summary.update(extra)
     return AnalysisResult(summary, table, curves)
-
-
-MAIN_OBSERVABLES = ("mu", "P_yy", "phi", "Z", "C", "beta", "A", "f")
-PREFIXES = (1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0)
-
-
-def _error_vs_strain(table: dict, ctx: Context, corr: ForceCorrelation | None) -> dict:
-    """Standard error of the main observables using only the first fraction q of the window.
-
-    Columns: fraction, frames, and <observable> / <observable>_se for each main observable (and
-    xi). The caller converts frames to sampled strain and CPU seconds.
-    """
-    n = len(table["step"])
-    out: dict = {"fraction": [], "frames": []}
-    for q in PREFIXES:
-        k = int(round(q * n))
-        if k < 8:
-            continue
-        sub = {key: v[:k] for key, v in table.items()}
-        obs, _ = summarise(sub, ctx)
-        out["fraction"].append(q)
-        out["frames"].append(k)
-        for name in MAIN_OBSERVABLES:
-            if name in obs:
-                out.setdefault(name, []).append(obs[name]["value"])
-                out.setdefault(name + "_se", []).append(obs[name]["se"])
-        if corr is not None and len(corr.frames) == n:
-            nb = choose_blocks(sub)["n_blocks"]
-            edges = np.linspace(0, k, nb + 1).round().astype(int)
-            vals = [corr.lengths(corr.frames[a:b])["xi"] for a, b in zip(edges[:-1], edges[1:]) if b > a]
-            vals = np.array(vals, dtype=float)
-            vals = vals[np.isfinite(vals)]
-            out.setdefault("xi", []).append(corr.lengths(corr.frames[:k])["xi"])
-            out.setdefault("xi_se", []).append(float(vals.std(ddof=1) / math.sqrt(len(vals))) if len(vals) > 1 else math.nan)
-    return {key: np.asarray(v, dtype=float) for key, v in out.items()}
-
-
-def _correlation_results(corr: ForceCorrelation, summary: dict, curves: dict, n_blocks: int = 10) -> None:
-    """xi, xi_fit (and a_0, theta_0) with block errors; C(l) and xi(theta) curves."""
-    whole = corr.lengths()
-    nb = min(n_blocks, len(corr.frames))
-    edges = np.linspace(0, len(corr.frames), nb + 1).round().astype(int)
-    blocks = [corr.frames[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
-    per_block = [corr.lengths(b) for b in blocks] if nb >= 2 else []
-    block_curves = [corr.curves(b)["C"] for b in blocks] if nb >= 2 else []
-
-    def se(key):
-        vals = np.array([b[key] for b in per_block], dtype=float)
-        vals = vals[np.isfinite(vals)]
-        return float(vals.std(ddof=1) / math.sqrt(len(vals))) if len(vals) >= 2 else math.nan
-
-    obs = summary["observables"]
-    for key in ("xi", "xi_fit") + (("a0", "theta0") if corr.sectors else ()):
-        obs[key] = {"value": whole[key], "se": se(key), "n_blocks": nb}
-    summary["correlation"] = {"l_max": corr.l_max, "dl": corr.dl, "sectors": corr.sectors, "force": corr.force,
-                              "integrated_to": whole["l_upper"], "first_zero": whole["first_zero"],
-                              "normalisation": "mean removed, divided by var(F) of each frame"}
-    c = corr.curves()
-    cols = {"l": c["l"], "C": c["C"], "pairs": c["pairs"]}
-    if block_curves:
-        cols["C_se"] = np.std(np.array(block_curves), axis=0, ddof=1) / math.sqrt(len(block_curves))
-    if corr.unnormalised:
-        cols["unnormalised"] = c["unnormalised"]
-    curves["correlation"] = cols
-    if corr.sectors:
-        theta = (np.arange(corr.sectors) + 0.5) * np.pi / corr.sectors
-        xi_t = whole["xi_theta"]
-        xi_se = np.full(len(theta), np.nan)
-        if len(per_block) >= 2:
-            bt = np.array([b["xi_theta"] for b in per_block])
-            n_ok = np.isfinite(bt).sum(axis=0)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                xi_se = np.where(n_ok >= 2, np.nanstd(bt, axis=0, ddof=1) / np.sqrt(n_ok), np.nan)
-        curves["xi_theta"] = {"theta": theta, "xi": xi_t, "xi_se": xi_se}
 
 
 def analyse_rundir(rundir: str | Path) -> AnalysisResult:
@@ -310,7 +241,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                   keep_step=lambda s: (s - step0) * dt * gdot >= lo - 1e-9,
                   extra={"scene": meta["scene"], "engine_version": meta["engine_version"],
                          "deck_sha256": meta["deck_sha256"]})
-    _cost_columns(res, meta, lo)
+    _cost_columns(res, meta, lo, rundir)
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"
     res.summary["steady_state"] = steady
     res.summary["timeseries"] = ts_means
@@ -320,11 +251,36 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     return res
 
 
-def _cost_columns(res: AnalysisResult, meta: dict, window_start: float) -> None:
-    """Sampled strain and CPU seconds for each prefix of error_vs_strain.
+def _stage_cpu(meta: dict, rundir: Path) -> tuple[float, float, str]:
+    """(compression, shear) CPU seconds: the run's CPU split by LAMMPS's loop times of its two
+    stages (log.lammps), or by step counts when the log does not have them."""
+    dv, cpu = meta["derived"], meta["cpu_seconds"]
+    steps_c = dv["steps_compress"]
+    steps_s = dv["steps_prep"] + dv["steps_transient"] + dv["steps_sample"]
+    loops = []
+    log = rundir / "log.lammps"
+    if log.exists():
+        for line in log.read_text(errors="replace").splitlines():
+            if line.startswith("Loop time of "):
+                parts = line.split()
+                try:
+                    loops.append((float(parts[3]), int(parts[8])))
+                except (IndexError, ValueError):
+                    pass
+    if len(loops) >= 2 and loops[0][1] == steps_c and sum(n for _, n in loops[1:]) == steps_s:
+        t_c, t_s = loops[0][0], sum(t for t, _ in loops[1:])
+        if t_c + t_s > 0:
+            return cpu * t_c / (t_c + t_s), cpu * t_s / (t_c + t_s), "LAMMPS loop times of the two stages"
+    total = steps_c + steps_s
+    return cpu * steps_c / total, cpu * steps_s / total, "in proportion to the stages' steps"
 
-    CPU seconds to reach the end of a prefix = the run's CPU seconds times the fraction of its
-    steps done by then (compression and the unsampled strain included): the cost a user pays.
+
+def _cost_columns(res: AnalysisResult, meta: dict, window_start: float, rundir: Path | None = None) -> None:
+    """Sampled strain and shear-stage CPU seconds for each prefix of error_vs_strain.
+
+    CPU seconds to reach the end of a prefix = the shear stage's CPU seconds (preparation and
+    transient included: the cost a user pays to get there) times the fraction of its strain done
+    by then; the compression's CPU seconds are reported apart (``cost``).
     """
     ev = res.curves.get("error_vs_strain")
     if not ev or "strain" not in res.table or not len(ev.get("frames", [])):
@@ -334,12 +290,13 @@ def _cost_columns(res: AnalysisResult, meta: dict, window_start: float) -> None:
     spacing = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
     end_strain = s[ev["frames"].astype(int) - 1] + spacing
     ev["sampled_strain"] = end_strain - window_start
-    total_steps = dv["steps_compress"] + dv["steps_prep"] + dv["steps_transient"] + dv["steps_sample"]
-    steps_at = dv["steps_compress"] + end_strain / (dv["gamma_dot"] * dv["dt"])
-    ev["cpu_seconds"] = meta["cpu_seconds"] * np.minimum(steps_at / total_steps, 1.0)
-    res.summary["cost"]["cpu_seconds_per_strain"] = meta["cpu_seconds"] / (total_steps * dv["gamma_dot"] * dv["dt"])
-    res.summary["cost"]["cpu_seconds_fixed"] = meta["cpu_seconds"] * (
-        dv["steps_compress"] + window_start / (dv["gamma_dot"] * dv["dt"])) / total_steps
+    cpu_c, cpu_s, how = _stage_cpu(meta, Path(rundir) if rundir else Path("."))
+    shear_strain = (dv["steps_prep"] + dv["steps_transient"] + dv["steps_sample"]) * dv["gamma_dot"] * dv["dt"]
+    ev["cpu_seconds"] = cpu_s * np.minimum(end_strain / shear_strain, 1.0)
+    per_strain = cpu_s / shear_strain
+    res.summary["cost"].update(cpu_seconds_compression=cpu_c, cpu_seconds_shear=cpu_s,
+                               cpu_seconds_per_strain=per_strain,
+                               cpu_seconds_before_window=per_strain * window_start, cpu_split=how)
 
 
 STEADY_SERIES = ("Pyy", "mu", "phi", "T")

@@ -6,12 +6,12 @@ column sums, so "over all contacts and all frames" is exact. The standard error 
 blocks of consecutive frames (equal strain blocks for equally spaced frames): the observable is
 evaluated on each block and SE = std(block values, ddof=1)/sqrt(n_blocks). Each observable's
 number of blocks comes from Flyvbjerg-Petersen reblocking of its own per-frame series (the
-observable evaluated on single frames; :func:`stats.n_blocks_for`), so its blocks outlast its
-correlation time; the effective number of independent samples is reported per series in
-``blocks``. f_0 is the intercept
-of the least-squares line of per-frame f against per-frame A (its SE the larger of a bootstrap
-over blocks of frames, since snapshots are correlated, and the fit covariance);
-mu^s = beta f_0 and mu^i = beta A carry first-order propagated errors.
+observable evaluated on single frames; :func:`stats.block_plan`), so its blocks outlast its
+correlation time; when reblocking finds no plateau the error is marked a lower bound
+(``plateau`` False, ``note``). The effective number of independent samples is reported per
+series in ``blocks``. Products carry the covariance of their factors (same blocks): mu^i =
+beta A. f_0 (hence mu^s, nu^s) is a sweep quantity, fitted once over the runs by
+:func:`fits.f0_fit` in ``shearcell gather``; a single run reports f - A.
 
 Normalisations (PHYSICS.md): d = mean grain diameter of the frames, rho = material density,
 n_c d^D, P d^(D-1), a_i = P/(rho d), I = gamma_dot d sqrt(rho/P).
@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from .stats import block_bootstrap, blocking, n_blocks_for
+from .stats import block_plan, blocking
 
 N_BLOCKS = 10  # used only where a caller fixes the block count
 
@@ -159,11 +159,36 @@ def per_frame_values(t: dict, fn: Callable, ctx: Context) -> np.ndarray:
     return out
 
 
+def pseudo_values(t: dict, fn: Callable, ctx: Context) -> np.ndarray:
+    """Per-frame jackknife pseudo-values n x - (n - 1) x_(-i) of a window observable x: the
+    series whose mean is x and whose variance / n its variance, for pooled ratios too (a
+    single frame's ratio over-weights frames with few contacts or a small P)."""
+    n = len(next(iter(t.values())))
+    out = np.full(n, math.nan)
+    if n < 2:
+        return out
+    with np.errstate(all="ignore"):
+        try:
+            whole = float(fn(t, ctx))
+        except (ZeroDivisionError, ValueError):
+            return out
+        keep = np.ones(n, bool)
+        for i in range(n):
+            keep[i] = False
+            try:
+                out[i] = n * whole - (n - 1) * float(fn({k: v[keep] for k, v in t.items()}, ctx))
+            except (ZeroDivisionError, ValueError):
+                pass
+            keep[i] = True
+    return out
+
+
 def estimate(t: dict, fn: Callable, ctx: Context, n_blocks: int | None = None) -> dict:
-    """{'value', 'se', 'n_blocks'} of one window observable.
+    """{'value', 'se', 'n_blocks', 'plateau', 'note'} of one window observable.
 
     Without ``n_blocks`` the block count comes from reblocking the observable's own per-frame
-    series (:func:`stats.n_blocks_for`).
+    series (:func:`stats.block_plan`); ``plateau`` False (and ``note``) marks an error that is a
+    lower bound. A caller's ``n_blocks`` is not a reblocking verdict: plateau is None then.
     """
     try:
         with np.errstate(all="ignore"):
@@ -171,9 +196,15 @@ def estimate(t: dict, fn: Callable, ctx: Context, n_blocks: int | None = None) -
     except (ZeroDivisionError, ValueError):
         value = math.nan
     n = len(next(iter(t.values())))
+    plateau, note = None, ""
     if n_blocks is None:
         series = per_frame_values(t, fn, ctx)
-        n_blocks = n_blocks_for(series[np.isfinite(series)]) if np.isfinite(series).sum() >= 8 else min(N_BLOCKS, n)
+        if np.isfinite(series).sum() >= 8:
+            plan = block_plan(series[np.isfinite(series)])
+            n_blocks, plateau, note = plan.n_blocks, plan.plateau, plan.note
+        else:
+            n_blocks, plateau = min(N_BLOCKS, n), False
+            note = f"lower bound: {n} frames, too few to reblock ({min(N_BLOCKS, n)} blocks)"
     nb = min(n_blocks, n)
     se = math.nan
     if nb >= 2:
@@ -181,7 +212,19 @@ def estimate(t: dict, fn: Callable, ctx: Context, n_blocks: int | None = None) -
         b = b[np.isfinite(b)]
         if len(b) >= 2:
             se = float(b.std(ddof=1) / math.sqrt(len(b)))
-    return {"value": value, "se": se, "n_blocks": nb}
+    return {"value": value, "se": se, "n_blocks": nb, "plateau": plateau, "note": note}
+
+
+def covariance(t: dict, fa: Callable, fb: Callable, ctx: Context, n_blocks: int, se_a: float, se_b: float) -> float:
+    """Covariance of the window values of two observables (pooled from the same contacts, so not
+    independent): r se_a se_b, with r the correlation of their values on the same ``n_blocks``
+    blocks of frames (bounded by 1, and consistent with each one's own standard error)."""
+    a = block_values(t, fa, ctx, n_blocks)
+    b = block_values(t, fb, ctx, n_blocks)
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3 or np.std(a[ok]) == 0 or np.std(b[ok]) == 0:
+        return math.nan
+    return float(np.corrcoef(a[ok], b[ok])[0, 1] * se_a * se_b)
 
 
 def per_frame_derived(t: dict, ctx: Context) -> dict:
@@ -219,27 +262,37 @@ def linear_fit(x: np.ndarray, y: np.ndarray) -> dict:
             "slope_se": float(math.sqrt(cov[0, 0])), "n": int(len(x))}
 
 
-def _product(a: dict, b: dict) -> dict:
-    v = a["value"] * b["value"]
-    se = abs(v) * math.sqrt((a["se"] / a["value"]) ** 2 + (b["se"] / b["value"]) ** 2) \
-        if a["value"] and b["value"] else math.nan
-    return {"value": v, "se": se}
+def product(a: dict, b: dict, cov_ab: float = 0.0) -> dict:
+    """x = a b with the first-order error sqrt(b^2 se_a^2 + a^2 se_b^2 + 2 a b cov_ab)."""
+    va, vb = a["value"], b["value"]
+    var = vb ** 2 * a["se"] ** 2 + va ** 2 * b["se"] ** 2 + 2 * va * vb * (cov_ab if math.isfinite(cov_ab) else 0.0)
+    out = {"value": va * vb, "se": math.sqrt(var) if var >= 0 else math.nan,
+           "covariance_used": cov_ab if math.isfinite(cov_ab) else None}
+    notes = [x.get("note") for x in (a, b) if x.get("note")]
+    out["plateau"] = all(x.get("plateau") is not False for x in (a, b))
+    out["note"] = "; ".join(notes) if notes else ""
+    return out
 
 
 def choose_blocks(t: dict) -> dict:
     """Block count for the run and the reblocking facts behind it."""
     n = len(next(iter(t.values())))
-    per = {k: n_blocks_for(t[k]) for k in KEY_SERIES if k in t and n >= 8}
+    plans = {k: block_plan(t[k]) for k in KEY_SERIES if k in t and n >= 8}
+    per = {k: p.n_blocks for k, p in plans.items()}
     nb = min(per.values()) if per else min(N_BLOCKS, n)
     n_eff = {k: blocking(t[k]).n_eff for k in per}
     return {"n_blocks": int(nb), "frames_per_block": n / nb if nb else math.nan,
-            "blocks_by_series": per, "n_eff": n_eff}
+            "blocks_by_series": per, "n_eff": n_eff,
+            "no_plateau": [k for k, p in plans.items() if not p.plateau]}
 
 
 def summarise(t: dict, ctx: Context, n_blocks: int | None = None) -> tuple[dict, dict]:
     """(window observables, {observable: reason}) for every observable the columns allow.
 
     ``n_blocks`` None: each observable's block count from reblocking its own per-frame series.
+    mu^i = beta A carries the beta-A covariance (same contacts, same blocks). f_0, mu^s and nu^s
+    are sweep quantities (the intercept of f against A over the sweep's runs): ``shearcell
+    gather`` computes them (:func:`fits.f0_fit`); a single run gives f - A instead.
     """
     results, missing = {}, {}
     for name, (needs, fn) in OBSERVABLES.items():
@@ -250,32 +303,108 @@ def summarise(t: dict, ctx: Context, n_blocks: int | None = None) -> tuple[dict,
             missing[name] = "needs " + ", ".join(absent)
             continue
         results[name] = estimate(t, fn, ctx, n_blocks)
-    derived = per_frame_derived(t, ctx)
-    if "f_frame" in derived and "A_frame" in derived:
-        A_t, f_t = derived["A_frame"], derived["f_frame"]
-        fit = linear_fit(A_t, f_t)
-        # snapshots are correlated in time: errors by resampling blocks of frames (not the fit's
-        # own covariance, which treats every snapshot as independent)
-        nb = n_blocks_for(f_t[np.isfinite(f_t)]) if np.isfinite(f_t).sum() >= 8 else 0
-        se_i = se_s = math.nan
-        if nb >= 3:
-            se_i = block_bootstrap(len(f_t), lambda idx: linear_fit(A_t[idx], f_t[idx])["intercept"], nb)
-            se_s = block_bootstrap(len(f_t), lambda idx: linear_fit(A_t[idx], f_t[idx])["slope"], nb)
-        # the larger of the two: the fit's own error ignores correlation, a bootstrap over few
-        # blocks is itself noisy
-        results["f0"] = {"value": fit["intercept"], "se": float(np.nanmax([se_i, fit["intercept_se"]])),
-                         "n_blocks": nb, "method": "snapshot fit; error max(block bootstrap, fit covariance)"}
-        results["f0_slope"] = {"value": fit["slope"], "se": float(np.nanmax([se_s, fit["slope_se"]]))}
+    if "beta" in results and "f" in results and "A" in results:
         results["f_minus_A"] = estimate(t, lambda tt, c: _f(tt, c) - _A(tt, c), ctx, n_blocks)
-        beta = results["beta"]
-        results["mu_s"] = _product(beta, results["f0"])
-        results["mu_i"] = _product(beta, results["A"])
+        nb = min(results[k]["n_blocks"] for k in ("beta", "f", "A"))
+        se = {k: results[k]["se"] for k in ("beta", "f", "A")}
+        cov = {"beta,f": covariance(t, _beta, _f, ctx, nb, se["beta"], se["f"]),
+               "beta,A": covariance(t, _beta, _A, ctx, nb, se["beta"], se["A"]),
+               "f,A": covariance(t, _f, _A, ctx, nb, se["f"], se["A"])}
+        for k, v in cov.items():   # one column each in the sweep table: cov_beta_f, ...
+            results["cov_" + k.replace(",", "_")] = {"value": v, "se": None, "n_blocks": nb,
+                                                     "note": "r se_a se_b, r from the same blocks"}
+        results["mu_i"] = product(results["beta"], results["A"], cov["beta,A"])
         if "I" in results:
             scale = ctx.d ** 2 * abs(results["gamma_dot"]["value"]) / results["I"]["value"] ** 2
-            for k in ("s", "i"):
-                m = results[f"mu_{k}"]
-                results[f"nu_{k}"] = {"value": m["value"] * scale, "se": m["se"] * scale}
+            results["nu_scale"] = {"value": scale, "se": None, "note": "d^2 |gamma_dot| / I^2: nu = mu * nu_scale"}
+            m = results["mu_i"]
+            results["nu_i"] = {"value": m["value"] * scale, "se": m["se"] * scale,
+                               "plateau": m["plateau"], "note": m["note"]}
+        for name in ("f0", "mu_s", "nu_s"):
+            missing[name] = "a sweep quantity: 'shearcell gather' fits f = f_0 + s A over the runs"
     else:
-        for name in ("f0", "mu_s", "mu_i", "nu_s", "nu_i"):
-            missing[name] = "needs per-frame f and A (contacts with radii, and grain forces)"
+        for name in ("f_minus_A", "mu_i", "nu_i", "f0", "mu_s", "nu_s"):
+            missing[name] = "needs beta, f and A (contacts with radii, and grain forces)"
     return results, missing
+
+
+MAIN_OBSERVABLES = ("mu", "P_yy", "phi", "Z", "C", "beta", "A", "f")
+
+
+def prefix_lengths(n: int, count: int = 10, smallest: int = 8) -> np.ndarray:
+    """About ``count`` log-spaced prefix lengths (frames) from max(smallest, n/64) to n."""
+    lo = max(smallest, n // 64, 1)
+    if n < lo:
+        return np.array([], dtype=int)
+    return np.unique(np.round(np.geomspace(lo, n, count)).astype(int))
+
+
+def error_vs_time(t: dict, ctx: Context, corr=None, names=MAIN_OBSERVABLES) -> tuple[dict, dict]:
+    """Standard error against run length: the prediction of the whole window and measured prefixes.
+
+    For each observable, from its per-frame jackknife pseudo-values over the whole window
+    (:func:`pseudo_values`; for xi :meth:`ForceCorrelation.pseudo_values`): the integrated
+    autocorrelation time tau_int (frames) and variance predict
+    SE(k frames) = sqrt(2 tau_int var / k) with the uncertainty that tau_int carries
+    (:class:`stats.IntegratedTime`). Measured: the first k frames (log-spaced k,
+    :func:`prefix_lengths`), the observable recomputed on them, its error from blocks of the
+    whole window's block length (reblocking: the correlation time belongs to the flow, not to
+    the prefix), with the error of that error SE / sqrt(2 (n_blocks - 1)).
+
+    Returns (curves, prediction): curves columns frames, fraction and per observable <k>,
+    <k>_se, <k>_se_err, <k>_n_blocks, <k>_se_predicted, <k>_se_predicted_err; prediction per
+    observable tau_int_frames, tau_int_se, var_per_frame, block_frames, converged, and
+    strain_per_frame when the table has strain.
+    """
+    from .stats import integrated_time, se_at_block_size
+    n = len(next(iter(t.values())))
+    pred: dict = {}
+    spacing = float(np.median(np.diff(t["strain"]))) if "strain" in t and n > 1 else None
+    series: dict = {}
+    for name in names:
+        needs, fn = OBSERVABLES[name]
+        if any(k not in t for k in needs) or (name == "A" and ctx.rho is None):
+            continue
+        series[name] = (pseudo_values(t, fn, ctx), fn)
+    if corr is not None and len(corr.frames) == n and n >= 2:
+        series["xi"] = (corr.pseudo_values()[1]["xi"], None)
+    series = {k: v for k, v in series.items() if np.isfinite(v[0]).sum() >= 8}
+    B = {k: block_plan(x[np.isfinite(x)]).block_size for k, (x, _) in series.items()}
+    # the shortest prefix holds four blocks of the longest block length (at most a quarter window)
+    ks = prefix_lengths(n, smallest=max(8, min(4 * max(B.values(), default=1), n // 4)))
+    curves: dict = {"frames": ks.astype(float), "fraction": ks / n if n else ks.astype(float)}
+    for name, (x, fn) in series.items():
+        it = integrated_time(x)
+        B_k = B[name]
+        pred[name] = {"tau_int_frames": it.tau, "tau_int_se": it.tau_se, "var_per_frame": it.var,
+                      "block_frames": B_k, "converged": it.converged, "window": it.window,
+                      "se_predicted_full": float(it.se(n)), "se_predicted_full_err": float(it.se_band(n))}
+        if spacing:
+            pred[name]["strain_per_frame"] = spacing
+        cols = {k: [] for k in ("", "_se", "_se_err", "_n_blocks")}
+        for k in ks:
+            if fn is None:
+                whole, ps = corr.pseudo_values(corr.frames[:k])
+                v, (se, se_err, nb) = whole["xi"], se_at_block_size(ps["xi"], B_k)
+            else:
+                sub = {key: col[:k] for key, col in t.items()}
+                with np.errstate(all="ignore"):
+                    try:
+                        v = float(fn(sub, ctx))
+                    except (ZeroDivisionError, ValueError):
+                        v = math.nan
+                nb = k // B_k
+                se = se_err = math.nan
+                if nb >= 2:
+                    b = block_values(sub, fn, ctx, nb)
+                    b = b[np.isfinite(b)]
+                    if len(b) >= 2:
+                        se = float(b.std(ddof=1) / math.sqrt(len(b)))
+                        se_err = se / math.sqrt(2 * (len(b) - 1))
+            for suffix, val in zip(cols, (v, se, se_err, nb)):
+                cols[suffix].append(val)
+        for suffix, vals in cols.items():
+            curves[name + suffix] = np.asarray(vals, dtype=float)
+        curves[name + "_se_predicted"] = it.se(ks)
+        curves[name + "_se_predicted_err"] = it.se_band(ks)
+    return curves, pred

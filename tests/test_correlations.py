@@ -243,3 +243,99 @@ def test_l_max_past_half_the_box_is_clipped_and_said(correlation_run):
     used = res.summary["correlation"]["l_max"]
     assert 1.0 < used < 100 and used % 0.5 == 0
     assert math.isfinite(res.summary["observables"]["xi"]["value"])
+
+
+def gaussian_field_3d(L, n, cov_fn, frames, rng, mean=5.0):
+    """Frames of a Gaussian field with covariance cov_fn(r) (minimum image in a cube of side L)
+    sampled at n uniform random points; the points are shared, the field is drawn afresh per frame."""
+    p = rng.uniform(0, L, (n, 3))
+    dr = p[:, None, :] - p[None, :, :]
+    dr -= L * np.round(dr / L)
+    chol = np.linalg.cholesky(cov_fn(np.sqrt((dr ** 2).sum(-1))) + 1e-9 * np.eye(n))
+    out = []
+    for _ in range(frames):
+        f = mean + chol @ rng.normal(size=n)
+        out.append((p, np.column_stack([f, np.zeros(n), np.zeros(n)])))
+    return out
+
+
+def test_xi_does_not_depend_on_l_max_in_3d():
+    """C(l) = exp(-l/2) sin(k l)/(k l) (positive definite in 3D) first crosses zero at pi/k = 2.4 d.
+    In 3D the near shells hold few pairs (the count grows as l^2): they must enter xi whatever l_max."""
+    rng = np.random.default_rng(21)
+    L = 20.5
+    k = math.pi / 2.4
+    frames = gaussian_field_3d(L, 2500, lambda r: np.exp(-r / 2.0) * np.sinc(k * r / math.pi), 4, rng)
+    box = Box(L, L, L, 0.0, dimension=3)
+    res = {}
+    for l_max in (3.0, 5.0, 10.0):
+        fc = ForceCorrelation(l_max=l_max, dl=0.25)
+        for p, F in frames:
+            fc.frame(p, F, box)
+        obs, info, curves = corr.correlation_results(fc)
+        res[l_max] = (obs, info, fc.curves())
+    for l_max in (5.0, 10.0):
+        assert res[l_max][0]["xi"]["value"] == pytest.approx(res[3.0][0]["xi"]["value"], rel=1e-12)
+        assert res[l_max][0]["xi"]["se"] == pytest.approx(res[3.0][0]["xi"]["se"], rel=1e-9)
+        assert res[l_max][1]["first_zero"] == pytest.approx(res[3.0][1]["first_zero"], rel=1e-12)
+    info, c = res[10.0][1], res[10.0][2]
+    assert info["range_end"] == "first zero" and info["first_zero"] == pytest.approx(2.4, abs=0.3)
+    # the trap of a rule relative to other shells: shells used here hold under 5 % of the median
+    used = c["pairs"] >= fc.min_pairs
+    assert c["pairs"][used].min() < 0.05 * np.median(c["pairs"])
+
+
+def _shell_expectation(edges, lam, V):
+    """Shell means (pairs uniform in r^2 dr) of (c - cbar)/(1 - cbar), c = exp(-r/lam): the
+    per-frame mean removal shifts C by cbar = (1/V) int c dV = 8 pi lam^3 / V."""
+    G = lambda r: -lam * np.exp(-r / lam) * (r ** 2 + 2 * lam * r + 2 * lam ** 2)   # int r^2 e^(-r/lam)
+    a, b = edges[:-1], edges[1:]
+    c = (G(b) - G(a)) / ((b ** 3 - a ** 3) / 3)
+    cbar = 8 * math.pi * lam ** 3 / V
+    return 0.5 * (a + b), (c - cbar) / (1 - cbar)
+
+
+def test_exponential_field_in_3d_gives_xi_within_its_error():
+    rng = np.random.default_rng(3)
+    L, lam = 10.0, 1.0
+    box = Box(L, L, L, 0.0, dimension=3)
+    fc = ForceCorrelation(l_max=5.0, dl=0.25)
+    for p, F in gaussian_field_3d(L, 2000, lambda r: np.exp(-r / lam), 12, rng):
+        fc.frame(p, F, box)
+    obs, info, curves = corr.correlation_results(fc)
+    l, C = _shell_expectation(fc.edges, lam, L ** 3)
+    expected = correlation_length(l, C, usable=np.ones(len(l), bool))
+    xi = obs["xi"]
+    assert (fc.curves()["pairs"] >= fc.min_pairs).all()      # every shell enters here
+    assert 0 < xi["se"] < 0.1 * xi["value"]
+    assert abs(xi["value"] - expected["xi"]) < 3 * xi["se"], (xi, expected["xi"])
+    # the expected curve's own zero (the mean removal) is where the data's lies
+    assert info["first_zero"] == pytest.approx(expected["first_zero"], abs=0.5)
+
+
+def test_xi_error_does_not_shrink_when_frames_repeat():
+    """Each frame written four times holds no more information: reblocking of the per-frame
+    pseudo-values sees the correlation and gives the same error, not half of it."""
+    rng = np.random.default_rng(8)
+    L, lam = 10.0, 1.0
+    box = Box(L, L, L, 0.0, dimension=3)
+    frames = gaussian_field_3d(L, 1200, lambda r: np.exp(-r / lam), 16, rng)
+    once, four = ForceCorrelation(l_max=4.0, dl=0.25), ForceCorrelation(l_max=4.0, dl=0.25)
+    for p, F in frames:
+        once.frame(p, F, box)
+        for _ in range(4):
+            four.frame(p, F, box)
+    a, b = corr.correlation_results(once)[0]["xi"], corr.correlation_results(four)[0]["xi"]
+    assert b["value"] == pytest.approx(a["value"], rel=1e-9)
+    assert b["se"] == pytest.approx(a["se"], rel=0.5)          # not a / 2
+    assert b["se"] > 0.75 * a["se"]
+
+
+def test_force_distribution_tail_has_an_error():
+    rng = np.random.default_rng(4)
+    h = corr.ForceHistogram()
+    for _ in range(40):
+        h.add(rng.exponential(size=3000))
+    r = h.result()
+    assert 0 < r["tail_decay_se"] < 0.05
+    assert abs(r["tail_decay"] - 1.0) < 3 * r["tail_decay_se"] + 0.02
