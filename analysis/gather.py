@@ -1,8 +1,9 @@
 """Sweep tables: one row per run from each run's summary.json, as CSV and Parquet.
 
 Beside each run's own numbers, xi/xi_el against a named reference run (first-order propagated
-error, the two runs independent), and the sweep-level f_0 is the intercept of the least-squares line of
-the runs' f against their A (fit covariance for its error), and mu^s_sweep = beta f_0(sweep).
+error, the two runs independent), and the sweep's f_0 (:func:`fits.f0_fit`, the one definition:
+the weighted line f = f_0 + s A through the steady runs) with each run's mu^s = beta f_0 and nu^s,
+their errors carrying the beta-f_0 covariance (:func:`fits.f0_columns`).
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import AnalysisError
-from .summary import linear_fit
+from .fits import f0_columns
 from .tables import load_meta, write_rows
 
 SCENE_COLUMNS = {
@@ -67,9 +68,23 @@ def run_row(rundir: str | Path) -> dict:
     return {k: (math.nan if v is None else v) for k, v in row.items()}
 
 
+def _lower_bound_errors(rundir: Path) -> str:
+    """Observables of a run whose standard error is a lower bound (no reblocking plateau)."""
+    s = json.loads((Path(rundir) / "summary.json").read_text())
+    return ", ".join(k for k, v in s.get("observables", {}).items()
+                     if isinstance(v, dict) and v.get("plateau") is False)
+
+
 def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple[Path, Path]:
     """Write the sweep table; ``reference`` names the run whose xi is xi_el (binary-collision state)."""
+    return write_table(gather_rows(rundirs, reference), csv_path)
+
+
+def gather_rows(rundirs, reference: str | None = None) -> list[dict]:
+    """The sweep table's rows (what :func:`gather` writes)."""
     rows = [run_row(d) for d in rundirs]
+    for r, d in zip(rows, rundirs):
+        r["lower_bound_errors"] = _lower_bound_errors(d)
     if reference is not None:
         ref = next((r for r in rows if r["run"] == reference), None)
         if ref is None:
@@ -84,15 +99,14 @@ def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple
                 rel = math.hypot(_rel(r, "xi"), _rel(ref, "xi")) if r is not ref else 0.0
                 r["xi_over_xi_el"], r["xi_over_xi_el_se"] = ratio, abs(ratio) * rel
                 r["xi_el_reference"] = reference
-    # runs without a steady state give no means to fits
-    f = np.array([r.get("f", math.nan) if r["steady"] else math.nan for r in rows], dtype=float)
-    A = np.array([r.get("A", math.nan) if r["steady"] else math.nan for r in rows], dtype=float)
-    fit = linear_fit(A, f)
-    for r in rows:
-        r["f0_sweep"], r["f0_sweep_se"] = fit["intercept"], fit["intercept_se"]
-        r["f0_sweep_slope"] = fit["slope"]
-        if "beta" in r:
-            r["mu_s_sweep"] = r["beta"] * fit["intercept"]
+    # the sweep's f_0 (one definition: fits.f0_fit) and each run's mu^s, nu^s with it
+    for r, cols in zip(rows, f0_columns(rows)):
+        r.update(cols)
+    return rows
+
+
+def write_table(rows: list[dict], csv_path: str | Path) -> tuple[Path, Path]:
+    """The rows as CSV and Parquet beside it, each written atomically."""
     csv_path = write_rows(rows, csv_path)
     import pyarrow as pa
     import pyarrow.parquet as pq
