@@ -159,7 +159,7 @@ def se_in_blocks(x, n_blocks: int) -> float:
 @dataclass
 class IntegratedTime:
     """Integrated autocorrelation time of a series, in samples (Sokal's automatic window)."""
-    tau: float             # tau_int = 1/2 + sum_{t=1}^{W} rho(t); white noise: 1/2
+    tau: float             # tau_int = 1/2 + sum_{t=1}^{W} rho(t); white noise: 1/2 (the floor)
     tau_se: float          # sqrt(2 (2W + 1) / n) tau (Sokal / Madras-Sokal)
     var: float             # variance of the samples
     n: int
@@ -195,8 +195,11 @@ def integrated_time(x, c: float = 5.0) -> IntegratedTime:
     converged = bool(len(ok)) and W[ok[0]] <= n // 4
     w = int(W[ok[0]]) if len(ok) else n // 4
     w = max(min(w, n - 1), 1)
-    tau = max(float(tau_w[w - 1]), 0.5 / n)
-    return IntegratedTime(tau, tau * math.sqrt(2 * (2 * w + 1) / n), var, n, w, converged)
+    rel = math.sqrt(2 * (2 * w + 1) / n)
+    # below 1/2 (anticorrelation, or noise in a short series) the prediction would beat white
+    # noise: take white noise, the safe side
+    tau = max(float(tau_w[w - 1]), 0.5)
+    return IntegratedTime(tau, tau * rel, var, n, w, converged)
 
 
 def transient_end(x) -> int:

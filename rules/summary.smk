@@ -38,4 +38,4 @@ rule report:
         rundirs=[f"{RES}/runs/{name}" for name in RUNS],
         target=",".join(f"{k}={v}" for k, v in config["target_error"].items()),
     shell:
-        "shearcell report {params.rundirs} -o {RES}/report --target {params.target}"
+        "shearcell report {params.rundirs} -o {RES}/report --table {input.summary} --target {params.target}"

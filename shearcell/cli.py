@@ -90,7 +90,7 @@ def _cmd_report(args) -> int:
             raise AnalysisError(f"--target: {part!r} is not OBSERVABLE=RELATIVE_ERROR (e.g. mu=0.02)") from None
         if not k.strip() or not 0 < target[k.strip()] < 1:
             raise AnalysisError(f"--target: {part!r}: give a name and a relative error between 0 and 1")
-    print(build_report(args.rundirs, args.output, target=target))
+    print(build_report(args.rundirs, args.output, target=target, reference=args.reference, table=args.table))
     return 0
 
 
@@ -135,6 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("rundirs", nargs="+")
     rp.add_argument("-o", "--output", required=True, help="report folder (index.html, PNG/SVG, CSV)")
     rp.add_argument("--target", help="target relative errors, e.g. 'mu=0.02' (the default)")
+    rp.add_argument("--table", help="the gathered sweep table (summary.csv or .parquet): the report's numbers")
+    rp.add_argument("--reference", help="without --table: the run whose xi is xi_el")
     rp.set_defaults(func=_cmd_report)
 
     try:

@@ -1,352 +1,580 @@
-"""The report: the paper's figures, the talk's measurements, errors against cost, fitted constants.
+"""The report: the paper's figures, the talk's measurements, errors against run time, fitted constants.
 
-``build_report(rundirs, outdir)`` reads each run's summary.json and Parquet tables (nothing is
-recomputed from dumps) and writes ``outdir/index.html`` (self-contained: figures embedded as
-PNG), every figure as PNG and SVG, and the tables as CSV.
+``build_report(rundirs, outdir, table=...)`` reads the gathered sweep table (``shearcell gather``'s
+summary.csv / .parquet: one source of truth for every number: f_0, mu^s, xi/xi_el, ...) and,
+for curves only, each run's Parquet tables (C(l), xi(theta), P(F), snapshots, errors against run
+length); nothing is recomputed from dumps. Without ``table`` the rows are gathered in memory by
+the same function that writes the table. It writes ``outdir/index.html`` (self-contained:
+figures embedded as PNG), every figure as PNG and SVG with its data as CSV, and the tables as
+CSV. Each figure and table is one function of the :class:`Sweep` (listed in ``FIGURE_FUNCTIONS``
+and ``TABLE_FUNCTIONS``), so one can be added without reading the others.
 """
 from __future__ import annotations
 
 import base64
+import csv
 import html
 import io
 import json
 import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .analysis.fits import LAWS, PUBLISHED, compare_published, mu_law, sweep_fits
-from .analysis.gather import run_row
+from .analysis.errors import AnalysisError
+from .analysis.fits import (LAWS, PUBLISHED, PUBLISHED_LAWS, compare_published, pointwise_published,
+                            sweep_fits)
+from .analysis.gather import gather_rows
 from .analysis.tables import load_meta, write_rows
 
-FIGURES = ["fig1a_mu_of_I", "fig2a_f_of_A", "fig3a_beta_of_I", "correlation_length",
-           "xi_theta", "force_distribution", "error_vs_strain_all", "error_vs_cost", "sweep_cost"]
+MAIN = ["mu", "P_yy", "phi", "Z", "C", "beta", "A", "f", "xi"]
 
 
-def _table(path: Path):
+# ---------------------------------------------------------------- inputs
+
+def _num(v) -> float:
+    try:
+        return math.nan if v is None or v == "" else float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def load_table(path: str | Path) -> list[dict]:
+    """Rows of a gathered table: the Parquet file (or the one beside a CSV), else the CSV."""
+    path = Path(path)
+    pq_path = path if path.suffix == ".parquet" else path.with_suffix(".parquet")
+    if pq_path.exists():
+        import pyarrow.parquet as pq
+        cols = pq.read_table(pq_path).to_pydict()
+        names = list(cols)
+        return [{k: cols[k][i] for k in names} for i in range(len(cols[names[0]]))] if names else []
+    if not path.exists():
+        raise AnalysisError(f"{path}: no sweep table (run 'shearcell gather' first)")
+    rows = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            row = {}
+            for k, v in r.items():
+                if v in ("True", "False"):
+                    row[k] = v == "True"
+                else:
+                    x = _num(v)
+                    row[k] = x if (math.isfinite(x) or v in ("", "nan")) else v
+            rows.append(row)
+    return rows
+
+
+def _parquet(path: Path):
     if not path.exists():
         return None
     import pyarrow.parquet as pq
     return {k: np.asarray(v) for k, v in pq.read_table(path).to_pydict().items()}
 
 
-def _v(row, k):
-    v = row.get(k, math.nan)
-    return math.nan if v is None else float(v)
+@dataclass
+class RunFiles:
+    """A run folder's curves and facts that the sweep table does not hold."""
+    dir: Path
+    meta: dict
+    summary: dict
+    frames: dict | None
+    corr: dict | None
+    xi_theta: dict | None
+    pf: dict | None
+    ev: dict | None
+
+    @classmethod
+    def read(cls, d: Path) -> "RunFiles":
+        return cls(d, load_meta(d), json.loads((d / "summary.json").read_text()), _parquet(d / "frames.parquet"),
+                   _parquet(d / "correlation.parquet"), _parquet(d / "xi_theta.parquet"),
+                   _parquet(d / "force_distribution.parquet"), _parquet(d / "error_vs_strain.parquet"))
 
 
-def prediction(ev: dict, value: float, target_rel: float, key: str = "mu") -> dict:
-    """Strain and CPU seconds to reach a relative error on ``key``: SE = a / sqrt(sampled strain)
-    with a from the whole window (the most reliable error; the prefixes show the trend in the
-    figure), and CPU = the fixed cost (compression, unsampled strain) + the cost per strain."""
-    s, cpu, se = ev["sampled_strain"], ev["cpu_seconds"], ev.get(f"{key}_se")
-    if se is None:
-        return {"strain": math.nan, "cpu_seconds": math.nan}
-    ok = np.isfinite(se) & (s > 0) & (se > 0)
-    if ok.sum() < 2 or not value:
-        return {"strain": math.nan, "cpu_seconds": math.nan}
-    a = float(se[ok][-1] * np.sqrt(s[ok][-1]))
-    target = abs(value) * target_rel
-    strain = (a / target) ** 2
-    per_strain = (cpu[-1] - cpu[0]) / (s[-1] - s[0]) if s[-1] > s[0] else math.nan
-    fixed = cpu[-1] - per_strain * s[-1]
-    return {"strain": strain, "cpu_seconds": fixed + per_strain * strain, "se_coefficient": a}
+@dataclass
+class Sweep:
+    """What every figure and table reads: the gathered rows (sorted by I), the runs' curves, the fits."""
+    rows: list[dict]
+    runs: dict                      # run name -> RunFiles
+    fits: dict
+    target: dict
+    outdir: Path
+    figs: dict = field(default_factory=dict)      # figure name -> base64 PNG
 
+    def col(self, key) -> np.ndarray:
+        return np.array([_num(r.get(key)) for r in self.rows])
 
-def build_report(rundirs, outdir: str | Path, target: dict | None = None, reference: str | None = None) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    @property
+    def I(self) -> np.ndarray:
+        return self.col("I")
 
-    target = target or {"mu": 0.02}
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    runs = []
-    for d in rundirs:
-        d = Path(d)
-        row = run_row(d)
-        runs.append({"dir": d, "row": row, "meta": load_meta(d),
-                     "summary": json.loads((d / "summary.json").read_text()),
-                     "frames": _table(d / "frames.parquet"), "corr": _table(d / "correlation.parquet"),
-                     "xi_theta": _table(d / "xi_theta.parquet"), "pf": _table(d / "force_distribution.parquet"),
-                     "ev": _table(d / "error_vs_strain.parquet")})
-    runs.sort(key=lambda r: _v(r["row"], "I"))
-    rows = [r["row"] for r in runs]
-    fits = sweep_fits(rows)
-    figs: dict[str, str] = {}
+    @property
+    def Igrid(self):
+        I = self.I[np.isfinite(self.I) & (self.I > 0)]
+        return np.logspace(np.log10(I.min() / 1.5), np.log10(I.max() * 1.5), 200) if len(I) else None
 
-    from matplotlib.ticker import NullFormatter
+    @property
+    def reference(self):
+        refs = {r.get("xi_el_reference") for r in self.rows if r.get("xi_el_reference")}
+        return next(iter(refs)) if refs else None
 
-    def save(fig, name):
-        for a in fig.axes:
-            if a.get_xscale() == "log":
-                a.xaxis.set_minor_formatter(NullFormatter())
-        fig.tight_layout()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        (outdir / f"{name}.png").write_bytes(buf.getvalue())
-        fig.savefig(outdir / f"{name}.svg")
-        plt.close(fig)
-        figs[name] = base64.b64encode(buf.getvalue()).decode()
+    def f0(self) -> dict:
+        """The sweep's f_0 as the table holds it (every row carries the same)."""
+        r = self.rows[0] if self.rows else {}
+        return {k: r.get(k) for k in ("f0", "f0_se", "f0_slope", "f0_slope_se", "f0_status", "f0_reason")}
 
-    I = np.array([_v(r, "I") for r in rows])
-    Igrid = np.logspace(np.log10(np.nanmin(I) / 1.5), np.log10(np.nanmax(I) * 1.5), 200) if np.isfinite(I).any() else None
+    def errbar(self, ax, x, key, label, xerr_key=None, **kw):
+        y, e = self.col(key), self.col(key + "_se")
+        xe = self.col(xerr_key) if xerr_key else None
+        ax.errorbar(x, y, yerr=e, xerr=xe, fmt=kw.pop("fmt", "o"), capsize=3, label=label, **kw)
 
-    def errbar(ax, x, key, label, **kw):
-        y = np.array([_v(r, key) for r in rows])
-        e = np.array([_v(r, key + "_se") for r in rows])
-        ax.errorbar(x, y, yerr=e, fmt=kw.pop("fmt", "o"), capsize=3, label=label, **kw)
-
-    def law_curve(ax, name, x=None, **kw):
-        res = fits.get(name, {})
-        if not res.get("ok") or Igrid is None:
+    def law_curve(self, ax, name, **kw):
+        res = self.fits.get(name, {})
+        if not res.get("ok") or self.Igrid is None:
             return
         p = [v["value"] for v in res["params"].values()]
-        xs = Igrid if x is None else x
-        ax.plot(xs, LAWS[name][2](xs, *p), "-", **kw)
+        ax.plot(self.Igrid, LAWS[name][2](self.Igrid, *p), "-", **kw)
 
-    # Fig. 1a: mu, mu^s, mu^i against I
+    def published_curve(self, ax, key, **kw):
+        if self.Igrid is not None:
+            ax.plot(self.Igrid, PUBLISHED_LAWS[key](self.Igrid), ":", color="gray", label="published", **kw)
+
+
+def _data(sw: Sweep, name: str, cols: list[str], extra: dict | None = None) -> list[dict]:
+    """A figure's data: the table's columns it plots, one row per run (written as <name>.csv)."""
+    out = [{"run": r.get("run"), **{c: r.get(c) for c in cols}, **(extra or {})} for r in sw.rows]
+    write_rows(out, sw.outdir / f"{name}.csv")
+    return out
+
+
+# ---------------------------------------------------------------- figures
+
+def fig1a_mu_of_I(sw: Sweep, plt):
+    """Fig. 1a: mu, mu^s = beta f_0 (the sweep's f_0) and mu^i = beta A against I."""
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    errbar(ax, I, "mu", r"$\mu$", color="k", fmt="s")
-    if fits.get("f(A)", {}).get("ok"):   # the paper's f_0: one value for the sweep
-        f0 = fits["f(A)"]["params"]["f_0"]
-        for r in rows:
-            b, bse = _v(r, "beta"), _v(r, "beta_se")
-            r["mu_s_sweep"] = b * f0["value"]
-            r["mu_s_sweep_se"] = abs(r["mu_s_sweep"]) * math.hypot(bse / b if b else math.nan, f0["se"] / f0["value"])
-        errbar(ax, I, "mu_s_sweep", r"$\mu^s=\beta f_0$ ($f_0$ of the sweep)", color="tab:blue")
-    else:
-        errbar(ax, I, "mu_s", r"$\mu^s=\beta f_0$ ($f_0$ of each run)", color="tab:blue")
-    errbar(ax, I, "mu_i", r"$\mu^i=\beta\mathcal{A}$", color="tab:red")
-    law_curve(ax, "mu(I)", color="k", label="fit")
-    if Igrid is not None:
-        ax.plot(Igrid, mu_law(Igrid, PUBLISHED["mu_0"], PUBLISHED["mu_2"], PUBLISHED["I_0"]), ":", color="gray",
-                label="published fit")
+    f0 = sw.f0()
+    sw.errbar(ax, sw.I, "mu", r"$\mu$", color="k", fmt="s")
+    sw.errbar(ax, sw.I, "mu_s", rf"$\mu^s=\beta f_0$ ($f_0$ = {_num(f0['f0']):.3g} of the sweep)", color="tab:blue")
+    sw.errbar(ax, sw.I, "mu_i", r"$\mu^i=\beta\mathcal{A}$", color="tab:red")
+    sw.law_curve(ax, "mu(I)", color="k", label="fit")
+    sw.published_curve(ax, "mu")
     ax.set_xscale("log")
     ax.set_xlabel(r"$\mathcal{I}$")
     ax.set_ylabel("friction")
     ax.legend(fontsize=8)
-    save(fig, "fig1a_mu_of_I")
+    _data(sw, "fig1a_mu_of_I", ["I", "I_se", "mu", "mu_se", "mu_s", "mu_s_se", "mu_i", "mu_i_se", "beta", "f0", "f0_se"])
+    status = "" if f0["f0_status"] == "determined" else f" (f_0 {f0['f0_status']}: {f0['f0_reason']})"
+    return fig, "Fig. 1a: mu, mu^s = beta f_0 and mu^i = beta A against I, with the mu(I) fit and the published law" + status
 
-    # Fig. 2a: f against A, snapshots and run means; A(I) and f(I)
+
+def fig2a_f_of_A(sw: Sweep, plt):
+    """Fig. 2a: f against A (snapshots and run means) with the sweep's f = f_0 + s A; A(I), f(I)."""
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9, 4))
-    for r in runs:
-        fr = r["frames"]
+    for name, rf in sw.runs.items():
+        fr = rf.frames
         if fr is not None and "f_frame" in fr and "A_frame" in fr:
             ax.plot(fr["A_frame"], fr["f_frame"], ".", ms=2, alpha=0.4)
-    A = np.array([_v(r, "A") for r in rows])
-    errbar(ax, A, "f", "run means", color="k", fmt="s")
-    if fits.get("f(A)", {}).get("ok"):
-        p = fits["f(A)"]["params"]
-        xs = np.linspace(0, np.nanmax(A) * 1.1 if np.isfinite(A).any() else 1, 50)
-        ax.plot(xs, p["f_0"]["value"] + p["f_slope"]["value"] * xs, "k-",
-                label=f"f = {p['f_0']['value']:.2f} + {p['f_slope']['value']:.2f} A")
+    A = sw.col("A")
+    sw.errbar(ax, A, "f", "run means", xerr_key="A_se", color="k", fmt="s")
+    f0 = sw.f0()
+    xs = np.linspace(0, np.nanmax(A) * 1.1 if np.isfinite(A).any() else 1, 50)
+    if math.isfinite(_num(f0["f0"])):
+        ax.plot(xs, _num(f0["f0"]) + _num(f0["f0_slope"]) * xs, "k-",
+                label=f"f = {_num(f0['f0']):.3f}({_num(f0['f0_se']):.2g}) + {_num(f0['f0_slope']):.2f} A"
+                + ("" if f0["f0_status"] == "determined" else " (not determined)"))
+    ax.plot(xs, PUBLISHED["f_0"] + xs, ":", color="gray", label="published f = 1.1 + A")
     ax.set_xlabel(r"$\mathcal{A}$")
     ax.set_ylabel(r"$f=\delta F_y/(P d^{D-1})$")
     ax.legend(fontsize=8)
-    errbar(ax2, I, "A", r"$\mathcal{A}$", color="tab:red")
-    errbar(ax2, I, "f", r"$f$", color="tab:blue")
-    law_curve(ax2, "A(I)", color="tab:red")
+    sw.errbar(ax2, sw.I, "A", r"$\mathcal{A}$", color="tab:red")
+    sw.errbar(ax2, sw.I, "f", r"$f$", color="tab:blue")
+    sw.law_curve(ax2, "A(I)", color="tab:red")
+    sw.published_curve(ax2, "A")
     ax2.set_xlabel(r"$\mathcal{I}$")
     ax2.legend(fontsize=8)
-    save(fig, "fig2a_f_of_A")
+    _data(sw, "fig2a_f_of_A", ["I", "A", "A_se", "f", "f_se", "cov_f_A", "f0", "f0_se", "f0_slope", "f0_slope_se",
+                               "f0_status"])
+    return fig, "Fig. 2a: f against A (snapshots and run means) with the sweep's f = f_0 + s A; A(I) and f(I)"
 
-    # Fig. 3a: beta, phi, Z, C against I
+
+def fig3a_beta_of_I(sw: Sweep, plt):
+    """Fig. 3a: beta, phi, Z and C against I, with the fits and the published phi(I), Z(I), C(I)."""
     fig, axs = plt.subplots(2, 2, figsize=(9, 7))
+    f0 = sw.f0()
     for ax, key, law, lab in [(axs[0, 0], "beta", None, r"$\beta$"), (axs[0, 1], "phi", "phi(I)", r"$\phi$"),
                               (axs[1, 0], "Z", "Z(I)", r"$Z$"), (axs[1, 1], "C", "C(I)", r"$C$")]:
-        errbar(ax, I, key, lab, color="k")
+        sw.errbar(ax, sw.I, key, lab, color="k")
         if law:
-            law_curve(ax, law, color="k")
-        if key == "beta" and fits.get("f(A)", {}).get("ok"):
-            f0 = fits["f(A)"]["params"]["f_0"]["value"]
-            mu = np.array([_v(r, "mu") for r in rows])
-            ax.plot(I, mu / (f0 + A), "x", color="tab:green", label=r"$\mu/(f_0+\mathcal{A})$")
-            ax.legend(fontsize=8)
+            sw.law_curve(ax, law, color="k", label="fit")
+            sw.published_curve(ax, key)
+        if key == "beta" and math.isfinite(_num(f0["f0"])):
+            ax.plot(sw.I, sw.col("mu") / (_num(f0["f0"]) + _num(f0["f0_slope"]) * sw.col("A")), "x",
+                    color="tab:green", label=r"$\mu/(f_0+s\mathcal{A})$")
         ax.set_xscale("log")
         ax.set_xlabel(r"$\mathcal{I}$")
         ax.set_ylabel(lab)
-    save(fig, "fig3a_beta_of_I")
+        ax.legend(fontsize=7)
+    _data(sw, "fig3a_beta_of_I", ["I", "beta", "beta_se", "phi", "phi_se", "Z", "Z_se", "C", "C_se", "mu", "A", "f0",
+                                  "f0_slope"])
+    return fig, "Fig. 3a: beta against I (x: mu/(f_0 + s A)), phi, Z and C against I with their fits and the published laws"
 
-    # The talk: C(l), xi against I, xi(theta), P(F)
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9, 4))
-    for r in runs:
-        c = r["corr"]
+
+def correlation_length(sw: Sweep, plt):
+    """The talk: C(l) of each run, xi against I and, when a reference run is named, xi/xi_el."""
+    ref = sw.reference
+    fig, axs = plt.subplots(1, 3 if ref else 2, figsize=(13 if ref else 9, 4))
+    ax, ax2 = axs[0], axs[1]
+    for name, rf in sw.runs.items():
+        c = rf.corr
         if c is not None:
-            ax.errorbar(c["l"], c["C"], yerr=c.get("C_se"), ms=2, fmt=".-", label=r["row"]["run"])
+            ax.errorbar(c["l"], c["C"], yerr=c.get("C_se"), ms=2, fmt=".-", label=name)
     ax.axhline(0, color="gray", lw=0.5)
     ax.set_xlabel(r"$\ell/d$")
     ax.set_ylabel(r"$C(\ell)$")
     ax.legend(fontsize=7)
-    errbar(ax2, I, "xi", r"$\xi$", color="k")
-    if any(np.isfinite(_v(r, "xi_over_xi_el")) for r in rows):
-        errbar(ax2, I, "xi_over_xi_el", r"$\xi/\xi_{el}$", color="tab:blue")
+    sw.errbar(ax2, sw.I, "xi", r"$\xi$", color="k")
     ax2.set_xscale("log")
     ax2.set_xlabel(r"$\mathcal{I}$")
-    ax2.legend(fontsize=8)
-    save(fig, "correlation_length")
+    ax2.set_ylabel(r"$\xi/d$")
+    if ref:
+        sw.errbar(axs[2], sw.I, "xi_over_xi_el", rf"$\xi/\xi_{{el}}$ (reference {ref})", color="tab:blue")
+        axs[2].axhline(1, color="gray", lw=0.5)
+        axs[2].set_xscale("log")
+        axs[2].set_xlabel(r"$\mathcal{I}$")
+        axs[2].set_ylabel(r"$\xi/\xi_{el}$")
+        axs[2].legend(fontsize=7)
+    _data(sw, "correlation_length", ["I", "xi", "xi_se", "xi_fit", "xi_over_xi_el", "xi_over_xi_el_se",
+                                     "xi_el_reference"])
+    tail = (f"; xi/xi_el against the reference run {ref}" if ref else
+            "; no reference run named, so no xi/xi_el (shearcell gather --reference RUN)")
+    return fig, "C(l) of force magnitudes and xi against I" + tail
 
+
+def xi_theta(sw: Sweep, plt):
+    """xi(theta) of each run with the fit (xi/2pi)(1 - a_0 sin 2(theta - theta_0))."""
     fig = plt.figure(figsize=(5, 5))
     ax = fig.add_subplot(projection="polar")
-    for r in runs:
-        xt = r["xi_theta"]
+    by_run = {r.get("run"): r for r in sw.rows}
+    for name, rf in sw.runs.items():
+        xt = rf.xi_theta
         if xt is None:
             continue
         th = np.concatenate([xt["theta"], xt["theta"] + np.pi])
         xi = np.concatenate([xt["xi"], xt["xi"]])
-        line, = ax.plot(th, xi, "o", ms=3, label=r["row"]["run"])
-        o = r["summary"]["observables"]
-        if "a0" in o and o["a0"]["value"] is not None:
+        line, = ax.plot(th, xi, "o", ms=3, label=name)
+        a0, t0 = _num(by_run.get(name, {}).get("a0")), _num(by_run.get(name, {}).get("theta0"))
+        if math.isfinite(a0) and math.isfinite(t0):
             t = np.linspace(0, 2 * np.pi, 200)
-            xm = np.nanmean(xt["xi"])
-            ax.plot(t, xm * (1 - o["a0"]["value"] * np.sin(2 * (t - o["theta0"]["value"]))), "-",
-                    color=line.get_color(), lw=0.8)
+            ax.plot(t, np.nanmean(xt["xi"]) * (1 - a0 * np.sin(2 * (t - t0))), "-", color=line.get_color(), lw=0.8)
     ax.set_title(r"$\xi(\theta)$ and $(\xi/2\pi)(1-a_0\sin 2(\theta-\theta_0))$", fontsize=9)
     ax.legend(fontsize=6, loc="lower left")
-    save(fig, "xi_theta")
+    _data(sw, "xi_theta", ["a0", "a0_se", "theta0", "theta0_se"])
+    return fig, "xi(theta) with the fit (xi/2pi)(1 - a_0 sin 2(theta - theta_0))"
 
+
+def force_distribution(sw: Sweep, plt):
+    """P(F/<F>) on linear and logarithmic axes, with the tail constant and its error."""
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9, 4))
-    for r in runs:
-        pf = r["pf"]
+    by_run = {r.get("run"): r for r in sw.rows}
+    for name, rf in sw.runs.items():
+        pf = rf.pf
         if pf is None:
             continue
         lin = pf["scale"] == "linear"
-        ax.plot(pf["F_over_mean"][lin], pf["P"][lin], ".-", ms=3, label=r["row"]["run"])
+        r = by_run.get(name, {})
+        ax.plot(pf["F_over_mean"][lin], pf["P"][lin], ".-", ms=3,
+                label=f"{name}: tail {_num(r.get('PF_tail_decay')):.3f}({_num(r.get('PF_tail_decay_se')):.1g})")
         ax2.loglog(pf["F_over_mean"][~lin], np.where(pf["P"][~lin] > 0, pf["P"][~lin], np.nan), ".-", ms=3)
     ax.set_yscale("log")
     ax.set_xlabel(r"$F/\langle F\rangle$")
     ax.set_ylabel(r"$P(F)$")
     ax2.set_xlabel(r"$F/\langle F\rangle$")
     ax.legend(fontsize=7)
-    save(fig, "force_distribution")
+    _data(sw, "force_distribution", ["PF_has_peak", "PF_peak_F_over_mean", "PF_tail_decay", "PF_tail_decay_se"])
+    return fig, "P(F/<F>) on linear and logarithmic axes; legend: the tail constant x_tail of P ~ exp(-x/x_tail) and its error"
 
-    # Errors against run time: every main observable against sampled strain
-    main = ["mu", "P_yy", "phi", "Z", "C", "beta", "A", "f", "xi"]
+
+def _prediction(rf: RunFiles, key: str):
+    return (rf.summary.get("error_prediction") or {}).get(key)
+
+
+def _error_panel(ax, sw: Sweep, key: str, x: str = "sampled_strain"):
+    """Relative SE of ``key`` against sampled strain (or shear-stage CPU seconds): each run's
+    measured prefixes (error bars: the error of the error) and its prediction with its band."""
+    by_run = {r.get("run"): r for r in sw.rows}
+    for name, rf in sw.runs.items():
+        ev, val = rf.ev, abs(_num(by_run.get(name, {}).get(key)))
+        if ev is None or x not in ev or f"{key}_se" not in ev or not val:
+            continue
+        xs = ev[x]
+        eb = ax.errorbar(xs, ev[f"{key}_se"] / val, yerr=ev[f"{key}_se_err"] / val, fmt="o", ms=3, capsize=2,
+                         label=name)
+        pred = ev[f"{key}_se_predicted"] / val
+        band = ev[f"{key}_se_predicted_err"] / val
+        color = eb[0].get_color()
+        ax.plot(xs, pred, "-", color=color, lw=1)
+        ax.fill_between(xs, pred - band, pred + band, color=color, alpha=0.15, lw=0)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.axhline(sw.target.get(key, math.nan), color="gray", ls=":", lw=1)
+
+
+def error_vs_strain_all(sw: Sweep, plt):
+    """Every main observable's relative standard error against the sampled strain."""
     fig, axs = plt.subplots(3, 3, figsize=(11, 9), sharex=True)
-    for a, key in zip(axs.ravel(), main):
-        for r in runs:
-            ev = r["ev"]
-            if ev is None or "sampled_strain" not in ev or f"{key}_se" not in ev:
-                continue
-            val = _v(r["row"], key)
-            a.loglog(ev["sampled_strain"], ev[f"{key}_se"] / abs(val) if val else ev[f"{key}_se"], "o-", ms=3,
-                     label=r["row"]["run"])
+    for a, key in zip(axs.ravel(), MAIN):
+        _error_panel(a, sw, key)
         a.set_title(key, fontsize=9)
-        a.axhline(target.get(key, math.nan), color="gray", ls=":", lw=1)
     for a in axs[-1]:
         a.set_xlabel("sampled strain")
     for a in axs[:, 0]:
         a.set_ylabel("relative standard error")
     axs[0, 0].legend(fontsize=6)
-    save(fig, "error_vs_strain_all")
+    return fig, ("relative standard error of each main observable against the sampled strain: points are the first "
+                 "part of the window (error bars: the error of the error), lines the prediction "
+                 "sqrt(2 tau_int var / n) of the whole window with the band its tau_int uncertainty gives")
 
-    # Errors against run time: mu against strain and CPU seconds
+
+def error_vs_cost(sw: Sweep, plt):
+    """mu's relative standard error against sampled strain and against shear-stage CPU seconds."""
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9, 4))
-    ev_rows = []
-    for r in runs:
-        ev = r["ev"]
-        if ev is None or "sampled_strain" not in ev:
-            continue
-        mu = _v(r["row"], "mu")
-        rel = ev["mu_se"] / abs(mu) if mu else ev["mu_se"]
-        ax.loglog(ev["sampled_strain"], rel, "o-", ms=3, label=r["row"]["run"])
-        ax2.loglog(ev["cpu_seconds"], rel, "o-", ms=3)
-        r["prediction"] = {k: prediction(ev, _v(r["row"], k), t, k) for k, t in target.items()}
-        for i in range(len(ev["frames"])):
-            ev_rows.append({"run": r["row"]["run"], "sampled_strain": ev["sampled_strain"][i],
-                            "cpu_seconds": ev["cpu_seconds"][i],
-                            **{k: ev[k][i] for k in ev if k.endswith("_se")}})
-    if ev_rows:
-        s_all = np.array([e["sampled_strain"] for e in ev_rows])
-        xs = np.array([s_all.min(), s_all.max()])
-        ref = np.nanmedian([e["mu_se"] for e in ev_rows]) / abs(np.nanmedian([_v(r, "mu") for r in rows]))
-        ax.loglog(xs, ref * np.sqrt(np.median(s_all) / xs), "k--", lw=0.8, label=r"$\propto$ strain$^{-1/2}$")
+    _error_panel(ax, sw, "mu", "sampled_strain")
+    _error_panel(ax2, sw, "mu", "cpu_seconds")
     for a in (ax, ax2):
-        a.axhline(target.get("mu", 0.02), color="gray", ls=":", lw=1)
         a.set_ylabel(r"relative standard error of $\mu$")
     ax.set_xlabel("sampled strain")
-    ax2.set_xlabel("CPU seconds")
+    ax2.set_xlabel("CPU seconds of the shear stage (compression apart, see the table)")
     ax.legend(fontsize=7)
-    save(fig, "error_vs_cost")
+    return fig, ("relative standard error of mu against sampled strain and against the shear stage's CPU seconds "
+                 "(measured prefixes and the prediction from the whole window)")
 
+
+def sweep_cost(sw: Sweep, plt):
+    """Each run's cost against the relative error of its mu."""
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    for r in runs:
-        mu, se = _v(r["row"], "mu"), _v(r["row"], "mu_se")
-        ax.loglog(_v(r["row"], "run_cpu_seconds"), se / abs(mu) if mu else math.nan, "o")
-        ax.annotate(r["row"]["run"], (_v(r["row"], "run_cpu_seconds"), se / abs(mu) if mu else math.nan), fontsize=7)
+    for r in sw.rows:
+        mu, se, cpu = _num(r.get("mu")), _num(r.get("mu_se")), _num(r.get("run_cpu_seconds"))
+        rel = se / abs(mu) if mu else math.nan
+        ax.loglog(cpu, rel, "o")
+        ax.annotate(str(r.get("run")), (cpu, rel), fontsize=7)
     ax.set_xlabel("run CPU seconds")
     ax.set_ylabel(r"relative standard error of $\mu$")
-    save(fig, "sweep_cost")
+    return fig, "cost of each point against its error"
 
-    # Tables
-    published = compare_published(fits)
-    write_rows(published, outdir / "published.csv")
-    write_rows(rows, outdir / "sweep.csv")
-    if ev_rows:
-        write_rows(ev_rows, outdir / "error_vs_cost.csv")
-    predictions = [{"run": r["row"]["run"], "observable": k, "target_relative_error": t,
-                    "relative_error_now": _v(r["row"], k + "_se") / abs(_v(r["row"], k)) if _v(r["row"], k) else math.nan,
-                    "sampled_strain_now": _v(r["row"], "sampled_strain"),
-                    "strain_needed": r.get("prediction", {}).get(k, {}).get("strain", math.nan),
-                    "cpu_seconds_needed": r.get("prediction", {}).get(k, {}).get("cpu_seconds", math.nan)}
-                   for r in runs for k, t in target.items()]
-    write_rows(predictions, outdir / "run_length_for_target.csv")
-    provenance = [{"run": r["row"]["run"], "engine_version": r["meta"]["engine_version"],
-                   "deck_sha256": r["meta"]["deck_sha256"], "seed": r["meta"]["scene"].get("seed"),
-                   "mpi_ranks": r["meta"]["mpi_ranks"], "run_cpu_seconds": r["meta"]["cpu_seconds"],
-                   "wall_seconds": r["meta"]["wall_seconds"], "steady": r["row"].get("steady"),
-                   "verdict": r["row"].get("steady_verdict"),
-                   "window_start_strain": r["row"].get("window_start_strain"),
-                   "sampled_strain": r["row"].get("sampled_strain")} for r in runs]
-    write_rows(provenance, outdir / "provenance.csv")
-    tmp = outdir / "fits.json.tmp"
-    tmp.write_text(json.dumps(fits, indent=2, default=float) + "\n")
-    tmp.replace(outdir / "fits.json")
 
-    # HTML
-    def tab(rows_, cols):
-        head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-        body = ""
-        for r in rows_:
-            cells = []
-            for c in cols:
-                v = r.get(c, "")
-                cells.append(f"<td>{v:.4g}</td>" if isinstance(v, float) else f"<td>{html.escape(str(v))}</td>")
-            body += "<tr>" + "".join(cells) + "</tr>"
-        return f"<table><tr>{head}</tr>{body}</table>"
+FIGURE_FUNCTIONS = [fig1a_mu_of_I, fig2a_f_of_A, fig3a_beta_of_I, correlation_length, xi_theta,
+                    force_distribution, error_vs_strain_all, error_vs_cost, sweep_cost]
+FIGURES = [f.__name__ for f in FIGURE_FUNCTIONS]
 
-    def img(name, caption):
-        return (f'<figure id="{name}"><img alt="{name}" src="data:image/png;base64,{figs[name]}">'
-                f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
-    main_cols = ["run", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s", "mu_i", "xi", "steady_verdict"]
-    page = f"""<!doctype html><html><head><meta charset="utf-8"><title>shearcell report</title>
+# ---------------------------------------------------------------- tables
+
+def table_runs(sw: Sweep) -> list[dict]:
+    return [{k: r.get(k) for k in ["run", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s",
+                                   "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "steady_verdict",
+                                   "lower_bound_errors"]} for r in sw.rows]
+
+
+def table_published(sw: Sweep) -> list[dict]:
+    return compare_published(sw.fits)
+
+
+def table_pointwise(sw: Sweep) -> list[dict]:
+    return pointwise_published(sw.rows)
+
+
+def table_error_vs_cost(sw: Sweep) -> list[dict]:
+    out = []
+    for name, rf in sw.runs.items():
+        ev = rf.ev
+        if ev is None or "frames" not in ev:
+            continue
+        for i in range(len(ev["frames"])):
+            out.append({"run": name, **{k: ev[k][i] for k in ev}})
+    return out
+
+
+def table_error_prediction(sw: Sweep) -> list[dict]:
+    out = []
+    for name, rf in sw.runs.items():
+        for key, p in (rf.summary.get("error_prediction") or {}).items():
+            out.append({"run": name, "observable": key, **p})
+    return out
+
+
+def table_run_length_for_target(sw: Sweep) -> list[dict]:
+    """Sampled strain and shear-stage CPU seconds to reach each target relative error, from the
+    prediction SE(strain) = sqrt(2 tau_int var delta / strain) (delta: strain per frame); the
+    uncertainty from tau_int's. The compression's CPU seconds are a fixed cost apart."""
+    by_run = {r.get("run"): r for r in sw.rows}
+    out = []
+    for name, rf in sw.runs.items():
+        cost = rf.summary.get("cost", {})
+        r = by_run.get(name, {})
+        for key, t in sw.target.items():
+            p, val = _prediction(rf, key), abs(_num(r.get(key)))
+            row = {"run": name, "observable": key, "target_relative_error": t,
+                   "relative_error_now": _num(r.get(key + "_se")) / val if val else math.nan,
+                   "sampled_strain_now": _num(r.get("sampled_strain")), "strain_needed": math.nan,
+                   "strain_needed_err": math.nan, "cpu_seconds_shear_needed": math.nan,
+                   "cpu_seconds_compression": cost.get("cpu_seconds_compression", math.nan),
+                   "tau_int_converged": None}
+            if p and val and p.get("strain_per_frame") and p["tau_int_frames"] > 0:
+                strain = 2 * p["tau_int_frames"] * p["var_per_frame"] * p["strain_per_frame"] / (t * val) ** 2
+                row.update(strain_needed=strain, strain_needed_err=strain * p["tau_int_se"] / p["tau_int_frames"],
+                           tau_int_converged=p["converged"])
+                if "cpu_seconds_per_strain" in cost:
+                    row["cpu_seconds_shear_needed"] = (cost.get("cpu_seconds_before_window", 0.0)
+                                                       + cost["cpu_seconds_per_strain"] * strain)
+            out.append(row)
+    return out
+
+
+def table_provenance(sw: Sweep) -> list[dict]:
+    by_run = {r.get("run"): r for r in sw.rows}
+    out = []
+    for name, rf in sw.runs.items():
+        r, m = by_run.get(name, {}), rf.meta
+        out.append({"run": name, "engine_version": m["engine_version"], "deck_sha256": m["deck_sha256"],
+                    "seed": m["scene"].get("seed"), "mpi_ranks": m["mpi_ranks"], "run_cpu_seconds": m["cpu_seconds"],
+                    "cpu_seconds_compression": rf.summary.get("cost", {}).get("cpu_seconds_compression"),
+                    "wall_seconds": m["wall_seconds"], "steady": r.get("steady"), "verdict": r.get("steady_verdict"),
+                    "window_start_strain": r.get("window_start_strain"), "sampled_strain": r.get("sampled_strain")})
+    return out
+
+
+TABLE_FUNCTIONS = {"runs": table_runs, "published": table_published, "pointwise": table_pointwise,
+                   "sweep": lambda sw: sw.rows, "error_vs_cost": table_error_vs_cost,
+                   "error_prediction": table_error_prediction,
+                   "run_length_for_target": table_run_length_for_target, "provenance": table_provenance}
+
+
+# ---------------------------------------------------------------- page
+
+def _finite(x):
+    """JSON-safe: non-finite floats become null."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def _save(sw: Sweep, fig, name: str, plt) -> None:
+    from matplotlib.ticker import NullFormatter
+    for a in fig.axes:
+        if a.get_xscale() == "log":
+            a.xaxis.set_minor_formatter(NullFormatter())
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    (sw.outdir / f"{name}.png").write_bytes(buf.getvalue())
+    fig.savefig(sw.outdir / f"{name}.svg")
+    plt.close(fig)
+    sw.figs[name] = base64.b64encode(buf.getvalue()).decode()
+
+
+def _tab(rows, cols) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    body = ""
+    for r in rows:
+        cells = []
+        for c in cols:
+            v = r.get(c, "")
+            v = "" if v is None else v
+            cells.append(f"<td>{v:.4g}</td>" if isinstance(v, float) else f"<td>{html.escape(str(v))}</td>")
+        body += "<tr>" + "".join(cells) + "</tr>"
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _img(sw: Sweep, name: str, caption: str) -> str:
+    return (f'<figure id="{name}"><img alt="{name}" src="data:image/png;base64,{sw.figs[name]}">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def _page(sw: Sweep, captions: dict, tables: dict) -> str:
+    f0 = sw.f0()
+    f0_line = (f"f_0 = {_num(f0['f0']):.4g} ± {_num(f0['f0_se']):.2g} (slope {_num(f0['f0_slope']):.3g}), "
+               f"{f0['f0_status']}{': ' + str(f0['f0_reason']) if f0['f0_reason'] else ''}")
+    lb = [r for r in sw.rows if r.get("lower_bound_errors")]
+    lb_text = ("".join(f"<li>{html.escape(str(r['run']))}: {html.escape(str(r['lower_bound_errors']))}</li>" for r in lb)
+               or "<li>none</li>")
+    und = [f"{k}: {v.get('reason')}" for k, v in sw.fits.items() if not v.get("ok")]
+    und_text = "".join(f"<li>{html.escape(u)}</li>" for u in und) or "<li>none</li>"
+    return f"""<!doctype html><html><head><meta charset="utf-8"><title>shearcell report</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:auto}}table{{border-collapse:collapse;font-size:12px}}
 td,th{{border:1px solid #ccc;padding:2px 6px}}figure{{display:inline-block;margin:8px}}img{{max-width:100%}}</style>
 </head><body><h1>shearcell report</h1>
-<p>{len(runs)} runs. Every value carries a standard error from blocks sized by reblocking; fits are weighted
-by those errors with 95 % intervals from the fit covariance; runs without a steady state are shown but not fitted.</p>
-<h2>Runs</h2>{tab(rows, main_cols)}
+<p>{len(sw.rows)} runs, read from the gathered sweep table. Every value carries a standard error from blocks sized
+by reblocking; fits are weighted by those errors with 95 % intervals from the fit covariance; runs without a
+steady state are shown but not fitted. The sweep's {html.escape(f0_line)}: the one f_0 of the table, the fits and
+every figure.</p>
+<p>Errors that are lower bounds (no reblocking plateau):</p><ul>{lb_text}</ul>
+<h2>Runs</h2>{_tab(tables["runs"], list(tables["runs"][0]) if tables["runs"] else [])}
 <h2>The paper (Macaulay &amp; Rognon)</h2>
-{img("fig1a_mu_of_I", "Fig. 1a: mu, mu^s = beta f_0 and mu^i = beta A against I, with the mu(I) fit")}
-{img("fig2a_f_of_A", "Fig. 2a: f against A (snapshots and run means) with f = f_0 + s A; A(I) and f(I)")}
-{img("fig3a_beta_of_I", "Fig. 3a: beta against I (x: mu/(f_0 + A)), phi, Z and C against I with their fits")}
-<h2>Fitted constants against the published ones</h2>{tab(published, ["law", "constant", "value", "se", "ci95_low", "ci95_high", "published", "ratio"])}
+{_img(sw, "fig1a_mu_of_I", captions["fig1a_mu_of_I"])}
+{_img(sw, "fig2a_f_of_A", captions["fig2a_f_of_A"])}
+{_img(sw, "fig3a_beta_of_I", captions["fig3a_beta_of_I"])}
+<h2>Fitted constants against the published ones</h2>
+<p>A ratio is given only for a determined fit. Fits not determined:</p><ul>{und_text}</ul>
+{_tab(tables["published"], ["law", "constant", "value", "se", "ci95_low", "ci95_high", "published", "status", "ratio",
+                             "ratio_se", "expected", "note"])}
+<h2>The data against the published laws at the measured I (no fitting)</h2>
+{_tab(tables["pointwise"], ["run", "I", "quantity", "value", "se", "published_law", "published_at_I", "ratio",
+                             "ratio_se", "note"])}
 <h2>The talk (Lois, Lemaitre &amp; Carlson)</h2>
-{img("correlation_length", "C(l) of force magnitudes and xi against I")}
-{img("xi_theta", "xi(theta) with the fit (xi/2pi)(1 - a_0 sin 2(theta - theta_0))")}
-{img("force_distribution", "P(F/<F>) on linear and logarithmic axes")}
+{_img(sw, "correlation_length", captions["correlation_length"])}
+{_img(sw, "xi_theta", captions["xi_theta"])}
+{_img(sw, "force_distribution", captions["force_distribution"])}
 <h2>Error against run time</h2>
-{img("error_vs_strain_all", "relative standard error of each main observable against the sampled strain")}
-{img("error_vs_cost", "relative standard error of mu against sampled strain and CPU seconds")}
-{img("sweep_cost", "cost of each point against its error")}
-<p>Sampled strain and CPU seconds predicted to reach the target error (SE = a/sqrt(strain), a from
-the whole window; CPU = the fixed cost of compression and unsampled strain plus the measured cost
-per strain).</p>
-{tab(predictions, ["run", "observable", "target_relative_error", "relative_error_now", "sampled_strain_now", "strain_needed", "cpu_seconds_needed"])}
-<h2>Provenance</h2>{tab(provenance, list(provenance[0]) if provenance else [])}
+{_img(sw, "error_vs_strain_all", captions["error_vs_strain_all"])}
+{_img(sw, "error_vs_cost", captions["error_vs_cost"])}
+{_img(sw, "sweep_cost", captions["sweep_cost"])}
+<p>Sampled strain and shear-stage CPU seconds predicted to reach the target error, from the whole window's
+integrated autocorrelation time (SE = sqrt(2 tau_int var delta / strain)); CPU = the shear stage before the window
+plus the measured cost per strain; the compression is a fixed cost apart.</p>
+{_tab(tables["run_length_for_target"], list(tables["run_length_for_target"][0]) if tables["run_length_for_target"] else [])}
+<h2>Provenance</h2>{_tab(tables["provenance"], list(tables["provenance"][0]) if tables["provenance"] else [])}
 </body></html>"""
+
+
+def build_report(rundirs, outdir: str | Path, target: dict | None = None, reference: str | None = None,
+                 table: str | Path | None = None) -> Path:
+    """Write the report of a sweep; ``table`` is the gathered summary.csv / .parquet (without it the
+    rows are gathered in memory, with ``reference`` naming the xi_el run)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    rundirs = [Path(d) for d in rundirs]
+    rows = load_table(table) if table is not None else gather_rows(rundirs, reference)
+    files = {}
+    for d in rundirs:
+        rf = RunFiles.read(d)
+        files[rf.summary["run"]] = rf
+    missing = [r.get("run") for r in rows if r.get("run") not in files]
+    if missing:
+        raise AnalysisError(f"the sweep table names runs that are not among the run folders: {', '.join(map(str, missing))}")
+    rows = sorted(rows, key=lambda r: (_num(r.get("I")) if math.isfinite(_num(r.get("I"))) else math.inf))
+    runs = {r["run"]: files[r["run"]] for r in rows}
+    sw = Sweep(rows, runs, sweep_fits(rows), target or {"mu": 0.02}, outdir)
+    captions = {}
+    for fn in FIGURE_FUNCTIONS:
+        fig, captions[fn.__name__] = fn(sw, plt)
+        _save(sw, fig, fn.__name__, plt)
+    tables = {name: fn(sw) for name, fn in TABLE_FUNCTIONS.items()}
+    for name, t in tables.items():
+        write_rows(t, outdir / f"{name}.csv")
+    tmp = outdir / "fits.json.tmp"
+    tmp.write_text(json.dumps(_finite(sw.fits), indent=2) + "\n")
+    tmp.replace(outdir / "fits.json")
     tmp = outdir / "index.html.tmp"
-    tmp.write_text(page)
+    tmp.write_text(_page(sw, captions, tables))
     tmp.replace(outdir / "index.html")
     return outdir / "index.html"

@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from shearcell.analysis.fits import LAWS, compare_published, fit_law, mu_law, sweep_fits
+from shearcell.analysis.fits import (LAWS, PUBLISHED_LAWS, Z_law, compare_published, f0_columns, f0_fit, fit_law,
+                                     mu_law, pointwise_published, sweep_fits)
+from shearcell.analysis.summary import product
 from shearcell.deck import deck_parameters
 from shearcell.plan import plan_scene
 from shearcell.report import FIGURES
@@ -68,6 +70,73 @@ def test_a_fit_with_too_few_runs_says_so():
     assert not res["ok"] and "2 usable runs for 3 parameters" in res["reason"]
 
 
+def test_a_fit_with_a_parameter_at_its_bound_is_not_determined():
+    """Z rising to 12.5 at I -> 0 puts Z_0 on its bound of 12: not determined, and no ratio."""
+    rng = np.random.default_rng(2)
+    I = np.array([0.001, 0.003, 0.01, 0.03, 0.1, 0.3])
+    Z = 12.5 - 0.5 * I ** 0.3 + rng.normal(scale=0.01, size=len(I))
+    _, _, fn, names, p0, bounds = LAWS["Z(I)"]
+    res = fit_law(I, Z, np.full(len(I), 0.01), fn, names, p0, bounds)
+    assert not res["ok"] and res["status"] == "not determined"
+    assert "Z_0 = 12 is at its upper bound 12" in res["reason"]
+    rows = compare_published({"Z(I)": res})
+    assert all(r["status"].startswith("not determined") and math.isnan(r["ratio"]) for r in rows)
+
+
+def test_degenerate_parameters_are_not_determined():
+    """mu(I) sampled only far below I_0: mu_2 and I_0 are fixed only as a combination."""
+    I = np.array([1e-4, 2e-4, 4e-4, 8e-4, 1.6e-3])
+    y = mu_law(I, 0.26, 0.88, 0.29)
+    res = fit_law(I, y, np.full(len(I), 1e-3), mu_law, ("mu_0", "mu_2", "I_0"), (0.26, 0.8, 0.3))
+    assert not res["ok"] and ("correlated" in res["reason"] or "wider than" in res["reason"])
+
+
+def test_alpha_l_is_compared_with_its_expected_value_and_the_caveat():
+    rows = compare_published(sweep_fits(synthetic_rows(np.random.default_rng(5))))
+    a = next(r for r in rows if r["constant"] == "alpha_l")
+    assert a["expected"] == 0.36 and "contradicts" in a["note"]
+    assert a["ratio_to_expected"] == pytest.approx(1.0, abs=0.02) and a["ratio"] == pytest.approx(0.5, abs=0.01)
+
+
+def test_pointwise_ratios_to_the_published_laws():
+    """Runs lying on the published laws give ratios of 1; errors follow from y's and I's."""
+    I = np.array([0.01, 0.1, 0.3])
+    rows = [{"run": f"r{k}", "I": I[k], "I_se": 0.0, "steady": True,
+             **{q: float(PUBLISHED_LAWS[q](I[k])) for q in ("mu", "phi", "Z", "C", "A")},
+             **{q + "_se": 0.01 for q in ("mu", "phi", "Z", "C", "A")}} for k in range(3)]
+    out = pointwise_published(rows)
+    assert len(out) == 15
+    for r in out:
+        assert r["ratio"] == pytest.approx(1.0, rel=1e-12)
+        assert r["ratio_se"] == pytest.approx(0.01 / r["published_at_I"], rel=1e-9)
+    rows[0]["I_se"] = 0.001                 # an uncertain I widens the ratio's error
+    assert pointwise_published(rows)[0]["ratio_se"] > out[0]["ratio_se"]
+
+
+def test_one_f0_and_mu_s_with_the_beta_f0_covariance():
+    rng = np.random.default_rng(7)
+    rows = synthetic_rows(rng)
+    fit = f0_fit(rows)
+    cols = f0_columns(rows)
+    assert {c["f0"] for c in cols} == {fit["params"]["f_0"]["value"]}
+    for r, c in zip(rows, cols):
+        r.update(c)
+    assert sweep_fits(rows)["f(A)"]["params"]["f_0"]["value"] == fit["params"]["f_0"]["value"]   # read, not refit
+    # a run in the fit whose beta and f are correlated: the covariance enters mu^s's error
+    rows2 = [dict(r, cov_beta_f=0.0) for r in rows]
+    rows3 = [dict(r, cov_beta_f=0.9 * r["beta_se"] * r["f_se"]) for r in rows]
+    e2, e3 = f0_columns(rows2)[0]["mu_s_se"], f0_columns(rows3)[0]["mu_s_se"]
+    assert e3 != e2 and f0_columns(rows3)[0]["cov_beta_f0"] > 0
+
+
+def test_product_error_uses_the_covariance():
+    a = {"value": 2.0, "se": 0.1}
+    assert product(a, a, 0.01)["se"] == pytest.approx(2 * 2.0 * 0.1)          # d(a^2) = 2 a da
+    assert product(a, a, 0.0)["se"] == pytest.approx(math.sqrt(2) * 2.0 * 0.1)
+    # fully anticorrelated factors: |b se_a - a se_b|
+    assert product(a, {"value": 0.5, "se": 0.05}, -0.1 * 0.05)["se"] == pytest.approx(abs(0.5 * 0.1 - 2.0 * 0.05))
+
+
 def test_plan_counts_the_decks_steps():
     s = Scene.from_dict(scene_dict(N=800))
     p = plan_scene(s)
@@ -99,9 +168,10 @@ SWEEP = {
         "correlation": {"l_max": 3.0, "dl": 0.25, "sectors": 4},
     },
     "sweeps": [{"name": "small", "product": {"loading.I": [0.05, 0.1, 0.2, 0.4]}}],
-    # a nearly elastic reference; a truly dilute one needs far more grains or frames than a test
-    # affords to have contact pairs at all (its C(l) is then noise, and xi undefined)
-    "scenes": [{"name": "small-el", "contact": {"e": 0.99}, "loading": {"protocol": "pressure", "I": 0.3}}],
+    # a nearly elastic reference at a dense I: a dilute one needs far more grains or frames than a
+    # test affords to reach the pair count a shell needs to enter xi (its C(l) is then noise, and
+    # xi undefined: gather refuses it as a reference)
+    "scenes": [{"name": "small-el", "contact": {"e": 0.99}, "loading": {"protocol": "pressure", "I": 0.1}}],
 }
 
 
@@ -135,10 +205,14 @@ def test_report_contains_every_figure_and_table(small_sweep):
     assert {"phi_0", "alpha_l", "A_slope"} <= {p["constant"] for p in pub}
     for p in pub:
         assert float(p["ci95_low"]) <= float(p["value"]) <= float(p["ci95_high"])
-        assert float(p["ratio"]) == pytest.approx(float(p["value"]) / float(p["published"]))
+        if p["status"] == "determined":
+            assert float(p["ratio"]) == pytest.approx(float(p["value"]) / float(p["published"]))
+        else:                     # a fit that is not determined gives no ratio
+            assert p["ratio"] == "" and p["status"].startswith("not determined: ")
     fits = json.loads((rep / "fits.json").read_text())
-    # a law that a tiny noisy sweep cannot fit says why (too few steady runs), it is not silently absent
-    assert all(f["ok"] or f["reason"] for f in fits.values())
+    # a law that a tiny noisy sweep cannot fit says why, it is not silently absent or "ok"
+    assert all((f["ok"] and f["status"] == "determined") or (not f["ok"] and f["reason"]) for f in fits.values())
+    assert (rep / "pointwise.csv").stat().st_size > 50
     for h in ("Fitted constants against the published ones", "Error against run time", "Provenance"):
         assert h in page
 
@@ -154,4 +228,49 @@ def test_sweep_table_has_errors_steadiness_and_xi_ratio(small_sweep):
     s = json.loads((small_sweep / "out" / "runs" / "small-I0.1" / "summary.json").read_text())
     assert s["steady_state"]["window_start_strain"] >= 0.5 - 1e-9
     ev = s["observables"]
-    assert {"xi", "a0", "mu_s", "mu_i", "f0"} <= set(ev)
+    assert {"xi", "a0", "mu_i", "cov_beta_A"} <= set(ev)
+    assert "f0" not in ev and "mu_s" not in ev          # sweep quantities: in the table only
+    assert all("plateau" in ev[k] for k in ("mu", "C", "beta", "xi", "PF_tail_decay"))
+    assert {"mu_s", "mu_s_se", "f0", "f0_se", "f0_status"} <= set(rows["small-I0.1"])
+
+
+def test_one_f0_in_the_table_the_fits_and_the_figures(small_sweep):
+    import csv
+    out = small_sweep / "out"
+    table = {r["run"]: r for r in csv.DictReader(open(out / "summary.csv"))}
+    f0 = {r["f0"] for r in table.values()}
+    assert len(f0) == 1
+    f0 = float(f0.pop())
+    fits = json.loads((out / "report" / "fits.json").read_text())
+    assert fits["f(A)"]["status"] == next(iter(table.values()))["f0_status"]
+    if fits["f(A)"].get("params"):
+        assert fits["f(A)"]["params"]["f_0"]["value"] == f0
+    for fig in ("fig1a_mu_of_I", "fig2a_f_of_A", "fig3a_beta_of_I"):
+        data = list(csv.DictReader(open(out / "report" / f"{fig}.csv")))
+        assert {float(r["f0"]) for r in data} == {f0}, fig
+    for r in table.values():       # mu^s = beta f_0 with that f_0
+        assert float(r["mu_s"]) == pytest.approx(float(r["beta"]) * f0, rel=1e-12)
+
+
+def test_report_shows_xi_over_xi_el_and_errors_against_run_time(small_sweep):
+    import csv
+    rep = small_sweep / "out" / "report"
+    page = (rep / "index.html").read_text()
+    assert "xi/xi_el against the reference run small-el" in page
+    xi = {r["run"]: r for r in csv.DictReader(open(rep / "correlation_length.csv"))}
+    assert float(xi["small-el"]["xi_over_xi_el"]) == 1.0
+    ev = list(csv.DictReader(open(rep / "error_vs_cost.csv")))
+    runs = {r["run"] for r in ev}
+    for run in runs:
+        mine = [r for r in ev if r["run"] == run]
+        assert len(mine) >= 8 and float(mine[-1]["fraction"]) == 1.0
+        assert all(float(r["mu_se_predicted"]) > 0 for r in mine)
+        # a prefix holding two blocks of the whole window's block length has an error and its error
+        for r in mine:
+            assert (r["mu_se_err"] != "") == (float(r["mu_n_blocks"]) >= 2)
+        assert mine[-1]["mu_se_err"] != ""
+    need = list(csv.DictReader(open(rep / "run_length_for_target.csv")))
+    assert all(float(r["cpu_seconds_compression"]) > 0 for r in need)
+    prov = {r["run"]: r for r in csv.DictReader(open(rep / "provenance.csv"))}
+    for r in prov.values():   # the compression is reported apart from the shear stage
+        assert 0 < float(r["cpu_seconds_compression"]) < float(r["run_cpu_seconds"])
