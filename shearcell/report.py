@@ -309,11 +309,20 @@ def _error_panel(ax, sw: Sweep, key: str, x: str = "sampled_strain"):
         xs = ev[x]
         eb = ax.errorbar(xs, ev[f"{key}_se"] / val, yerr=ev[f"{key}_se_err"] / val, fmt="o", ms=3, capsize=2,
                          label=name)
-        pred = ev[f"{key}_se_predicted"] / val
-        band = ev[f"{key}_se_predicted_err"] / val
         color = eb[0].get_color()
-        ax.plot(xs, pred, "-", color=color, lw=1)
-        ax.fill_between(xs, pred - band, pred + band, color=color, alpha=0.15, lw=0)
+        p, cost = _prediction(rf, key), rf.summary.get("cost", {})
+        if p and p.get("strain_per_frame") and (x == "sampled_strain" or "cpu_seconds_per_strain" in cost):
+            # the prediction from a quarter of the shortest prefix to past the target's run length
+            t = sw.target.get(key)
+            s_need = 2 * p["tau_int_frames"] * p["var_per_frame"] * p["strain_per_frame"] / (t * val) ** 2 if t else 0
+            s_lo = 0.25 * float(np.nanmin(ev["sampled_strain"]))
+            s_hi = 1.5 * max(float(np.nanmax(ev["sampled_strain"])), s_need)
+            grid = np.geomspace(s_lo, s_hi, 60)
+            pred = np.sqrt(2 * p["tau_int_frames"] * p["var_per_frame"] * p["strain_per_frame"] / grid) / val
+            band = pred * 0.5 * p["tau_int_se"] / p["tau_int_frames"]
+            gx = grid if x == "sampled_strain" else cost.get("cpu_seconds_before_window", 0.0) + cost["cpu_seconds_per_strain"] * grid
+            ax.plot(gx, pred, "-", color=color, lw=1)
+            ax.fill_between(gx, pred - band, pred + band, color=color, alpha=0.15, lw=0)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.axhline(sw.target.get(key, math.nan), color="gray", ls=":", lw=1)
@@ -343,7 +352,7 @@ def error_vs_cost(sw: Sweep, plt):
     for a in (ax, ax2):
         a.set_ylabel(r"relative standard error of $\mu$")
     ax.set_xlabel("sampled strain")
-    ax2.set_xlabel("CPU seconds of the shear stage (compression apart, see the table)")
+    ax2.set_xlabel("shear-stage CPU seconds (compression apart)")
     ax.legend(fontsize=7)
     return fig, ("relative standard error of mu against sampled strain and against the shear stage's CPU seconds "
                  "(measured prefixes and the prediction from the whole window)")
