@@ -203,7 +203,7 @@ MIN_PAIRS = 800
 
 
 def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = None,
-                       min_pairs: int = MIN_PAIRS, usable: np.ndarray | None = None) -> dict:
+                       min_pairs: int = MIN_PAIRS, usable: np.ndarray | None = None, fit: bool = True) -> dict:
     """xi = int_0 l C dl / int_0 C dl over the shells (centres l, equal widths) before the first
     zero of C, or up to the last shell (l_max) when C has no zero inside; midpoint rule.
     xi_fit from a weighted straight line through log C over the same shells.
@@ -211,7 +211,8 @@ def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = 
     A shell enters when it holds at least ``min_pairs`` ordered pairs (an absolute rule, the same
     whatever l_max: :data:`MIN_PAIRS` gives C to about 0.05); shells below it (the nearly empty
     ones under the closest approach of two contact points) contribute nothing. ``usable`` (a
-    mask) overrides the rule, so that resamplings of the same frames use the same shells.
+    mask) overrides the rule, so that resamplings of the same frames use the same shells;
+    ``fit`` False skips xi_fit (NaN).
 
     Returns xi, xi_fit, l_upper (where the integral stops), first_zero (None without a zero),
     ``integrated_to`` ("first zero" or "l_max": then xi depends on l_max) and shells_used.
@@ -236,11 +237,11 @@ def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = 
     else:
         use = idx
     xi = float(np.sum(l[use] * C[use]) / np.sum(C[use]))
-    fit = math.nan
-    if len(use) >= 2:
+    xi_fit = math.nan
+    if fit and len(use) >= 2:
         slope, _ = np.polyfit(l[use], np.log(C[use]), 1, w=np.sqrt(C[use]))
-        fit = float(-1.0 / slope) if slope < 0 else math.inf
-    return {"xi": xi, "xi_fit": fit, "l_upper": float(l[use[-1]] + 0.5 * dl), "first_zero": first_zero,
+        xi_fit = float(-1.0 / slope) if slope < 0 else math.inf
+    return {"xi": xi, "xi_fit": xi_fit, "l_upper": float(l[use[-1]] + 0.5 * dl), "first_zero": first_zero,
             "integrated_to": "first zero" if first_zero is not None else "l_max", "shells_used": int(len(use))}
 
 
@@ -314,36 +315,37 @@ class ForceCorrelation:
         c = self.curves(frames)
         return self._lengths(c, masks or self.masks(c))
 
-    def _lengths(self, c: dict, m: dict) -> dict:
-        res = correlation_length(c["l"], c["C"], usable=m["shells"])
-        if self.sectors:
+    def _lengths(self, c: dict, m: dict, only_xi: bool = False) -> dict:
+        res = correlation_length(c["l"], c["C"], usable=m["shells"], fit=not only_xi)
+        if self.sectors and not only_xi:
             theta = (np.arange(self.sectors) + 0.5) * np.pi / self.sectors
-            xi_t = np.array([correlation_length(c["l"], row, usable=mk)["xi"]
+            xi_t = np.array([correlation_length(c["l"], row, usable=mk, fit=False)["xi"]
                              for row, mk in zip(c["C_sector"], m["sectors"])])
             res["xi_theta"] = xi_t
             res.update(fit_anisotropy(theta, xi_t))
         return res
 
-    def pseudo_values(self, frames=None) -> tuple[dict, dict]:
+    def pseudo_values(self, frames=None, only_xi: bool = False) -> tuple[dict, dict]:
         """(whole-window lengths, per-frame jackknife pseudo-values n x - (n-1) x_(-i)).
 
         The pseudo-values of xi, xi_fit, a0, theta0 (and of each xi(theta) and each shell's C)
         form per-frame series whose mean is the estimate and whose reblocking gives its standard
         error with the frames' time correlation (the shells are those of the whole window in
-        every leave-one-out).
+        every leave-one-out). ``only_xi``: xi alone (the others NaN), for errors against run length.
         """
         frames = self.frames if frames is None else frames
         n = len(frames)
         c = self.curves(frames)
         m = self.masks(c)
-        whole = self._lengths(c, m)
-        keys = ["xi", "xi_fit"] + (["a0", "theta0"] if self.sectors else [])
+        whole = self._lengths(c, m, only_xi=only_xi)
+        keys = ["xi"] if only_xi else ["xi", "xi_fit"] + (["a0", "theta0"] if self.sectors else [])
         S, N = np.array([f["s"] for f in frames]), np.array([f["cnt"] for f in frames])
         St, Nt = S.sum(0), N.sum(0)
-        if self.sectors:
+        sectors = self.sectors and not only_xi
+        if sectors:
             SS, SC = np.array([f["ss"] for f in frames]), np.array([f["sc"] for f in frames])
             SSt, SCt = SS.sum(0), SC.sum(0)
-        out = {k: np.full(n, math.nan) for k in keys}
+        out = {k: np.full(n, math.nan) for k in ("xi", "xi_fit", "a0", "theta0")}
         out["xi_theta"] = np.full((n, self.sectors), math.nan)
         with np.errstate(invalid="ignore", divide="ignore"):
             out["C"] = n * c["C"] - (n - 1) * (St - S) / (Nt - N)
@@ -351,15 +353,15 @@ class ForceCorrelation:
                 return whole, out
             for i in range(n):
                 ci = {"l": c["l"], "C": (St - S[i]) / (Nt - N[i])}
-                if self.sectors:
+                if sectors:
                     ci["C_sector"] = (SSt - SS[i]) / (SCt - SC[i])
-                li = self._lengths(ci, m)
+                li = self._lengths(ci, m, only_xi=only_xi)
                 for k in keys:
                     v = li[k]
                     if k == "theta0" and math.isfinite(v) and math.isfinite(whole[k]):
                         v = whole[k] + (v - whole[k] + 0.5 * np.pi) % np.pi - 0.5 * np.pi   # period pi
                     out[k][i] = n * whole[k] - (n - 1) * v if math.isfinite(v) else math.nan
-                if self.sectors:
+                if sectors:
                     out["xi_theta"][i] = n * whole["xi_theta"] - (n - 1) * li["xi_theta"]
         return whole, out
 

@@ -367,7 +367,7 @@ def error_vs_time(t: dict, ctx: Context, corr=None, names=MAIN_OBSERVABLES) -> t
             continue
         series[name] = (pseudo_values(t, fn, ctx), fn)
     if corr is not None and len(corr.frames) == n and n >= 2:
-        series["xi"] = (corr.pseudo_values()[1]["xi"], None)
+        series["xi"] = (corr.pseudo_values(only_xi=True)[1]["xi"], None)
     series = {k: v for k, v in series.items() if np.isfinite(v[0]).sum() >= 8}
     B = {k: block_plan(x[np.isfinite(x)]).block_size for k, (x, _) in series.items()}
     # the shortest prefix holds four blocks of the longest block length (at most a quarter window)
@@ -384,7 +384,7 @@ def error_vs_time(t: dict, ctx: Context, corr=None, names=MAIN_OBSERVABLES) -> t
         cols = {k: [] for k in ("", "_se", "_se_err", "_n_blocks")}
         for k in ks:
             if fn is None:
-                whole, ps = corr.pseudo_values(corr.frames[:k])
+                whole, ps = corr.pseudo_values(corr.frames[:k], only_xi=True)
                 v, (se, se_err, nb) = whole["xi"], se_at_block_size(ps["xi"], B_k)
             else:
                 sub = {key: col[:k] for key, col in t.items()}

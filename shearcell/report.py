@@ -494,7 +494,7 @@ def _tab(rows, cols) -> str:
         cells = []
         for c in cols:
             v = r.get(c, "")
-            v = "" if v is None else v
+            v = "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
             cells.append(f"<td>{v:.4g}</td>" if isinstance(v, float) else f"<td>{html.escape(str(v))}</td>")
         body += "<tr>" + "".join(cells) + "</tr>"
     return f"<table><tr>{head}</tr>{body}</table>"
@@ -531,7 +531,7 @@ every figure.</p>
 <h2>Fitted constants against the published ones</h2>
 <p>A ratio is given only for a determined fit. Fits not determined:</p><ul>{und_text}</ul>
 {_tab(tables["published"], ["law", "constant", "value", "se", "ci95_low", "ci95_high", "published", "status", "ratio",
-                             "ratio_se", "expected", "note"])}
+                             "ratio_se", "expected", "ratio_to_expected", "note"])}
 <h2>The data against the published laws at the measured I (no fitting)</h2>
 {_tab(tables["pointwise"], ["run", "I", "quantity", "value", "se", "published_law", "published_at_I", "ratio",
                              "ratio_se", "note"])}
