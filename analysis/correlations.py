@@ -10,9 +10,13 @@ frame,
 distances by minimum image in the sheared periodic box. Frames are pooled (numerators and pair
 counts summed over frames). The unnormalised sum of the talk, sum F_a F_b over the shell, is kept
 beside it. xi = int l C dl / int C dl from 0 to the first zero of C (or l_max, never past half
-the smallest box height), and xi_fit from C ~ exp(-l/xi_fit) over the same range. With
-``sectors`` > 0 the same is done per angular sector of the pair direction theta in [0, pi) (from
-the flow direction x), and xi(theta) = (xi/2pi)(1 - a_0 sin[2(theta - theta_0)]) is fitted.
+the smallest box height), and xi_fit from C ~ exp(-l/xi_fit) over the same range. A shell enters
+when it holds at least ``min_pairs`` (800) ordered pairs over the pooled frames: an absolute rule,
+so xi does not change with l_max once the first zero lies inside it. With ``sectors`` > 0 the
+same is done per angular sector of the pair direction theta in [0, pi) (from the flow direction
+x), and xi(theta) = (xi/2pi)(1 - a_0 sin[2(theta - theta_0)]) is fitted. Errors of xi, xi_fit,
+a_0, theta_0 (and of C(l), xi(theta), the P(F) tail): Flyvbjerg-Petersen reblocking of per-frame
+jackknife pseudo-values, with the plateau verdict (:func:`correlation_results`).
 
 Pair search: the primary cell's points are padded with their periodic images within l_max of the
 cell (shifts of the triclinic box vectors, any tilt); a C cell list with cells of side l_max then

@@ -272,10 +272,15 @@ def sweep_fits(rows: list[dict]) -> dict:
     def col(k):
         return _col(steady, k)
 
+    def lower_bounds(key):      # runs whose error of key is a lower bound (weights too large)
+        return [r.get("run") for r in steady
+                if key in [k.strip() for k in str(r.get("lower_bound_errors") or "").split(",")]]
+
     out = {}
     for name, (xk, yk, fn, names, p0, *bounds) in LAWS.items():
         if steady and xk in steady[0]:
             out[name] = fit_law(col(xk), col(yk), col(yk + "_se"), fn, names, p0, *bounds)
+            out[name]["runs_with_lower_bound_errors"] = lower_bounds(yk)
         else:
             out[name] = {"ok": False, "status": "not determined", "reason": f"no {xk} in the runs", "n": 0}
     if rows and "f0" in rows[0]:

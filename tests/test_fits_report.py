@@ -252,6 +252,25 @@ def test_one_f0_in_the_table_the_fits_and_the_figures(small_sweep):
         assert float(r["mu_s"]) == pytest.approx(float(r["beta"]) * f0, rel=1e-12)
 
 
+def test_report_reads_its_numbers_from_the_gathered_table(small_sweep, tmp_path):
+    """An f_0 changed in the table (and nowhere else) is the f_0 of fits.json and of the figures."""
+    import csv
+    from shearcell.report import build_report
+    out = small_sweep / "out"
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    for r in rows:
+        r["f0"], r["f0_status"] = "1.234", "determined"
+    table = tmp_path / "summary.csv"               # no Parquet beside it: the CSV is read
+    with open(table, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    rep = tmp_path / "report"
+    build_report(sorted((out / "runs").iterdir()), rep, table=table)
+    assert json.loads((rep / "fits.json").read_text())["f(A)"]["params"]["f_0"]["value"] == 1.234
+    assert {r["f0"] for r in csv.DictReader(open(rep / "fig2a_f_of_A.csv"))} == {"1.234"}
+
+
 def test_report_shows_xi_over_xi_el_and_errors_against_run_time(small_sweep):
     import csv
     rep = small_sweep / "out" / "report"
