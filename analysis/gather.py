@@ -11,8 +11,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-
 from .errors import AnalysisError
 from .fits import f0_columns
 from .tables import load_meta, write_rows

@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from .stats import block_plan, blocking
+from .stats import block_plan, blocking, integrated_time, se_at_block_size
 
 N_BLOCKS = 10  # used only where a caller fixes the block count
 
@@ -250,18 +250,6 @@ def _per_frame_derived(t: dict, ctx: Context, out: dict) -> dict:
     return out
 
 
-def linear_fit(x: np.ndarray, y: np.ndarray) -> dict:
-    """Least squares y = a + b x with standard errors from the fit covariance."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    x, y = x[ok], y[ok]
-    if len(x) < 3 or np.ptp(x) == 0:
-        return {"intercept": math.nan, "slope": math.nan, "intercept_se": math.nan, "slope_se": math.nan, "n": len(x)}
-    (b, a), cov = np.polyfit(x, y, 1, cov=True)
-    return {"intercept": float(a), "slope": float(b), "intercept_se": float(math.sqrt(cov[1, 1])),
-            "slope_se": float(math.sqrt(cov[0, 0])), "n": int(len(x))}
-
-
 def product(a: dict, b: dict, cov_ab: float = 0.0) -> dict:
     """x = a b with the first-order error sqrt(b^2 se_a^2 + a^2 se_b^2 + 2 a b cov_ab)."""
     va, vb = a["value"], b["value"]
@@ -356,7 +344,6 @@ def error_vs_time(t: dict, ctx: Context, corr=None, names=MAIN_OBSERVABLES) -> t
     observable tau_int_frames, tau_int_se, var_per_frame, block_frames, converged, and
     strain_per_frame when the table has strain.
     """
-    from .stats import integrated_time, se_at_block_size
     n = len(next(iter(t.values())))
     pred: dict = {}
     spacing = float(np.median(np.diff(t["strain"]))) if "strain" in t and n > 1 else None

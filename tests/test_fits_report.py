@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from shearcell.analysis.fits import (LAWS, PUBLISHED_LAWS, Z_law, compare_published, f0_columns, f0_fit, fit_law,
+from shearcell.analysis.fits import (LAWS, PUBLISHED_LAWS, compare_published, f0_columns, f0_fit, fit_law,
                                      mu_law, pointwise_published, sweep_fits)
 from shearcell.analysis.summary import product
 from shearcell.deck import deck_parameters
