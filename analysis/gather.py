@@ -66,11 +66,13 @@ def run_row(rundir: str | Path) -> dict:
     return {k: (math.nan if v is None else v) for k, v in row.items()}
 
 
-def _lower_bound_errors(rundir: Path) -> str:
-    """Observables of a run whose standard error is a lower bound (no reblocking plateau)."""
+def _error_facts(rundir: Path) -> dict:
+    """A run's observables whose standard error is a lower bound (no reblocking plateau), and
+    where its xi integral stops ("first zero", or "l_max": then xi depends on l_max)."""
     s = json.loads((Path(rundir) / "summary.json").read_text())
-    return ", ".join(k for k, v in s.get("observables", {}).items()
-                     if isinstance(v, dict) and v.get("plateau") is False)
+    return {"lower_bound_errors": ", ".join(k for k, v in s.get("observables", {}).items()
+                                            if isinstance(v, dict) and v.get("plateau") is False),
+            "xi_range": (s.get("correlation") or {}).get("range_end") or ""}
 
 
 def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple[Path, Path]:
@@ -82,7 +84,7 @@ def gather_rows(rundirs, reference: str | None = None) -> list[dict]:
     """The sweep table's rows (what :func:`gather` writes)."""
     rows = [run_row(d) for d in rundirs]
     for r, d in zip(rows, rundirs):
-        r["lower_bound_errors"] = _lower_bound_errors(d)
+        r.update(_error_facts(d))
     if reference is not None:
         ref = next((r for r in rows if r["run"] == reference), None)
         if ref is None:

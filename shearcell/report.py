@@ -243,10 +243,13 @@ def correlation_length(sw: Sweep, plt):
         axs[2].set_xlabel(r"$\mathcal{I}$")
         axs[2].set_ylabel(r"$\xi/\xi_{el}$")
         axs[2].legend(fontsize=7)
-    _data(sw, "correlation_length", ["I", "xi", "xi_se", "xi_fit", "xi_over_xi_el", "xi_over_xi_el_se",
+    _data(sw, "correlation_length", ["I", "xi", "xi_se", "xi_fit", "xi_range", "xi_over_xi_el", "xi_over_xi_el_se",
                                      "xi_el_reference"])
     tail = (f"; xi/xi_el against the reference run {ref}" if ref else
             "; no reference run named, so no xi/xi_el (shearcell gather --reference RUN)")
+    open_ = [str(r.get("run")) for r in sw.rows if r.get("xi_range") == "l_max"]
+    if open_:
+        tail += f"; C has no zero below l_max in {', '.join(open_)}: there xi is integrated to l_max and depends on it"
     return fig, "C(l) of force magnitudes and xi against I" + tail
 
 
@@ -380,7 +383,7 @@ FIGURES = [f.__name__ for f in FIGURE_FUNCTIONS]
 
 def table_runs(sw: Sweep) -> list[dict]:
     return [{k: r.get(k) for k in ["run", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s",
-                                   "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "steady_verdict",
+                                   "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "xi_range", "steady_verdict",
                                    "lower_bound_errors"]} for r in sw.rows]
 
 
