@@ -30,11 +30,14 @@ def _cmd_analyse(args) -> int:
     show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "a0") if k in obs]
     print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)")
     for k in show:
-        print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}")
+        note = f"  ({obs[k]['note']})" if obs[k].get("note") else ""
+        print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}{note}")
+    if (s.get("correlation") or {}).get("warning"):
+        print(f"  xi: {s['correlation']['warning']}")
     if "force_distribution" in s:
         fd = s["force_distribution"]
         verdict = f"peak at F/<F> = {fd['peak_F_over_mean']:.2f}" if fd["has_peak"] else "no peak (monotonic)"
-        print(f"  P(F): {verdict}, exponential tail constant {fd['tail_decay']:.3g}")
+        print(f"  P(F): {verdict}, exponential tail constant {fd['tail_decay']:.3g} +- {fd['tail_decay_se']:.2g}")
     for k, why in s["assumed"].items():
         print(f"  assumed {k}: {why}")
     if s["not_computed"]:
