@@ -247,7 +247,7 @@ def test_l_max_past_half_the_box_is_clipped_and_said(correlation_run):
 
 def gaussian_field_3d(L, n, cov_fn, frames, rng, mean=5.0):
     """Frames of a Gaussian field with covariance cov_fn(r) (minimum image in a cube of side L)
-    sampled at n uniform random points; the points are shared, the field is drawn afresh per frame."""
+    sampled at n uniform random points shared by all frames, the field drawn afresh per frame."""
     p = rng.uniform(0, L, (n, 3))
     dr = p[:, None, :] - p[None, :, :]
     dr -= L * np.round(dr / L)
@@ -296,18 +296,21 @@ def _shell_expectation(edges, lam, V):
 
 
 def test_exponential_field_in_3d_gives_xi_within_its_error():
-    rng = np.random.default_rng(3)
-    L, lam = 10.0, 1.0
+    """32 independent frames: reblocking has a plateau, and over 16 seeds the spread of xi (0.016)
+    matched its mean error (0.020; with fresh points per frame 0.015 and 0.017); the first-order
+    expectation below sits about 0.014 under the mean (each frame's variance normalises it)."""
+    rng = np.random.default_rng(0)
+    L, lam = 8.0, 1.0
     box = Box(L, L, L, 0.0, dimension=3)
-    fc = ForceCorrelation(l_max=5.0, dl=0.25)
-    for p, F in gaussian_field_3d(L, 2000, lambda r: np.exp(-r / lam), 12, rng):
+    fc = ForceCorrelation(l_max=4.0, dl=0.25)
+    for p, F in gaussian_field_3d(L, 1000, lambda r: np.exp(-r / lam), 32, rng):
         fc.frame(p, F, box)
     obs, info, curves = corr.correlation_results(fc)
     l, C = _shell_expectation(fc.edges, lam, L ** 3)
     expected = correlation_length(l, C, usable=np.ones(len(l), bool))
     xi = obs["xi"]
     assert (fc.curves()["pairs"] >= fc.min_pairs).all()      # every shell enters here
-    assert 0 < xi["se"] < 0.1 * xi["value"]
+    assert 0 < xi["se"] < 0.1 * xi["value"] and xi["plateau"]
     assert abs(xi["value"] - expected["xi"]) < 3 * xi["se"], (xi, expected["xi"])
     # the expected curve's own zero (the mean removal) is where the data's lies
     assert info["first_zero"] == pytest.approx(expected["first_zero"], abs=0.5)
