@@ -50,4 +50,4 @@ rule report:
         mem_mb=2000,
     localrule: True
     shell:
-        "shearcell report {params.rundirs} -o {RES}/report --target {params.target}"
+        "shearcell report {params.rundirs} -o {RES}/report --table {input.summary} --target {params.target}"
