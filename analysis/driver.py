@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import sys
 import time
 import warnings
@@ -18,15 +19,20 @@ import numpy as np
 
 from .errors import AnalysisError
 from .correlations import ForceCorrelation, ForceHistogram, max_range
-from .observables import contacts as contacts_of, frame_record, grains_from_frame, interactions_from_frame
-from .readers import DumpReader, FramePairs, TruncatedDumpWarning
+from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convention_defect, frame_record,
+                          grains_from_frame, interactions_from_frame)
+from .provenance import provenance
+from .readers import BadFrameWarning, DumpReader, FramePairs, PairingRestart, TruncatedDumpWarning
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, per_frame_derived, summarise
 from .tables import load_meta, timeseries_means
-from .timeseries import read_timeseries
+from .timeseries import TimeSeries, read_timeseries
 
 GRAIN_REQUIRED = ("id", "x", "y")
+GRAIN_USED = ("id", "x", "y", "z", "radius", "mass", "vx", "vy", "vz", "fx", "fy", "fz")
 CONTACT_REQUIRED = ("id1", "id2", "dx", "dy", "fnx", "fny", "ftx", "fty")
+CONTACT_3D = ("dz", "fnz", "ftz")
+CONTACT_USED = CONTACT_REQUIRED + CONTACT_3D
 
 
 @dataclass
@@ -81,70 +87,147 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
             shear_rate: float | None = None, dimension: int | None = None,
             strain_of_step=None, name: str = "dumps", extra: dict | None = None,
             correlation: dict | None = None, force_distribution: bool = False,
-            keep_step=None) -> AnalysisResult:
+            keep_step=None, skip_bad_frames: bool = False, allow_unmatched: bool = False,
+            window: dict | None = None, dt: float | None = None, log: str | Path | None = None) -> AnalysisResult:
     """Analyse grain and/or contact dumps (paths, lists or globs); see the module docstring.
 
     ``density`` overrides the grain density found from masses and radii; ``shear_rate`` is the
-    imposed or true shear rate (without it the measured velocity profile is used);
-    ``strain_of_step`` maps timesteps to strain for the table. ``correlation`` (l_max, dl,
+    imposed or true shear rate. Without it, the true rate is measured from the box tilt when the
+    timestep is known (``dt``, or a ``timestep`` in ``log`` or in a ``log.lammps`` beside the
+    dumps), else the velocity profile's rate is used. ``strain_of_step`` maps timesteps to strain;
+    without it the strain is the tilt strain (sum of d(xy)/L_y, flips undone), zero at the first
+    frame of the dumps. ``window`` (from_step, to_step, from_strain, to_strain; any subset, ends
+    included) selects the frames; ``keep_step`` is a further filter. ``correlation`` (l_max, dl,
     sectors, force, unnormalised) asks for C(l), xi and xi(theta); ``force_distribution`` for P(F).
+
+    Bad input: a defective frame is an error unless ``skip_bad_frames`` (then dropped and counted,
+    see :class:`readers.DumpReader`); grain and contact frames are paired by timestep whatever
+    their order, and a frame without a partner is an error unless ``allow_unmatched`` (a partner
+    dropped as truncated or defective does not count). The contact columns' sign convention is
+    checked (:func:`observables.convention_defect`).
     """
     if grains is None and contacts is None:
         raise AnalysisError("nothing to analyse: give grain dumps, contact dumps, or both")
     t0 = time.process_time()
-    gr = DumpReader(grains, "atoms", GRAIN_REQUIRED, columns, dimension) if grains is not None else None
-    cr = DumpReader(contacts, "entries", CONTACT_REQUIRED, columns, dimension) if contacts is not None else None
-    pairs = FramePairs(gr, cr)
-    rows: list[dict] = []
-    assumed: dict = {}
-    corr = ForceCorrelation(**{k: v for k, v in (correlation or {}).items()}) if correlation is not None else None
-    hist = ForceHistogram() if force_distribution else None
-    needs_points = corr is not None or hist is not None
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        for gf, cf in _progress(pairs, f"reading {name}"):
-            if keep_step is not None and not keep_step((gf or cf).step):
-                continue
-            g = grains_from_frame(gf, density) if gf is not None else None
-            box = g.box if g is not None else cf.box
-            it = interactions_from_frame(cf, box) if cf is not None else None
-            rec = {"step": (gf or cf).step}
-            D = box.dimension
-            c = None
-            if needs_points and it is not None:
-                if hist is not None:
-                    hist.add(it.Fn if (corr is None or corr.force == "normal") else it.F)
-                if corr is not None:
-                    if g is None or g.radius is None:
-                        raise AnalysisError("force correlations need contact points: grain dumps with radii")
-                    c = contacts_of(g, it)
-                    if corr.l_max > max_range(box):
-                        if corr.frames:
-                            raise AnalysisError(
-                                f"step {rec['step']}: the box's smallest half height {max_range(box):g} "
-                                f"fell below the correlation l_max {corr.l_max:g} used so far; "
-                                "give a smaller l_max")
-                        # the worst tilt a flip allows (|xy| = lx/2) and a margin for a breathing
-                        # box, so that every later frame keeps the same range
-                        worst = dataclasses.replace(box, xy=0.5 * box.lx)
-                        clipped = corr.dl * math.floor(0.95 * max_range(worst) / corr.dl)
-                        assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
-                                            f"(half the smallest box height is {max_range(box):g})")
-                        corr.l_max = clipped
-                    corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
-            rec.update(frame_record(g, it, c))
-            rows.append(rec)
-    for w in caught:   # the reader's truncation warnings reach the user; numeric noise does not
-        if issubclass(w.category, TruncatedDumpWarning):
+    window = {k: v for k, v in (window or {}).items() if v is not None}
+    unknown = set(window) - {"from_step", "to_step", "from_strain", "to_strain"}
+    if unknown:
+        raise ValueError(f"unknown window keys {sorted(unknown)}")
+    common = dict(columns=columns, dimension=dimension, skip_bad_frames=skip_bad_frames)
+    gr = DumpReader(grains, "atoms", GRAIN_REQUIRED, required3d=("z",), finite=GRAIN_USED,
+                    **common) if grains is not None else None
+    cr = DumpReader(contacts, "entries", CONTACT_REQUIRED, required3d=CONTACT_3D, finite=CONTACT_USED,
+                    **common) if contacts is not None else None
+
+    def in_step_window(step: int) -> bool:
+        return (window.get("from_step", -math.inf) <= step <= window.get("to_step", math.inf)
+                and (keep_step is None or keep_step(step)))
+
+    names = {k: (columns or {}).get(k, k) for k in CONTACT_USED}
+    by_strain = "from_strain" in window or "to_strain" in window
+    if by_strain and strain_of_step is None and gr is None and cr is None:
+        raise AnalysisError("a strain window needs the box tilt of the frames")
+
+    def read(evict: bool):
+        pairs = FramePairs(gr, cr, evict=evict)
+        rows: list[dict] = []
+        boxes: dict[int, tuple] = {}      # every frame's (xy, lx, ly), for the tilt strain
+        assumed: dict = {}
+        corr = ForceCorrelation(**dict(correlation)) if correlation is not None else None
+        hist = ForceHistogram() if force_distribution else None
+        hist_in: list = []                # per row, when a strain window decides later
+        checked = False
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            for gf, cf in _progress(pairs, f"reading {name}"):
+                step = (gf or cf).step
+                fb = (gf or cf).box
+                boxes[step] = (fb.xy, fb.lx, fb.ly)
+                if not in_step_window(step):
+                    continue
+                if gf is not None and cf is not None and gf.box.dimension != cf.box.dimension:
+                    raise AnalysisError(
+                        f"{gf.path} is {gf.box.dimension}D but {cf.path} is {cf.box.dimension}D "
+                        f"(timestep {step}); give --dimension")
+                g = grains_from_frame(gf, density) if gf is not None else None
+                box = g.box if g is not None else cf.box
+                it = interactions_from_frame(cf, box) if cf is not None else None
+                if it is not None and not checked and (it.n >= CONVENTION_MIN_PAIRS or g is not None and it.n):
+                    why = convention_defect(it, g, names)
+                    if why:
+                        raise AnalysisError(f"{cf.path}: timestep {step}: {why}")
+                    checked = it.n >= CONVENTION_MIN_PAIRS
+                rec = {"step": step}
+                c = None
+                if (corr is not None or hist is not None) and it is not None:
+                    if hist is not None:
+                        F = it.Fn if (corr is None or corr.force == "normal") else it.F
+                        if by_strain:
+                            hist_in.append(F)
+                        else:
+                            hist.add(F)
+                    if corr is not None:
+                        if g is None or g.radius is None:
+                            raise AnalysisError("force correlations need contact points: grain dumps with radii")
+                        c = contacts_of(g, it)
+                        if corr.l_max > max_range(box):
+                            if corr.frames:
+                                raise AnalysisError(
+                                    f"step {step}: the box's smallest half height {max_range(box):g} "
+                                    f"fell below the correlation l_max {corr.l_max:g} used so far; "
+                                    "give a smaller l_max")
+                            # the worst tilt a flip allows (|xy| = lx/2) and a margin for a breathing
+                            # box, so that every later frame keeps the same range
+                            worst = dataclasses.replace(box, xy=0.5 * box.lx)
+                            clipped = corr.dl * math.floor(0.95 * max_range(worst) / corr.dl)
+                            assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
+                                                f"(half the smallest box height is {max_range(box):g})")
+                            corr.l_max = clipped
+                        corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
+                rec.update(frame_record(g, it, c))
+                rows.append(rec)
+        return pairs, rows, boxes, assumed, corr, hist, hist_in, caught
+
+    try:
+        pairs, rows, boxes, assumed, corr, hist, hist_in, caught = read(evict=True)
+    except PairingRestart:   # frames in another order than assumed: read again, keeping them all
+        pairs, rows, boxes, assumed, corr, hist, hist_in, caught = read(evict=False)
+    for w in caught:   # the reader's warnings reach the user; numeric noise does not
+        if issubclass(w.category, (TruncatedDumpWarning, BadFrameWarning)):
             print(f"shearcell: warning: {w.message}", file=sys.stderr)
+    dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
+    _check_unmatched(pairs, gr, cr, in_step_window, allow_unmatched, name)
+
+    # time order (frames may come in any order), then the strain of every frame
+    order = sorted(range(len(rows)), key=lambda i: rows[i]["step"])
+    rows = [rows[i] for i in order]
+    if corr is not None and len(corr.frames) == len(order):
+        corr.frames = [corr.frames[i] for i in order]
+    hist_in = [hist_in[i] for i in order] if hist_in else hist_in
+    strain_note = None
+    if strain_of_step is None:
+        strain_of_step, strain_note = _tilt_strain(boxes, name)
+    if strain_of_step is not None and by_strain:
+        s_lo, s_hi = window.get("from_strain", -math.inf), window.get("to_strain", math.inf)
+        keep = [i for i, r in enumerate(rows) if s_lo - 1e-9 <= strain_of_step(r["step"]) <= s_hi + 1e-9]
+        rows = [rows[i] for i in keep]
+        if corr is not None and len(corr.frames) == len(order):
+            corr.frames = [corr.frames[i] for i in keep]
+        hist_in = [hist_in[i] for i in keep] if hist_in else hist_in
+    elif by_strain:
+        raise AnalysisError(f"{name}: --from-strain/--to-strain need the strain of each frame: {strain_note}")
+    for F in hist_in:
+        hist.add(F)
     if not rows:
         raise AnalysisError(f"{name}: no frames to analyse"
-                            + (" (no grain and contact frames share a timestep)" if gr and cr else ""))
+                            + (" (no grain and contact frames share a timestep)" if gr and cr and not window
+                               else " in the selected window" if window else ""))
     keys = [k for k in rows[0]]
     for r in rows[1:]:
         if list(r) != keys:
             raise AnalysisError(f"{name}: step {r['step']}: columns differ from the first frame's")
     table = {k: np.array([r[k] for r in rows]) for k in keys}
+    D = (gr or cr).dimension
     if strain_of_step is not None:
         table["strain"] = np.array([strain_of_step(s) for s in table["step"]], dtype=float)
     if "d_mean" in table:
@@ -155,13 +238,20 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     rho = float(density) if density is not None else (float(np.mean(table["rho"])) if "rho" in table else None)
     if density is not None:
         assumed["rho"] = f"grain density {density:g} from --density"
-    if shear_rate is None and "gamma_dot_profile" in table:
-        assumed["gamma_dot"] = "shear rate from the fitted velocity profile"
+    rate_source = "given" if shear_rate is not None else None
+    if shear_rate is None:
+        shear_rate, rate_source = _rate_from_tilt(table["step"], boxes, dt, log, gr or cr)
+    if shear_rate is not None and rate_source != "given":
+        assumed["gamma_dot"] = f"true shear rate {shear_rate:.6g} {rate_source}"
+    elif shear_rate is None and "gamma_dot_profile" in table:
+        assumed["gamma_dot"] = "shear rate from the fitted velocity profile" + (
+            f" ({rate_source})" if rate_source else "")
+    if strain_note and strain_of_step is not None:
+        assumed["strain"] = strain_note
     ctx = Context(D=D, d=d, rho=rho, shear_rate=shear_rate)
     blocks = choose_blocks(table)
     obs, missing = summarise(table, ctx)
     table.update(per_frame_derived(table, ctx))   # snapshot f, A, C, beta for the frames table
-    dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
     summary = {
         "run": name,
         "inputs": {"grains": [str(p) for p in gr.paths] if gr else [],
@@ -170,7 +260,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "assumed": assumed,
         "frames": {"read": len(rows), "dropped": len(dropped),
                    "dropped_detail": [vars(x) for x in dropped], "unmatched": pairs.unmatched},
-        "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1])},
+        "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1]),
+                   "selection": dict(window)},
         "observables": obs,
         "not_computed": missing,
         "blocks": blocks,
@@ -195,9 +286,94 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         curves["force_distribution"] = {"scale": np.array(["linear"] * len(r["linear"]["x"]) + ["log"] * len(r["log"]["x"])),
                                         "F_over_mean": np.concatenate([r["linear"]["x"], r["log"]["x"]]),
                                         "P": np.concatenate([r["linear"]["P"], r["log"]["P"]])}
+    summary["provenance"] = provenance(
+        [*(gr.paths if gr else []), *(cr.paths if cr else [])], columns or {},
+        {"dimension": {"value": D, "source": "--dimension" if dimension else "the dump columns"},
+         "shear_rate": {"value": shear_rate, "source": rate_source or "velocity profile of each frame"},
+         "density": {"value": rho, "source": "--density" if density is not None else "masses and radii"},
+         "window": {**summary["window"], "strain": strain_note or "given by the run"},
+         "frames": ("frames with a non-finite value, a repeated id or timestep, or an impossible box "
+                    + ("are dropped and counted (--skip-bad-frames)" if skip_bad_frames else "are refused")
+                    + "; frames without a partner "
+                    + ("are left out and counted (--allow-unmatched)" if allow_unmatched else "are refused")),
+         **{k: v for k, v in assumed.items()
+                                                  if k not in ("gamma_dot", "rho", "strain")}})
     if extra:
         summary.update(extra)
     return AnalysisResult(summary, table, curves)
+
+
+def _check_unmatched(pairs: FramePairs, gr, cr, in_window, allow: bool, name: str) -> None:
+    """Frames without a partner are an error unless allowed; a partner dropped does not count."""
+    if gr is None or cr is None or allow:
+        return
+    lost = {"grains": {d.step for d in cr.dropped}, "contacts": {d.step for d in gr.dropped}}
+    parts = []
+    for side, other, reader in (("grains", "contact", gr), ("contacts", "grain", cr)):
+        steps = sorted(s for s in pairs.unmatched_steps[side] if in_window(s) and s not in lost[side])
+        if steps:
+            shown = ", ".join(str(s) for s in steps[:5]) + (", ..." if len(steps) > 5 else "")
+            parts.append(f"{len(steps)} {side[:-1]} frame(s) of {reader.paths[0]}"
+                         f"{' ...' if len(reader.paths) > 1 else ''} have no {other} frame of the same "
+                         f"timestep (timesteps {shown})")
+    if parts:
+        raise AnalysisError(f"{name}: " + "; ".join(parts)
+                            + "; give --allow-unmatched to analyse only the timesteps both dumps have")
+
+
+def _tilt_series(boxes: dict, steps=None) -> dict:
+    steps = np.array(sorted(boxes) if steps is None else steps, dtype=np.int64)
+    xy, lx, ly = (np.array([boxes[int(s)][k] for s in steps], dtype=float) for k in range(3))
+    return {"step": steps, "xy": xy, "lx": lx, "ly": ly}
+
+
+def _tilt_strain(boxes: dict, name: str):
+    """(strain_of_step, note) from the frames' tilt, or (None, why not)."""
+    if len(boxes) < 2:
+        return None, "a single frame has no strain history"
+    cols = _tilt_series(boxes)
+    ts = TimeSeries({**cols, "time": cols["step"].astype(float)}, name)
+    xy = ts.unwrapped_tilt()
+    if np.any(np.abs(np.diff(xy)) > 0.25 * cols["lx"][1:]):
+        return None, ("the tilt changes by more than L_x/4 between frames, so flips cannot be "
+                      "undone reliably")
+    if not np.any(np.diff(xy)):
+        return None, "the box tilt does not change (no Lees-Edwards shear in these dumps)"
+    strain = dict(zip(cols["step"].tolist(), ts.tilt_strain().tolist()))
+    return (lambda s: strain[int(s)]), ("tilt strain: sum of d(xy)/L_y over the frames, flips undone, "
+                                        f"zero at timestep {int(cols['step'][0])}")
+
+
+def timestep_from_log(path: Path) -> float | None:
+    """The ``timestep`` of a LAMMPS log, if it sets exactly one value; else an AnalysisError."""
+    try:
+        text = path.read_text(errors="replace")
+    except OSError as exc:
+        raise AnalysisError(f"{path}: cannot read ({exc.strerror})") from None
+    values = {float(m) for m in re.findall(r"^\s*timestep\s+([-+0-9.eE]+)\s*$", text, re.M)}
+    if not values:
+        return None
+    if len(values) > 1:
+        raise AnalysisError(f"{path}: the log sets several timesteps ({', '.join(f'{v:g}' for v in sorted(values))}); "
+                            "give --dt, or --shear-rate")
+    return values.pop()
+
+
+def _rate_from_tilt(steps, boxes: dict, dt, log, reader) -> tuple[float | None, str | None]:
+    """The true shear rate over the analysed frames from the tilt and the timestep, if known."""
+    source = "--dt" if dt is not None else None
+    if dt is None:
+        path = Path(log) if log is not None else Path(reader.paths[0]).parent / "log.lammps"
+        if log is not None or path.exists():
+            dt = timestep_from_log(path)
+            source = str(path) if dt is not None else None
+        if dt is None:
+            return None, None if log is None else f"no timestep in {path}"
+    if len(steps) < 2:
+        return None, "a single frame has no tilt history"
+    cols = _tilt_series(boxes, steps)
+    ts = TimeSeries({**cols, "time": cols["step"] * float(dt)}, "frames")
+    return ts.true_shear_rate(), f"from the box tilt of the frames and dt = {float(dt):g} ({source})"
 
 
 MAIN_OBSERVABLES = ("mu", "P_yy", "phi", "Z", "C", "beta", "A", "f")
@@ -307,7 +483,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                   strain_of_step=lambda s: (s - step0) * dt * gdot, name=meta["name"],
                   correlation=dict(meta["scene"].get("correlation", {})) if "correlations" in wanted else None,
                   force_distribution="force_distribution" in wanted,
-                  keep_step=lambda s: (s - step0) * dt * gdot >= lo - 1e-9,
+                  keep_step=lambda s: (s - step0) * dt * gdot >= lo - 1e-9, allow_unmatched=True,
                   extra={"scene": meta["scene"], "engine_version": meta["engine_version"],
                          "deck_sha256": meta["deck_sha256"]})
     _cost_columns(res, meta, lo)

@@ -240,3 +240,71 @@ def frame_record(g: Grains | None, it: Interactions | None, c: Contacts | None =
         rec["rattler_fraction"] = float(rattler.mean())
         rec["Z_nr"] = float(z[~rattler].mean()) if (~rattler).any() else 0.0
     return rec
+
+
+CONVENTION_MIN_PAIRS = 10   # frames with fewer touching pairs do not decide the force sign
+
+
+def convention_defect(it: Interactions, g: Grains | None, names: dict | None = None) -> str | None:
+    """Whether a contact frame follows the convention the analysis reads, or what is wrong.
+
+    Convention (LAMMPS ``compute pair/local dx dy dz fx fy fz``): dx = x_id1 - x_id2 (minimum
+    image) and the force is the force on id1, so a repulsive normal force on id1 points along +dx
+    (away from id2): F_n . dx > 0. Checked on one frame: with a grain frame, dx against the grain
+    positions (most pairs within 1 degree of x_id1 - x_id2, or of its opposite); and the sign of
+    F_n . dx over the pairs (most repulsive). A file written with dx = x_id2 - x_id1 or with the
+    force on id2 is refused with the --columns mapping that reads it; ``names`` maps canonical
+    names to the file's (for that message).
+    """
+    names = names or {}
+    D = it.box.dimension
+
+    def col(k, neg=True):
+        own = names.get(k, k)
+        own = own[1:] if own.startswith("-") else own
+        return f"{k}=-{own}" if neg else f"{k}={own}"
+
+    dx_fix = ",".join(col(f"d{a}") for a in AXES[:D])
+    f_fix = ",".join(col(f"{p}{a}") for p in ("fn", "ft") for a in AXES[:D])
+    swap = f"{col('id1', False).split('=')[0]}={names.get('id2', 'id2')},id2={names.get('id1', 'id1')}"
+    if it.n == 0:
+        return None
+    along = np.einsum("ij,ij->i", it.Fn, it.dx)
+    n_force = int(np.count_nonzero(along))
+    repulsive = float(np.mean(along[along != 0] > 0)) if n_force else 1.0
+    decide_force = n_force >= CONVENTION_MIN_PAIRS
+    dx_reversed = None
+    if g is not None:
+        ok = (it.i_id < len(g.row_of_id)) & (it.j_id < len(g.row_of_id))
+        ri = np.where(ok, g.row_of_id[np.minimum(it.i_id, len(g.row_of_id) - 1)], -1)
+        rj = np.where(ok, g.row_of_id[np.minimum(it.j_id, len(g.row_of_id) - 1)], -1)
+        both = (ri >= 0) & (rj >= 0)
+        if both.any():
+            sep = g.box.minimum_image(g.x[ri[both]] - g.x[rj[both]])
+            dx = it.dx[both]
+            cos = np.einsum("ij,ij->i", sep, dx) / (np.linalg.norm(sep, axis=1) * np.linalg.norm(dx, axis=1))
+            same, opposite = float(np.mean(cos > 0.9998)), float(np.mean(cos < -0.9998))
+            if opposite > 0.5:
+                dx_reversed = True
+            elif same > 0.5:
+                dx_reversed = False
+            else:
+                return (f"the contacts' dx does not match the grain positions (only {same:.0%} of "
+                        f"{int(both.sum())} pairs have dx along x_id1 - x_id2 in the grain frame of the "
+                        "same timestep): are the two dumps from the same run, and id1/id2 atom ids?")
+    if dx_reversed:
+        if decide_force and repulsive > 0.5:
+            return ("this file writes dx = x_id2 - x_id1 and the force on id2 (the analysis reads "
+                    f"dx = x_id1 - x_id2 and the force on id1): swap the ids with --columns {swap}")
+        return ("this file writes dx = x_id2 - x_id1 (the analysis reads dx = x_id1 - x_id2, checked "
+                f"against the grain positions): negate it with --columns {dx_fix}")
+    if decide_force and repulsive < 0.5:
+        if dx_reversed is False:
+            return (f"the normal force points towards the other grain in {1 - repulsive:.0%} of the "
+                    "pairs: this file writes the force on id2 (the analysis reads the force on id1, "
+                    f"so that a repulsive force is along dx = x_id1 - x_id2): --columns {f_fix}")
+        return (f"the normal force points along -dx in {1 - repulsive:.0%} of the pairs: either dx "
+                "is x_id2 - x_id1 or the force is the force on id2 (the analysis reads dx = x_id1 - x_id2 "
+                f"and the force on id1); give the grain dump to tell which, or --columns {dx_fix} "
+                f"(dx reversed) or --columns {f_fix} (force on id2)")
+    return None

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import glob
 import gzip
+import math
 import os
 import re
 import struct
@@ -50,6 +51,7 @@ class Frame:
     columns: dict[str, np.ndarray]
     path: str
     kind: str  # "atoms" or "entries"
+    first_line: int | None = None  # file line of the first body row (text dumps)
 
     def __len__(self) -> int:
         return len(next(iter(self.columns.values()))) if self.columns else 0
@@ -207,46 +209,184 @@ class _LineStream:
 
 
 def _resolve(names: list[str], columns: dict[str, str], required: Iterable[str], path: str, step: int):
-    """Map canonical names to column indices; raise naming any missing required column."""
+    """Map canonical names to column indices; raise naming any missing required column.
+
+    A mapped name may carry a leading '-' (``dx=-c_pl[1]``): the column is read negated, for
+    files written in another sign convention. Returns (index, negated canonical names).
+    """
     index = {n: i for i, n in enumerate(names)}
+    negated: set[str] = set()
     for canon, own in columns.items():
+        neg = own.startswith("-") and own not in index
+        own = own[1:] if neg else own
         if own in index:
             index[canon] = index[own]
+            if neg:
+                negated.add(canon)
     missing = [c for c in required if c not in index]
     if missing:
         raise DumpFormatError(
             f"{path}: step {step}: missing required column(s) {', '.join(missing)}; the file has "
             f"{' '.join(names)} (map other names with --columns, e.g. {missing[0]}=NAME)")
-    return index
+    return index, negated
+
+
+def _columns(data: np.ndarray, index: dict[str, int], negated: set[str]) -> dict[str, np.ndarray]:
+    return {k: (-data[:, i] if k in negated else data[:, i]) for k, i in index.items()}
+
+
+MAX_ID = 2 ** 31 - 1
+
+
+def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | None:
+    """What makes a parsed frame unusable, or None. Vectorised checks on the frame's arrays.
+
+    Checked: the box (finite, every length positive), at least one atom (grain frames), finite
+    values in ``finite`` (canonical names; all columns if None), ids that are integers in
+    [1, 2^31) and not repeated (grain frames), contact rows with two different ids and no pair
+    listed twice (contact frames). The reason names the line (text) or row (binary).
+    """
+    b = frame.box
+    where = (lambda row: f"line {frame.first_line + row}") if frame.first_line is not None else (
+        lambda row: f"atom row {row + 1}")
+    lengths = (b.lx, b.ly, b.lz)
+    if not all(math.isfinite(v) for v in (*lengths, b.xy, b.xz, b.yz, b.xlo, b.ylo, b.zlo)):
+        return "box bounds are not finite numbers"
+    for axis, length in zip("xyz", lengths):
+        if length <= 0:
+            return (f"impossible box: {axis} extent {length:g} (expected {axis}lo < {axis}hi "
+                    "after removing the tilt)")
+    n = len(frame)
+    if frame.kind == "atoms" and n == 0:
+        return "0 atoms (expected at least one grain)"
+    names = list(frame.columns) if finite is None else [k for k in finite if k in frame.columns]
+    for k in names:
+        col = frame.columns[k]
+        ok = np.isfinite(col)
+        if not ok.all():
+            row = int(np.argmin(ok))
+            return f"{where(row)}: {k} = {col[row]!r} (expected a finite number)"
+    id_cols = ("id",) if frame.kind == "atoms" else ("id1", "id2")
+    for k in id_cols:
+        if k not in frame.columns or n == 0:
+            continue
+        col = frame.columns[k]
+        bad = (col != np.round(col)) | (col < 1) | (col > MAX_ID)
+        if bad.any():
+            row = int(np.argmax(bad))
+            return f"{where(row)}: {k} = {col[row]!r} (expected an atom id, an integer from 1 to {MAX_ID})"
+    if frame.kind == "atoms" and "id" in frame.columns:
+        keys = frame.columns["id"].astype(np.int64)
+    elif frame.kind == "entries" and "id1" in frame.columns and "id2" in frame.columns and n:
+        i, j = frame.columns["id1"].astype(np.int64), frame.columns["id2"].astype(np.int64)
+        same = i == j
+        if same.any():
+            row = int(np.argmax(same))
+            return f"{where(row)}: a contact of atom {i[row]} with itself"
+        keys = np.minimum(i, j) * (MAX_ID + 1) + np.maximum(i, j)
+    else:
+        return None
+    order = np.argsort(keys, kind="stable")
+    rep = keys[order[1:]] == keys[order[:-1]]
+    if rep.any():
+        k = int(np.argmax(rep))
+        first, second = sorted((int(order[k]), int(order[k + 1])))
+        what = (f"atom id {keys[first]}" if frame.kind == "atoms"
+                else f"the pair {frame.columns['id1'][first]:.0f}-{frame.columns['id2'][first]:.0f}")
+        return f"{where(second)}: {what} repeats {where(first)}"
+    return None
+
+
+class BadFrameWarning(UserWarning):
+    """A frame dropped under ``skip_bad_frames`` (non-finite value, repeated id, impossible box)."""
 
 
 class DumpReader:
     """Frames of ``dump custom`` (text/gz/binary) or ``dump local`` (text/gz) files.
 
     ``kind`` is "atoms" (dump custom) or "entries" (dump local); ``required`` lists canonical
-    columns that must be present. ``dropped`` collects truncated frames that were skipped.
+    columns that must be present, ``required3d`` those needed only in 3D (z, dz, ...).
+    ``finite`` names the columns whose values must be finite (all columns if None).
+
+    Every frame passes :func:`frame_defect`, and a timestep may appear once in the whole set of
+    files. A defective frame (or a repeated timestep) is a :class:`DumpFormatError` naming file,
+    line or timestep, unless ``skip_bad_frames``: then it is dropped with a warning and counted
+    in ``dropped`` (never averaged). ``dropped`` also collects truncated last frames.
+
+    Dimension: ``dimension`` if given; else 2 for a grain dump without a ``z`` column or with
+    z = 0 everywhere in its first frame, and for a contact dump without ``dz`` or with dz = 0
+    everywhere; else 3. The first frame decides for the whole set (``self.dimension``).
     """
 
     def __init__(self, spec, kind: str = "atoms", required: Iterable[str] = (),
-                 columns: dict[str, str] | None = None, dimension: int | None = None):
+                 columns: dict[str, str] | None = None, dimension: int | None = None,
+                 required3d: Iterable[str] = (), finite: Iterable[str] | None = None,
+                 skip_bad_frames: bool = False):
         if kind not in ("atoms", "entries"):
             raise ValueError(kind)
         self.paths = expand_paths(spec)
         self.kind = kind
         self.required = list(required)
+        self.required3d = list(required3d)
         self.columns = dict(columns or {})
+        self.given_dimension = dimension
         self.dimension = dimension
+        self.finite = None if finite is None else list(finite)
+        self.skip_bad_frames = skip_bad_frames
         self.dropped: list[Dropped] = []
         self.bytes_read = 0
+        self.in_order = True   # timesteps increasing through the files, as listed
 
     def __iter__(self) -> Iterator[Frame]:
+        self.dropped, self.bytes_read, self.in_order = [], 0, True
+        self.dimension = self.given_dimension
+        seen: dict[int, str] = {}
+        last = None
         for path in self.paths:
             if str(path).endswith(".bin"):
                 if self.kind != "atoms":
                     raise DumpFormatError(f"{path}: dump local files are text in LAMMPS; binary is only for dump custom")
-                yield from self._binary_frames(path)
+                frames = self._binary_frames(path)
             else:
-                yield from self._text_frames(path)
+                frames = self._text_frames(path)
+            for f in frames:
+                why = frame_defect(f, self.finite)
+                if why is not None:
+                    msg = f"{f.path}: timestep {f.step}: {why}"
+                elif f.step in seen:
+                    why = "a repeated timestep"
+                    where = "earlier in this file" if seen[f.step] == f.path else f"in {seen[f.step]}"
+                    msg = f"{f.path}: timestep {f.step} appears again (first {where})"
+                if why is not None:
+                    if not self.skip_bad_frames:
+                        raise DumpFormatError(msg + " (--skip-bad-frames drops such frames and counts them)")
+                    warnings.warn(f"dropped: {msg}", BadFrameWarning, stacklevel=2)
+                    self.dropped.append(Dropped(f.path, f.step, why))
+                    continue
+                if last is not None and f.step < last:
+                    self.in_order = False
+                last = f.step
+                seen[f.step] = f.path
+                yield f
+
+    def _dimension_of(self, data: np.ndarray, index: dict, path, step) -> int:
+        """The set's dimension (see the class docstring); checks the 3D columns are present."""
+        if self.dimension is None:
+            key = "z" if self.kind == "atoms" else "dz"
+            D = 3
+            if key not in index or (len(data) and not np.any(data[:, index[key]])):
+                D = 2
+            self.dimension = D
+        if self.dimension == 3:
+            missing = [c for c in self.required3d if c not in index]
+            if missing:
+                raise DumpFormatError(
+                    f"{path}: step {step}: a 3D {'grain' if self.kind == 'atoms' else 'contact'} dump needs "
+                    f"column(s) {', '.join(missing)}"
+                    + (" (--dimension 3 was given)" if self.given_dimension else
+                       f" (its {'z' if self.kind == 'atoms' else 'dz'} is nonzero)")
+                    + "; map other names with --columns, or give --dimension 2")
+        return self.dimension
 
     # --- text -----------------------------------------------------------------------------------
     def _drop(self, path, step, why):
@@ -299,13 +439,14 @@ class DumpReader:
                     if step is None or n is None or bounds is None:
                         raise DumpFormatError(f"{path}: line {s.line}: frame header lacks TIMESTEP, "
                                               f"{item_count} or BOX BOUNDS")
-                    index = _resolve(names, self.columns, self.required, str(path), step)
+                    index, negated = _resolve(names, self.columns, self.required, str(path), step)
+                    first = s.line + 1
                     data = self._body(s, n, len(names), path)
                 except EOFError:
                     self._drop(path, step, "the file ends inside this frame")
                     return
-                box = self._box(bounds, triclinic, data, index)
-                yield Frame(step, box, {k: data[:, i] for k, i in index.items()}, str(path), self.kind)
+                box = self._box(bounds, triclinic, data, index, path, step)
+                yield Frame(step, box, _columns(data, index, negated), str(path), self.kind, first)
         finally:
             s.close()
 
@@ -348,19 +489,28 @@ class DumpReader:
             raise DumpFormatError(f"{path}: line {s.line}: expected {what}, found {line[:60]!r}")
         return line
 
-    def _box(self, bounds, triclinic, data, index) -> Box:
-        D = self.dimension
-        if D is None:
-            D = 3
-            if self.kind == "atoms" and "z" in index and len(data):
-                D = 2 if not np.any(data[:, index["z"]]) else 3
-            elif self.kind == "entries":
-                D = 3 if "dz" in index else 2
-        return Box.from_lammps_bounds(bounds, triclinic, D)
+    def _box(self, bounds, triclinic, data, index, path, step) -> Box:
+        return Box.from_lammps_bounds(bounds, triclinic, self._dimension_of(data, index, path, step))
 
     # --- binary ---------------------------------------------------------------------------------
     def _binary_frames(self, path: Path) -> Iterator[Frame]:
+        """Frames of a LAMMPS binary ``dump custom``; every record length is checked against
+        what the header allows and what the file holds before anything is allocated."""
+        size = os.path.getsize(path)
         with open(path, "rb") as fh:
+            def read(n: int, what: str, limit: int) -> bytes:
+                if not 0 <= n <= limit:
+                    at = f"timestep {step}: " if step is not None else ""
+                    raise DumpFormatError(f"{path}: byte {fh.tell()}: {at}{what} {n} "
+                                          f"(expected 0 to {limit}); not a LAMMPS binary dump, or corrupted")
+                if n > size - fh.tell():
+                    raise EOFError(b"")
+                return self._exact(fh, fh.read(n), n)
+
+            def unpack(fmt: str) -> tuple:
+                n = struct.calcsize(fmt)
+                return struct.unpack(fmt, self._exact(fh, fh.read(n), n))
+
             while True:
                 head = fh.read(8)
                 if not head:
@@ -371,33 +521,47 @@ class DumpReader:
                     magic = None
                     revision = 0
                     if step < 0:  # newer format: magic string, endian flag, revision, real step
-                        magic = self._exact(fh, fh.read(-step), -step).decode(errors="replace")
-                        endian, revision = struct.unpack("<ii", self._exact(fh, fh.read(8), 8))
+                        magic = read(-step, "magic string length", 64).decode(errors="replace")
+                        step = None
+                        if not magic.startswith("DUMP"):
+                            raise DumpFormatError(f"{path}: byte {fh.tell()}: magic string {magic!r} "
+                                                  "(expected DUMPCUSTOM): not a LAMMPS binary dump")
+                        endian, revision = unpack("<ii")
                         if endian != 1:
                             raise DumpFormatError(f"{path}: byte {fh.tell()}: big-endian binary dumps are not supported")
-                        (step,) = struct.unpack("<q", self._exact(fh, fh.read(8), 8))
-                    (natoms,) = struct.unpack("<q", self._exact(fh, fh.read(8), 8))
-                    (triclinic,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
-                    self._exact(fh, fh.read(24), 24)  # boundary flags
-                    box6 = struct.unpack("<6d", self._exact(fh, fh.read(48), 48))
-                    tilt = struct.unpack("<3d", self._exact(fh, fh.read(24), 24)) if triclinic else (0.0, 0.0, 0.0)
-                    (size_one,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
+                        (step,) = unpack("<q")
+                    (natoms,) = unpack("<q")
+                    if natoms < 0:
+                        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: {natoms} atoms "
+                                              "(expected a count >= 0); corrupted")
+                    (triclinic,) = unpack("<i")
+                    if triclinic not in (0, 1):
+                        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: triclinic flag "
+                                              f"{triclinic} (expected 0 or 1; general triclinic dumps are not read)")
+                    unpack("<6i")  # boundary flags
+                    box6 = unpack("<6d")
+                    tilt = unpack("<3d") if triclinic else (0.0, 0.0, 0.0)
+                    (size_one,) = unpack("<i")
+                    if not 1 <= size_one <= 4096:
+                        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: {size_one} columns "
+                                              "(expected 1 to 4096); corrupted")
                     names = None
                     if magic is not None and revision > 1:
-                        (ulen,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
-                        if ulen > 0:
-                            self._exact(fh, fh.read(ulen), ulen)
-                        (flag,) = struct.unpack("<b", self._exact(fh, fh.read(1), 1))
+                        (ulen,) = unpack("<i")
+                        read(ulen, "unit-style length", 4096)
+                        (flag,) = unpack("<b")
                         if flag:
-                            self._exact(fh, fh.read(8), 8)
-                        (clen,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
-                        names = self._exact(fh, fh.read(clen), clen).decode().split()
-                    (nchunk,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
+                            unpack("<d")
+                        (clen,) = unpack("<i")
+                        names = read(clen, "column-names length", 65536).decode(errors="replace").split()
+                    (nchunk,) = unpack("<i")
+                    left = natoms * size_one
                     parts = []
-                    for _ in range(nchunk):
-                        (nval,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
-                        raw = self._exact(fh, fh.read(8 * nval), 8 * nval)
+                    for _ in range(read_count(nchunk, path, fh, step)):
+                        (nval,) = unpack("<i")
+                        raw = read(8 * nval, "chunk length in bytes", 8 * left)
                         parts.append(np.frombuffer(raw, dtype="<f8"))
+                        left -= nval
                         self.bytes_read += 8 * nval + 4
                 except EOFError:
                     self._drop(path, step, "the file ends inside this frame")
@@ -412,11 +576,11 @@ class DumpReader:
                     raise DumpFormatError(f"{path}: step {step}: {data.size} values, expected "
                                           f"{natoms} atoms x {size_one} columns")
                 data = data.reshape(natoms, size_one)
-                index = _resolve(names, self.columns, self.required, str(path), step)
+                index, negated = _resolve(names, self.columns, self.required, str(path), step)
                 bounds = np.array([[box6[0], box6[1], tilt[0]], [box6[2], box6[3], tilt[1]],
                                    [box6[4], box6[5], tilt[2]]])
-                box = self._box(bounds, bool(triclinic), data, index)
-                yield Frame(step, box, {k: data[:, i] for k, i in index.items()}, str(path), self.kind)
+                box = self._box(bounds, bool(triclinic), data, index, path, step)
+                yield Frame(step, box, _columns(data, index, negated), str(path), self.kind)
 
     @staticmethod
     def _exact(fh, data: bytes, n: int) -> bytes:
@@ -425,31 +589,82 @@ class DumpReader:
         return data
 
 
+def read_count(nchunk: int, path, fh, step) -> int:
+    """The number of data chunks of a binary frame (one per writing process)."""
+    if not 0 <= nchunk <= 1 << 24:
+        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: {nchunk} data chunks "
+                              "(expected 0 to 2^24, one per writing process); corrupted")
+    return nchunk
+
+
+class PairingRestart(Exception):
+    """Raised by :class:`FramePairs` when frames in another order than assumed lost a partner:
+    the caller re-reads with ``evict=False``."""
+
+
 @dataclass
 class FramePairs:
-    """Pairs (grain frame, contact frame) with equal timesteps; with one reader, (frame, None)
-    or (None, frame). Frames present in only one set are counted in ``unmatched``."""
+    """Pairs (grain frame, contact frame) with equal timesteps, whatever the order of either set;
+    with one reader, (frame, None) or (None, frame).
+
+    Frames are read from whichever set is behind. While a set's timesteps increase, frames of the
+    other set that it has passed can never be matched: they are released and counted as
+    unmatched, so memory holds a frame or two. If a set then goes back in time to a timestep whose
+    partner was released, :class:`PairingRestart` is raised and the caller reads again with
+    ``evict=False``, which keeps unmatched frames until the end (memory grows with the disorder).
+    Pairs come in reading order, not necessarily by timestep. Frames present in only one set are
+    counted in ``unmatched`` and their timesteps listed in ``unmatched_steps``.
+    """
 
     grains: DumpReader | None
     contacts: DumpReader | None
+    evict: bool = True
     unmatched: dict = field(default_factory=lambda: {"grains": 0, "contacts": 0})
+    unmatched_steps: dict = field(default_factory=lambda: {"grains": [], "contacts": []})
 
     def __iter__(self):
+        self.unmatched = {"grains": 0, "contacts": 0}
+        self.unmatched_steps = {"grains": [], "contacts": []}
         if self.grains is None or self.contacts is None:
             for f in (self.grains or self.contacts):
                 yield (f, None) if self.contacts is None else (None, f)
             return
-        gi, ci = iter(self.grains), iter(self.contacts)
-        g, c = next(gi, None), next(ci, None)
-        while g is not None and c is not None:
-            if g.step == c.step:
-                yield g, c
-                g, c = next(gi, None), next(ci, None)
-            elif g.step < c.step:
-                self.unmatched["grains"] += 1
-                g = next(gi, None)
+        sides = ("grains", "contacts")
+        its = {"grains": iter(self.grains), "contacts": iter(self.contacts)}
+        pending: dict = {"grains": {}, "contacts": {}}
+        released: dict = {"grains": set(), "contacts": set()}
+        last = {"grains": -math.inf, "contacts": -math.inf}
+        rising = {"grains": True, "contacts": True}
+        live = {"grains": True, "contacts": True}
+
+        def release(side, step):
+            self.unmatched[side] += 1
+            self.unmatched_steps[side].append(step)
+
+        while live["grains"] or live["contacts"]:
+            side = min((s for s in sides if live[s]), key=lambda s: last[s])
+            other = "contacts" if side == "grains" else "grains"
+            f = next(its[side], None)
+            if f is None:
+                live[side] = False
+                continue
+            if f.step < last[side]:
+                rising[side] = False
+            last[side] = f.step
+            if f.step in pending[other]:
+                g = pending[other].pop(f.step)
+                yield (f, g) if side == "grains" else (g, f)
+            elif f.step in released[other]:
+                raise PairingRestart(f.step)
+            elif live[other] or not self.evict:
+                pending[side][f.step] = f
             else:
-                self.unmatched["contacts"] += 1
-                c = next(ci, None)
-        self.unmatched["grains"] += sum(1 for _ in gi) + (g is not None)
-        self.unmatched["contacts"] += sum(1 for _ in ci) + (c is not None)
+                release(side, f.step)
+            if self.evict and rising[side]:
+                for step in [t for t in pending[other] if t < f.step]:
+                    del pending[other][step]
+                    released[other].add(step)
+                    release(other, step)
+        for side in sides:
+            for step in pending[side]:
+                release(side, step)

@@ -42,6 +42,11 @@ class TimeSeries:
         flips = -np.round(jumps / lx[1:])  # a flip changes xy by -L_x (for positive shear)
         return xy + np.concatenate([[0.0], np.cumsum(flips * lx[1:])])
 
+    def tilt_strain(self) -> np.ndarray:
+        """Accumulated true strain, sum of d(xy) / L_y (L_y at mid-interval), zero at the first line."""
+        xy, ly = self.unwrapped_tilt(), self.columns["ly"]
+        return np.concatenate([[0.0], np.cumsum(np.diff(xy) / (0.5 * (ly[1:] + ly[:-1])))])
+
     def true_shear_rate(self) -> float:
         """Mean true rate: total tilt increase / integral of L_y dt (trapezoid), over this series."""
         if len(self) < 2:

@@ -2,6 +2,7 @@
 renamed and reordered columns give the same summary, and memory does not grow with file length."""
 import gzip
 import json
+import re
 import subprocess
 import tracemalloc
 import warnings
@@ -166,8 +167,12 @@ def test_streaming_memory_does_not_grow_with_file_length(formats, tmp_path, monk
     import shearcell.analysis.readers as readers
     monkeypatch.setattr(readers, "CHUNK", 1 << 16)   # reads much smaller than the files
     one = (formats / "g.txt").read_bytes()        # 11 frames of about 14 kB
-    (tmp_path / "long.txt").write_bytes(one * 80)
-    (tmp_path / "longer.txt").write_bytes(one * 240)
+
+    def copies(k):   # the same frames again and again, each copy later in time (a timestep appears once)
+        return b"".join(re.sub(rb"ITEM: TIMESTEP\n(\d+)\n", lambda m: b"ITEM: TIMESTEP\n%d\n" % (int(m[1]) + 1000 * i), one)
+                        for i in range(k))
+    (tmp_path / "long.txt").write_bytes(copies(80))
+    (tmp_path / "longer.txt").write_bytes(copies(240))
     peaks = {}
     for name, count in (("long", 880), ("longer", 2640)):
         tracemalloc.start()
