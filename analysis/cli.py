@@ -19,10 +19,13 @@ def _cmd_analyse(args) -> int:
         corr = None
         if args.correlations:
             corr = {"l_max": args.l_max, "dl": args.dl, "sectors": args.sectors, "force": args.force}
+        window = {"from_step": args.from_step, "to_step": args.to_step,
+                  "from_strain": args.from_strain, "to_strain": args.to_strain}
         res = analyse(args.grains, args.contacts, columns=parse_columns(args.columns),
                       density=args.density, shear_rate=args.shear_rate, dimension=args.dimension,
                       name=Path(args.output).name, correlation=corr,
-                      force_distribution=args.force_distribution)
+                      force_distribution=args.force_distribution, skip_bad_frames=args.skip_bad_frames,
+                      allow_unmatched=args.allow_unmatched, window=window, dt=args.dt, log=args.log)
         out = Path(args.output)
     js, pq = res.write(out)
     s = res.summary
@@ -60,6 +63,18 @@ def add_analyse_parser(sub) -> None:
     a.add_argument("--density", type=float, help="grain material density (if the dump has no mass)")
     a.add_argument("--shear-rate", type=float, help="imposed shear rate (else the velocity profile's)")
     a.add_argument("--dimension", type=int, choices=(2, 3), help="2 or 3 (default: from the files)")
+    a.add_argument("--dt", type=float, help="MD timestep: the true shear rate is then measured from the box tilt "
+                   "(default: the 'timestep' of a log.lammps beside the dumps, if any)")
+    a.add_argument("--log", help="LAMMPS log to take the timestep from")
+    a.add_argument("--from-step", type=int, help="first timestep analysed")
+    a.add_argument("--to-step", type=int, help="last timestep analysed")
+    a.add_argument("--from-strain", type=float, help="first strain analysed (tilt strain, 0 at the first frame)")
+    a.add_argument("--to-strain", type=float, help="last strain analysed")
+    a.add_argument("--skip-bad-frames", action="store_true",
+                   help="drop (and count) frames with a non-finite value, a repeated id or timestep, "
+                        "or an impossible box, instead of refusing the files")
+    a.add_argument("--allow-unmatched", action="store_true",
+                   help="analyse only the timesteps both dumps have (default: refuse unmatched frames)")
     a.add_argument("--correlations", action="store_true", help="force correlations C(l), xi, xi(theta)")
     a.add_argument("--l-max", type=float, default=10.0, help="correlation range in d (default 10)")
     a.add_argument("--dl", type=float, default=0.25, help="shell width in d (default 0.25)")

@@ -21,6 +21,7 @@ from .errors import AnalysisError
 from .correlations import ForceCorrelation, ForceHistogram, max_range
 from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convention_defect, frame_record,
                           grains_from_frame, interactions_from_frame)
+from .outputs import write_outputs
 from .provenance import provenance
 from .readers import BadFrameWarning, DumpReader, FramePairs, PairingRestart, TruncatedDumpWarning
 from .stats import drift, transient_end
@@ -42,24 +43,21 @@ class AnalysisResult:
     curves: dict = field(default_factory=dict, repr=False)   # name -> columns, one Parquet each
 
     def write(self, outdir: str | Path) -> tuple[Path, Path]:
-        """Write summary.json and frames.parquet atomically (temporary name, then rename)."""
+        """Write summary.json, frames.parquet and the curve tables, all or none
+        (:func:`.outputs.write_outputs`: each under a temporary name, then a manifest last)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
         outdir = Path(outdir)
-        outdir.mkdir(parents=True, exist_ok=True)
-        pq_path, js_path = outdir / "frames.parquet", outdir / "summary.json"
-        tmp = pq_path.with_name(pq_path.name + ".tmp")
-        pq.write_table(pa.table({k: np.asarray(v) for k, v in self.table.items()}), tmp)
-        tmp.replace(pq_path)
-        for name, cols in self.curves.items():
-            path = outdir / f"{name}.parquet"
-            tmp = path.with_name(path.name + ".tmp")
-            pq.write_table(pa.table({k: np.asarray(v) for k, v in cols.items()}), tmp)
-            tmp.replace(path)
-        tmp = js_path.with_name(js_path.name + ".tmp")
-        tmp.write_text(json.dumps(_jsonable(self.summary), indent=2) + "\n")
-        tmp.replace(js_path)
-        return js_path, pq_path
+
+        def parquet(cols):
+            return lambda path: pq.write_table(pa.table({k: np.asarray(v) for k, v in cols.items()}), path)
+
+        files = {"frames.parquet": parquet(self.table)}
+        files.update({f"{name}.parquet": parquet(cols) for name, cols in self.curves.items()})
+        text = json.dumps(_jsonable(self.summary), indent=2) + "\n"
+        files["summary.json"] = lambda path: path.write_text(text)
+        write_outputs(outdir, files)
+        return outdir / "summary.json", outdir / "frames.parquet"
 
 
 def _jsonable(x):
@@ -254,6 +252,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     table.update(per_frame_derived(table, ctx))   # snapshot f, A, C, beta for the frames table
     summary = {
         "run": name,
+        "source": "dumps",
         "inputs": {"grains": [str(p) for p in gr.paths] if gr else [],
                    "contacts": [str(p) for p in cr.paths] if cr else []},
         "dimension": D, "d": d, "rho": rho, "shear_rate": shear_rate,
@@ -484,7 +483,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                   correlation=dict(meta["scene"].get("correlation", {})) if "correlations" in wanted else None,
                   force_distribution="force_distribution" in wanted,
                   keep_step=lambda s: (s - step0) * dt * gdot >= lo - 1e-9, allow_unmatched=True,
-                  extra={"scene": meta["scene"], "engine_version": meta["engine_version"],
+                  extra={"source": "run", "scene": meta["scene"], "engine_version": meta["engine_version"],
                          "deck_sha256": meta["deck_sha256"]})
     _cost_columns(res, meta, lo)
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"

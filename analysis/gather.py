@@ -14,6 +14,7 @@ import numpy as np
 
 from .errors import AnalysisError
 from .summary import linear_fit
+from .outputs import check_outputs
 from .tables import load_meta, write_rows
 
 SCENE_COLUMNS = {
@@ -36,13 +37,30 @@ def _rel(row: dict, key: str) -> float:
     return se / abs(row[key]) if row[key] else math.nan
 
 
+def read_analysis(folder: str | Path) -> tuple[dict, dict]:
+    """(meta, summary) of a run directory or of an analysis of external dumps (``shearcell
+    analyse --grains ... -o FOLDER``: no meta.json; what it knows of its origin is the summary's
+    provenance). The analysis must be complete (:func:`.outputs.check_outputs`)."""
+    folder = Path(folder)
+    path = folder / "summary.json"
+    if not path.exists() and not (folder / "meta.json").exists():
+        raise AnalysisError(f"{folder}: neither a run directory (no meta.json) nor an analysis (no summary.json)")
+    if path.exists():
+        check_outputs(folder)
+        s = json.loads(path.read_text())
+        if not (folder / "meta.json").exists() and s.get("source") == "dumps":
+            return {"name": s["run"], "status": "ok", "source": "dumps", "scene": {"dimension": s["dimension"]},
+                    "engine_version": "", "deck_sha256": "", "cpu_seconds": None, "wall_seconds": None,
+                    "mpi_ranks": None, "provenance": s.get("provenance")}, s
+    meta = load_meta(folder)
+    if not path.exists():
+        raise AnalysisError(f"{folder}: no summary.json (run 'shearcell analyse {folder}' first)")
+    return meta, s
+
+
 def run_row(rundir: str | Path) -> dict:
     rundir = Path(rundir)
-    meta = load_meta(rundir)
-    path = rundir / "summary.json"
-    if not path.exists():
-        raise AnalysisError(f"{rundir}: no summary.json (run 'shearcell analyse {rundir}' first)")
-    s = json.loads(path.read_text())
+    meta, s = read_analysis(rundir)
     row = {"run": s["run"]}
     for col, p in SCENE_COLUMNS.items():
         row[col] = _get(meta["scene"], p)
@@ -60,6 +78,7 @@ def run_row(rundir: str | Path) -> dict:
     row["frames"] = s["frames"]["read"]
     row["frames_dropped"] = s["frames"]["dropped"]
     row["sampled_strain"] = s["window"].get("sampled_strain")
+    row["source"] = s.get("source", "run")
     row["run_cpu_seconds"] = meta["cpu_seconds"]
     row["analysis_cpu_seconds"] = s["cost"]["analysis_cpu_seconds"]
     row["engine_version"] = meta["engine_version"]

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from .analysis.fits import LAWS, PUBLISHED, compare_published, mu_law, sweep_fits
-from .analysis.gather import run_row
-from .analysis.tables import load_meta, write_rows
+from .analysis.gather import read_analysis, run_row
+from .analysis.tables import write_rows
 
 FIGURES = ["fig1a_mu_of_I", "fig2a_f_of_A", "fig3a_beta_of_I", "correlation_length",
            "xi_theta", "force_distribution", "error_vs_strain_all", "error_vs_cost", "sweep_cost"]
@@ -65,7 +65,7 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
     for d in rundirs:
         d = Path(d)
         row = run_row(d)
-        runs.append({"dir": d, "row": row, "meta": load_meta(d),
+        runs.append({"dir": d, "row": row, "meta": read_analysis(d)[0],
                      "summary": json.loads((d / "summary.json").read_text()),
                      "frames": _table(d / "frames.parquet"), "corr": _table(d / "correlation.parquet"),
                      "xi_theta": _table(d / "xi_theta.parquet"), "pf": _table(d / "force_distribution.parquet"),
@@ -297,7 +297,10 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
                    "wall_seconds": r["meta"]["wall_seconds"], "steady": r["row"].get("steady"),
                    "verdict": r["row"].get("steady_verdict"),
                    "window_start_strain": r["row"].get("window_start_strain"),
-                   "sampled_strain": r["row"].get("sampled_strain")} for r in runs]
+                   "sampled_strain": r["row"].get("sampled_strain"),
+                   "source": r["meta"].get("source", "run"),
+                   "inputs": "; ".join(f"{i['path']} ({i['bytes']} bytes, sha256 {i['sha256']})" for i in
+                                       (r["meta"].get("provenance") or {}).get("inputs", []))} for r in runs]
     write_rows(provenance, outdir / "provenance.csv")
     tmp = outdir / "fits.json.tmp"
     tmp.write_text(json.dumps(fits, indent=2, default=float) + "\n")
