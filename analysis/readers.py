@@ -214,13 +214,14 @@ def _resolve(names: list[str], columns: dict[str, str], required: Iterable[str],
     A mapped name may carry a leading '-' (``dx=-c_pl[1]``): the column is read negated, for
     files written in another sign convention. Returns (index, negated canonical names).
     """
-    index = {n: i for i, n in enumerate(names)}
+    file_index = {n: i for i, n in enumerate(names)}
+    index = dict(file_index)
     negated: set[str] = set()
-    for canon, own in columns.items():
-        neg = own.startswith("-") and own not in index
+    for canon, own in columns.items():   # against the file's names, so that id1=id2,id2=id1 swaps
+        neg = own.startswith("-") and own not in file_index
         own = own[1:] if neg else own
-        if own in index:
-            index[canon] = index[own]
+        if own in file_index:
+            index[canon] = file_index[own]
             if neg:
                 negated.add(canon)
     missing = [c for c in required if c not in index]
@@ -265,7 +266,7 @@ def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | N
         ok = np.isfinite(col)
         if not ok.all():
             row = int(np.argmin(ok))
-            return f"{where(row)}: {k} = {col[row]!r} (expected a finite number)"
+            return f"{where(row)}: {k} = {float(col[row])!r} (expected a finite number)"
     id_cols = ("id",) if frame.kind == "atoms" else ("id1", "id2")
     for k in id_cols:
         if k not in frame.columns or n == 0:
@@ -274,7 +275,7 @@ def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | N
         bad = (col != np.round(col)) | (col < 1) | (col > MAX_ID)
         if bad.any():
             row = int(np.argmax(bad))
-            return f"{where(row)}: {k} = {col[row]!r} (expected an atom id, an integer from 1 to {MAX_ID})"
+            return f"{where(row)}: {k} = {float(col[row])!r} (expected an atom id, an integer from 1 to {MAX_ID})"
     if frame.kind == "atoms" and "id" in frame.columns:
         keys = frame.columns["id"].astype(np.int64)
     elif frame.kind == "entries" and "id1" in frame.columns and "id2" in frame.columns and n:
@@ -521,8 +522,8 @@ class DumpReader:
                     magic = None
                     revision = 0
                     if step < 0:  # newer format: magic string, endian flag, revision, real step
-                        magic = read(-step, "magic string length", 64).decode(errors="replace")
-                        step = None
+                        step, length = None, -step
+                        magic = read(length, "magic string length", 64).decode(errors="replace")
                         if not magic.startswith("DUMP"):
                             raise DumpFormatError(f"{path}: byte {fh.tell()}: magic string {magic!r} "
                                                   "(expected DUMPCUSTOM): not a LAMMPS binary dump")

@@ -74,7 +74,49 @@ def read_timeseries(path: str | Path) -> TimeSeries:
     if not header.startswith("#"):
         raise TimeSeriesError(f"{path}: line 1: expected a '# step time ...' header")
     names = header[1:].split()
-    data = np.loadtxt(path, comments="#", ndmin=2)
-    if data.shape[1] != len(names):
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        size = fh.tell()
+        fh.seek(max(size - 1, 0))
+        if size and fh.read(1) != b"\n":
+            _first_bad_line(path, len(names))
+            lines = sum(1 for _ in open(path, "rb"))
+            raise TimeSeriesError(f"{path}: line {lines}: the file ends inside this line "
+                                  "(no final newline: a run killed while writing?)")
+    try:
+        data = np.loadtxt(path, comments="#", ndmin=2)
+    except ValueError:
+        _first_bad_line(path, len(names))
+        raise
+    if data.size and data.shape[1] != len(names):
         raise TimeSeriesError(f"{path}: {data.shape[1]} columns but the header names {len(names)}")
+    if not data.size:
+        data = np.empty((0, len(names)))
     return TimeSeries({n: data[:, i] for i, n in enumerate(names)}, str(path))
+
+
+def _first_bad_line(path: Path, ncols: int) -> None:
+    """Raise a TimeSeriesError naming the first line that is not ``ncols`` numbers."""
+    with open(path, errors="replace") as fh:
+        for number, line in enumerate(fh, 1):
+            if line.startswith("#") or not line.strip():
+                continue
+            parts = line.split()
+            last = not line.endswith("\n")
+            if len(parts) != ncols:
+                raise TimeSeriesError(
+                    f"{path}: line {number}: {len(parts)} values, expected {ncols} (the header's columns)"
+                    + ("; the file ends inside this line (a run killed while writing?)" if last else ""))
+            try:
+                [float(p) for p in parts]
+            except ValueError:
+                bad = next(p for p in parts if not _is_number(p))
+                raise TimeSeriesError(f"{path}: line {number}: {bad[:30]!r} is not a number") from None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
