@@ -49,19 +49,128 @@ _Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
+def _construct_mapping(loader, node, deep=False):
+    """A mapping whose keys are all different (YAML allows repeats: the last would win silently)."""
+    seen: dict = {}
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+            continue
+        key = key_node.value
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r} (first at line {seen[key] + 1}); give each field once",
+                key_node.start_mark)
+        seen[key] = key_node.start_mark.line
+    return yaml.SafeLoader.construct_mapping(loader, node, deep)
+
+
+_Loader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
+
+
+def _yaml_map(loader, node):
+    data: dict = {}
+    yield data
+    data.update(_construct_mapping(loader, node))
+
+
+# Limits of a scene or config file: far above any real one, far below what hangs or exhausts memory.
+MAX_BYTES = 256 * 1024
+MAX_ALIASES = 64
+MAX_DEPTH = 32
+MAX_NODES = 200_000
+
+
+def _limits(text: str, source: str) -> None:
+    """Refuse deep nesting and many aliases from the event stream (before anything is composed)."""
+    depth = aliases = 0
+    for ev in yaml.parse(text, Loader=_Loader):
+        if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise SceneError(f"{source}: line {ev.start_mark.line + 1}: nested more than {MAX_DEPTH} levels deep")
+        elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+        elif isinstance(ev, yaml.AliasEvent):
+            aliases += 1
+            if aliases > MAX_ALIASES:
+                raise SceneError(f"{source}: line {ev.start_mark.line + 1}: more than {MAX_ALIASES} aliases (*name)")
+
+
+def _expanded_size(node, source: str) -> None:
+    """Refuse a document whose aliases expand to more than MAX_NODES nodes (an alias bomb)."""
+    size: dict[int, int] = {}
+    stack = [(node, False)]
+    while stack:   # post-order walk of the node graph, each shared node sized once
+        n, done = stack.pop()
+        if id(n) in size:
+            continue
+        children = ([c for pair in n.value for c in pair] if isinstance(n, yaml.MappingNode)
+                    else list(n.value) if isinstance(n, yaml.SequenceNode) else [])
+        if done:
+            size[id(n)] = 1 + sum(size[id(c)] for c in children)
+            if size[id(n)] > MAX_NODES:
+                raise SceneError(f"{source}: line {n.start_mark.line + 1}: aliases expand this to more than "
+                                 f"{MAX_NODES} values")
+        else:
+            stack.append((n, True))
+            stack.extend((c, False) for c in children if id(c) not in size)
+
+
 def load_yaml(path: str | Path) -> Any:
-    """Read a YAML file with float-friendly number parsing; errors name the file and line."""
+    """Read a scene or config file safely: at most MAX_BYTES, UTF-8, nesting, aliases and their
+    expansion limited, no repeated key, every number finite, every string on one line. YAML
+    numbers are read float-friendly (1e4 is a number). Errors name the file and line or field."""
     path = Path(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_BYTES + 1)
     except OSError as exc:
         raise SceneError(f"{path}: cannot read ({exc.strerror})") from None
+    if len(raw) > MAX_BYTES:
+        raise SceneError(f"{path}: larger than {MAX_BYTES // 1024} KiB; a scene or config is a short text file")
     try:
-        return yaml.load(text, Loader=_Loader)
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise SceneError(f"{path}: line {line}: byte {raw[exc.start:exc.start + 1]!r} is not UTF-8 "
+                         "(scenes and configs are UTF-8 text)") from None
+    source = str(path)
+    try:
+        _limits(text, source)
+        loader = _Loader(text)
+        try:
+            node = loader.get_single_node()
+            if node is None:
+                return None
+            _expanded_size(node, source)
+            data = loader.construct_document(node)
+        finally:
+            loader.dispose()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark else ""
         raise SceneError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    check_values(data, source)
+    return data
+
+
+def check_values(data: Any, source: str) -> None:
+    """Every number finite and every string free of line breaks and control characters."""
+    stack = [("", data)]
+    while stack:
+        where, v = stack.pop()
+        if isinstance(v, dict):
+            stack.extend((f"{where}.{k}" if where else str(k), x) for k, x in v.items())
+        elif isinstance(v, list):
+            stack.extend((f"{where}.{i}", x) for i, x in enumerate(v))
+        elif isinstance(v, float) and not math.isfinite(v):
+            raise SceneError(f"{source}: field '{where or '(top level)'}': {v} is not a finite number")
+        elif isinstance(v, str) and _CONTROL.search(v):
+            raise SceneError(f"{source}: field '{where or '(top level)'}': {v!r} contains a line break or "
+                             "control character (text fields are one line)")
+
+
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
 
 def _with_defaults(validator_class):
@@ -109,6 +218,7 @@ def validate(data: Any, source: str, schema_name: str = "scene") -> dict:
     """Validate ``data`` against a schema, fill defaults in place, return it; raise SceneError."""
     if not isinstance(data, dict):
         raise SceneError(f"{source}: expected a mapping of fields, got {type(data).__name__}")
+    check_values(data, source)
     validator = _DefaultFilling(schema(schema_name))
     errors = sorted(validator.iter_errors(data), key=lambda e: list(e.absolute_path))
     if errors:
