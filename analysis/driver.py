@@ -182,7 +182,11 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                                                 f"(half the smallest box height is {max_range(box):g})")
                             corr.l_max = clipped
                         corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
-                rec.update(frame_record(g, it, c))
+                try:
+                    rec.update(frame_record(g, it, c))
+                except AnalysisError as exc:   # name the files and the timestep
+                    where = " and ".join(f.path for f in (gf, cf) if f is not None)
+                    raise AnalysisError(f"{where}: timestep {step}: {exc}") from None
                 rows.append(rec)
         return pairs, rows, boxes, assumed, corr, hist, hist_in, caught
 

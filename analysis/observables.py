@@ -123,7 +123,8 @@ def _rows(g: Grains, ids: np.ndarray, what: str) -> np.ndarray:
     rows = np.where(ok, g.row_of_id[np.minimum(ids, len(g.row_of_id) - 1)], -1)
     if np.any(rows < 0):
         bad = ids[rows < 0][0]
-        raise AnalysisError(f"contact {what} = {bad} is not a grain of the matching grain frame")
+        raise AnalysisError(f"contact {what} = {bad} is not a grain of the grain frame of the same timestep "
+                            "(are the two dumps from the same run?)")
     return rows
 
 

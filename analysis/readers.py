@@ -52,6 +52,7 @@ class Frame:
     path: str
     kind: str  # "atoms" or "entries"
     first_line: int | None = None  # file line of the first body row (text dumps)
+    block: np.ndarray | None = field(default=None, repr=False)  # the parsed (rows, columns) block
 
     def __len__(self) -> int:
         return len(next(iter(self.columns.values()))) if self.columns else 0
@@ -239,13 +240,19 @@ def _columns(data: np.ndarray, index: dict[str, int], negated: set[str]) -> dict
 MAX_ID = 2 ** 31 - 1
 
 
+def _has_repeats(keys: np.ndarray) -> bool:
+    s = np.sort(keys)
+    return bool((s[1:] == s[:-1]).any())
+
+
 def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | None:
     """What makes a parsed frame unusable, or None. Vectorised checks on the frame's arrays.
 
     Checked: the box (finite, every length positive), at least one atom (grain frames), finite
-    values in ``finite`` (canonical names; all columns if None), ids that are integers in
-    [1, 2^31) and not repeated (grain frames), contact rows with two different ids and no pair
-    listed twice (contact frames). The reason names the line (text) or row (binary).
+    values in ``finite`` (canonical names; all columns if None), radius and mass > 0, ids that are
+    integers in [1, 2^31) and not repeated (grain frames), contact rows with two different ids
+    and no pair listed twice (contact frames). The frame's parsed block, when it has one, gives
+    one pass for the common all-finite case. The reason names the line (text) or row (binary).
     """
     b = frame.box
     where = (lambda row: f"line {frame.first_line + row}") if frame.first_line is not None else (
@@ -260,42 +267,59 @@ def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | N
     n = len(frame)
     if frame.kind == "atoms" and n == 0:
         return "0 atoms (expected at least one grain)"
-    names = list(frame.columns) if finite is None else [k for k in finite if k in frame.columns]
-    for k in names:
-        col = frame.columns[k]
-        ok = np.isfinite(col)
-        if not ok.all():
-            row = int(np.argmin(ok))
-            return f"{where(row)}: {k} = {float(col[row])!r} (expected a finite number)"
+    if n == 0:
+        return None
+    data = frame.block
+    if data is None or not math.isfinite(float(data.sum())):   # NaN and inf make the sum non-finite
+        names = list(frame.columns) if finite is None else [k for k in finite if k in frame.columns]
+        for k in names:
+            col = frame.columns[k]
+            ok = np.isfinite(col)
+            if not ok.all():
+                row = int(np.argmin(ok))
+                return f"{where(row)}: {k} = {float(col[row])!r} (expected a finite number)"
+    positive = [k for k in ("radius", "mass") if frame.kind == "atoms" and k in frame.columns]
+    if positive and np.column_stack([frame.columns[k] for k in positive]).min() <= 0:
+        for k in positive:
+            col = frame.columns[k]
+            if col.min() <= 0:
+                row = int(np.argmin(col))
+                return f"{where(row)}: {k} = {float(col[row])!r} (expected a positive number)"
     id_cols = ("id",) if frame.kind == "atoms" else ("id1", "id2")
+    ints = {}
     for k in id_cols:
-        if k not in frame.columns or n == 0:
-            continue
+        if k not in frame.columns:
+            return None
         col = frame.columns[k]
-        bad = (col != np.round(col)) | (col < 1) | (col > MAX_ID)
-        if bad.any():
+        ints[k] = col.astype(np.int64)
+        lo, hi = ints[k].min(), ints[k].max()
+        # ids >= 1 truncate downwards, so a fractional id makes the sums differ
+        if lo < 1 or hi > MAX_ID or float(ints[k].sum()) != float(col.sum()):
+            bad = (col != np.round(col)) | (col < 1) | (col > MAX_ID)
             row = int(np.argmax(bad))
             return f"{where(row)}: {k} = {float(col[row])!r} (expected an atom id, an integer from 1 to {MAX_ID})"
-    if frame.kind == "atoms" and "id" in frame.columns:
-        keys = frame.columns["id"].astype(np.int64)
-    elif frame.kind == "entries" and "id1" in frame.columns and "id2" in frame.columns and n:
-        i, j = frame.columns["id1"].astype(np.int64), frame.columns["id2"].astype(np.int64)
+    if frame.kind == "atoms":
+        keys = ints["id"]
+        hi = int(keys.max())
+        repeated = (np.bincount(keys, minlength=hi + 1).max() > 1 if hi <= 4 * n + 1024
+                    else _has_repeats(keys))
+    else:
+        i, j = ints["id1"], ints["id2"]
         same = i == j
         if same.any():
             row = int(np.argmax(same))
             return f"{where(row)}: a contact of atom {i[row]} with itself"
-        keys = np.minimum(i, j) * (MAX_ID + 1) + np.maximum(i, j)
-    else:
+        keys = (np.minimum(i, j) << 31) | np.maximum(i, j)   # ids < 2^31
+        repeated = _has_repeats(keys)
+    if not repeated:
         return None
-    order = np.argsort(keys, kind="stable")
+    order = np.argsort(keys, kind="stable")   # only to name the two lines
     rep = keys[order[1:]] == keys[order[:-1]]
-    if rep.any():
-        k = int(np.argmax(rep))
-        first, second = sorted((int(order[k]), int(order[k + 1])))
-        what = (f"atom id {keys[first]}" if frame.kind == "atoms"
-                else f"the pair {frame.columns['id1'][first]:.0f}-{frame.columns['id2'][first]:.0f}")
-        return f"{where(second)}: {what} repeats {where(first)}"
-    return None
+    k = int(np.argmax(rep))
+    first, second = sorted((int(order[k]), int(order[k + 1])))
+    what = (f"atom id {keys[first]}" if frame.kind == "atoms"
+            else f"the pair {frame.columns['id1'][first]:.0f}-{frame.columns['id2'][first]:.0f}")
+    return f"{where(second)}: {what} repeats {where(first)}"
 
 
 class BadFrameWarning(UserWarning):
@@ -447,7 +471,7 @@ class DumpReader:
                     self._drop(path, step, "the file ends inside this frame")
                     return
                 box = self._box(bounds, triclinic, data, index, path, step)
-                yield Frame(step, box, _columns(data, index, negated), str(path), self.kind, first)
+                yield Frame(step, box, _columns(data, index, negated), str(path), self.kind, first, data)
         finally:
             s.close()
 
@@ -581,7 +605,7 @@ class DumpReader:
                 bounds = np.array([[box6[0], box6[1], tilt[0]], [box6[2], box6[3], tilt[1]],
                                    [box6[4], box6[5], tilt[2]]])
                 box = self._box(bounds, bool(triclinic), data, index, path, step)
-                yield Frame(step, box, _columns(data, index, negated), str(path), self.kind)
+                yield Frame(step, box, _columns(data, index, negated), str(path), self.kind, None, data)
 
     @staticmethod
     def _exact(fh, data: bytes, n: int) -> bytes:

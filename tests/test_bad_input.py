@@ -353,3 +353,33 @@ def test_cli_refuses_without_traceback_and_writes_nothing(run, tmp_path):
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["frames"]["dropped"] == 1
     assert "dropped and counted" in s["provenance"]["assumed"]["frames"]
+
+
+@pytest.mark.parametrize("column, value, expected", [
+    ("radius", "-0.4", "radius = -0.4 \\(expected a positive number\\)"),
+    ("mass", "0", "mass = 0.0 \\(expected a positive number\\)"),
+    ("id", "7.5", "id = 7.5 \\(expected an atom id, an integer from 1 to 2147483647\\)"),
+    ("id", "-3", "id = -3.0 \\(expected an atom id"),
+])
+def test_impossible_values_name_line_and_column(run, tmp_path, column, value, expected):
+    ls = lines(run / "g.txt")
+    names = next(x for x in ls if x.startswith("ITEM: ATOMS")).split()[2:]
+    k = body_line(ls, 3, 8)
+    row = ls[k].split()
+    row[names.index(column)] = value
+    ls[k] = " ".join(row) + "\n"
+    (tmp_path / "g.txt").write_text("".join(ls))
+    with pytest.raises(DumpFormatError, match=rf"g.txt: timestep {step_of(ls, 3)}: line {k + 1}: {expected}"):
+        analyse(tmp_path / "g.txt", run / "c.txt")
+
+
+def test_contact_of_an_unknown_grain_names_files_and_step(run, tmp_path):
+    ls = lines(run / "c.txt")
+    k = body_line(ls, 2, 0, "ITEM: ENTRIES")
+    row = ls[k].split()
+    row[0] = "9999"
+    ls[k] = " ".join(row) + "\n"
+    (tmp_path / "c.txt").write_text("".join(ls))
+    with pytest.raises(AnalysisError, match=rf"g.txt and .*c.txt: timestep {step_of(ls, 2)}: contact id1 = 9999 is "
+                                            r"not a grain of the grain frame of the same timestep"):
+        analyse(run / "g.txt", tmp_path / "c.txt")
