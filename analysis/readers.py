@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import glob
 import gzip
+import lzma
 import math
 import os
 import re
@@ -36,6 +37,8 @@ CHUNK = 1 << 22  # 4 MiB reads
 
 class DumpFormatError(AnalysisError):
     """A dump that is not what it claims to be; the message names the file and line."""
+
+    row: int | None = None   # for a body parse error: the row within the parsed block
 
 
 class TruncatedDumpWarning(UserWarning):
@@ -101,16 +104,20 @@ def _parse_into(buf: memoryview, ncols: int, out: np.ndarray, max_rows: int, pat
     if _parse_table is not None:
         rows, used, bad, why = _parse_table(buf, ncols, out, max_rows)
         if bad >= 0:
-            raise DumpFormatError(f"{path}: line {first_line + bad}: {why} "
+            err = DumpFormatError(f"{path}: line {first_line + bad}: {why} "
                                   f"(expected {ncols} numbers a line)")
+            err.row = bad
+            raise err
         return rows, used
     # NumPy fallback (no C kernel): the same checks, line by line
     data = bytes(buf)
     lines = data.split(b"\n")[:-1][:max_rows]
     for i, line in enumerate(lines):
         if len(line.split()) != ncols:
-            raise DumpFormatError(f"{path}: line {first_line + i}: {len(line.split())} numbers "
+            err = DumpFormatError(f"{path}: line {first_line + i}: {len(line.split())} numbers "
                                   f"(expected {ncols} numbers a line)")
+            err.row = i
+            raise err
     used = sum(len(line) + 1 for line in lines)
     try:
         arr = np.array(data[:used].split(), dtype=float)
@@ -121,22 +128,61 @@ def _parse_into(buf: memoryview, ncols: int, out: np.ndarray, max_rows: int, pat
     return len(lines), used
 
 
+MAGIC = {b"\x1f\x8b": "gzip", b"BZh": "bzip2", b"\xfd7zXZ\x00": "xz", b"\x28\xb5\x2f\xfd": "zstd"}
+SUFFIX = {".gz": "gzip", ".bz2": "bzip2", ".xz": "xz", ".zst": "zstd"}
+
+
+def compression_of(path: str | os.PathLike) -> str | None:
+    """'gzip', 'bzip2', 'xz', 'zstd' or None (plain), from the file's first bytes (the suffix is
+    only a hint: a renamed file is still read by what it holds)."""
+    with open(path, "rb") as fh:
+        head = fh.read(6)
+    for magic, kind in MAGIC.items():
+        if head.startswith(magic):
+            return kind
+    return None
+
+
+def _open_compressed(path: str, kind: str):
+    if kind == "gzip":
+        return gzip.open(path, "rb")
+    if kind == "bzip2":
+        import bz2
+        return bz2.open(path, "rb")
+    if kind == "xz":
+        return lzma.open(path, "rb")
+    import zstandard
+    global _DECODE_ERRORS
+    _DECODE_ERRORS = _DECODE_ERRORS + (zstandard.ZstdError,)
+    return zstandard.ZstdDecompressor().stream_reader(open(path, "rb"), closefd=True)
+
+
+_DECODE_ERRORS: tuple = (OSError, ValueError, zlib.error, lzma.LZMAError)
+
+
 class _LineStream:
-    """Buffered binary line access over a plain or gzip file, counting lines.
+    """Buffered binary line access over a plain or compressed (gzip, bzip2, xz, zstd) file,
+    counting lines.
 
     One growable bytearray holds the unread data [pos, end); plain files are read straight into
     it (``readinto``), so a byte is copied once from the page cache and then parsed in place.
+    A last line without a newline gets one at the end of the file (``newline_added``), so a
+    complete last row ends its frame; whether a frame is complete is decided by its row and
+    column counts.
     """
 
     def __init__(self, path: Path):
         self.path = str(path)
-        self.gz = self.path.endswith(".gz")
-        self.fh = gzip.open(self.path, "rb") if self.gz else open(self.path, "rb", buffering=0)
+        self.compression = compression_of(self.path)
+        self.fh = (_open_compressed(self.path, self.compression) if self.compression
+                   else open(self.path, "rb", buffering=0))
         self.buf = bytearray(CHUNK)
         self.pos = 0
         self.end = 0
         self.line = 0  # lines consumed so far
         self.eof = False
+        self.newline_added = False
+        self.stream_cut = False
 
     def close(self):
         self.fh.close()
@@ -150,13 +196,13 @@ class _LineStream:
             n = self.end - self.pos
             self.buf[:n] = self.buf[self.pos:self.end]
             self.pos, self.end = 0, n
-        if len(self.buf) - self.end < want:  # grow with a chunk of slack, so small remainders never ratchet it up
-            self.buf.extend(bytes(self.end + want + CHUNK - len(self.buf)))
+        if len(self.buf) - self.end < want + 1:  # grow with a chunk of slack, so small remainders never ratchet it up
+            self.buf.extend(bytes(self.end + want + 1 + CHUNK - len(self.buf)))
         got = 0
         view = memoryview(self.buf)
         try:
-            if self.gz:
-                while got < want:  # read1: a gzip stream cut short still yields what came before the cut
+            if self.compression:
+                while got < want:  # read1: a stream cut short still yields what came before the cut
                     part = self.fh.read1(want - got)
                     if not part:
                         break
@@ -168,15 +214,21 @@ class _LineStream:
                     if not k:
                         break
                     got += k
-        except EOFError:
-            pass
-        except (zlib.error, gzip.BadGzipFile, OSError) as exc:
-            raise DumpFormatError(f"{self.path}: after line {self.line}: corrupted compressed data ({exc})") from None
+        except EOFError:   # a compressed stream cut short
+            self.stream_cut = True
+        except _DECODE_ERRORS as exc:
+            raise DumpFormatError(f"{self.path}: after line {self.line}: corrupted {self.compression} "
+                                  f"data ({exc})") from None
         finally:
             view.release()
         self.end += got
         if not got:
             self.eof = True
+            if self.end > self.pos and self.buf[self.end - 1] != 0x0A:   # a last line without its newline
+                self.buf[self.end] = 0x0A
+                self.end += 1
+                self.newline_added = True
+                return True
             return False
         return True
 
@@ -415,7 +467,8 @@ class DumpReader:
 
     # --- text -----------------------------------------------------------------------------------
     def _drop(self, path, step, why):
-        msg = f"{path}: dropped the truncated last frame (timestep {step}): {why}"
+        msg = (f"{path}: dropped the truncated last frame (timestep {step}): {why}" if step is not None
+               else f"{path}: truncated: {why}")
         warnings.warn(msg, TruncatedDumpWarning, stacklevel=3)
         self.dropped.append(Dropped(str(path), step, why))
 
@@ -429,6 +482,9 @@ class DumpReader:
                 try:
                     line = s.readline()
                     if line is None:
+                        if s.stream_cut:   # nothing of the lost frames was decoded
+                            self._drop(path, None, f"the {s.compression} stream ends early: whatever came "
+                                                   f"after line {s.line} is lost")
                         return
                     n = None
                     bounds = None
@@ -467,8 +523,9 @@ class DumpReader:
                     index, negated = _resolve(names, self.columns, self.required, str(path), step)
                     first = s.line + 1
                     data = self._body(s, n, len(names), path)
-                except EOFError:
-                    self._drop(path, step, "the file ends inside this frame")
+                except EOFError as exc:
+                    why = exc.args[0] if exc.args and isinstance(exc.args[0], str) else "the file ends inside the frame header"
+                    self._drop(path, step, why)
                     return
                 box = self._box(bounds, triclinic, data, index, path, step)
                 yield Frame(step, box, _columns(data, index, negated), str(path), self.kind, first, data)
@@ -483,7 +540,16 @@ class DumpReader:
         while done < n:
             view = s.complete_lines()
             if len(view):
-                rows, used = _parse_into(view, ncols, flat[done * ncols:], n - done, str(path), s.line + 1)
+                try:
+                    rows, used = _parse_into(view, ncols, flat[done * ncols:], n - done, str(path), s.line + 1)
+                except DumpFormatError as exc:
+                    last = bytes(view).split(b"\n")[exc.row] if exc.row is not None else b""
+                    at_end = s.eof and exc.row is not None and bytes(view).count(b"\n") == exc.row + 1
+                    view.release()
+                    if at_end and len(last.split()) < ncols:   # the file stops inside its last row
+                        raise EOFError(f"the file ends inside row {done + exc.row + 1} of {n} "
+                                       f"({len(last.split())} of {ncols} columns)") from None
+                    raise
                 view.release()
                 s.advance(used, rows)
                 self.bytes_read += used
@@ -493,7 +559,7 @@ class DumpReader:
                 view.release()
                 per_row = 100.0 * ncols
             if done < n and not s.more(n - done, per_row):
-                raise EOFError(b"")
+                raise EOFError(f"the file ends after row {done} of {n}")
         return out
 
     @classmethod

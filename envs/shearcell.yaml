@@ -17,4 +17,5 @@ dependencies:
       - scipy==1.17.1
       - tqdm==4.70.1
       - matplotlib==3.11.2
+      - zstandard==0.25.0
       - -e ..

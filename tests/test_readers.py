@@ -110,10 +110,16 @@ def test_truncated_last_frame_is_dropped_with_a_warning(formats, tmp_path):
     with pytest.warns(TruncatedDumpWarning, match=r"cut.txt: dropped the truncated last frame \(timestep 400\)"):
         got = list(r)
     assert len(got) == 10 and len(r.dropped) == 1 and r.dropped[0].step == 400
+    # the reason is decided by the row and column counts of what is left
+    text_lines = cut.decode().split("\n")
+    head = max(i for i, x in enumerate(text_lines) if x.startswith("ITEM: ATOMS"))
+    rows_left = len(text_lines) - head - 1    # the last of them incomplete
+    reason = f"the file ends inside row {rows_left} of 120 ({len(text_lines[-1].split())} of 13 columns)"
+    assert r.dropped[0].reason == reason
     # through the analysis: counted in the results
     res = analyse(tmp_path / "cut.txt")
     assert res.summary["frames"] == {"read": 10, "dropped": 1, "dropped_detail": [
-        {"path": str(tmp_path / "cut.txt"), "step": 400, "reason": "the file ends inside this frame"}],
+        {"path": str(tmp_path / "cut.txt"), "step": 400, "reason": reason}],
         "unmatched": {"grains": 0, "contacts": 0}}
 
 

@@ -1,0 +1,110 @@
+"""Dump dialects other LAMMPS set-ups write: each variant of one real sheared run gives the plain
+file's summary (to 1e-9 relative)."""
+import bz2
+import gzip
+import lzma
+
+import numpy as np
+import pytest
+
+from shearcell.analysis.driver import analyse
+from shearcell.analysis.readers import DumpFormatError, DumpReader
+from shearcell.deck import render
+from shearcell.run import run_deck
+from shearcell.scene import Scene
+
+from conftest import scene_dict
+from dumpwriter import frame_text
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dialects")
+    s = Scene.from_dict(scene_dict(
+        N=150, strain={"compression": 8, "preparation": 0.1, "transient": 0.0, "sampling": 0.2},
+        output={"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
+        observables=["rheology", "decomposition", "accelerations"]))
+    run_deck(render(s), s, out)
+    text = []
+    for f in DumpReader(out / "grains.bin"):
+        b = f.box
+        text.append(frame_text(f.step, f.columns, (b.xlo, b.xlo + b.lx, b.ylo, b.ylo + b.ly, b.zlo, b.zlo + b.lz), b.xy))
+    (out / "g.txt").write_text("".join(text))
+    return out
+
+
+def summary(run, grains, contacts=None, **kw):
+    return analyse(grains, contacts or run / "contacts.txt", shear_rate=0.1, **kw).summary
+
+
+def same(a, b):
+    assert a["frames"]["read"] == b["frames"]["read"]
+    assert set(a["observables"]) == set(b["observables"])
+    for k, v in a["observables"].items():
+        assert b["observables"][k]["value"] == pytest.approx(v["value"], rel=1e-9, abs=1e-12), k
+
+
+def zstd(data: bytes) -> bytes:
+    import zstandard
+    return zstandard.ZstdCompressor().compress(data)
+
+
+@pytest.mark.parametrize("kind, compress", [("gz", gzip.compress), ("bz2", bz2.compress), ("xz", lzma.compress),
+                                            ("zst", zstd)])
+def test_compressed_dumps_stream_by_suffix_or_magic(run, tmp_path, kind, compress):
+    plain = summary(run, run / "g.txt")
+    for name in (f"g.txt.{kind}", f"g_{kind}_renamed.txt"):      # the suffix, or only the magic bytes
+        (tmp_path / name).write_bytes(compress((run / "g.txt").read_bytes()))
+        (tmp_path / f"c.{name}").write_bytes(compress((run / "contacts.txt").read_bytes()))
+        same(plain, summary(run, tmp_path / name, tmp_path / f"c.{name}"))
+
+
+@pytest.mark.parametrize("kind, compress", [("bz2", bz2.compress), ("xz", lzma.compress), ("zst", zstd)])
+def test_truncated_compressed_dump_drops_its_last_frame(run, tmp_path, kind, compress):
+    data = compress((run / "g.txt").read_bytes())
+    (tmp_path / f"g.txt.{kind}").write_bytes(data[: len(data) * 9 // 10])
+    r = DumpReader(tmp_path / f"g.txt.{kind}")
+    with pytest.warns(UserWarning, match=rf"g.txt.{kind}: (dropped the truncated last frame|truncated: the "
+                                         rf"{'bzip2' if kind == 'bz2' else kind} stream ends early)"):
+        got = list(r)
+    n = len(list(DumpReader(run / "g.txt")))
+    # bzip2 decodes whole 900 kB blocks: a cut block yields nothing, and the loss is still reported
+    assert len(got) < n and len(r.dropped) == 1 and (len(got) > 0 or kind == "bz2")
+
+
+def test_corrupted_compressed_dump_names_the_file(run, tmp_path):
+    data = bytearray(bz2.compress((run / "g.txt").read_bytes()))
+    data[len(data) // 2: len(data) // 2 + 64] = b"\0" * 64
+    (tmp_path / "g.txt.bz2").write_bytes(bytes(data))
+    with pytest.raises(DumpFormatError, match=r"g.txt.bz2: after line \d+: corrupted bzip2 data"):
+        list(DumpReader(tmp_path / "g.txt.bz2"))
+
+
+def test_last_row_without_final_newline_ends_a_complete_frame(run, tmp_path):
+    text = (run / "g.txt").read_bytes()
+    (tmp_path / "g.txt").write_bytes(text.rstrip(b"\n"))
+    r = DumpReader(tmp_path / "g.txt")
+    with __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("error")
+        got = list(r)
+    assert len(got) == len(list(DumpReader(run / "g.txt"))) and not r.dropped
+    same(summary(run, run / "g.txt"), summary(run, tmp_path / "g.txt"))
+    # a last row with fewer columns is a truncated frame, and the reason says so
+    (tmp_path / "cut.txt").write_bytes(text.rstrip(b"\n").rsplit(b" ", 3)[0])
+    r = DumpReader(tmp_path / "cut.txt")
+    with pytest.warns(UserWarning, match=r"dropped the truncated last frame \(timestep \d+\): the file ends inside "
+                                         r"row 150 of 150 \(\d+ of \d+ columns\)"):
+        assert len(list(r)) == len(got) - 1
+    # a frame with rows missing: the rows are counted
+    lines = text.decode().splitlines(keepends=True)
+    (tmp_path / "rows.txt").write_text("".join(lines[:-10]))
+    r = DumpReader(tmp_path / "rows.txt")
+    with pytest.warns(UserWarning, match=r"the file ends after row 140 of 150"):
+        list(r)
+    # a file that stops inside a frame header
+    head = max(i for i, x in enumerate(lines) if x.startswith("ITEM: TIMESTEP"))
+    (tmp_path / "head.txt").write_text("".join(lines[:head + 3]).rstrip("\n"))
+    r = DumpReader(tmp_path / "head.txt")
+    with pytest.warns(UserWarning, match=r"the file ends inside the frame header"):
+        list(r)
+    assert np.array_equal(got[0]["x"], list(DumpReader(run / "g.txt"))[0]["x"])
