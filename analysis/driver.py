@@ -126,6 +126,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if by_strain and strain_of_step is None and gr is None and cr is None:
         raise AnalysisError("a strain window needs the box tilt of the frames")
 
+    forms: set = set()       # the forms positions were read in
+    wrapped = [0]            # grains brought back into the box, over all frames
+
     def read(evict: bool):
         pairs = FramePairs(gr, cr, evict=evict)
         rows: list[dict] = []
@@ -134,6 +137,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         corr = ForceCorrelation(**dict(correlation)) if correlation is not None else None
         hist = ForceHistogram() if force_distribution else None
         hist_in: list = []                # per row, when a strain window decides later
+        forms.clear()
+        wrapped[0] = 0
         checked = False
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -147,7 +152,10 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                     raise AnalysisError(
                         f"{gf.path} is {gf.box.dimension}D but {cf.path} is {cf.box.dimension}D "
                         f"(timestep {step}); give --dimension")
-                g = grains_from_frame(gf, density) if gf is not None else None
+                g = grains_from_frame(gf, density, shear_rate) if gf is not None else None
+                if gf is not None:
+                    forms.add(gf.coordinates)
+                    wrapped[0] += g.wrapped
                 box = g.box if g is not None else cf.box
                 it = interactions_from_frame(cf, box) if cf is not None else None
                 if it is not None and not checked and (it.n >= CONVENTION_MIN_PAIRS or g is not None and it.n):
@@ -263,6 +271,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "assumed": assumed,
         "frames": {"read": len(rows), "dropped": len(dropped),
                    "dropped_detail": [vars(x) for x in dropped], "unmatched": pairs.unmatched},
+        "coordinates": {"forms": sorted(f for f in forms if f), "grains_wrapped_into_the_box": wrapped[0]},
         "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1]),
                    "selection": dict(window)},
         "observables": obs,
@@ -295,6 +304,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
          "shear_rate": {"value": shear_rate, "source": rate_source or "velocity profile of each frame"},
          "density": {"value": rho, "source": "--density" if density is not None else "masses and radii"},
          "window": {**summary["window"], "strain": strain_note or "given by the run"},
+         "coordinates": summary["coordinates"],
          "frames": ("frames with a non-finite value, a repeated id or timestep, or an impossible box "
                     + ("are dropped and counted (--skip-bad-frames)" if skip_bad_frames else "are refused")
                     + "; frames without a partner "

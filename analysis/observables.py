@@ -35,6 +35,7 @@ class Grains:
     v: np.ndarray | None          # (N, D)
     f: np.ndarray | None          # (N, D) total force
     row_of_id: np.ndarray         # id -> row (-1 if absent)
+    wrapped: int = 0              # grains brought back into the box (see grains_from_frame)
 
     @property
     def D(self) -> int:
@@ -45,8 +46,16 @@ class Grains:
         return len(self.ids)
 
 
-def grains_from_frame(frame: Frame, density: float | None = None) -> Grains:
-    """Gather a grain frame's arrays; mass from ``mass`` or from ``density`` and ``radius``."""
+def grains_from_frame(frame: Frame, density: float | None = None, gamma_dot: float | None = None) -> Grains:
+    """Gather a grain frame's arrays; mass from ``mass`` or from ``density`` and ``radius``.
+
+    Positions outside the box (LAMMPS holds grains there between neighbour-list builds; other
+    tools write unwrapped positions) are wrapped into it by whole edge vectors before any
+    observable sees them, with the Lees-Edwards velocity remap that LAMMPS applies (``fix deform
+    remap v``): a grain moved down by n_y box heights has v_x lowered by n_y gamma_dot L_y, with
+    gamma_dot the given shear rate, else the slope of this frame's velocity profile fitted on the
+    grains inside the box. ``Grains.wrapped`` counts the grains moved.
+    """
     D = frame.box.dimension
     ids = frame["id"].astype(np.int64)
     x = np.column_stack([frame[a] for a in AXES[:D]])
@@ -58,7 +67,29 @@ def grains_from_frame(frame: Frame, density: float | None = None) -> Grains:
     f = np.column_stack([frame[f"f{a}"] for a in AXES[:D]]) if all(f"f{a}" in frame for a in AXES[:D]) else None
     row = np.full(int(ids.max()) + 1 if len(ids) else 1, -1, dtype=np.int64)
     row[ids] = np.arange(len(ids))
-    return Grains(ids, frame.box, x, radius, mass, v, f, row)
+    g = Grains(ids, frame.box, x, radius, mass, v, f, row)
+    g.wrapped = _wrap_into_box(g, gamma_dot)
+    return g
+
+
+def _wrap_into_box(g: "Grains", gamma_dot: float | None) -> int:
+    b, D = g.box, g.box.dimension
+    h = b.h[:D, :D]
+    lo = np.array([b.xlo, b.ylo, b.zlo])[:D]
+    s = np.linalg.solve(h, (g.x - lo).T).T
+    n = np.floor(s)
+    out = np.any(n != 0, axis=1)
+    if not out.any():
+        return 0
+    g.x = g.x - n @ h.T
+    if g.v is not None and np.any(n[:, 1]):
+        if gamma_dot is None:   # the profile of the grains that were inside
+            y = g.x[~out, 1] - b.ylo
+            A = np.column_stack([np.ones_like(y), y])
+            (_, gamma_dot), *_ = np.linalg.lstsq(A, g.v[~out, 0], rcond=None)
+        g.v = g.v.copy()
+        g.v[:, 0] -= n[:, 1] * gamma_dot * b.ly
+    return int(out.sum())
 
 
 def grain_volumes(radius: np.ndarray, D: int) -> np.ndarray:

@@ -56,6 +56,7 @@ class Frame:
     kind: str  # "atoms" or "entries"
     first_line: int | None = None  # file line of the first body row (text dumps)
     block: np.ndarray | None = field(default=None, repr=False)  # the parsed (rows, columns) block
+    coordinates: str | None = None  # the form positions were read in (see positions_of)
 
     def __len__(self) -> int:
         return len(next(iter(self.columns.values()))) if self.columns else 0
@@ -277,12 +278,67 @@ def _resolve(names: list[str], columns: dict[str, str], required: Iterable[str],
             index[canon] = file_index[own]
             if neg:
                 negated.add(canon)
-    missing = [c for c in required if c not in index]
+    missing = [c for c in required if c not in index
+               and not any(alt in index for alt in POSITION_ALTERNATIVES.get(c, ()))]
     if missing:
         raise DumpFormatError(
             f"{path}: step {step}: missing required column(s) {', '.join(missing)}; the file has "
             f"{' '.join(names)} (map other names with --columns, e.g. {missing[0]}=NAME)")
     return index, negated
+
+
+# LAMMPS's forms of a position (dump custom): wrapped, scaled, unwrapped, scaled and unwrapped
+POSITION_FORMS = {"wrapped": "xyz", "scaled": ("xs", "ys", "zs"), "unwrapped": ("xu", "yu", "zu"),
+                  "scaled unwrapped": ("xsu", "ysu", "zsu")}
+POSITION_ALTERNATIVES = {a: tuple(f[i] for f in list(POSITION_FORMS.values())[1:]) for i, a in enumerate("xyz")}
+IMAGE_FLAGS = ("ix", "iy", "iz")
+
+
+def positions_of(columns: dict[str, np.ndarray], box: Box) -> tuple[np.ndarray, str] | None:
+    """(N, 3) Cartesian positions as LAMMPS holds them, and the form read; None if none is there.
+
+    wrapped x y z: as they are. scaled xs ys zs (fractions of the box edge vectors, as LAMMPS
+    defines them for a triclinic box): r = lo + h s. unwrapped xu yu zu: with image flags
+    ix iy iz, r = r_u - h i (exactly LAMMPS's x); without them, wrapped into the box by whole
+    edge vectors (a grain that LAMMPS held just outside between neighbour-list builds comes back
+    inside, see :func:`observables.grains_from_frame`). Scaled unwrapped: both. In 2D, z is 0.
+    """
+    for form, names in POSITION_FORMS.items():
+        if names[0] in columns and names[1] in columns:
+            break
+    else:
+        return None
+    n = len(columns[names[0]])
+    r = np.zeros((n, 3))
+    for a, name in enumerate(names):
+        if name in columns:
+            r[:, a] = columns[name]
+    if form == "wrapped":
+        return r, form
+    h, lo = box.h, np.array([box.xlo, box.ylo, box.zlo])
+    if box.dimension == 2:
+        h = h.copy()
+        h[2] = h[:, 2] = 0.0
+        h[2, 2] = 1.0
+        lo[2] = 0.0
+        if "s" in form.split()[0]:
+            r[:, 2] = 0.0
+    if form.startswith("scaled"):
+        r = lo + r @ h.T
+    if form.endswith("unwrapped"):
+        flags = [f for f in IMAGE_FLAGS[: box.dimension] if f in columns]
+        if len(flags) == box.dimension:
+            img = np.column_stack([columns[f] for f in flags] + [np.zeros(n)] * (3 - box.dimension))
+            r = r - img @ h.T
+            form += " with image flags"
+        else:
+            s = np.linalg.solve(h, (r - lo).T).T
+            s[:, : box.dimension] -= np.floor(s[:, : box.dimension])
+            r = lo + s @ h.T
+            form += " (wrapped into the box)"
+    if box.dimension == 2:
+        r[:, 2] = 0.0
+    return r, form
 
 
 def _columns(data: np.ndarray, index: dict[str, int], negated: set[str]) -> dict[str, np.ndarray]:
@@ -427,6 +483,14 @@ class DumpReader:
             else:
                 frames = self._text_frames(path)
             for f in frames:
+                if f.kind == "atoms" and "x" in f.columns and "y" in f.columns:
+                    f.coordinates = "wrapped"
+                elif f.kind == "atoms":
+                    got = positions_of(f.columns, f.box)
+                    if got is not None:
+                        r, f.coordinates = got
+                        for a in range(f.box.dimension if f.coordinates != "wrapped" else 0):
+                            f.columns["xyz"[a]] = r[:, a]
                 why = frame_defect(f, self.finite)
                 if why is not None:
                     msg = f"{f.path}: timestep {f.step}: {why}"
@@ -446,16 +510,27 @@ class DumpReader:
                 seen[f.step] = f.path
                 yield f
 
-    def _dimension_of(self, data: np.ndarray, index: dict, path, step) -> int:
+    def _dimension_of(self, data: np.ndarray, index: dict, path, step, bounds=None, triclinic=False) -> int:
         """The set's dimension (see the class docstring); checks the 3D columns are present."""
         if self.dimension is None:
-            key = "z" if self.kind == "atoms" else "dz"
             D = 3
-            if key not in index or (len(data) and not np.any(data[:, index[key]])):
+            if self.kind == "atoms":
+                key = next((f[2] for f in POSITION_FORMS.values() if f[0] in index and f[2] in index), None)
+                if key is None:
+                    D = 2
+                elif len(data):
+                    z = data[:, index[key]]
+                    if "s" in key:   # scaled: Cartesian z = zlo + zs lz
+                        b = Box.from_lammps_bounds(bounds, triclinic, 3)
+                        z = b.zlo + z * b.lz
+                    if not np.any(z):
+                        D = 2
+            elif "dz" not in index or (len(data) and not np.any(data[:, index["dz"]])):
                 D = 2
             self.dimension = D
         if self.dimension == 3:
-            missing = [c for c in self.required3d if c not in index]
+            missing = [c for c in self.required3d if c not in index
+                       and not any(alt in index for alt in POSITION_ALTERNATIVES.get(c, ()))]
             if missing:
                 raise DumpFormatError(
                     f"{path}: step {step}: a 3D {'grain' if self.kind == 'atoms' else 'contact'} dump needs "
@@ -581,7 +656,8 @@ class DumpReader:
         return line
 
     def _box(self, bounds, triclinic, data, index, path, step) -> Box:
-        return Box.from_lammps_bounds(bounds, triclinic, self._dimension_of(data, index, path, step))
+        return Box.from_lammps_bounds(bounds, triclinic,
+                                      self._dimension_of(data, index, path, step, bounds, triclinic))
 
     # --- binary ---------------------------------------------------------------------------------
     def _binary_frames(self, path: Path) -> Iterator[Frame]:

@@ -108,3 +108,77 @@ def test_last_row_without_final_newline_ends_a_complete_frame(run, tmp_path):
     with pytest.warns(UserWarning, match=r"the file ends inside the frame header"):
         list(r)
     assert np.array_equal(got[0]["x"], list(DumpReader(run / "g.txt"))[0]["x"])
+
+
+def _variant(run, path, change):
+    """The run's grain dump as text, each frame's columns changed by change(columns, box)."""
+    text = []
+    for f in DumpReader(run / "grains.bin"):
+        b = f.box
+        cols = change({k: v.copy() for k, v in f.columns.items()}, b)
+        text.append(frame_text(f.step, cols, (b.xlo, b.xlo + b.lx, b.ylo, b.ylo + b.ly, b.zlo, b.zlo + b.lz), b.xy))
+    path.write_text("".join(text))
+
+
+def _images(n, seed):
+    rng = np.random.default_rng(seed)
+    return rng.integers(-3, 4, n).astype(float), rng.integers(-2, 3, n).astype(float)
+
+
+def _rename(cols, new):
+    out = {}
+    for k, v in cols.items():
+        out[new.get(k, k)] = v
+    return out
+
+
+def scaled(cols, b):
+    ys = (cols["y"] - b.ylo) / b.ly
+    xs = (cols["x"] - b.xlo - ys * b.xy) / b.lx
+    zs = (cols["z"] - b.zlo) / b.lz
+    cols["x"], cols["y"], cols["z"] = xs, ys, zs
+    return _rename(cols, {"x": "xs", "y": "ys", "z": "zs"})
+
+
+def unwrapped(flags):
+    def change(cols, b):
+        ix, iy = _images(len(cols["x"]), 5)
+        cols["x"] = cols["x"] + ix * b.lx + iy * b.xy
+        cols["y"] = cols["y"] + iy * b.ly
+        cols = _rename(cols, {"x": "xu", "y": "yu", "z": "zu"})
+        if flags:
+            cols["ix"], cols["iy"], cols["iz"] = ix, iy, np.zeros_like(ix)
+        return cols
+    return change
+
+
+def outside(cols, b):
+    """Grains moved by whole box vectors, with the Lees-Edwards velocity shift of the images."""
+    ix, iy = _images(len(cols["x"]), 9)
+    cols["x"] = cols["x"] + ix * b.lx + iy * b.xy
+    cols["y"] = cols["y"] + iy * b.ly
+    cols["vx"] = cols["vx"] + iy * 0.1 * b.ly
+    return cols
+
+
+@pytest.mark.parametrize("name, change, form", [
+    ("scaled", scaled, "scaled"),
+    ("unwrapped_flags", unwrapped(True), "unwrapped with image flags"),
+    ("unwrapped", unwrapped(False), "unwrapped (wrapped into the box)"),
+    ("outside", outside, "wrapped"),
+])
+def test_coordinate_forms_give_the_plain_summary(run, tmp_path, name, change, form):
+    plain = summary(run, run / "g.txt")
+    _variant(run, tmp_path / f"{name}.txt", change)
+    s = summary(run, tmp_path / f"{name}.txt")
+    same(plain, s)
+    assert s["dimension"] == 2 and s["coordinates"]["forms"] == [form]
+    assert plain["coordinates"] == {"forms": ["wrapped"], "grains_wrapped_into_the_box": 0}
+    if name == "outside":
+        assert s["coordinates"]["grains_wrapped_into_the_box"] > 0.5 * plain["frames"]["read"] * 150
+    # and the grains' positions themselves: those of the run, to rounding
+    for a, b in zip(DumpReader(run / "grains.bin"), DumpReader(tmp_path / f"{name}.txt")):
+        from shearcell.analysis.observables import grains_from_frame
+        ga, gb = grains_from_frame(a, gamma_dot=0.1), grains_from_frame(b, gamma_dot=0.1)
+        np.testing.assert_allclose(gb.x, ga.x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(gb.v, ga.v, rtol=0, atol=1e-12)
