@@ -184,6 +184,7 @@ class _LineStream:
         self.eof = False
         self.newline_added = False
         self.stream_cut = False
+        self.select: list[int] | None = None   # columns to convert, once a string column was met
 
     def close(self):
         self.fh.close()
@@ -339,6 +340,14 @@ def positions_of(columns: dict[str, np.ndarray], box: Box) -> tuple[np.ndarray, 
     if box.dimension == 2:
         r[:, 2] = 0.0
     return r, form
+
+
+def _is_number(token: bytes) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
 
 
 def _columns(data: np.ndarray, index: dict[str, int], negated: set[str]) -> dict[str, np.ndarray]:
@@ -597,7 +606,7 @@ class DumpReader:
                                               f"{item_count} or BOX BOUNDS")
                     index, negated = _resolve(names, self.columns, self.required, str(path), step)
                     first = s.line + 1
-                    data = self._body(s, n, len(names), path)
+                    data = self._body(s, n, names, path, self._needed(index))
                 except EOFError as exc:
                     why = exc.args[0] if exc.args and isinstance(exc.args[0], str) else "the file ends inside the frame header"
                     self._drop(path, step, why)
@@ -607,24 +616,55 @@ class DumpReader:
         finally:
             s.close()
 
-    def _body(self, s: _LineStream, n: int, ncols: int, path) -> np.ndarray:
-        """Parse the n body lines of a frame, reading more of the file as the parser needs."""
+    def _needed(self, index: dict) -> set[int] | None:
+        """File columns the analysis reads (None: all; every column must then be a number)."""
+        if self.finite is None:
+            return None
+        names = set(self.required) | set(self.required3d) | set(self.finite) | set(IMAGE_FLAGS)
+        names |= {alt for c in "xyz" for alt in POSITION_ALTERNATIVES[c]}
+        return {index[c] for c in names if c in index}
+
+    def _body(self, s: _LineStream, n: int, names: list[str], path, need: set[int] | None = None) -> np.ndarray:
+        """Parse the n body lines of a frame, reading more of the file as the parser needs.
+
+        A non-numeric value in a column outside ``need`` (a string column no observable reads,
+        such as ``element``) switches this file to a slower reader that converts only the needed
+        columns (the others are NaN); in a needed column it is an error naming file, line, column.
+        """
+        ncols = len(names)
         out = np.empty((n, ncols), dtype=float)
         flat = out.reshape(-1)
         done = 0
+        if getattr(s, "select", None) is not None:
+            return self._body_select(s, out, done, names, path)
         while done < n:
             view = s.complete_lines()
             if len(view):
                 try:
                     rows, used = _parse_into(view, ncols, flat[done * ncols:], n - done, str(path), s.line + 1)
                 except DumpFormatError as exc:
-                    last = bytes(view).split(b"\n")[exc.row] if exc.row is not None else b""
-                    at_end = s.eof and exc.row is not None and bytes(view).count(b"\n") == exc.row + 1
+                    if exc.row is None:
+                        view.release()
+                        raise
+                    text = bytes(view)
                     view.release()
-                    if at_end and len(last.split()) < ncols:   # the file stops inside its last row
+                    lines = text.split(b"\n")
+                    last = lines[exc.row].split()
+                    if s.eof and text.count(b"\n") == exc.row + 1 and len(last) < ncols:
+                        # the file stops inside its last row
                         raise EOFError(f"the file ends inside row {done + exc.row + 1} of {n} "
-                                       f"({len(last.split())} of {ncols} columns)") from None
-                    raise
+                                       f"({len(last)} of {ncols} columns)") from None
+                    col = next((i for i, t in enumerate(last) if not _is_number(t)), None)
+                    if col is None or len(last) != ncols:
+                        raise
+                    if need is None or col in need:
+                        raise DumpFormatError(f"{path}: line {s.line + 1 + exc.row}: column {names[col]}: "
+                                              f"{last[col][:40].decode(errors='replace')!r} is not a number") from None
+                    offset = sum(len(x) + 1 for x in lines[:exc.row])
+                    s.advance(offset, exc.row)
+                    self.bytes_read += offset
+                    s.select = sorted(need)
+                    return self._body_select(s, out, done + exc.row, names, path)
                 view.release()
                 s.advance(used, rows)
                 self.bytes_read += used
@@ -635,6 +675,31 @@ class DumpReader:
                 per_row = 100.0 * ncols
             if done < n and not s.more(n - done, per_row):
                 raise EOFError(f"the file ends after row {done} of {n}")
+        return out
+
+    def _body_select(self, s: _LineStream, out: np.ndarray, done: int, names: list[str], path) -> np.ndarray:
+        """The rest of a frame, line by line, converting only the columns in ``s.select``."""
+        n, ncols = out.shape
+        keep = s.select
+        skip = [i for i in range(ncols) if i not in set(keep)]
+        out[done:, skip] = np.nan
+        while done < n:
+            line = s.readline()
+            if line is None:
+                raise EOFError(f"the file ends after row {done} of {n}")
+            self.bytes_read += len(line) + 1
+            tokens = line.split()
+            if len(tokens) != ncols:
+                if s.eof and s.pos >= s.end and len(tokens) < ncols:
+                    raise EOFError(f"the file ends inside row {done + 1} of {n} ({len(tokens)} of {ncols} columns)")
+                raise DumpFormatError(f"{path}: line {s.line}: {len(tokens)} values (expected {ncols} a line)")
+            for i in keep:
+                try:
+                    out[done, i] = float(tokens[i])
+                except ValueError:
+                    raise DumpFormatError(f"{path}: line {s.line}: column {names[i]}: "
+                                          f"{tokens[i][:40].decode(errors='replace')!r} is not a number") from None
+            done += 1
         return out
 
     @classmethod

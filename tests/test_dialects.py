@@ -182,3 +182,29 @@ def test_coordinate_forms_give_the_plain_summary(run, tmp_path, name, change, fo
         ga, gb = grains_from_frame(a, gamma_dot=0.1), grains_from_frame(b, gamma_dot=0.1)
         np.testing.assert_allclose(gb.x, ga.x, rtol=0, atol=1e-12)
         np.testing.assert_allclose(gb.v, ga.v, rtol=0, atol=1e-12)
+
+
+def test_string_column_no_observable_needs_is_skipped(run, tmp_path):
+    ls = (run / "g.txt").read_text().splitlines(keepends=True)
+    out = []
+    for x in ls:
+        if x.startswith("ITEM: ATOMS"):
+            out.append(x.replace("ITEM: ATOMS id type", "ITEM: ATOMS id element type"))
+        elif len(x.split()) > 6 and not x.startswith("ITEM"):
+            t = x.split()
+            out.append(" ".join([t[0], "Si" if int(t[0]) % 2 else "O"] + t[1:]) + "\n")
+        else:
+            out.append(x)
+    (tmp_path / "g.txt").write_text("".join(out))
+    same(summary(run, run / "g.txt"), summary(run, tmp_path / "g.txt"))
+    # read for every column (no analysis to say which are needed): the column is named
+    with pytest.raises(DumpFormatError, match=r"g.txt: line 10: column element: '(Si|O)' is not a number"):
+        list(DumpReader(tmp_path / "g.txt"))
+    # a non-numeric value in a column the analysis needs: file, line and column named
+    k = next(i for i, x in enumerate(out) if x.startswith("ITEM: ATOMS")) + 30
+    t = out[k].split()
+    t[8] = "fast"                       # vx
+    out[k] = " ".join(t) + "\n"
+    (tmp_path / "g2.txt").write_text("".join(out))
+    with pytest.raises(DumpFormatError, match=rf"g2.txt: line {k + 1}: column vx: 'fast' is not a number"):
+        summary(run, tmp_path / "g2.txt")
