@@ -36,6 +36,10 @@ CONTACT_3D = ("dz", "fnz", "ftz")
 CONTACT_USED = CONTACT_REQUIRED + CONTACT_3D
 
 
+class GeometryWarning(UserWarning):
+    """Contact geometry rebuilt from grain positions."""
+
+
 @dataclass
 class AnalysisResult:
     summary: dict
@@ -114,8 +118,10 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     common = dict(columns=columns, dimension=dimension, skip_bad_frames=skip_bad_frames)
     gr = DumpReader(grains, "atoms", GRAIN_REQUIRED, required3d=("z",), finite=GRAIN_USED,
                     **common) if grains is not None else None
-    cr = DumpReader(contacts, "entries", CONTACT_REQUIRED, required3d=CONTACT_3D, finite=CONTACT_USED,
-                    **common) if contacts is not None else None
+    # with grain dumps, the contact geometry may be rebuilt from the positions (no dx dy dz)
+    c_required = CONTACT_REQUIRED if grains is None else tuple(c for c in CONTACT_REQUIRED if c[0] != "d")
+    cr = DumpReader(contacts, "entries", c_required, required3d=CONTACT_3D if grains is None else ("fnz", "ftz"),
+                    finite=CONTACT_USED, **common) if contacts is not None else None
 
     def in_step_window(step: int) -> bool:
         return (window.get("from_step", -math.inf) <= step <= window.get("to_step", math.inf)
@@ -157,7 +163,12 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                     forms.add(gf.coordinates)
                     wrapped[0] += g.wrapped
                 box = g.box if g is not None else cf.box
-                it = interactions_from_frame(cf, box) if cf is not None else None
+                it = interactions_from_frame(cf, box, g) if cf is not None else None
+                if cf is not None and "dx" not in cf and "geometry" not in assumed:
+                    assumed["geometry"] = ("contact branch vectors rebuilt from the grain positions by minimum "
+                                           "image (no dx dy dz columns): exact only to the dumped precision, and for pairs across "
+                                           "the y boundary to one timestep of box deformation")
+                    warnings.warn(f"{cf.path}: no dx dy columns: {assumed['geometry']}", GeometryWarning)
                 if it is not None and not checked and (it.n >= CONVENTION_MIN_PAIRS or g is not None and it.n):
                     why = convention_defect(it, g, names)
                     if why:
@@ -203,7 +214,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     except PairingRestart:   # frames in another order than assumed: read again, keeping them all
         pairs, rows, boxes, assumed, corr, hist, hist_in, caught = read(evict=False)
     for w in caught:   # the reader's warnings reach the user; numeric noise does not
-        if issubclass(w.category, (TruncatedDumpWarning, BadFrameWarning)):
+        if issubclass(w.category, (TruncatedDumpWarning, BadFrameWarning, GeometryWarning)):
             print(f"shearcell: warning: {w.message}", file=sys.stderr)
     dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
     _check_unmatched(pairs, gr, cr, in_step_window, allow_unmatched, name)

@@ -112,10 +112,21 @@ class Interactions:
         return len(self.i_id)
 
 
-def interactions_from_frame(frame: Frame, box: Box | None = None) -> Interactions:
+def interactions_from_frame(frame: Frame, box: Box | None = None, grains: "Grains | None" = None) -> Interactions:
+    """Touching pairs of a contact frame. Without dx dy (dz) columns the branch geometry is
+    rebuilt from the grain frame: dx = minimum image of x_id1 - x_id2 in the sheared box (exact
+    only to the precision the positions were dumped with)."""
     box = box or frame.box
     D = box.dimension
-    dx = np.column_stack([frame[f"d{a}"] for a in AXES[:D]])
+    if "dx" in frame:
+        dx = np.column_stack([frame[f"d{a}"] for a in AXES[:D]])
+    elif grains is not None:
+        i = _rows(grains, frame["id1"].astype(np.int64), "id1")
+        j = _rows(grains, frame["id2"].astype(np.int64), "id2")
+        dx = box.minimum_image(grains.x[i] - grains.x[j])
+    else:
+        raise AnalysisError("contact rows without dx dy columns need the grain dump of the same timesteps "
+                            "(to rebuild the branch vectors), or map the columns with --columns")
     fn = np.column_stack([frame[f"fn{a}"] for a in AXES[:D]])
     ft = np.column_stack([frame[f"ft{a}"] for a in AXES[:D]])
     return Interactions(frame["id1"].astype(np.int64), frame["id2"].astype(np.int64), dx, fn + ft, fn, box)

@@ -534,8 +534,10 @@ class DumpReader:
                         z = b.zlo + z * b.lz
                     if not np.any(z):
                         D = 2
-            elif "dz" not in index or (len(data) and not np.any(data[:, index["dz"]])):
-                D = 2
+            else:   # dz, or (geometry to be rebuilt) the z force
+                key = "dz" if "dx" in index else "fnz"
+                if key not in index or (len(data) and not np.any(data[:, index[key]])):
+                    D = 2
             self.dimension = D
         if self.dimension == 3:
             missing = [c for c in self.required3d if c not in index

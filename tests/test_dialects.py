@@ -208,3 +208,26 @@ def test_string_column_no_observable_needs_is_skipped(run, tmp_path):
     (tmp_path / "g2.txt").write_text("".join(out))
     with pytest.raises(DumpFormatError, match=rf"g2.txt: line {k + 1}: column vx: 'fast' is not a number"):
         summary(run, tmp_path / "g2.txt")
+
+
+def test_contacts_without_branch_geometry_are_rebuilt_from_positions(run, tmp_path, capsys):
+    text = []
+    for f in DumpReader(run / "contacts.txt", "entries"):
+        b = f.box
+        cols = {k: v for k, v in f.columns.items() if k not in ("dx", "dy")}
+        text.append(frame_text(f.step, cols, (b.xlo, b.xlo + b.lx, b.ylo, b.ylo + b.ly, b.zlo, b.zlo + b.lz),
+                               b.xy, "entries"))
+    (tmp_path / "c.txt").write_text("".join(text))
+    s = summary(run, run / "g.txt", tmp_path / "c.txt")
+    plain = summary(run, run / "g.txt")
+    # LAMMPS's dx comes from ghost images built before the step's last box deformation, so across
+    # the y boundary it differs from the dumped box's minimum image by gamma_dot L_y dt
+    assert set(s["observables"]) == set(plain["observables"])
+    for k in ("mu", "P", "P_yy", "tau", "Z", "C", "beta", "f", "A", "dl_x", "alpha_l", "dF_y"):
+        v = plain["observables"][k]["value"]
+        assert s["observables"][k]["value"] == pytest.approx(v, rel=1e-4), k
+    assert s["observables"]["phi"]["value"] == plain["observables"]["phi"]["value"]
+    assert "rebuilt from the grain positions" in s["assumed"]["geometry"]
+    assert "no dx dy columns: contact branch vectors rebuilt" in capsys.readouterr().err
+    with pytest.raises(DumpFormatError, match=r"c.txt: step \d+: missing required column\(s\) dx, dy"):
+        analyse(contacts=tmp_path / "c.txt")
