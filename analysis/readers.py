@@ -295,20 +295,23 @@ POSITION_ALTERNATIVES = {a: tuple(f[i] for f in list(POSITION_FORMS.values())[1:
 IMAGE_FLAGS = ("ix", "iy", "iz")
 
 
-def positions_of(columns: dict[str, np.ndarray], box: Box) -> tuple[np.ndarray, str] | None:
+def positions_of(columns: dict[str, np.ndarray], box: Box, form: str | None = None) -> tuple[np.ndarray, str] | None:
     """(N, 3) Cartesian positions as LAMMPS holds them, and the form read; None if none is there.
 
     wrapped x y z: as they are. scaled xs ys zs (fractions of the box edge vectors, as LAMMPS
     defines them for a triclinic box): r = lo + h s. unwrapped xu yu zu: with image flags
     ix iy iz, r = r_u - h i (exactly LAMMPS's x); without them, wrapped into the box by whole
-    edge vectors (a grain that LAMMPS held just outside between neighbour-list builds comes back
-    inside, see :func:`observables.grains_from_frame`). Scaled unwrapped: both. In 2D, z is 0.
+    edge vectors, velocities unchanged (LAMMPS remapped them when it wrapped the grain). Scaled
+    unwrapped: both. In 2D, z is 0. ``form`` forces one form (when --columns maps x to xu, say).
     """
-    for form, names in POSITION_FORMS.items():
-        if names[0] in columns and names[1] in columns:
-            break
+    if form is not None:
+        names = POSITION_FORMS[form]
     else:
-        return None
+        for form, names in POSITION_FORMS.items():
+            if names[0] in columns and names[1] in columns:
+                break
+        else:
+            return None
     n = len(columns[names[0]])
     r = np.zeros((n, 3))
     for a, name in enumerate(names):
@@ -492,10 +495,13 @@ class DumpReader:
             else:
                 frames = self._text_frames(path)
             for f in frames:
-                if f.kind == "atoms" and "x" in f.columns and "y" in f.columns:
+                # the form is that of the file column that gives x (--columns x=xu reads unwrapped)
+                src = self.columns.get("x", "x").lstrip("-")
+                form = next((k for k, v in POSITION_FORMS.items() if v[0] == src and k != "wrapped"), None)
+                if f.kind == "atoms" and "x" in f.columns and "y" in f.columns and form is None:
                     f.coordinates = "wrapped"
                 elif f.kind == "atoms":
-                    got = positions_of(f.columns, f.box)
+                    got = positions_of(f.columns, f.box, form)
                     if got is not None:
                         r, f.coordinates = got
                         for a in range(f.box.dimension if f.coordinates != "wrapped" else 0):

@@ -231,3 +231,10 @@ def test_contacts_without_branch_geometry_are_rebuilt_from_positions(run, tmp_pa
     assert "no dx dy columns: contact branch vectors rebuilt" in capsys.readouterr().err
     with pytest.raises(DumpFormatError, match=r"c.txt: step \d+: missing required column\(s\) dx, dy"):
         analyse(contacts=tmp_path / "c.txt")
+
+
+def test_unwrapped_columns_mapped_as_x_are_read_as_unwrapped(run, tmp_path):
+    _variant(run, tmp_path / "u.txt", unwrapped(False))
+    s = summary(run, tmp_path / "u.txt", columns={"x": "xu", "y": "yu", "z": "zu"})
+    same(summary(run, run / "g.txt"), s)
+    assert s["coordinates"]["forms"] == ["unwrapped (wrapped into the box)"]
