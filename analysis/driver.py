@@ -129,8 +129,6 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
 
     names = {k: (columns or {}).get(k, k) for k in CONTACT_USED}
     by_strain = "from_strain" in window or "to_strain" in window
-    if by_strain and strain_of_step is None and gr is None and cr is None:
-        raise AnalysisError("a strain window needs the box tilt of the frames")
 
     forms: set = set()       # the forms positions were read in
     wrapped = [0]            # grains brought back into the box, over all frames

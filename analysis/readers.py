@@ -480,13 +480,11 @@ class DumpReader:
         self.skip_bad_frames = skip_bad_frames
         self.dropped: list[Dropped] = []
         self.bytes_read = 0
-        self.in_order = True   # timesteps increasing through the files, as listed
 
     def __iter__(self) -> Iterator[Frame]:
-        self.dropped, self.bytes_read, self.in_order = [], 0, True
+        self.dropped, self.bytes_read = [], 0
         self.dimension = self.given_dimension
         seen: dict[int, str] = {}
-        last = None
         for path in self.paths:
             if str(path).endswith(".bin"):
                 if self.kind != "atoms":
@@ -519,9 +517,6 @@ class DumpReader:
                     warnings.warn(f"dropped: {msg}", BadFrameWarning, stacklevel=2)
                     self.dropped.append(Dropped(f.path, f.step, why))
                     continue
-                if last is not None and f.step < last:
-                    self.in_order = False
-                last = f.step
                 seen[f.step] = f.path
                 yield f
 

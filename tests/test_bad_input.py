@@ -383,3 +383,23 @@ def test_contact_of_an_unknown_grain_names_files_and_step(run, tmp_path):
     with pytest.raises(AnalysisError, match=rf"g.txt and .*c.txt: timestep {step_of(ls, 2)}: contact id1 = 9999 is "
                                             r"not a grain of the grain frame of the same timestep"):
         analyse(run / "g.txt", tmp_path / "c.txt")
+
+
+def test_contacts_every_other_grain_frame(run, tmp_path):
+    """Frames released as unmatched while both sets rise; the pairs are those of the common steps."""
+    ls = lines(run / "c.txt")
+    heads = [i for i, x in enumerate(ls) if x.startswith("ITEM: TIMESTEP")] + [len(ls)]
+    frames = [ls[a:b] for a, b in zip(heads[:-1], heads[1:])]
+    (tmp_path / "c.txt").write_text("".join(sum(frames[::2], [])))
+    g = lines(run / "g.txt")
+    gh = [i for i, x in enumerate(g) if x.startswith("ITEM: TIMESTEP")] + [len(g)]
+    gframes = [g[a:b] for a, b in zip(gh[:-1], gh[1:])]
+    (tmp_path / "g.txt").write_text("".join(sum(gframes[::2], [])))
+    with pytest.raises(AnalysisError, match=rf"{len(frames) // 2} grain frame\(s\) of .* have no contact frame"):
+        analyse(run / "g.txt", tmp_path / "c.txt")
+    s = analyse(run / "g.txt", tmp_path / "c.txt", allow_unmatched=True, shear_rate=0.1).summary
+    ref = analyse(tmp_path / "g.txt", tmp_path / "c.txt", shear_rate=0.1).summary
+    assert s["frames"]["unmatched"] == {"grains": len(frames) // 2, "contacts": 0}
+    assert s["frames"]["read"] == ref["frames"]["read"] == len(frames[::2])
+    for k, v in ref["observables"].items():
+        assert s["observables"][k]["value"] == pytest.approx(v["value"], rel=1e-12, abs=1e-15), k
