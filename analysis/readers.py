@@ -399,12 +399,11 @@ def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | N
                 row = int(np.argmin(ok))
                 return f"{where(row)}: {k} = {float(col[row])!r} (expected a finite number)"
     positive = [k for k in ("radius", "mass") if frame.kind == "atoms" and k in frame.columns]
-    if positive and np.column_stack([frame.columns[k] for k in positive]).min() <= 0:
-        for k in positive:
-            col = frame.columns[k]
-            if col.min() <= 0:
-                row = int(np.argmin(col))
-                return f"{where(row)}: {k} = {float(col[row])!r} (expected a positive number)"
+    for k in positive:
+        col = frame.columns[k]
+        if col.min() <= 0:
+            row = int(np.argmin(col))
+            return f"{where(row)}: {k} = {float(col[row])!r} (expected a positive number)"
     id_cols = ("id",) if frame.kind == "atoms" else ("id1", "id2")
     ints = {}
     for k in id_cols:
