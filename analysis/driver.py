@@ -372,7 +372,12 @@ def timestep_from_log(path: Path) -> float | None:
         text = path.read_text(errors="replace")
     except OSError as exc:
         raise AnalysisError(f"{path}: cannot read ({exc.strerror})") from None
-    values = {float(m) for m in re.findall(r"^\s*timestep\s+([-+0-9.eE]+)\s*$", text, re.M)}
+    values = set()
+    for m in re.findall(r"^\s*timestep\s+(\S+)\s*$", text, re.M):
+        try:
+            values.add(float(m))
+        except ValueError:   # a ${variable} line, echoed again with its value
+            continue
     if not values:
         return None
     if len(values) > 1:
@@ -391,6 +396,8 @@ def _rate_from_tilt(steps, boxes: dict, dt, log, reader) -> tuple[float | None, 
             source = str(path) if dt is not None else None
         if dt is None:
             return None, None if log is None else f"no timestep in {path}"
+    if not (math.isfinite(float(dt)) and float(dt) > 0):
+        raise AnalysisError(f"timestep dt = {dt} ({source}): expected a positive number")
     if len(steps) < 2:
         return None, "a single frame has no tilt history"
     cols = _tilt_series(boxes, steps)
