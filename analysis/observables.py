@@ -35,6 +35,7 @@ class Grains:
     v: np.ndarray | None          # (N, D)
     f: np.ndarray | None          # (N, D) total force
     row_of_id: np.ndarray         # id -> row (-1 if absent)
+    wrapped: int = 0              # grains brought back into the box (see grains_from_frame)
 
     @property
     def D(self) -> int:
@@ -45,8 +46,16 @@ class Grains:
         return len(self.ids)
 
 
-def grains_from_frame(frame: Frame, density: float | None = None) -> Grains:
-    """Gather a grain frame's arrays; mass from ``mass`` or from ``density`` and ``radius``."""
+def grains_from_frame(frame: Frame, density: float | None = None, gamma_dot: float | None = None) -> Grains:
+    """Gather a grain frame's arrays; mass from ``mass`` or from ``density`` and ``radius``.
+
+    Positions outside the box (LAMMPS holds grains there between neighbour-list builds; other
+    tools write unwrapped positions) are wrapped into it by whole edge vectors before any
+    observable sees them, with the Lees-Edwards velocity remap that LAMMPS applies (``fix deform
+    remap v``): a grain moved down by n_y box heights has v_x lowered by n_y gamma_dot L_y, with
+    gamma_dot the given shear rate, else the slope of this frame's velocity profile fitted on the
+    grains inside the box. ``Grains.wrapped`` counts the grains moved.
+    """
     D = frame.box.dimension
     ids = frame["id"].astype(np.int64)
     x = np.column_stack([frame[a] for a in AXES[:D]])
@@ -58,7 +67,29 @@ def grains_from_frame(frame: Frame, density: float | None = None) -> Grains:
     f = np.column_stack([frame[f"f{a}"] for a in AXES[:D]]) if all(f"f{a}" in frame for a in AXES[:D]) else None
     row = np.full(int(ids.max()) + 1 if len(ids) else 1, -1, dtype=np.int64)
     row[ids] = np.arange(len(ids))
-    return Grains(ids, frame.box, x, radius, mass, v, f, row)
+    g = Grains(ids, frame.box, x, radius, mass, v, f, row)
+    g.wrapped = _wrap_into_box(g, gamma_dot)
+    return g
+
+
+def _wrap_into_box(g: "Grains", gamma_dot: float | None) -> int:
+    b, D = g.box, g.box.dimension
+    h = b.h[:D, :D]
+    lo = np.array([b.xlo, b.ylo, b.zlo])[:D]
+    s = np.linalg.solve(h, (g.x - lo).T).T
+    n = np.floor(s)
+    out = np.any(n != 0, axis=1)
+    if not out.any():
+        return 0
+    g.x = g.x - n @ h.T
+    if g.v is not None and np.any(n[:, 1]):
+        if gamma_dot is None:   # the profile of the grains that were inside
+            y = g.x[~out, 1] - b.ylo
+            A = np.column_stack([np.ones_like(y), y])
+            (_, gamma_dot), *_ = np.linalg.lstsq(A, g.v[~out, 0], rcond=None)
+        g.v = g.v.copy()
+        g.v[:, 0] -= n[:, 1] * gamma_dot * b.ly
+    return int(out.sum())
 
 
 def grain_volumes(radius: np.ndarray, D: int) -> np.ndarray:
@@ -81,10 +112,21 @@ class Interactions:
         return len(self.i_id)
 
 
-def interactions_from_frame(frame: Frame, box: Box | None = None) -> Interactions:
+def interactions_from_frame(frame: Frame, box: Box | None = None, grains: "Grains | None" = None) -> Interactions:
+    """Touching pairs of a contact frame. Without dx dy (dz) columns the branch geometry is
+    rebuilt from the grain frame: dx = minimum image of x_id1 - x_id2 in the sheared box (exact
+    only to the precision the positions were dumped with)."""
     box = box or frame.box
     D = box.dimension
-    dx = np.column_stack([frame[f"d{a}"] for a in AXES[:D]])
+    if "dx" in frame:
+        dx = np.column_stack([frame[f"d{a}"] for a in AXES[:D]])
+    elif grains is not None:
+        i = _rows(grains, frame["id1"].astype(np.int64), "id1")
+        j = _rows(grains, frame["id2"].astype(np.int64), "id2")
+        dx = box.minimum_image(grains.x[i] - grains.x[j])
+    else:
+        raise AnalysisError("contact rows without dx dy columns need the grain dump of the same timesteps "
+                            "(to rebuild the branch vectors), or map the columns with --columns")
     fn = np.column_stack([frame[f"fn{a}"] for a in AXES[:D]])
     ft = np.column_stack([frame[f"ft{a}"] for a in AXES[:D]])
     return Interactions(frame["id1"].astype(np.int64), frame["id2"].astype(np.int64), dx, fn + ft, fn, box)
@@ -123,7 +165,8 @@ def _rows(g: Grains, ids: np.ndarray, what: str) -> np.ndarray:
     rows = np.where(ok, g.row_of_id[np.minimum(ids, len(g.row_of_id) - 1)], -1)
     if np.any(rows < 0):
         bad = ids[rows < 0][0]
-        raise AnalysisError(f"contact {what} = {bad} is not a grain of the matching grain frame")
+        raise AnalysisError(f"contact {what} = {bad} is not a grain of the grain frame of the same timestep "
+                            "(are the two dumps from the same run?)")
     return rows
 
 
@@ -240,3 +283,71 @@ def frame_record(g: Grains | None, it: Interactions | None, c: Contacts | None =
         rec["rattler_fraction"] = float(rattler.mean())
         rec["Z_nr"] = float(z[~rattler].mean()) if (~rattler).any() else 0.0
     return rec
+
+
+CONVENTION_MIN_PAIRS = 10   # frames with fewer touching pairs do not decide the force sign
+
+
+def convention_defect(it: Interactions, g: Grains | None, names: dict | None = None) -> str | None:
+    """Whether a contact frame follows the convention the analysis reads, or what is wrong.
+
+    Convention (LAMMPS ``compute pair/local dx dy dz fx fy fz``): dx = x_id1 - x_id2 (minimum
+    image) and the force is the force on id1, so a repulsive normal force on id1 points along +dx
+    (away from id2): F_n . dx > 0. Checked on one frame: with a grain frame, dx against the grain
+    positions (most pairs within 1 degree of x_id1 - x_id2, or of its opposite); and the sign of
+    F_n . dx over the pairs (most repulsive). A file written with dx = x_id2 - x_id1 or with the
+    force on id2 is refused with the --columns mapping that reads it; ``names`` maps canonical
+    names to the file's (for that message).
+    """
+    names = names or {}
+    D = it.box.dimension
+
+    def col(k, neg=True):
+        own = names.get(k, k)
+        own = own[1:] if own.startswith("-") else own
+        return f"{k}=-{own}" if neg else f"{k}={own}"
+
+    dx_fix = ",".join(col(f"d{a}") for a in AXES[:D])
+    f_fix = ",".join(col(f"{p}{a}") for p in ("fn", "ft") for a in AXES[:D])
+    swap = f"{col('id1', False).split('=')[0]}={names.get('id2', 'id2')},id2={names.get('id1', 'id1')}"
+    if it.n == 0:
+        return None
+    along = np.einsum("ij,ij->i", it.Fn, it.dx)
+    n_force = int(np.count_nonzero(along))
+    repulsive = float(np.mean(along[along != 0] > 0)) if n_force else 1.0
+    decide_force = n_force >= CONVENTION_MIN_PAIRS
+    dx_reversed = None
+    if g is not None:
+        ok = (it.i_id < len(g.row_of_id)) & (it.j_id < len(g.row_of_id))
+        ri = np.where(ok, g.row_of_id[np.minimum(it.i_id, len(g.row_of_id) - 1)], -1)
+        rj = np.where(ok, g.row_of_id[np.minimum(it.j_id, len(g.row_of_id) - 1)], -1)
+        both = (ri >= 0) & (rj >= 0)
+        if both.any():
+            sep = g.box.minimum_image(g.x[ri[both]] - g.x[rj[both]])
+            dx = it.dx[both]
+            cos = np.einsum("ij,ij->i", sep, dx) / (np.linalg.norm(sep, axis=1) * np.linalg.norm(dx, axis=1))
+            same, opposite = float(np.mean(cos > 0.9998)), float(np.mean(cos < -0.9998))
+            if opposite > 0.5:
+                dx_reversed = True
+            elif same > 0.5:
+                dx_reversed = False
+            else:
+                return (f"the contacts' dx does not match the grain positions (only {same:.0%} of "
+                        f"{int(both.sum())} pairs have dx along x_id1 - x_id2 in the grain frame of the "
+                        "same timestep): are the two dumps from the same run, and id1/id2 atom ids?")
+    if dx_reversed:
+        if decide_force and repulsive > 0.5:
+            return ("this file writes dx = x_id2 - x_id1 and the force on id2 (the analysis reads "
+                    f"dx = x_id1 - x_id2 and the force on id1): swap the ids with --columns {swap}")
+        return ("this file writes dx = x_id2 - x_id1 (the analysis reads dx = x_id1 - x_id2, checked "
+                f"against the grain positions): negate it with --columns {dx_fix}")
+    if decide_force and repulsive < 0.5:
+        if dx_reversed is False:
+            return (f"the normal force points towards the other grain in {1 - repulsive:.0%} of the "
+                    "pairs: this file writes the force on id2 (the analysis reads the force on id1, "
+                    f"so that a repulsive force is along dx = x_id1 - x_id2): --columns {f_fix}")
+        return (f"the normal force points along -dx in {1 - repulsive:.0%} of the pairs: either dx "
+                "is x_id2 - x_id1 or the force is the force on id2 (the analysis reads dx = x_id1 - x_id2 "
+                f"and the force on id1); give the grain dump to tell which, or --columns {dx_fix} "
+                f"(dx reversed) or --columns {f_fix} (force on id2)")
+    return None

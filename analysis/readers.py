@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import glob
 import gzip
+import lzma
+import math
 import os
 import re
 import struct
@@ -36,6 +38,8 @@ CHUNK = 1 << 22  # 4 MiB reads
 class DumpFormatError(AnalysisError):
     """A dump that is not what it claims to be; the message names the file and line."""
 
+    row: int | None = None   # for a body parse error: the row within the parsed block
+
 
 class TruncatedDumpWarning(UserWarning):
     pass
@@ -50,6 +54,9 @@ class Frame:
     columns: dict[str, np.ndarray]
     path: str
     kind: str  # "atoms" or "entries"
+    first_line: int | None = None  # file line of the first body row (text dumps)
+    block: np.ndarray | None = field(default=None, repr=False)  # the parsed (rows, columns) block
+    coordinates: str | None = None  # the form positions were read in (see positions_of)
 
     def __len__(self) -> int:
         return len(next(iter(self.columns.values()))) if self.columns else 0
@@ -98,16 +105,20 @@ def _parse_into(buf: memoryview, ncols: int, out: np.ndarray, max_rows: int, pat
     if _parse_table is not None:
         rows, used, bad, why = _parse_table(buf, ncols, out, max_rows)
         if bad >= 0:
-            raise DumpFormatError(f"{path}: line {first_line + bad}: {why} "
+            err = DumpFormatError(f"{path}: line {first_line + bad}: {why} "
                                   f"(expected {ncols} numbers a line)")
+            err.row = bad
+            raise err
         return rows, used
     # NumPy fallback (no C kernel): the same checks, line by line
     data = bytes(buf)
     lines = data.split(b"\n")[:-1][:max_rows]
     for i, line in enumerate(lines):
         if len(line.split()) != ncols:
-            raise DumpFormatError(f"{path}: line {first_line + i}: {len(line.split())} numbers "
+            err = DumpFormatError(f"{path}: line {first_line + i}: {len(line.split())} numbers "
                                   f"(expected {ncols} numbers a line)")
+            err.row = i
+            raise err
     used = sum(len(line) + 1 for line in lines)
     try:
         arr = np.array(data[:used].split(), dtype=float)
@@ -118,22 +129,62 @@ def _parse_into(buf: memoryview, ncols: int, out: np.ndarray, max_rows: int, pat
     return len(lines), used
 
 
+MAGIC = {b"\x1f\x8b": "gzip", b"BZh": "bzip2", b"\xfd7zXZ\x00": "xz", b"\x28\xb5\x2f\xfd": "zstd"}
+SUFFIX = {".gz": "gzip", ".bz2": "bzip2", ".xz": "xz", ".zst": "zstd"}
+
+
+def compression_of(path: str | os.PathLike) -> str | None:
+    """'gzip', 'bzip2', 'xz', 'zstd' or None (plain), from the file's first bytes (the suffix is
+    only a hint: a renamed file is still read by what it holds)."""
+    with open(path, "rb") as fh:
+        head = fh.read(6)
+    for magic, kind in MAGIC.items():
+        if head.startswith(magic):
+            return kind
+    return None
+
+
+def _open_compressed(path: str, kind: str):
+    if kind == "gzip":
+        return gzip.open(path, "rb")
+    if kind == "bzip2":
+        import bz2
+        return bz2.open(path, "rb")
+    if kind == "xz":
+        return lzma.open(path, "rb")
+    import zstandard
+    global _DECODE_ERRORS
+    _DECODE_ERRORS = _DECODE_ERRORS + (zstandard.ZstdError,)
+    return zstandard.ZstdDecompressor().stream_reader(open(path, "rb"), closefd=True)
+
+
+_DECODE_ERRORS: tuple = (OSError, ValueError, zlib.error, lzma.LZMAError)
+
+
 class _LineStream:
-    """Buffered binary line access over a plain or gzip file, counting lines.
+    """Buffered binary line access over a plain or compressed (gzip, bzip2, xz, zstd) file,
+    counting lines.
 
     One growable bytearray holds the unread data [pos, end); plain files are read straight into
     it (``readinto``), so a byte is copied once from the page cache and then parsed in place.
+    A last line without a newline gets one at the end of the file (``newline_added``), so a
+    complete last row ends its frame; whether a frame is complete is decided by its row and
+    column counts.
     """
 
     def __init__(self, path: Path):
         self.path = str(path)
-        self.gz = self.path.endswith(".gz")
-        self.fh = gzip.open(self.path, "rb") if self.gz else open(self.path, "rb", buffering=0)
+        self.compression = compression_of(self.path)
+        self.fh = (_open_compressed(self.path, self.compression) if self.compression
+                   else open(self.path, "rb", buffering=0))
         self.buf = bytearray(CHUNK)
         self.pos = 0
         self.end = 0
         self.line = 0  # lines consumed so far
         self.eof = False
+        self.newline_added = False
+        self.stream_cut = False
+        self.select: list[int] | None = None   # columns to convert, once a string column was met
 
     def close(self):
         self.fh.close()
@@ -147,13 +198,13 @@ class _LineStream:
             n = self.end - self.pos
             self.buf[:n] = self.buf[self.pos:self.end]
             self.pos, self.end = 0, n
-        if len(self.buf) - self.end < want:  # grow with a chunk of slack, so small remainders never ratchet it up
-            self.buf.extend(bytes(self.end + want + CHUNK - len(self.buf)))
+        if len(self.buf) - self.end < want + 1:  # grow with a chunk of slack, so small remainders never ratchet it up
+            self.buf.extend(bytes(self.end + want + 1 + CHUNK - len(self.buf)))
         got = 0
         view = memoryview(self.buf)
         try:
-            if self.gz:
-                while got < want:  # read1: a gzip stream cut short still yields what came before the cut
+            if self.compression:
+                while got < want:  # read1: a stream cut short still yields what came before the cut
                     part = self.fh.read1(want - got)
                     if not part:
                         break
@@ -165,15 +216,21 @@ class _LineStream:
                     if not k:
                         break
                     got += k
-        except EOFError:
-            pass
-        except (zlib.error, gzip.BadGzipFile, OSError) as exc:
-            raise DumpFormatError(f"{self.path}: after line {self.line}: corrupted compressed data ({exc})") from None
+        except EOFError:   # a compressed stream cut short
+            self.stream_cut = True
+        except _DECODE_ERRORS as exc:
+            raise DumpFormatError(f"{self.path}: after line {self.line}: corrupted {self.compression} "
+                                  f"data ({exc})") from None
         finally:
             view.release()
         self.end += got
         if not got:
             self.eof = True
+            if self.end > self.pos and self.buf[self.end - 1] != 0x0A:   # a last line without its newline
+                self.buf[self.end] = 0x0A
+                self.end += 1
+                self.newline_added = True
+                return True
             return False
         return True
 
@@ -207,50 +264,297 @@ class _LineStream:
 
 
 def _resolve(names: list[str], columns: dict[str, str], required: Iterable[str], path: str, step: int):
-    """Map canonical names to column indices; raise naming any missing required column."""
-    index = {n: i for i, n in enumerate(names)}
-    for canon, own in columns.items():
-        if own in index:
-            index[canon] = index[own]
-    missing = [c for c in required if c not in index]
+    """Map canonical names to column indices; raise naming any missing required column.
+
+    A mapped name may carry a leading '-' (``dx=-c_pl[1]``): the column is read negated, for
+    files written in another sign convention. Returns (index, negated canonical names).
+    """
+    file_index = {n: i for i, n in enumerate(names)}
+    index = dict(file_index)
+    negated: set[str] = set()
+    for canon, own in columns.items():   # against the file's names, so that id1=id2,id2=id1 swaps
+        neg = own.startswith("-") and own not in file_index
+        own = own[1:] if neg else own
+        if own in file_index:
+            index[canon] = file_index[own]
+            if neg:
+                negated.add(canon)
+    missing = [c for c in required if c not in index
+               and not any(alt in index for alt in POSITION_ALTERNATIVES.get(c, ()))]
     if missing:
         raise DumpFormatError(
             f"{path}: step {step}: missing required column(s) {', '.join(missing)}; the file has "
             f"{' '.join(names)} (map other names with --columns, e.g. {missing[0]}=NAME)")
-    return index
+    return index, negated
+
+
+# LAMMPS's forms of a position (dump custom): wrapped, scaled, unwrapped, scaled and unwrapped
+POSITION_FORMS = {"wrapped": "xyz", "scaled": ("xs", "ys", "zs"), "unwrapped": ("xu", "yu", "zu"),
+                  "scaled unwrapped": ("xsu", "ysu", "zsu")}
+POSITION_ALTERNATIVES = {a: tuple(f[i] for f in list(POSITION_FORMS.values())[1:]) for i, a in enumerate("xyz")}
+IMAGE_FLAGS = ("ix", "iy", "iz")
+
+
+def positions_of(columns: dict[str, np.ndarray], box: Box, form: str | None = None) -> tuple[np.ndarray, str] | None:
+    """(N, 3) Cartesian positions as LAMMPS holds them, and the form read; None if none is there.
+
+    wrapped x y z: as they are. scaled xs ys zs (fractions of the box edge vectors, as LAMMPS
+    defines them for a triclinic box): r = lo + h s. unwrapped xu yu zu: with image flags
+    ix iy iz, r = r_u - h i (exactly LAMMPS's x); without them, wrapped into the box by whole
+    edge vectors, velocities unchanged (LAMMPS remapped them when it wrapped the grain). Scaled
+    unwrapped: both. In 2D, z is 0. ``form`` forces one form (when --columns maps x to xu, say).
+    """
+    if form is not None:
+        names = POSITION_FORMS[form]
+    else:
+        for form, names in POSITION_FORMS.items():
+            if names[0] in columns and names[1] in columns:
+                break
+        else:
+            return None
+    n = len(columns[names[0]])
+    r = np.zeros((n, 3))
+    for a, name in enumerate(names):
+        if name in columns:
+            r[:, a] = columns[name]
+    if form == "wrapped":
+        return r, form
+    h, lo = box.h, np.array([box.xlo, box.ylo, box.zlo])
+    if box.dimension == 2:
+        h = h.copy()
+        h[2] = h[:, 2] = 0.0
+        h[2, 2] = 1.0
+        lo[2] = 0.0
+        if "s" in form.split()[0]:
+            r[:, 2] = 0.0
+    if form.startswith("scaled"):
+        r = lo + r @ h.T
+    if form.endswith("unwrapped"):
+        flags = [f for f in IMAGE_FLAGS[: box.dimension] if f in columns]
+        if len(flags) == box.dimension:
+            img = np.column_stack([columns[f] for f in flags] + [np.zeros(n)] * (3 - box.dimension))
+            r = r - img @ h.T
+            form += " with image flags"
+        else:
+            s = np.linalg.solve(h, (r - lo).T).T
+            s[:, : box.dimension] -= np.floor(s[:, : box.dimension])
+            r = lo + s @ h.T
+            form += " (wrapped into the box)"
+    if box.dimension == 2:
+        r[:, 2] = 0.0
+    return r, form
+
+
+def _is_number(token: bytes) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _columns(data: np.ndarray, index: dict[str, int], negated: set[str]) -> dict[str, np.ndarray]:
+    return {k: (-data[:, i] if k in negated else data[:, i]) for k, i in index.items()}
+
+
+MAX_ID = 2 ** 31 - 1
+
+
+def _has_repeats(keys: np.ndarray) -> bool:
+    s = np.sort(keys)
+    return bool((s[1:] == s[:-1]).any())
+
+
+def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | None:
+    """What makes a parsed frame unusable, or None. Vectorised checks on the frame's arrays.
+
+    Checked: the box (finite, every length positive), at least one atom (grain frames), finite
+    values in ``finite`` (canonical names; all columns if None), radius and mass > 0, ids that are
+    integers in [1, 2^31) and not repeated (grain frames), contact rows with two different ids
+    and no pair listed twice (contact frames). The frame's parsed block, when it has one, gives
+    one pass for the common all-finite case. The reason names the line (text) or row (binary).
+    """
+    b = frame.box
+    where = (lambda row: f"line {frame.first_line + row}") if frame.first_line is not None else (
+        lambda row: f"atom row {row + 1}")
+    lengths = (b.lx, b.ly, b.lz)
+    if not all(math.isfinite(v) for v in (*lengths, b.xy, b.xz, b.yz, b.xlo, b.ylo, b.zlo)):
+        return "box bounds are not finite numbers"
+    for axis, length in zip("xyz", lengths):
+        if length <= 0:
+            return (f"impossible box: {axis} extent {length:g} (expected {axis}lo < {axis}hi "
+                    "after removing the tilt)")
+    n = len(frame)
+    if frame.kind == "atoms" and n == 0:
+        return "0 atoms (expected at least one grain)"
+    if n == 0:
+        return None
+    data = frame.block
+    if data is None or not math.isfinite(float(data.sum())):   # NaN and inf make the sum non-finite
+        names = list(frame.columns) if finite is None else [k for k in finite if k in frame.columns]
+        for k in names:
+            col = frame.columns[k]
+            ok = np.isfinite(col)
+            if not ok.all():
+                row = int(np.argmin(ok))
+                return f"{where(row)}: {k} = {float(col[row])!r} (expected a finite number)"
+    positive = [k for k in ("radius", "mass") if frame.kind == "atoms" and k in frame.columns]
+    for k in positive:
+        col = frame.columns[k]
+        if col.min() <= 0:
+            row = int(np.argmin(col))
+            return f"{where(row)}: {k} = {float(col[row])!r} (expected a positive number)"
+    id_cols = ("id",) if frame.kind == "atoms" else ("id1", "id2")
+    ints = {}
+    for k in id_cols:
+        if k not in frame.columns:
+            return None
+        col = frame.columns[k]
+        ints[k] = col.astype(np.int64)
+        lo, hi = ints[k].min(), ints[k].max()
+        # ids >= 1 truncate downwards, so a fractional id makes the sums differ
+        if lo < 1 or hi > MAX_ID or float(ints[k].sum()) != float(col.sum()):
+            bad = (col != np.round(col)) | (col < 1) | (col > MAX_ID)
+            row = int(np.argmax(bad))
+            return f"{where(row)}: {k} = {float(col[row])!r} (expected an atom id, an integer from 1 to {MAX_ID})"
+    if frame.kind == "atoms":
+        keys = ints["id"]
+        hi = int(keys.max())
+        repeated = (np.bincount(keys, minlength=hi + 1).max() > 1 if hi <= 4 * n + 1024
+                    else _has_repeats(keys))
+    else:
+        i, j = ints["id1"], ints["id2"]
+        same = i == j
+        if same.any():
+            row = int(np.argmax(same))
+            return f"{where(row)}: a contact of atom {i[row]} with itself"
+        keys = (np.minimum(i, j) << 31) | np.maximum(i, j)   # ids < 2^31
+        repeated = _has_repeats(keys)
+    if not repeated:
+        return None
+    order = np.argsort(keys, kind="stable")   # only to name the two lines
+    rep = keys[order[1:]] == keys[order[:-1]]
+    k = int(np.argmax(rep))
+    first, second = sorted((int(order[k]), int(order[k + 1])))
+    what = (f"atom id {keys[first]}" if frame.kind == "atoms"
+            else f"the pair {frame.columns['id1'][first]:.0f}-{frame.columns['id2'][first]:.0f}")
+    return f"{where(second)}: {what} repeats {where(first)}"
+
+
+class BadFrameWarning(UserWarning):
+    """A frame dropped under ``skip_bad_frames`` (non-finite value, repeated id, impossible box)."""
 
 
 class DumpReader:
     """Frames of ``dump custom`` (text/gz/binary) or ``dump local`` (text/gz) files.
 
     ``kind`` is "atoms" (dump custom) or "entries" (dump local); ``required`` lists canonical
-    columns that must be present. ``dropped`` collects truncated frames that were skipped.
+    columns that must be present, ``required3d`` those needed only in 3D (z, dz, ...).
+    ``finite`` names the columns whose values must be finite (all columns if None).
+
+    Every frame passes :func:`frame_defect`, and a timestep may appear once in the whole set of
+    files. A defective frame (or a repeated timestep) is a :class:`DumpFormatError` naming file,
+    line or timestep, unless ``skip_bad_frames``: then it is dropped with a warning and counted
+    in ``dropped`` (never averaged). ``dropped`` also collects truncated last frames.
+
+    Dimension: ``dimension`` if given; else 2 for a grain dump without a ``z`` column or with
+    z = 0 everywhere in its first frame, and for a contact dump without ``dz`` or with dz = 0
+    everywhere; else 3. The first frame decides for the whole set (``self.dimension``).
     """
 
     def __init__(self, spec, kind: str = "atoms", required: Iterable[str] = (),
-                 columns: dict[str, str] | None = None, dimension: int | None = None):
+                 columns: dict[str, str] | None = None, dimension: int | None = None,
+                 required3d: Iterable[str] = (), finite: Iterable[str] | None = None,
+                 skip_bad_frames: bool = False):
         if kind not in ("atoms", "entries"):
             raise ValueError(kind)
         self.paths = expand_paths(spec)
         self.kind = kind
         self.required = list(required)
+        self.required3d = list(required3d)
         self.columns = dict(columns or {})
+        self.given_dimension = dimension
         self.dimension = dimension
+        self.finite = None if finite is None else list(finite)
+        self.skip_bad_frames = skip_bad_frames
         self.dropped: list[Dropped] = []
         self.bytes_read = 0
 
     def __iter__(self) -> Iterator[Frame]:
+        self.dropped, self.bytes_read = [], 0
+        self.dimension = self.given_dimension
+        seen: dict[int, str] = {}
         for path in self.paths:
             if str(path).endswith(".bin"):
                 if self.kind != "atoms":
                     raise DumpFormatError(f"{path}: dump local files are text in LAMMPS; binary is only for dump custom")
-                yield from self._binary_frames(path)
+                frames = self._binary_frames(path)
             else:
-                yield from self._text_frames(path)
+                frames = self._text_frames(path)
+            for f in frames:
+                # the form is that of the file column that gives x (--columns x=xu reads unwrapped)
+                src = self.columns.get("x", "x").lstrip("-")
+                form = next((k for k, v in POSITION_FORMS.items() if v[0] == src and k != "wrapped"), None)
+                if f.kind == "atoms" and "x" in f.columns and "y" in f.columns and form is None:
+                    f.coordinates = "wrapped"
+                elif f.kind == "atoms":
+                    got = positions_of(f.columns, f.box, form)
+                    if got is not None:
+                        r, f.coordinates = got
+                        for a in range(f.box.dimension if f.coordinates != "wrapped" else 0):
+                            f.columns["xyz"[a]] = r[:, a]
+                why = frame_defect(f, self.finite)
+                if why is not None:
+                    msg = f"{f.path}: timestep {f.step}: {why}"
+                elif f.step in seen:
+                    why = "a repeated timestep"
+                    where = "earlier in this file" if seen[f.step] == f.path else f"in {seen[f.step]}"
+                    msg = f"{f.path}: timestep {f.step} appears again (first {where})"
+                if why is not None:
+                    if not self.skip_bad_frames:
+                        raise DumpFormatError(msg + " (--skip-bad-frames drops such frames and counts them)")
+                    warnings.warn(f"dropped: {msg}", BadFrameWarning, stacklevel=2)
+                    self.dropped.append(Dropped(f.path, f.step, why))
+                    continue
+                seen[f.step] = f.path
+                yield f
+
+    def _dimension_of(self, data: np.ndarray, index: dict, path, step, bounds=None, triclinic=False) -> int:
+        """The set's dimension (see the class docstring); checks the 3D columns are present."""
+        if self.dimension is None:
+            D = 3
+            if self.kind == "atoms":
+                key = next((f[2] for f in POSITION_FORMS.values() if f[0] in index and f[2] in index), None)
+                if key is None:
+                    D = 2
+                elif len(data):
+                    z = data[:, index[key]]
+                    if "s" in key:   # scaled: Cartesian z = zlo + zs lz
+                        b = Box.from_lammps_bounds(bounds, triclinic, 3)
+                        z = b.zlo + z * b.lz
+                    if not np.any(z):
+                        D = 2
+            else:   # dz, or (geometry to be rebuilt) the z force
+                key = "dz" if "dx" in index else "fnz"
+                if key not in index or (len(data) and not np.any(data[:, index[key]])):
+                    D = 2
+            self.dimension = D
+        if self.dimension == 3:
+            missing = [c for c in self.required3d if c not in index
+                       and not any(alt in index for alt in POSITION_ALTERNATIVES.get(c, ()))]
+            if missing:
+                raise DumpFormatError(
+                    f"{path}: step {step}: a 3D {'grain' if self.kind == 'atoms' else 'contact'} dump needs "
+                    f"column(s) {', '.join(missing)}"
+                    + (" (--dimension 3 was given)" if self.given_dimension else
+                       f" (its {'z' if self.kind == 'atoms' else 'dz'} is nonzero)")
+                    + "; map other names with --columns, or give --dimension 2")
+        return self.dimension
 
     # --- text -----------------------------------------------------------------------------------
     def _drop(self, path, step, why):
-        msg = f"{path}: dropped the truncated last frame (timestep {step}): {why}"
+        msg = (f"{path}: dropped the truncated last frame (timestep {step}): {why}" if step is not None
+               else f"{path}: truncated: {why}")
         warnings.warn(msg, TruncatedDumpWarning, stacklevel=3)
         self.dropped.append(Dropped(str(path), step, why))
 
@@ -264,6 +568,9 @@ class DumpReader:
                 try:
                     line = s.readline()
                     if line is None:
+                        if s.stream_cut:   # nothing of the lost frames was decoded
+                            self._drop(path, None, f"the {s.compression} stream ends early: whatever came "
+                                                   f"after line {s.line} is lost")
                         return
                     n = None
                     bounds = None
@@ -299,25 +606,67 @@ class DumpReader:
                     if step is None or n is None or bounds is None:
                         raise DumpFormatError(f"{path}: line {s.line}: frame header lacks TIMESTEP, "
                                               f"{item_count} or BOX BOUNDS")
-                    index = _resolve(names, self.columns, self.required, str(path), step)
-                    data = self._body(s, n, len(names), path)
-                except EOFError:
-                    self._drop(path, step, "the file ends inside this frame")
+                    index, negated = _resolve(names, self.columns, self.required, str(path), step)
+                    first = s.line + 1
+                    data = self._body(s, n, names, path, self._needed(index))
+                except EOFError as exc:
+                    why = exc.args[0] if exc.args and isinstance(exc.args[0], str) else "the file ends inside the frame header"
+                    self._drop(path, step, why)
                     return
-                box = self._box(bounds, triclinic, data, index)
-                yield Frame(step, box, {k: data[:, i] for k, i in index.items()}, str(path), self.kind)
+                box = self._box(bounds, triclinic, data, index, path, step)
+                yield Frame(step, box, _columns(data, index, negated), str(path), self.kind, first, data)
         finally:
             s.close()
 
-    def _body(self, s: _LineStream, n: int, ncols: int, path) -> np.ndarray:
-        """Parse the n body lines of a frame, reading more of the file as the parser needs."""
+    def _needed(self, index: dict) -> set[int] | None:
+        """File columns the analysis reads (None: all; every column must then be a number)."""
+        if self.finite is None:
+            return None
+        names = set(self.required) | set(self.required3d) | set(self.finite) | set(IMAGE_FLAGS)
+        names |= {alt for c in "xyz" for alt in POSITION_ALTERNATIVES[c]}
+        return {index[c] for c in names if c in index}
+
+    def _body(self, s: _LineStream, n: int, names: list[str], path, need: set[int] | None = None) -> np.ndarray:
+        """Parse the n body lines of a frame, reading more of the file as the parser needs.
+
+        A non-numeric value in a column outside ``need`` (a string column no observable reads,
+        such as ``element``) switches this file to a slower reader that converts only the needed
+        columns (the others are NaN); in a needed column it is an error naming file, line, column.
+        """
+        ncols = len(names)
         out = np.empty((n, ncols), dtype=float)
         flat = out.reshape(-1)
         done = 0
+        if getattr(s, "select", None) is not None:
+            return self._body_select(s, out, done, names, path)
         while done < n:
             view = s.complete_lines()
             if len(view):
-                rows, used = _parse_into(view, ncols, flat[done * ncols:], n - done, str(path), s.line + 1)
+                try:
+                    rows, used = _parse_into(view, ncols, flat[done * ncols:], n - done, str(path), s.line + 1)
+                except DumpFormatError as exc:
+                    if exc.row is None:
+                        view.release()
+                        raise
+                    text = bytes(view)
+                    view.release()
+                    lines = text.split(b"\n")
+                    last = lines[exc.row].split()
+                    if s.eof and text.count(b"\n") == exc.row + 1 and len(last) < ncols:
+                        # the file stops inside its last row
+                        raise EOFError(f"the file ends inside row {done + exc.row + 1} of {n} "
+                                       f"({len(last)} of {ncols} columns)") from None
+                    col = next((i for i, t in enumerate(last) if not _is_number(t)), None)
+                    if col is None or len(last) != ncols:
+                        raise
+                    if need is None or col in need:
+                        raise DumpFormatError(f"{path}: line {s.line + 1 + exc.row}: column {names[col]}: "
+                                              f"{last[col][:40].decode(errors='replace')!r} is not a number") from None
+                    offset = sum(len(x) + 1 for x in lines[:exc.row])
+                    s.advance(offset, exc.row)
+                    self.bytes_read += offset
+                    s.select = sorted(need)
+                    return self._body_select(s, out, done + exc.row, names, path)
                 view.release()
                 s.advance(used, rows)
                 self.bytes_read += used
@@ -327,7 +676,32 @@ class DumpReader:
                 view.release()
                 per_row = 100.0 * ncols
             if done < n and not s.more(n - done, per_row):
-                raise EOFError(b"")
+                raise EOFError(f"the file ends after row {done} of {n}")
+        return out
+
+    def _body_select(self, s: _LineStream, out: np.ndarray, done: int, names: list[str], path) -> np.ndarray:
+        """The rest of a frame, line by line, converting only the columns in ``s.select``."""
+        n, ncols = out.shape
+        keep = s.select
+        skip = [i for i in range(ncols) if i not in set(keep)]
+        out[done:, skip] = np.nan
+        while done < n:
+            line = s.readline()
+            if line is None:
+                raise EOFError(f"the file ends after row {done} of {n}")
+            self.bytes_read += len(line) + 1
+            tokens = line.split()
+            if len(tokens) != ncols:
+                if s.eof and s.pos >= s.end and len(tokens) < ncols:
+                    raise EOFError(f"the file ends inside row {done + 1} of {n} ({len(tokens)} of {ncols} columns)")
+                raise DumpFormatError(f"{path}: line {s.line}: {len(tokens)} values (expected {ncols} a line)")
+            for i in keep:
+                try:
+                    out[done, i] = float(tokens[i])
+                except ValueError:
+                    raise DumpFormatError(f"{path}: line {s.line}: column {names[i]}: "
+                                          f"{tokens[i][:40].decode(errors='replace')!r} is not a number") from None
+            done += 1
         return out
 
     @classmethod
@@ -348,19 +722,29 @@ class DumpReader:
             raise DumpFormatError(f"{path}: line {s.line}: expected {what}, found {line[:60]!r}")
         return line
 
-    def _box(self, bounds, triclinic, data, index) -> Box:
-        D = self.dimension
-        if D is None:
-            D = 3
-            if self.kind == "atoms" and "z" in index and len(data):
-                D = 2 if not np.any(data[:, index["z"]]) else 3
-            elif self.kind == "entries":
-                D = 3 if "dz" in index else 2
-        return Box.from_lammps_bounds(bounds, triclinic, D)
+    def _box(self, bounds, triclinic, data, index, path, step) -> Box:
+        return Box.from_lammps_bounds(bounds, triclinic,
+                                      self._dimension_of(data, index, path, step, bounds, triclinic))
 
     # --- binary ---------------------------------------------------------------------------------
     def _binary_frames(self, path: Path) -> Iterator[Frame]:
+        """Frames of a LAMMPS binary ``dump custom``; every record length is checked against
+        what the header allows and what the file holds before anything is allocated."""
+        size = os.path.getsize(path)
         with open(path, "rb") as fh:
+            def read(n: int, what: str, limit: int) -> bytes:
+                if not 0 <= n <= limit:
+                    at = f"timestep {step}: " if step is not None else ""
+                    raise DumpFormatError(f"{path}: byte {fh.tell()}: {at}{what} {n} "
+                                          f"(expected 0 to {limit}); not a LAMMPS binary dump, or corrupted")
+                if n > size - fh.tell():
+                    raise EOFError(b"")
+                return self._exact(fh, fh.read(n), n)
+
+            def unpack(fmt: str) -> tuple:
+                n = struct.calcsize(fmt)
+                return struct.unpack(fmt, self._exact(fh, fh.read(n), n))
+
             while True:
                 head = fh.read(8)
                 if not head:
@@ -371,33 +755,47 @@ class DumpReader:
                     magic = None
                     revision = 0
                     if step < 0:  # newer format: magic string, endian flag, revision, real step
-                        magic = self._exact(fh, fh.read(-step), -step).decode(errors="replace")
-                        endian, revision = struct.unpack("<ii", self._exact(fh, fh.read(8), 8))
+                        step, length = None, -step
+                        magic = read(length, "magic string length", 64).decode(errors="replace")
+                        if not magic.startswith("DUMP"):
+                            raise DumpFormatError(f"{path}: byte {fh.tell()}: magic string {magic!r} "
+                                                  "(expected DUMPCUSTOM): not a LAMMPS binary dump")
+                        endian, revision = unpack("<ii")
                         if endian != 1:
                             raise DumpFormatError(f"{path}: byte {fh.tell()}: big-endian binary dumps are not supported")
-                        (step,) = struct.unpack("<q", self._exact(fh, fh.read(8), 8))
-                    (natoms,) = struct.unpack("<q", self._exact(fh, fh.read(8), 8))
-                    (triclinic,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
-                    self._exact(fh, fh.read(24), 24)  # boundary flags
-                    box6 = struct.unpack("<6d", self._exact(fh, fh.read(48), 48))
-                    tilt = struct.unpack("<3d", self._exact(fh, fh.read(24), 24)) if triclinic else (0.0, 0.0, 0.0)
-                    (size_one,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
+                        (step,) = unpack("<q")
+                    (natoms,) = unpack("<q")
+                    if natoms < 0:
+                        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: {natoms} atoms "
+                                              "(expected a count >= 0); corrupted")
+                    (triclinic,) = unpack("<i")
+                    if triclinic not in (0, 1):
+                        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: triclinic flag "
+                                              f"{triclinic} (expected 0 or 1; general triclinic dumps are not read)")
+                    unpack("<6i")  # boundary flags
+                    box6 = unpack("<6d")
+                    tilt = unpack("<3d") if triclinic else (0.0, 0.0, 0.0)
+                    (size_one,) = unpack("<i")
+                    if not 1 <= size_one <= 4096:
+                        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: {size_one} columns "
+                                              "(expected 1 to 4096); corrupted")
                     names = None
                     if magic is not None and revision > 1:
-                        (ulen,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
-                        if ulen > 0:
-                            self._exact(fh, fh.read(ulen), ulen)
-                        (flag,) = struct.unpack("<b", self._exact(fh, fh.read(1), 1))
+                        (ulen,) = unpack("<i")
+                        read(ulen, "unit-style length", 4096)
+                        (flag,) = unpack("<b")
                         if flag:
-                            self._exact(fh, fh.read(8), 8)
-                        (clen,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
-                        names = self._exact(fh, fh.read(clen), clen).decode().split()
-                    (nchunk,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
+                            unpack("<d")
+                        (clen,) = unpack("<i")
+                        names = read(clen, "column-names length", 65536).decode(errors="replace").split()
+                    (nchunk,) = unpack("<i")
+                    left = natoms * size_one
                     parts = []
-                    for _ in range(nchunk):
-                        (nval,) = struct.unpack("<i", self._exact(fh, fh.read(4), 4))
-                        raw = self._exact(fh, fh.read(8 * nval), 8 * nval)
+                    for _ in range(read_count(nchunk, path, fh, step)):
+                        (nval,) = unpack("<i")
+                        raw = read(8 * nval, "chunk length in bytes", 8 * left)
                         parts.append(np.frombuffer(raw, dtype="<f8"))
+                        left -= nval
                         self.bytes_read += 8 * nval + 4
                 except EOFError:
                     self._drop(path, step, "the file ends inside this frame")
@@ -412,11 +810,11 @@ class DumpReader:
                     raise DumpFormatError(f"{path}: step {step}: {data.size} values, expected "
                                           f"{natoms} atoms x {size_one} columns")
                 data = data.reshape(natoms, size_one)
-                index = _resolve(names, self.columns, self.required, str(path), step)
+                index, negated = _resolve(names, self.columns, self.required, str(path), step)
                 bounds = np.array([[box6[0], box6[1], tilt[0]], [box6[2], box6[3], tilt[1]],
                                    [box6[4], box6[5], tilt[2]]])
-                box = self._box(bounds, bool(triclinic), data, index)
-                yield Frame(step, box, {k: data[:, i] for k, i in index.items()}, str(path), self.kind)
+                box = self._box(bounds, bool(triclinic), data, index, path, step)
+                yield Frame(step, box, _columns(data, index, negated), str(path), self.kind, None, data)
 
     @staticmethod
     def _exact(fh, data: bytes, n: int) -> bytes:
@@ -425,31 +823,82 @@ class DumpReader:
         return data
 
 
+def read_count(nchunk: int, path, fh, step) -> int:
+    """The number of data chunks of a binary frame (one per writing process)."""
+    if not 0 <= nchunk <= 1 << 24:
+        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: {nchunk} data chunks "
+                              "(expected 0 to 2^24, one per writing process); corrupted")
+    return nchunk
+
+
+class PairingRestart(Exception):
+    """Raised by :class:`FramePairs` when frames in another order than assumed lost a partner:
+    the caller re-reads with ``evict=False``."""
+
+
 @dataclass
 class FramePairs:
-    """Pairs (grain frame, contact frame) with equal timesteps; with one reader, (frame, None)
-    or (None, frame). Frames present in only one set are counted in ``unmatched``."""
+    """Pairs (grain frame, contact frame) with equal timesteps, whatever the order of either set;
+    with one reader, (frame, None) or (None, frame).
+
+    Frames are read from whichever set is behind. While a set's timesteps increase, frames of the
+    other set that it has passed can never be matched: they are released and counted as
+    unmatched, so memory holds a frame or two. If a set then goes back in time to a timestep whose
+    partner was released, :class:`PairingRestart` is raised and the caller reads again with
+    ``evict=False``, which keeps unmatched frames until the end (memory grows with the disorder).
+    Pairs come in reading order, not necessarily by timestep. Frames present in only one set are
+    counted in ``unmatched`` and their timesteps listed in ``unmatched_steps``.
+    """
 
     grains: DumpReader | None
     contacts: DumpReader | None
+    evict: bool = True
     unmatched: dict = field(default_factory=lambda: {"grains": 0, "contacts": 0})
+    unmatched_steps: dict = field(default_factory=lambda: {"grains": [], "contacts": []})
 
     def __iter__(self):
+        self.unmatched = {"grains": 0, "contacts": 0}
+        self.unmatched_steps = {"grains": [], "contacts": []}
         if self.grains is None or self.contacts is None:
             for f in (self.grains or self.contacts):
                 yield (f, None) if self.contacts is None else (None, f)
             return
-        gi, ci = iter(self.grains), iter(self.contacts)
-        g, c = next(gi, None), next(ci, None)
-        while g is not None and c is not None:
-            if g.step == c.step:
-                yield g, c
-                g, c = next(gi, None), next(ci, None)
-            elif g.step < c.step:
-                self.unmatched["grains"] += 1
-                g = next(gi, None)
+        sides = ("grains", "contacts")
+        its = {"grains": iter(self.grains), "contacts": iter(self.contacts)}
+        pending: dict = {"grains": {}, "contacts": {}}
+        released: dict = {"grains": set(), "contacts": set()}
+        last = {"grains": -math.inf, "contacts": -math.inf}
+        rising = {"grains": True, "contacts": True}
+        live = {"grains": True, "contacts": True}
+
+        def release(side, step):
+            self.unmatched[side] += 1
+            self.unmatched_steps[side].append(step)
+
+        while live["grains"] or live["contacts"]:
+            side = min((s for s in sides if live[s]), key=lambda s: last[s])
+            other = "contacts" if side == "grains" else "grains"
+            f = next(its[side], None)
+            if f is None:
+                live[side] = False
+                continue
+            if f.step < last[side]:
+                rising[side] = False
+            last[side] = f.step
+            if f.step in pending[other]:
+                g = pending[other].pop(f.step)
+                yield (f, g) if side == "grains" else (g, f)
+            elif f.step in released[other]:
+                raise PairingRestart(f.step)
+            elif live[other] or not self.evict:
+                pending[side][f.step] = f
             else:
-                self.unmatched["contacts"] += 1
-                c = next(ci, None)
-        self.unmatched["grains"] += sum(1 for _ in gi) + (g is not None)
-        self.unmatched["contacts"] += sum(1 for _ in ci) + (c is not None)
+                release(side, f.step)
+            if self.evict and rising[side]:
+                for step in [t for t in pending[other] if t < f.step]:
+                    del pending[other][step]
+                    released[other].add(step)
+                    release(other, step)
+        for side in sides:
+            for step in pending[side]:
+                release(side, step)

@@ -25,8 +25,8 @@ import numpy as np
 from .analysis.errors import AnalysisError
 from .analysis.fits import (LAWS, PUBLISHED, PUBLISHED_LAWS, compare_published, pointwise_published,
                             sweep_fits)
-from .analysis.gather import gather_rows
-from .analysis.tables import load_meta, write_rows
+from .analysis.gather import gather_rows, read_analysis
+from .analysis.tables import write_rows
 
 MAIN = ["mu", "P_yy", "phi", "Z", "C", "beta", "A", "f", "xi"]
 
@@ -86,7 +86,7 @@ class RunFiles:
 
     @classmethod
     def read(cls, d: Path) -> "RunFiles":
-        return cls(d, load_meta(d), json.loads((d / "summary.json").read_text()), _parquet(d / "frames.parquet"),
+        return cls(d, read_analysis(d)[0], json.loads((d / "summary.json").read_text()), _parquet(d / "frames.parquet"),
                    _parquet(d / "correlation.parquet"), _parquet(d / "xi_theta.parquet"),
                    _parquet(d / "force_distribution.parquet"), _parquet(d / "error_vs_strain.parquet"))
 
@@ -451,7 +451,10 @@ def table_provenance(sw: Sweep) -> list[dict]:
                     "seed": m["scene"].get("seed"), "mpi_ranks": m["mpi_ranks"], "run_cpu_seconds": m["cpu_seconds"],
                     "cpu_seconds_compression": rf.summary.get("cost", {}).get("cpu_seconds_compression"),
                     "wall_seconds": m["wall_seconds"], "steady": r.get("steady"), "verdict": r.get("steady_verdict"),
-                    "window_start_strain": r.get("window_start_strain"), "sampled_strain": r.get("sampled_strain")})
+                    "window_start_strain": r.get("window_start_strain"), "sampled_strain": r.get("sampled_strain"),
+                    "restarts": len(m.get("restarts") or []), "source": m.get("source", "run"),
+                    "inputs": "; ".join(f"{i['path']} ({i['bytes']} bytes, sha256 {i['sha256']})" for i in
+                                        (rf.summary.get("provenance") or {}).get("inputs", []))})
     return out
 
 

@@ -2,6 +2,7 @@
 renamed and reordered columns give the same summary, and memory does not grow with file length."""
 import gzip
 import json
+import re
 import subprocess
 import tracemalloc
 import warnings
@@ -109,10 +110,16 @@ def test_truncated_last_frame_is_dropped_with_a_warning(formats, tmp_path):
     with pytest.warns(TruncatedDumpWarning, match=r"cut.txt: dropped the truncated last frame \(timestep 400\)"):
         got = list(r)
     assert len(got) == 10 and len(r.dropped) == 1 and r.dropped[0].step == 400
+    # the reason is decided by the row and column counts of what is left
+    text_lines = cut.decode().split("\n")
+    head = max(i for i, x in enumerate(text_lines) if x.startswith("ITEM: ATOMS"))
+    rows_left = len(text_lines) - head - 1    # the last of them incomplete
+    reason = f"the file ends inside row {rows_left} of 120 ({len(text_lines[-1].split())} of 13 columns)"
+    assert r.dropped[0].reason == reason
     # through the analysis: counted in the results
     res = analyse(tmp_path / "cut.txt")
     assert res.summary["frames"] == {"read": 10, "dropped": 1, "dropped_detail": [
-        {"path": str(tmp_path / "cut.txt"), "step": 400, "reason": "the file ends inside this frame"}],
+        {"path": str(tmp_path / "cut.txt"), "step": 400, "reason": reason}],
         "unmatched": {"grains": 0, "contacts": 0}}
 
 
@@ -166,8 +173,12 @@ def test_streaming_memory_does_not_grow_with_file_length(formats, tmp_path, monk
     import shearcell.analysis.readers as readers
     monkeypatch.setattr(readers, "CHUNK", 1 << 16)   # reads much smaller than the files
     one = (formats / "g.txt").read_bytes()        # 11 frames of about 14 kB
-    (tmp_path / "long.txt").write_bytes(one * 80)
-    (tmp_path / "longer.txt").write_bytes(one * 240)
+
+    def copies(k):   # the same frames again and again, each copy later in time (a timestep appears once)
+        return b"".join(re.sub(rb"ITEM: TIMESTEP\n(\d+)\n", lambda m: b"ITEM: TIMESTEP\n%d\n" % (int(m[1]) + 1000 * i), one)
+                        for i in range(k))
+    (tmp_path / "long.txt").write_bytes(copies(80))
+    (tmp_path / "longer.txt").write_bytes(copies(240))
     peaks = {}
     for name, count in (("long", 880), ("longer", 2640)):
         tracemalloc.start()
