@@ -36,7 +36,7 @@ def main() -> None:
         data["observables"] = [o for o in data["observables"] if o not in ("correlations", "force_distribution")]
     scene = Scene.from_dict(data)
     out = OUT / f"analysis_cost_I{args.I}{'_nocorr' if args.no_correlations else ''}"
-    meta = run_scene(scene, out)
+    meta = run_scene(scene, out, force=True)
     t0 = time.process_time()
     res = analyse_rundir(out)
     res.write(out)

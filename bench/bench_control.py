@@ -37,14 +37,14 @@ def main() -> None:
     prod = Scene.from_dict({**base, "loading": {"protocol": "pressure", "I": args.I},
                             "observables": ["rheology", "structure", "decomposition", "accelerations"]})
     d = OUT / "control"
-    run_scene(prod, d / "production")
+    run_scene(prod, d / "production", force=True)
     lo, hi = 2.0, 2.0 + args.sampling
     ts = read_timeseries(d / "production" / "timeseries.txt").window(lo, hi * (1 + 1e-9))
     phi = float(np.mean(ts["phi"]))
     bare = Scene.from_dict({**base, "loading": {"protocol": "volume", "nu": phi, "gamma_dot": prod.gamma_dot},
                             "observables": [], "output": {"timeseries_every": 10.0},
                             "guards": {"every": 1000000}})
-    run_scene(bare, d / "baseline")
+    run_scene(bare, d / "baseline", force=True)
     cost = {}
     for name in ("production", "baseline"):
         t, steps, atoms = loop_time((d / name / "log.lammps").read_text())

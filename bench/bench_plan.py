@@ -48,7 +48,7 @@ def main() -> None:
     for name, over in (CALIBRATION | SCENES).items():
         data = {**BASE, **over}
         scene = Scene.from_dict(data)
-        meta = run_scene(scene, OUT / "plan" / name)
+        meta = run_scene(scene, OUT / "plan" / name, force=True)
         p = plan_scene(scene)
         rows.append({"scene": name, "role": "check" if name in SCENES else "calibration", "steps": p.steps, "predicted_cpu_seconds": p.cpu_seconds,
                      "measured_cpu_seconds": meta["cpu_seconds"],

@@ -7,6 +7,8 @@ rule analyse:
     output:
         summary=f"{RES}/runs/{{run}}/summary.json",
         frames=f"{RES}/runs/{{run}}/frames.parquet",
+        # written last: the analysis's files (the curves the scene asked for too) with their hashes
+        manifest=f"{RES}/runs/{{run}}/manifest.json",
     resources:
         runtime=lambda w: RESOURCES[w.run]["analyse"]["runtime"],
         mem_mb=lambda w: RESOURCES[w.run]["analyse"]["mem_mb"],

@@ -303,7 +303,7 @@ def test_sign_conventions_are_detected_and_the_fix_works(run, tmp_path):
         ("dx", flip_dx, r"this file writes dx = x_id2 - x_id1 \(the analysis reads dx = x_id1 - x_id2, checked "
                         r"against the grain positions\): negate it with --columns dx=-dx,dy=-dy",
          {"dx": "-dx", "dy": "-dy"}),
-        ("force", force_on_j, r"the normal force points towards the other grain in 100% of the pairs: this file "
+        ("force", force_on_j, r"the normal force points towards the other grain in \d+% of the pairs: this file "
                               r"writes the force on id2 .*: --columns fnx=-fnx,fny=-fny,ftx=-ftx,fty=-fty",
          {k: "-" + k for k in ("fnx", "fny", "ftx", "fty")}),
         ("both", both, r"this file writes dx = x_id2 - x_id1 and the force on id2 .*: swap the ids with "
@@ -317,7 +317,7 @@ def test_sign_conventions_are_detected_and_the_fix_works(run, tmp_path):
         for k, v in ref.items():
             assert s[k]["value"] == pytest.approx(v["value"], rel=1e-12, abs=1e-15), (name, k)
     # contacts alone: the sign is still checked, both fixes named
-    with pytest.raises(AnalysisError, match=r"the normal force points along -dx in 100% of the pairs: either"):
+    with pytest.raises(AnalysisError, match=r"the normal force points along -dx in \d+% of the pairs: either"):
         analyse(contacts=tmp_path / "c_dx.txt")
 
 

@@ -298,12 +298,14 @@ def test_summary_knows_its_run_and_gather_refuses_another(uninterrupted, tmp_pat
     gather([run], tmp_path / "ok.csv")
     # the run is replaced by another scene's run while the old summary stays behind
     old_summary = (run / "summary.json").read_text()
+    old_manifest = (run / "manifest.json").read_text()
     other = Scene.from_dict(dict(LIFE, loading={"protocol": "pressure", "I": 0.2},
                                  strain={"compression": 2, "preparation": 0.05, "transient": 0.0,
                                          "sampling": 0.1}))
     run_scene(other, run, force=True)
     assert not (run / "summary.json").exists()           # the swap removed the stale analysis
     (run / "summary.json").write_text(old_summary)
+    (run / "manifest.json").write_text(old_manifest)
     with pytest.raises(RunNotUsable, match="summary.json was computed from another run"):
         gather([run], tmp_path / "bad.csv")
     assert not (tmp_path / "bad.csv").exists()

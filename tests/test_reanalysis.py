@@ -58,7 +58,10 @@ def test_dumps_alone_give_the_run_numbers_and_the_same_table(rundir, tmp_path):
     assert set(ext_s["observables"]) == set(run_s["observables"])
     for k, v in run_s["observables"].items():
         assert ext_s["observables"][k]["value"] == pytest.approx(v["value"], rel=1e-12, abs=1e-15), k
-        assert ext_s["observables"][k]["se"] == pytest.approx(v["se"], rel=1e-12, abs=1e-15), k
+        if v["se"] is None:      # no error bar (e.g. too few blocks): none for the dumps alone either
+            assert ext_s["observables"][k]["se"] is None, k
+        else:
+            assert ext_s["observables"][k]["se"] == pytest.approx(v["se"], rel=1e-12, abs=1e-15), k
     prov = ext_s["provenance"]
     assert [(i["path"], i["bytes"]) for i in prov["inputs"]] == [
         (str((tmp_path / "ext" / n).resolve()), (rundir / n).stat().st_size) for n in ("grains.bin", "contacts.txt")]
@@ -73,7 +76,10 @@ def test_dumps_alone_give_the_run_numbers_and_the_same_table(rundir, tmp_path):
     assert a["source"] == "run" and b["source"] == "dumps" and b["run"] == "out"
     for k in run_s["observables"]:
         for col in (k, k + "_se"):
-            assert float(b[col]) == pytest.approx(float(a[col]), rel=1e-12, abs=1e-15), col
+            if a[col] == "":        # blank in both: no value (e.g. an error bar with too few blocks)
+                assert b[col] == "", col
+            else:
+                assert float(b[col]) == pytest.approx(float(a[col]), rel=1e-12, abs=1e-15), col
     # and the report takes it
     r = sh("shearcell", "report", rundir, out, "-o", tmp_path / "report")
     assert r.returncode == 0, r.stderr
