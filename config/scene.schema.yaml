@@ -27,7 +27,7 @@ properties:
     default: {distribution: uniform, width: 0.2}
     properties:
       distribution: {enum: [uniform], default: uniform, description: "only 'uniform'"}
-      width: {type: number, minimum: 0, maximum: 0.5, default: 0.2, description: "a number in [0, 0.5]"}
+      width: {type: number, minimum: 0, maximum: 0.82, default: 0.2, description: "a number in [0, 0.82] (size ratio (1+w)/(1-w) up to 10)"}
   seed:
     description: "random seed, an integer from 1 to 900000000"
     type: integer
@@ -45,6 +45,7 @@ properties:
       mu_p: {type: number, minimum: 0, maximum: 100, description: "grain friction, 0 (frictionless) to 100"}
       kt_over_kn: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.2857142857142857, description: "k_t/k_n, 0 < k_t/k_n <= 1 (default 2/7)"}
       gammat_over_gamman: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "gamma_t/gamma_n in [0, 1] (default 1/2)"}
+      limit_damping: {type: boolean, default: true, description: "true (default): no attractive dashpot force at the end of a contact; false to match older work"}
   loading:
     description: "protocol 'pressure' (P with I or gamma_dot) or 'volume' (nu with gamma_dot)"
     type: object
@@ -82,7 +83,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      dt_over_tc: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.02, description: "dt / t_c of the smallest pair, 0 < x <= 1 (decks refuse above 0.1)"}
+      dt_over_tc: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.02, description: "x in dt = x min(t_c, 2 pi/omega_0, 2 pi/gamma_n) of the smallest pair, 0 < x <= 1 (decks refuse above 0.1)"}
   engine:
     description: "simulation engine"
     enum: [lammps]
@@ -115,4 +116,4 @@ properties:
       temperature_factor: {type: number, exclusiveMinimum: 0, default: 1000, description: "stop when T > factor * T_scale (see deck)"}
       height_ratio_max: {type: number, exclusiveMinimum: 1, default: 3, description: "stop when L_y / L_y(shear start) exceeds this"}
       height_ratio_min: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "stop when L_y / L_y(shear start) falls below this"}
-      overlap_max: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.25, description: "stop when the largest overlap / d exceeds this"}
+      overlap_max: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.25, description: "stop when the largest overlap / d_min (the smallest grain) exceeds this"}

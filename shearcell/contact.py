@@ -11,6 +11,15 @@ Natural units: mean diameter d = 1, material density rho = 1, stress unit = the 
 gamma_n is one number for all pairs (LAMMPS multiplies it by m_eff), so e depends on m_eff in a
 polydisperse packing: the scene's e is the value for two grains of the mean diameter d, and
 :func:`restitution` gives it for any pair.
+
+Time step. t_c grows without bound as e -> 0 (t_c = pi sqrt(1 + ln^2 e / pi^2) / omega_0, with
+omega_0 = sqrt(k_n/m_eff)), so a fraction x of t_c alone is not a stable step. The step is
+
+    dt = x * min(t_c, 2 pi / omega_0, 2 pi / gamma_n)          (all of the smallest pair)
+
+so that omega_0 dt <= 2 pi x and gamma_n dt <= 2 pi x as well as dt <= x t_c. The damping bound
+binds first, and only for strongly damped pairs (gamma_n > sqrt(2) omega_0: e < exp(-pi) = 0.043
+for two equal grains); the default (x = 0.02) caps omega_0 dt and gamma_n dt at 0.126.
 """
 from __future__ import annotations
 
@@ -43,6 +52,15 @@ def contact_time(k_n: float, gamma_n: float, m_eff: float) -> float:
     """Binary contact time t_c = pi / sqrt(k_n/m_eff - gamma_n^2/4); inf when overdamped."""
     w2 = k_n / m_eff - 0.25 * gamma_n ** 2
     return math.pi / math.sqrt(w2) if w2 > 0 else math.inf
+
+
+def omega_0(k_n: float, m_eff: float) -> float:
+    """Undamped angular frequency sqrt(k_n/m_eff) of a pair [1/time]."""
+    return math.sqrt(k_n / m_eff)
+
+
+#: omega_0 dt and gamma_n dt may not exceed STEP_BOUND_FACTOR times the scene's dt/t_c fraction x
+STEP_BOUND_FACTOR = 2.0 * math.pi
 
 
 def restitution(k_n: float, gamma_n: float, m_eff: float) -> float:
@@ -97,6 +115,26 @@ class ContactLaw:
     @property
     def t_c_min(self) -> float:
         return contact_time(self.k_n, self.gamma_n, self.m_eff(self.d_min, self.d_min))
+
+    @property
+    def omega_0_max(self) -> float:
+        """omega_0 of the smallest pair (the largest of the packing) [1/time]."""
+        return omega_0(self.k_n, self.m_eff(self.d_min, self.d_min))
+
+    def time_step(self, x: float) -> float:
+        """dt = x min(t_c, 2 pi/omega_0, 2 pi/gamma_n) of the smallest pair (module docstring)."""
+        return x * min(self.step_scales().values())
+
+    def step_scales(self) -> dict[str, float]:
+        """The three time scales the step is a fraction of: t_c, 2 pi/omega_0, 2 pi/gamma_n."""
+        g = self.gamma_n
+        return {"t_c": self.t_c_min, "omega_0": STEP_BOUND_FACTOR / self.omega_0_max,
+                "gamma_n": STEP_BOUND_FACTOR / g if g > 0 else math.inf}
+
+    def step_limited_by(self, x: float) -> str:
+        """Which scale set the step: 't_c', 'omega_0' or 'gamma_n'."""
+        sc = self.step_scales()
+        return min(sc, key=sc.get)
 
     @property
     def t_c_mean(self) -> float:

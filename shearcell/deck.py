@@ -16,6 +16,7 @@ import jinja2
 
 from . import __version__
 from .resources import deck_template_dir
+from .contact import grain_volume
 from .scene import Scene
 
 #: largest dt / t_c (smallest pair) a deck may be rendered with
@@ -26,6 +27,47 @@ PHI_INSERT = {2: 0.2, 3: 0.1}
 PDAMP_MIN_TC = 20.0
 #: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
+#: random sequential insertion: the box holds N grains of the largest size at most at this fraction
+PHI_INSERT_LARGEST = {2: 0.35, 3: 0.2}
+#: size ratio d_max/d_min above which neighbour lists are built per size collection (neighbor multi)
+MULTI_SIZE_RATIO = 3.0
+#: refused above: omega_0 dt and gamma_n dt of the smallest pair (2 pi x the t_c limit; contact.py)
+STEP_LIMIT = 2.0 * math.pi * DT_OVER_TC_LIMIT
+
+
+def jamming_packing(dimension: int, width: float) -> float:
+    """Packing fraction phi_J above which grains of this dimension and size spread must overlap.
+
+    Random close packing of frictionless grains with diameters uniform in [1-w, 1+w] d (measured by
+    bench/bench_stability.py, ``jamming``): phi_J rises with the spread. Nearly monodisperse disks
+    (w < 0.05) crystallise, so in 2D they are bounded by hexagonal packing instead.
+    """
+    if dimension == 2:
+        return HEXAGONAL_2D if width < 0.05 else float(_interp(width, JAMMING_2D))
+    return float(_interp(width, JAMMING_3D))
+
+
+def _interp(x: float, table: dict[float, float]) -> float:
+    xs = sorted(table)
+    import numpy as np
+    return float(np.interp(x, xs, [table[k] for k in xs]))
+
+
+HEXAGONAL_2D = math.pi / (2.0 * math.sqrt(3.0))
+#: phi_J at a few widths w (measured, see jamming_packing)
+JAMMING_2D = {0.05: 0.84, 0.2: 0.84, 0.5: 0.85, 0.82: 0.87}
+JAMMING_3D = {0.0: 0.64, 0.2: 0.65, 0.5: 0.67, 0.82: 0.70}
+
+
+def size_collections(d_min: float, d_max: float) -> list[float]:
+    """Upper diameters of the neighbor-multi size collections: factors of 2 from d_min up to d_max."""
+    out = []
+    c = 2.0 * d_min
+    while c < d_max:
+        out.append(c)
+        c *= 2.0
+    out.append(d_max * (1 + 1e-9))
+    return out
 
 
 class DeckError(ValueError):
@@ -89,11 +131,11 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     """Every number and switch of the deck, derived from the scene (natural units)."""
     c = scene.contact
     ratio = scene.dt / c.t_c_min
-    if ratio > DT_OVER_TC_LIMIT * (1 + 1e-12) and not allow_unsafe_dt:
-        raise DeckError(
-            f"{scene.source}: time step dt = {scene.dt:.6g} is {ratio:.3g} t_c of the smallest pair "
-            f"(t_c = {c.t_c_min:.6g}); decks are refused above dt = {DT_OVER_TC_LIMIT} t_c "
-            f"(set timestep.dt_over_tc <= {DT_OVER_TC_LIMIT})")
+    omega0_dt, gamma_n_dt = c.omega_0_max * scene.dt, c.gamma_n * scene.dt
+    if not allow_unsafe_dt:
+        for problem in step_refusals(scene):
+            raise DeckError(problem)
+        refuse_above_jamming(scene)
     D, N = scene.dimension, scene.N
     obs = scene.observables
     contacts = scene.needs_contacts
@@ -113,7 +155,9 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     # temperature scale: m_mean * (P/rho) * max(1, I^2)   (stress unit P, d = 1)
     I_like = scene.gamma_dot * scene.t_i
     T_scale = scene.mean_grain_mass * scene.pressure * max(1.0, I_like ** 2)
-    L0 = (N * scene.mean_grain_volume / PHI_INSERT[D]) ** (1.0 / D)
+    L0 = max(N * scene.mean_grain_volume / PHI_INSERT[D],
+             N * grain_volume(scene.d_max, D) / PHI_INSERT_LARGEST[D]) ** (1.0 / D)
+    size_ratio = scene.d_max / scene.d_min
     e_small, e_large = c.e_range
     params = dict(
         version=__version__, D=D, N=N, protocol=scene.protocol,
@@ -123,6 +167,11 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         kt_over_kn=c.kt_over_kn, frictional=c.frictional,
         kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
         dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
+        omega0_dt=omega0_dt, gamma_n_dt=gamma_n_dt,
+        dt_limited_by=c.step_limited_by(float(scene.data["timestep"]["dt_over_tc"])),
+        limit_damping=bool(scene.data["contact"]["limit_damping"]),
+        size_ratio=size_ratio, multi=size_ratio > MULTI_SIZE_RATIO,
+        collections=size_collections(scene.d_min, scene.d_max),
         P=scene.pressure, pdamp=max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * c.t_c_mean),
         ptemp=T_scale, nu=float(scene.data["loading"].get("nu", 0.0)),
         steps_compress=steps_compress, steps_prep=steps_prep, steps_transient=steps_transient,
@@ -142,8 +191,52 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     return params
 
 
+def step_refusals(scene: Scene) -> list[str]:
+    """Why the scene's step cannot be stable (empty if it can); each message names the field."""
+    c = scene.contact
+    ratio = scene.dt / c.t_c_min
+    omega0_dt, gamma_n_dt = c.omega_0_max * scene.dt, c.gamma_n * scene.dt
+    out = []
+    if ratio > DT_OVER_TC_LIMIT * (1 + 1e-12):
+        out.append(
+            f"{scene.source}: time step dt = {scene.dt:.6g} is {ratio:.3g} t_c of the smallest pair "
+            f"(t_c = {c.t_c_min:.6g}); decks are refused above dt = {DT_OVER_TC_LIMIT} t_c "
+            f"(set timestep.dt_over_tc <= {DT_OVER_TC_LIMIT})")
+    for name, value in (("omega_0 dt", omega0_dt), ("gamma_n dt", gamma_n_dt)):
+        if value > STEP_LIMIT * (1 + 1e-12):
+            out.append(f"{scene.source}: time step dt = {scene.dt:.6g} gives {name} = {value:.3g} for the "
+                       f"smallest pair; decks are refused above {STEP_LIMIT:.3g} "
+                       f"(set timestep.dt_over_tc <= {DT_OVER_TC_LIMIT})")
+    return out
+
+
+def jamming_refusal(scene: Scene) -> str | None:
+    """Why a fixed-volume scene is packed beyond jamming (None if it is not)."""
+    if scene.protocol != "volume":
+        return None
+    nu, phi_J = float(scene.data["loading"]["nu"]), jamming_packing(scene.dimension, scene.width)
+    if nu <= phi_J:
+        return None
+    # mean overlap the grains would need, relative to d: (nu/phi_J)^(1/D) - 1
+    strain = (nu / phi_J) ** (1.0 / scene.dimension) - 1.0
+    return (f"{scene.source}: field 'loading.nu' = {nu:g} is above the jamming packing phi_J = "
+            f"{phi_J:.3f} of {scene.dimension}D grains of width {scene.width:g}: at fixed volume they "
+            f"would overlap by about {strain:.2g} d; give loading.nu <= {phi_J:.3f} "
+            "(or use protocol 'pressure')")
+
+
+def refuse_above_jamming(scene: Scene) -> None:
+    problem = jamming_refusal(scene)
+    if problem:
+        raise DeckError(problem)
+
+
 def render(scene: Scene, allow_unsafe_dt: bool = False) -> Deck:
-    """Render the LAMMPS deck of a scene. ``allow_unsafe_dt`` exists only to test the guards."""
+    """Render the LAMMPS deck of a scene.
+
+    ``allow_unsafe_dt`` (only to test the guards) lets an unstable step or a packing beyond
+    jamming through.
+    """
     if scene.data["engine"] != "lammps":  # pragma: no cover - schema allows only lammps today
         raise DeckError(f"{scene.source}: engine {scene.data['engine']!r} has no deck template")
     params = deck_parameters(scene, allow_unsafe_dt)

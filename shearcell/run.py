@@ -35,7 +35,7 @@ GUARD_REASONS = {
                          "(pressure control lost: the box is inflating)",
     "guard_height_low": "box height L_y/L_y(shear start) = {value} fell below {height_ratio_min:g} "
                         "(pressure control lost: the box is collapsing)",
-    "guard_overlap": "largest overlap delta/d = {value} exceeded {overlap_max:g} "
+    "guard_overlap": "largest overlap delta/d_min (d_min: the smallest grain) = {value} exceeded {overlap_max:g} "
                      "(time step too large for the stiffness, or grains passing through each other)",
 }
 _HALT = re.compile(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)")

@@ -218,7 +218,8 @@ class Scene:
 
     @property
     def dt(self) -> float:
-        return float(self.data["timestep"]["dt_over_tc"]) * self.contact.t_c_min
+        """x min(t_c, 2 pi/omega_0, 2 pi/gamma_n) of the smallest pair (contact.ContactLaw.time_step)."""
+        return self.contact.time_step(float(self.data["timestep"]["dt_over_tc"]))
 
     @property
     def mean_grain_volume(self) -> float:

@@ -73,6 +73,13 @@ def test_cli_failed_run_quotes_the_lammps_error(tmp_path):
         guards={"overlap_max": 0.01}, strain={"compression": 3}))
     r = subprocess.run(["shearcell", "run", str(p), "-o", str(tmp_path / "r")],
                        capture_output=True, text=True)
+    # refused before anything runs, naming the field
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert "field 'loading.nu' = 0.95 is above the jamming packing" in r.stderr
+    assert not (tmp_path / "r" / "log.lammps").exists()
+    # forced through, the overlap guard stops it
+    r = subprocess.run(["shearcell", "run", str(p), "-o", str(tmp_path / "r"), "--unsafe-dt"],
+                       capture_output=True, text=True)
     assert r.returncode == 1 and "Traceback" not in r.stderr
     assert "guard guard_overlap stopped the run" in r.stderr
     assert "largest overlap delta/d" in r.stderr
