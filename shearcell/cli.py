@@ -1,4 +1,4 @@
-"""Command line: ``shearcell validate|deck|run|sweep|tabulate|analyse``.
+"""Command line: ``shearcell validate|check|deck|run|sweep|tabulate|analyse``.
 
 Expected failures (bad scene, refused deck, failed run, unusable files) print one clear message
 and exit non-zero, without a traceback.
@@ -94,6 +94,26 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_check(args) -> int:
+    from .check import check_scene
+    from .scene import Scene
+    refused = False
+    for path in args.scenes:
+        report = check_scene(Scene.from_file(path), ranks=args.np)
+        print(report.format())
+        refused |= report.refused
+    if refused:
+        print("shearcell: error: refused (see 'refused:' above)", file=sys.stderr)
+    return 1 if refused else 0
+
+
+def _add_check_parser(sub) -> None:
+    c = sub.add_parser("check", help="preflight: time step, stability bounds, steps, cost; refuses what cannot work")
+    c.add_argument("scenes", nargs="+")
+    c.add_argument("--np", type=int, default=1, help="MPI ranks for the wall-time and memory estimate")
+    c.set_defaults(func=_cmd_check)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="shearcell", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -101,6 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="check scenes against the schema")
     v.add_argument("scenes", nargs="+")
     v.set_defaults(func=_cmd_validate)
+    _add_check_parser(sub)
 
     d = sub.add_parser("deck", help="render a scene's LAMMPS deck")
     d.add_argument("scene")

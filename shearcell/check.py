@@ -1,0 +1,162 @@
+"""Preflight: the numbers that decide whether a scene's run can be stable, before anything runs.
+
+:func:`check_scene` is a pure function of a validated scene. Its :class:`CheckReport` carries
+
+- numbers: contact times t_c of the smallest and the mean pair, dt, dt/t_c, omega_0 dt and
+  gamma_n dt of the smallest pair (which of the step's three bounds set it, contact.py), the
+  spread of e across pair sizes, steps per unit strain and in each stage, run segments, and the
+  predicted CPU and wall seconds and memory;
+- warnings: what will run but may mislead (soft grains, a box too small, too few grains, ...);
+- refusals: what cannot work (an unstable step, nu above jamming), each naming the field.
+
+``report.raise_if_refused()`` raises :class:`CheckRefused` (a DeckError, so the command line
+prints it without a traceback). Natural units: d = 1, rho = 1, stress unit P.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .deck import (DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters, jamming_packing,
+                   jamming_refusal, step_refusals)
+from .plan import C_COMPRESS, PARALLEL_EFFICIENCY, PHI_GUESS, shear_cost
+from .scene import Scene
+
+#: LAMMPS's largest 'run N' (ENGINES.md); longer stages are run in segments
+MAX_RUN_STEPS = 2 ** 31 - 1
+#: below this kappa grains are soft: overlaps ~ 1/kappa d change the rheology
+KAPPA_SOFT = 1.0e3
+#: fewer grains than this (per dimension) give a box of a few diameters and noisy means
+N_FEW = {2: 500, 3: 1000}
+#: slow flows correlate over ~ XI_SLOW / sqrt(I) d (a rule of thumb for the box height)
+XI_SLOW = 5.0
+#: memory per rank: MEMORY_BASE_MB + N/ranks x MEMORY_PER_GRAIN_KB, fitted to LAMMPS's own
+#: "Per MPI rank memory allocation" of the shear stage at N = 1000 and 30 000 (with dumps)
+MEMORY_BASE_MB = {2: 11.7, 3: 11.9}
+MEMORY_PER_GRAIN_KB = {2: 0.23, 3: 0.47}
+
+
+class CheckRefused(DeckError):
+    """A scene that cannot run stably; the message names the field and what is expected."""
+
+
+@dataclass
+class CheckReport:
+    """Preflight of one scene: numbers (natural units), warnings and refusals (one line each)."""
+
+    scene: str
+    numbers: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    refusals: list[str] = field(default_factory=list)
+
+    @property
+    def refused(self) -> bool:
+        return bool(self.refusals)
+
+    def raise_if_refused(self) -> None:
+        if self.refusals:
+            raise CheckRefused("\n".join(self.refusals))
+
+    def format(self) -> str:
+        n = self.numbers
+        lines = [f"{self.scene}: {'REFUSED' if self.refused else 'ok'}"]
+        rows = [
+            ("t_c of the smallest / mean pair", f"{n['t_c_min']:.6g} / {n['t_c_mean']:.6g}"),
+            ("dt (set by)", f"{n['dt']:.6g} ({n['dt_limited_by']})"),
+            ("dt/t_c, omega_0 dt, gamma_n dt", f"{n['dt_over_tc']:.4g}, {n['omega0_dt']:.4g}, {n['gamma_n_dt']:.4g}"
+                                               f"  (refused above {n['dt_over_tc_limit']:g}, {n['step_limit']:.3g}, {n['step_limit']:.3g})"),
+            ("e of the smallest / mean / largest pair", f"{n['e_smallest']:.4g} / {n['e']:.4g} / {n['e_largest']:.4g}"),
+            ("size ratio d_max/d_min, neighbour lists", f"{n['size_ratio']:.3g}, {n['neighbor']}"),
+            ("steps per unit strain", f"{n['steps_per_strain']:.4g}"),
+            ("steps: compression, shear, all", f"{n['steps_compress']}, {n['steps_shear']}, {n['steps_total']}"),
+            ("run segments (<= 2^31-1 steps each)", f"{n['run_segments_compress']} + {n['run_segments_shear']}"),
+            ("predicted CPU s, wall s (ranks)", f"{n['cpu_seconds']:.4g}, {n['wall_seconds']:.4g} ({n['ranks']})"),
+            ("predicted memory per rank", f"{n['memory_mb']:.4g} MB"),
+        ]
+        if n.get("phi_J") is not None:
+            rows.append(("nu, jamming packing phi_J", f"{n['nu']:g}, {n['phi_J']:.3f}"))
+        lines += [f"  {k:42s} {v}" for k, v in rows]
+        lines += [f"  warning: {w}" for w in self.warnings]
+        lines += [f"  refused: {r}" for r in self.refusals]
+        return "\n".join(lines)
+
+
+def _segments(steps: int) -> int:
+    return max(1, math.ceil(steps / MAX_RUN_STEPS))
+
+
+def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
+    """Preflight numbers, warnings and refusals of a validated scene (runs nothing)."""
+    c = scene.contact
+    D, N = scene.dimension, scene.N
+    x = float(scene.data["timestep"]["dt_over_tc"])
+    # the deck's own numbers, even for a scene that will be refused
+    p = deck_parameters(scene, allow_unsafe_dt=True)
+    e_small, e_large = c.e_range
+    size_ratio = scene.d_max / scene.d_min if scene.d_min > 0 else math.inf
+    c_shear = shear_cost(scene)
+    cpu = N * (p["steps_compress"] * C_COMPRESS[(D, scene.protocol)] + p["steps_shear"] * c_shear) * 1e-6
+    wall = cpu / (1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY)
+    memory = MEMORY_BASE_MB[D] + N / ranks * MEMORY_PER_GRAIN_KB[D] / 1024.0
+    phi = PHI_GUESS[D] if scene.protocol == "pressure" else float(scene.data["loading"]["nu"])
+    L = (N * scene.mean_grain_volume / phi) ** (1.0 / D)
+    numbers = dict(
+        t_c_min=c.t_c_min, t_c_mean=c.t_c_mean, dt=scene.dt, dt_over_tc=scene.dt / c.t_c_min,
+        omega0_dt=c.omega_0_max * scene.dt, gamma_n_dt=c.gamma_n * scene.dt,
+        dt_limited_by=c.step_limited_by(x), dt_over_tc_limit=0.1, step_limit=STEP_LIMIT,
+        e=c.e, e_smallest=e_small, e_largest=e_large, size_ratio=size_ratio,
+        neighbor="multi" if p["multi"] else "bin",
+        steps_per_strain=1.0 / (scene.gamma_dot * scene.dt),
+        steps_compress=p["steps_compress"], steps_shear=p["steps_shear"],
+        steps_total=p["steps_compress"] + p["steps_shear"],
+        run_segments_compress=_segments(p["steps_compress"]), run_segments_shear=_segments(p["steps_shear"]),
+        cpu_seconds=cpu, wall_seconds=wall, ranks=ranks, memory_mb=memory, box_side=L,
+        nu=float(scene.data["loading"]["nu"]) if scene.protocol == "volume" else None,
+        phi_J=jamming_packing(D, scene.width) if scene.protocol == "volume" else None,
+    )
+    report = CheckReport(scene.source if scene.source != "<scene>" else scene.name, numbers)
+    report.refusals += step_refusals(scene)
+    jam = jamming_refusal(scene)
+    if jam:
+        report.refusals.append(jam)
+    report.warnings += _warnings(scene, numbers)
+    return report
+
+
+def _warnings(scene: Scene, n: dict) -> list[str]:
+    c = scene.contact
+    D, src = scene.dimension, scene.source
+    out = []
+    if c.kappa < KAPPA_SOFT:
+        out.append(f"{src}: contact.kappa = {c.kappa:g} < {KAPPA_SOFT:g}: soft grains (overlaps ~ 1/kappa = "
+                   f"{1 / c.kappa:.2g} d) change phi, Z and mu; the rigid limit needs kappa >= 1e4")
+    if scene.N < N_FEW[D]:
+        out.append(f"{src}: N = {scene.N} grains is few for {D}D (box side ~ {n['box_side']:.3g} d): "
+                   f"means are noisy and finite-size effects likely; use N >= {N_FEW[D]}")
+    I = scene.inertial_number
+    if I is not None and n["box_side"] < XI_SLOW / math.sqrt(I):
+        out.append(f"{src}: box height ~ {n['box_side']:.3g} d is shorter than {XI_SLOW:g} d/sqrt(I) = "
+                   f"{XI_SLOW / math.sqrt(I):.3g} d at loading.I = {I:g}: slow flows correlate over lengths "
+                   "that grow as I^-1/2; expect finite-size effects (raise N)")
+    if "correlations" in scene.observables:
+        l_max = float(scene.data["correlation"]["l_max"])
+        if l_max > 0.5 * n["box_side"]:
+            out.append(f"{src}: correlation.l_max = {l_max:g} d exceeds half the box height "
+                       f"(~ {0.5 * n['box_side']:.3g} d): xi is integrated over a clipped range (raise N)")
+    if n["size_ratio"] > MULTI_SIZE_RATIO:
+        out.append(f"{src}: size ratio d_max/d_min = {n['size_ratio']:.3g} > {MULTI_SIZE_RATIO:g} needs "
+                   "LAMMPS's 'neighbor multi' (the deck uses it)")
+    if c.e == 1.0 and not c.frictional:
+        out.append(f"{src}: contact.e = 1 with contact.mu_p = 0: no dissipation at all, so the sheared "
+                   "flow heats without bound and has no steady state")
+    if n["e_largest"] == 0.0:
+        out.append(f"{src}: the largest pairs are overdamped (e = 0; e = {c.e:g} holds for two mean grains)")
+    if not scene.data["contact"]["limit_damping"] and c.e < 1.0:
+        out.append(f"{src}: contact.limit_damping = false: the dashpot pulls grains together at the end "
+                   "of a contact (worse as e -> 0)")
+    if D == 2 and scene.width < 0.05:
+        out.append(f"{src}: polydispersity.width = {scene.width:g}: nearly equal disks crystallise under shear")
+    if n["run_segments_shear"] > 1 or n["run_segments_compress"] > 1:
+        out.append(f"{src}: {n['steps_total']} steps exceed LAMMPS's limit of {MAX_RUN_STEPS} per run: "
+                   f"the run is split into {n['run_segments_compress'] + n['run_segments_shear']} segments")
+    return out
