@@ -22,6 +22,7 @@ wildcard_constraints:
 
 include: "rules/simulate.smk"
 include: "rules/summary.smk"
+include: "rules/stability.smk"
 
 
 rule all:

@@ -22,6 +22,10 @@ properties:
     type: number
     minimum: 0
     default: 0
+  stability_full:
+    description: "target 'stability': true runs the full set of config/stability.yaml (a cluster), false the reduced one"
+    type: boolean
+    default: false
   reference:
     description: "run name of the binary-collision reference state (xi_el) for xi/xi_el"
     type: string

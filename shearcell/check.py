@@ -30,6 +30,10 @@ KAPPA_SOFT = 1.0e3
 N_FEW = {2: 500, 3: 1000}
 #: slow flows correlate over ~ XI_SLOW / sqrt(I) d (a rule of thumb for the box height)
 XI_SLOW = 5.0
+#: collisions overlap by about COLLISION_OVERLAP I/sqrt(kappa) d at the highest speeds of a flow
+#: at inertial number I (delta ~ v sqrt(m/k_n) with v ~ gamma_dot d; the factor measured: the
+#: largest overlap was 0.30 d_min at I = 5, kappa = 1e4, width 0.2)
+COLLISION_OVERLAP = 5.0
 #: memory per rank: MEMORY_BASE_MB + N/ranks x MEMORY_PER_GRAIN_KB, fitted to LAMMPS's own
 #: "Per MPI rank memory allocation" of the shear stage at N = 1000 and 30 000 (with dumps)
 MEMORY_BASE_MB = {2: 11.7, 3: 11.9}
@@ -73,6 +77,8 @@ class CheckReport:
             ("predicted CPU s, wall s (ranks)", f"{n['cpu_seconds']:.4g}, {n['wall_seconds']:.4g} ({n['ranks']})"),
             ("predicted memory per rank", f"{n['memory_mb']:.4g} MB"),
         ]
+        if n.get("collision_overlap") is not None:
+            rows.append(("collision overlap ~ 5 I/sqrt(kappa) / d_min", f"{n['collision_overlap']:.2g}"))
         if n.get("phi_J") is not None:
             rows.append(("nu, jamming packing phi_J", f"{n['nu']:g}, {n['phi_J']:.3f}"))
         lines += [f"  {k:42s} {v}" for k, v in rows]
@@ -111,6 +117,8 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
         steps_total=p["steps_compress"] + p["steps_shear"],
         run_segments_compress=_segments(p["steps_compress"]), run_segments_shear=_segments(p["steps_shear"]),
         cpu_seconds=cpu, wall_seconds=wall, ranks=ranks, memory_mb=memory, box_side=L,
+        collision_overlap=(COLLISION_OVERLAP * scene.inertial_number / math.sqrt(c.kappa) / scene.d_min
+                           if scene.inertial_number is not None else None),
         nu=float(scene.data["loading"]["nu"]) if scene.protocol == "volume" else None,
         phi_J=jamming_packing(D, scene.width) if scene.protocol == "volume" else None,
     )
@@ -119,6 +127,14 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
     jam = jamming_refusal(scene)
     if jam:
         report.refusals.append(jam)
+    coll = numbers["collision_overlap"]
+    omax = float(scene.data["guards"]["overlap_max"])
+    if coll is not None and coll > omax:
+        I = scene.inertial_number
+        report.refusals.append(
+            f"{report.scene}: field 'contact.kappa' = {c.kappa:g} is too soft for loading.I = {I:g}: collisions "
+            f"would overlap by about {coll:.2g} d_min, beyond guards.overlap_max = {omax:g} (the overlap guard "
+            f"would stop the run); use contact.kappa >= {(COLLISION_OVERLAP * I / (omax * scene.d_min)) ** 2:.3g}")
     report.warnings += _warnings(scene, numbers)
     return report
 
@@ -134,6 +150,10 @@ def _warnings(scene: Scene, n: dict) -> list[str]:
         out.append(f"{src}: N = {scene.N} grains is few for {D}D (box side ~ {n['box_side']:.3g} d): "
                    f"means are noisy and finite-size effects likely; use N >= {N_FEW[D]}")
     I = scene.inertial_number
+    if n["collision_overlap"] is not None and 0.05 < n["collision_overlap"] <= float(scene.data["guards"]["overlap_max"]):
+        out.append(f"{src}: collisions at loading.I = {I:g} overlap by about {n['collision_overlap']:.2g} d_min "
+                   f"with contact.kappa = {c.kappa:g} (~ {COLLISION_OVERLAP:g} I/sqrt(kappa)): grains are soft for "
+                   "this flow; raise kappa with I^2")
     if I is not None and n["box_side"] < XI_SLOW / math.sqrt(I):
         out.append(f"{src}: box height ~ {n['box_side']:.3g} d is shorter than {XI_SLOW:g} d/sqrt(I) = "
                    f"{XI_SLOW / math.sqrt(I):.3g} d at loading.I = {I:g}: slow flows correlate over lengths "

@@ -38,9 +38,11 @@ STEP_LIMIT = 2.0 * math.pi * DT_OVER_TC_LIMIT
 def jamming_packing(dimension: int, width: float) -> float:
     """Packing fraction phi_J above which grains of this dimension and size spread must overlap.
 
-    Random close packing of frictionless grains with diameters uniform in [1-w, 1+w] d (measured by
-    bench/bench_stability.py, ``jamming``): phi_J rises with the spread. Nearly monodisperse disks
-    (w < 0.05) crystallise, so in 2D they are bounded by hexagonal packing instead.
+    Measured (bench/bench_stability.py, section ``jamming``): frictionless grains with diameters
+    uniform in [1-w, 1+w] d, N = 400, compressed from the deck's dilute insertion for 30 t_i at
+    P with kappa = 1e5 (overlaps ~ 1e-5 d); phi_J rises with the spread and is interpolated
+    linearly in w. Nearly monodisperse disks (w < 0.05) crystallise (0.885 measured at w = 0), so
+    in 2D they are bounded by hexagonal packing instead.
     """
     if dimension == 2:
         return HEXAGONAL_2D if width < 0.05 else float(_interp(width, JAMMING_2D))
@@ -55,8 +57,8 @@ def _interp(x: float, table: dict[float, float]) -> float:
 
 HEXAGONAL_2D = math.pi / (2.0 * math.sqrt(3.0))
 #: phi_J at a few widths w (measured, see jamming_packing)
-JAMMING_2D = {0.05: 0.84, 0.2: 0.84, 0.5: 0.85, 0.82: 0.87}
-JAMMING_3D = {0.0: 0.64, 0.2: 0.65, 0.5: 0.67, 0.82: 0.70}
+JAMMING_2D = {0.05: 0.840, 0.2: 0.840, 0.5: 0.843, 0.82: 0.847}
+JAMMING_3D = {0.0: 0.631, 0.2: 0.637, 0.5: 0.650, 0.82: 0.67}
 
 
 def size_collections(d_min: float, d_max: float) -> list[float]:

@@ -130,3 +130,53 @@ def test_size_ratio_ten_uses_neighbor_multi():
     assert int(coll[0]) == len(cuts) and cuts == sorted(cuts) and cuts[-1] >= s.d_max
     assert not has(render(Scene.from_dict(scene_dict())).text, "multi")
     assert any("neighbor multi" in w for w in check_scene(s).warnings)
+
+
+SHORT = {"compression": 10, "preparation": 0.3, "transient": 0.2, "sampling": 1.0}
+EXTREMES = {
+    "e=1e-6": dict(contact={"e": 1e-6}),
+    "kappa=1e7": dict(N=100, contact={"kappa": 1e7},
+                      strain={"compression": 3, "preparation": 0.2, "transient": 0.1, "sampling": 0.3}),
+    "frictionless I=1e-3": dict(contact={"mu_p": 0}, loading={"protocol": "pressure", "I": 1e-3},
+                                strain={"compression": 15, "preparation": 0.01, "transient": 0.005, "sampling": 0.02}),
+    "I=5": dict(loading={"protocol": "pressure", "I": 5}, contact={"kappa": 1e6},
+                strain={"compression": 10, "preparation": 2, "transient": 1, "sampling": 2}),
+    "size ratio 10": dict(polydispersity={"width": 9 / 11},
+                          strain={"compression": 5, "preparation": 0.3, "transient": 0.2, "sampling": 0.5}),
+}
+
+
+@pytest.mark.parametrize("case", list(EXTREMES))
+def test_extreme_scenes_run_to_a_steady_verdict(case, tmp_path):
+    over = dict(EXTREMES[case])
+    over.setdefault("strain", SHORT)
+    s = Scene.from_dict(scene_dict(**over))
+    assert not check_scene(s).refused
+    run_scene(s, tmp_path)
+    summary = analyse_rundir(tmp_path).summary
+    assert summary["steady_state"]["verdict"] == "steady", summary["steady_state"]
+    assert abs(summary["observables"]["P_yy"]["value"] - 1) < 0.1
+    assert 0 < summary["observables"]["mu"]["value"] < 1.5
+
+
+def test_elastic_frictionless_flow_heats_and_has_no_steady_state(tmp_path):
+    s = Scene.from_dict(scene_dict(contact={"e": 1.0, "mu_p": 0},
+                                   strain={"compression": 15, "preparation": 0.5, "transient": 0.2, "sampling": 2}))
+    assert any("no steady state" in w for w in check_scene(s).warnings)
+    run_scene(s, tmp_path)            # no guard stops it: it is not a blow-up
+    st = analyse_rundir(tmp_path).summary["steady_state"]
+    assert not st["steady"] and st["verdict"].startswith("no steady state: drift in")
+    assert st["drift"]["T"]["drifting"]
+
+
+def test_a_forced_unstable_step_is_stopped_and_leaves_no_summary(tmp_path):
+    s = Scene.from_dict(scene_dict(contact={"kappa": 1e5}, timestep={"dt_over_tc": 1.0},
+                                   strain={"compression": 20}))
+    assert check_scene(s).refused
+    with pytest.raises(RunFailed) as exc:
+        run_scene(s, tmp_path, allow_unsafe_dt=True)
+    assert "guard guard_" in str(exc.value) or "LAMMPS: ERROR" in str(exc.value)
+    assert json.loads((tmp_path / "meta.json").read_text())["status"] == "failed"
+    with pytest.raises(RunNotUsable, match="its numbers are not reported"):
+        analyse_rundir(tmp_path)
+    assert not (tmp_path / "summary.json").exists()
