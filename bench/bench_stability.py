@@ -315,8 +315,6 @@ def main() -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = RESULTS / f"{args.name}.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data.pop("benchmark", None), data.pop("command", None), data.pop("date", None), data.pop("machine", None)
     for s in args.sections:
         t0 = time.monotonic()
         if s == "map":
@@ -326,6 +324,10 @@ def main() -> int:
         part[f"{s}_wall_seconds"] = time.monotonic() - t0
         if s == "map":
             part["map_files"] = [str(p) for p in write_map(part["map"], Path(args.figures))]
+        # sections may be run one at a time: keep the others' results
+        data = json.loads(path.read_text()) if path.exists() else {}
+        for k in ("benchmark", "command", "date", "machine"):
+            data.pop(k, None)
         data.update(part)
         data.setdefault("commands", {})[s] = " ".join(["python", *sys.argv])
         record(args.name, data)

@@ -114,6 +114,6 @@ properties:
     properties:
       every: {type: integer, minimum: 1, maximum: 1000000, default: 100, description: "steps between checks"}
       temperature_factor: {type: number, exclusiveMinimum: 0, default: 1000, description: "stop when T > factor * T_scale (see deck)"}
-      height_ratio_max: {type: number, exclusiveMinimum: 1, default: 3, description: "stop when L_y / L_y(shear start) exceeds this"}
+      height_ratio_max: {type: number, exclusiveMinimum: 1, description: "stop when L_y / L_y(shear start) exceeds this; default max(3, 1.5 (1 + I)): dilute flows at high I are tall (about 3 at I = 2)"}
       height_ratio_min: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "stop when L_y / L_y(shear start) falls below this"}
       overlap_max: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.25, description: "stop when the largest overlap / d_min (the smallest grain) exceeds this"}

@@ -34,6 +34,9 @@ XI_SLOW = 5.0
 #: at inertial number I (delta ~ v sqrt(m/k_n) with v ~ gamma_dot d; the factor measured: the
 #: largest overlap was 0.30 d_min at I = 5, kappa = 1e4, width 0.2)
 COLLISION_OVERLAP = 5.0
+#: above this I, simple shear under imposed P was measured to dilute without bound (2D, e = 0.5 and
+#: e = 0.01 with mu_p = 1 at I = 5; steady at I = 2): kinetic theory bounds I for a steady flow
+I_STEADY_MAX = 2.0
 #: memory per rank: MEMORY_BASE_MB + N/ranks x MEMORY_PER_GRAIN_KB, fitted to LAMMPS's own
 #: "Per MPI rank memory allocation" of the shear stage at N = 1000 and 30 000 (with dumps)
 MEMORY_BASE_MB = {2: 11.7, 3: 11.9}
@@ -154,6 +157,10 @@ def _warnings(scene: Scene, n: dict) -> list[str]:
         out.append(f"{src}: collisions at loading.I = {I:g} overlap by about {n['collision_overlap']:.2g} d_min "
                    f"with contact.kappa = {c.kappa:g} (~ {COLLISION_OVERLAP:g} I/sqrt(kappa)): grains are soft for "
                    "this flow; raise kappa with I^2")
+    if I is not None and I > I_STEADY_MAX:
+        out.append(f"{src}: loading.I = {I:g} > {I_STEADY_MAX:g}: under imposed P such fast flows were measured to "
+                   "dilute and heat without bound (no steady state; the height and temperature guards may "
+                   "stop them); prefer protocol 'volume' for dilute flows")
     if I is not None and n["box_side"] < XI_SLOW / math.sqrt(I):
         out.append(f"{src}: box height ~ {n['box_side']:.3g} d is shorter than {XI_SLOW:g} d/sqrt(I) = "
                    f"{XI_SLOW / math.sqrt(I):.3g} d at loading.I = {I:g}: slow flows correlate over lengths "

@@ -61,6 +61,19 @@ JAMMING_2D = {0.05: 0.840, 0.2: 0.840, 0.5: 0.843, 0.82: 0.847}
 JAMMING_3D = {0.0: 0.631, 0.2: 0.637, 0.5: 0.650, 0.82: 0.67}
 
 
+def height_ratio_bound(scene: Scene) -> float:
+    """Upper bound of L_y / L_y(shear start): the scene's, or max(3, 1.5 (1 + I)).
+
+    A healthy flow at high I is dilute and tall (measured, 2D, e = 0.5, mu_p = 0.5: L_y grows by
+    1.25 at I = 0.5, 1.5 at I = 1, about 3 at I = 2), so a fixed bound of 3 would stop it.
+    """
+    g = scene.data["guards"]
+    if "height_ratio_max" in g:
+        return float(g["height_ratio_max"])
+    I = scene.inertial_number or 0.0
+    return max(3.0, 1.5 * (1.0 + I))
+
+
 def size_collections(d_min: float, d_max: float) -> list[float]:
     """Upper diameters of the neighbor-multi size collections: factors of 2 from d_min up to d_max."""
     out = []
@@ -182,7 +195,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         every_ts=every_ts, every_thermo=max(every_ts, 10 * every_ts),
         every_guard=int(g["every"]), every_overlap=10 * int(g["every"]), every_grains=every_grains, every_contacts=every_contacts,
         T_max=float(g["temperature_factor"]) * T_scale, overlap_max=float(g["overlap_max"]),
-        height_ratio_max=float(g["height_ratio_max"]), height_ratio_min=float(g["height_ratio_min"]),
+        height_ratio_max=height_ratio_bound(scene), height_ratio_min=float(g["height_ratio_min"]),
         skin=SKIN, grains=grains, grain_forces=scene.needs_grain_forces, contacts=contacts,
         virial="virial_check" in obs,
     )

@@ -8,6 +8,7 @@ import pytest
 
 from shearcell.analysis.driver import analyse_rundir
 from shearcell.analysis.tables import RunNotUsable
+from shearcell.analysis.timeseries import read_timeseries
 from shearcell.check import MAX_RUN_STEPS, CheckRefused, check_scene
 from shearcell.deck import DeckError, jamming_packing, render
 from shearcell.run import RunFailed, run_scene
@@ -139,8 +140,12 @@ EXTREMES = {
                       strain={"compression": 3, "preparation": 0.2, "transient": 0.1, "sampling": 0.3}),
     "frictionless I=1e-3": dict(contact={"mu_p": 0}, loading={"protocol": "pressure", "I": 1e-3},
                                 strain={"compression": 15, "preparation": 0.01, "transient": 0.005, "sampling": 0.02}),
-    "I=5": dict(loading={"protocol": "pressure", "I": 5}, contact={"kappa": 1e6},
-                strain={"compression": 10, "preparation": 2, "transient": 1, "sampling": 2}),
+    "mu_p=10": dict(contact={"mu_p": 10}),
+    # a dilute gas takes ~ 15 strain to heat up to its steady temperature (at any rate: Bagnold)
+    "nu=0.3": dict(loading={"protocol": "volume", "nu": 0.3, "gamma_dot": 1.0},
+                   strain={"compression": 10, "preparation": 15, "transient": 3, "sampling": 10}),
+    "nu=phi_J": dict(loading={"protocol": "volume", "nu": jamming_packing(2, 0.2), "gamma_dot": 0.1}),
+    "3D e=1e-6": dict(dimension=3, N=250, contact={"e": 1e-6}),
     "size ratio 10": dict(polydispersity={"width": 9 / 11},
                           strain={"compression": 5, "preparation": 0.3, "transient": 0.2, "sampling": 0.5}),
 }
@@ -155,8 +160,27 @@ def test_extreme_scenes_run_to_a_steady_verdict(case, tmp_path):
     run_scene(s, tmp_path)
     summary = analyse_rundir(tmp_path).summary
     assert summary["steady_state"]["verdict"] == "steady", summary["steady_state"]
-    assert abs(summary["observables"]["P_yy"]["value"] - 1) < 0.1
+    if s.protocol == "pressure":
+        assert abs(summary["observables"]["P_yy"]["value"] - 1) < 0.1
     assert 0 < summary["observables"]["mu"]["value"] < 1.5
+
+
+def test_a_fast_flow_at_I_5_dilutes_and_no_height_guard_stops_it(tmp_path):
+    # measured: under imposed P no steady state exists at I = 5 for these grains; the box grows
+    # past the old fixed bound of 3 without a blow-up, so the verdict must be "no steady state"
+    s = Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 5}, contact={"kappa": 1e6},
+                                   strain={"compression": 10, "preparation": 5, "transient": 2, "sampling": 5}))
+    r = check_scene(s)
+    assert not r.refused and any("loading.I = 5 > 2" in w for w in r.warnings)
+    assert render(s).params["height_ratio_max"] == pytest.approx(9.0)
+    run_scene(s, tmp_path)
+    ts = read_timeseries(tmp_path / "timeseries.txt")
+    assert ts["ly"].max() / ts["ly"][0] > 3
+    st = analyse_rundir(tmp_path).summary["steady_state"]
+    assert not st["steady"] and st["verdict"].startswith("no steady state: drift in")
+    # too soft for such collisions: refused, naming the field
+    soft = check_scene(Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 5}), "soft.yaml"))
+    assert soft.refused and soft.refusals[0].startswith("soft.yaml: field 'contact.kappa' = 10000 is too soft")
 
 
 def test_elastic_frictionless_flow_heats_and_has_no_steady_state(tmp_path):
