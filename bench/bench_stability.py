@@ -61,8 +61,11 @@ def run_case(scene: Scene, outdir: Path, unsafe: bool = True, timeout: float = 6
     """Run one scene; return status, reason, wall seconds and the time-series figures."""
     if outdir.exists():
         shutil.rmtree(outdir)
+    from shearcell.check import check_scene
     t0 = time.monotonic()
-    row = {"status": "ok", "reason": None}
+    refusals = check_scene(scene).refusals
+    # the suite runs refused scenes too (unsafe), to show that a guard stops them
+    row = {"status": "ok", "reason": None, "refused_by_check": refusals[0].split(": ", 1)[-1] if refusals else None}
     try:
         deck = render(scene, allow_unsafe_dt=unsafe)
         run_deck(deck, scene, outdir, timeout=timeout)
@@ -94,6 +97,12 @@ def timeseries_figures(scene: Scene, outdir: Path, ok: bool) -> dict:
         return out  # no numbers from a stopped run
     row = timeseries_row(outdir)
     meta = json.loads((outdir / "meta.json").read_text())
+    if scene.needs_contacts or scene.needs_grains:
+        from shearcell.analysis.driver import analyse_rundir
+        obs = analyse_rundir(outdir).summary["observables"]
+        for k in ("Z", "A"):
+            if k in obs:
+                out[k], out[k + "_se"] = obs[k]["value"], obs[k]["se"]
     lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
     st = steady_state(ts, lo, hi)
     out.update(mu=row["mu"], mu_se=row.get("mu_se"), phi=row["phi"], phi_se=row.get("phi_se"),
@@ -116,7 +125,9 @@ def verdict(row: dict, ref: dict | None, tol: dict) -> tuple[str, str]:
     if abs(row.get("gamma_dot_error", 0)) > tol["gamma_dot"]:
         why.append(f"shear rate off by {row['gamma_dot_error']:+.2%}")
     if ref is not None and ref is not row and ref.get("status") == "ok":
-        for k in ("mu", "phi"):
+        for k in ("mu", "phi", "Z", "A"):
+            if row.get(k) is None or ref.get(k) is None:
+                continue
             se = math.hypot(row.get(k + "_se") or 0, ref.get(k + "_se") or 0)
             dev = row[k] - ref[k]
             if abs(dev) > 3 * se + tol[k] * abs(ref[k]):
@@ -189,15 +200,17 @@ def section_map(cfg: dict, out: Path, full: bool) -> dict:
 ENERGY_TAIL = """
 # ---- bench: undamped NVE, energy error -----------------------------------------------------------
 velocity        all create {T} {seed} dist uniform
-variable        E equal ke+pe
+{zero_vz}
+# frictionless and elastic: F = k_n delta exactly, so the stored energy is sum F^2 / (2 k_n)
+compute         ke_grains all ke
+compute         f2 all reduce sumsq c_f_pair inputs local
+variable        E equal c_ke_grains+c_f2/(2*${{kn}})
+thermo_style    custom step c_ke_grains v_E
 run             0
 variable        E0 equal $(v_E)
 variable        err equal abs(v_E-v_E0)/v_E0
-fix             err_max all ave/time 10 1 10 v_err
-thermo_style    custom step ke pe v_E v_err
-thermo          {every}
+fix             energy all print {every} "$(step) ${{err}}" file energy.txt screen no
 run             {steps}
-print           "ENERGY-ERROR-FINAL $(v_err)"
 """
 
 
@@ -209,15 +222,16 @@ def section_energy(cfg: dict, out: Path) -> dict:
         deck = render(sc, allow_unsafe_dt=True)
         head = deck.text.split("# ---- Shear")[0]
         steps = int(round(c["t_c_span"] / x))
-        text = head + "unfix           compress\n" * 0 + ENERGY_TAIL.format(
-            T=c["temperature"], seed=7, every=max(1, steps // 200), steps=steps)
+        text = head + ENERGY_TAIL.format(
+            T=c["temperature"], seed=7, every=max(1, steps // 200), steps=steps,
+            zero_vz="velocity        all set NULL NULL 0.0" if sc.dimension == 2 else "")
         d = out / f"energy-x{x:g}"
         d.mkdir(parents=True, exist_ok=True)
         (d / "in.energy").write_text(text)
         import subprocess
         subprocess.run(engine_command("in.energy", 1), cwd=d, capture_output=True)
-        log = (d / "log.lammps").read_text(errors="replace")
-        errs = [float(m) for m in re.findall(r"^\s*\d+\s+\S+\s+\S+\s+\S+\s+(\S+)\s*$", log.split("v_err")[-1], re.M)]
+        f = d / "energy.txt"
+        errs = list(np.loadtxt(f, ndmin=2)[:, 1]) if f.exists() and f.stat().st_size else []
         rows.append({"dt_over_tc": x, "t_c_span": c["t_c_span"], "energy_error_max": max(errs) if errs else None,
                      "energy_error_final": errs[-1] if errs else None})
         print(rows[-1], flush=True)
@@ -294,8 +308,9 @@ def write_map(cases: list[dict], folder: Path) -> list[Path]:
     for p in paths:
         fig.savefig(p, dpi=120)
     plt.close(fig)
-    cols = ["axis", "kappa", "dt_over_tc", "value", "verdict", "verdict_reason", "overlap_max_over_dmin",
-            "P_yy_error", "gamma_dot_error", "phi_drift", "mu", "mu_se", "phi", "phi_se", "steady_verdict",
+    cols = ["axis", "kappa", "dt_over_tc", "value", "verdict", "verdict_reason", "refused_by_check", "overlap_max_over_dmin",
+            "P_yy_error", "gamma_dot_error", "phi_drift", "mu", "mu_se", "phi", "phi_se", "Z", "Z_se", "A", "A_se",
+            "steady_verdict",
             "wall_seconds"]
     paths.append(write_rows([{k: c.get(k) for k in cols} for c in cases], folder / "cases.csv"))
     return paths

@@ -116,4 +116,5 @@ properties:
       temperature_factor: {type: number, exclusiveMinimum: 0, default: 1000, description: "stop when T > factor * T_scale (see deck)"}
       height_ratio_max: {type: number, exclusiveMinimum: 1, description: "stop when L_y / L_y(shear start) exceeds this; default max(3, 1.5 (1 + I)): dilute flows at high I are tall (about 3 at I = 2)"}
       height_ratio_min: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "stop when L_y / L_y(shear start) falls below this"}
+      energy_error_max: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.05, description: "undamped runs at fixed volume (e = 1, mu_p = 0): stop when |E - E(0) - W| / (E(0) + |W|) exceeds this (W: shear work)"}
       overlap_max: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.25, description: "stop when the largest overlap / d_min (the smallest grain) exceeds this"}

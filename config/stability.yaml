@@ -22,7 +22,7 @@ height:             # healthy dilute flows: how far does L_y grow (the height gu
     N: 200
     contact: {kappa: 1.0e+4, e: 0.5, mu_p: 0.5}
     loading: {protocol: pressure, I: 1}
-    strain: {compression: 10, preparation: 3, transient: 2, sampling: 5}
+    strain: {compression: 10, preparation: 10, transient: 5, sampling: 15}
     output: {timeseries_every: 0.01}
     guards: {height_ratio_max: 1000}
     observables: []
@@ -31,7 +31,7 @@ map:
   timeout: 300
   # verdict: degraded when the largest overlap, the control errors or mu, phi against the
   # smallest step of the same kappa (beyond 3 combined standard errors plus this fraction) exceed these
-  tolerances: {overlap: 0.05, P_yy: 0.05, gamma_dot: 0.01, mu: 0.05, phi: 0.005}
+  tolerances: {overlap: 0.05, P_yy: 0.05, gamma_dot: 0.01, mu: 0.05, phi: 0.005, Z: 0.05, A: 0.1}
   scene:
     dimension: 2
     N: 200
@@ -39,8 +39,8 @@ map:
     contact: {kappa: 1.0e+4, e: 0.5, mu_p: 0.5}
     loading: {protocol: pressure, I: 0.1}
     strain: {compression: 15, preparation: 0.5, transient: 0.2, sampling: 1}
-    output: {timeseries_every: 0.01}
-    observables: []
+    output: {timeseries_every: 0.01, grains_every: 0.05, contacts_every: 0.05}
+    observables: [structure, accelerations]
   reduced:
     kappa: [1.0e+3, 1.0e+4, 1.0e+5, 1.0e+6]
     dt_over_tc: [0.01, 0.02, 0.05, 0.1, 0.2, 0.33, 0.5]

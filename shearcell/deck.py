@@ -58,7 +58,7 @@ def _interp(x: float, table: dict[float, float]) -> float:
 HEXAGONAL_2D = math.pi / (2.0 * math.sqrt(3.0))
 #: phi_J at a few widths w (measured, see jamming_packing)
 JAMMING_2D = {0.05: 0.840, 0.2: 0.840, 0.5: 0.843, 0.82: 0.847}
-JAMMING_3D = {0.0: 0.631, 0.2: 0.637, 0.5: 0.650, 0.82: 0.67}
+JAMMING_3D = {0.0: 0.631, 0.2: 0.637, 0.5: 0.650, 0.82: 0.650}
 
 
 def height_ratio_bound(scene: Scene) -> float:
@@ -185,6 +185,8 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         omega0_dt=omega0_dt, gamma_n_dt=gamma_n_dt,
         dt_limited_by=c.step_limited_by(float(scene.data["timestep"]["dt_over_tc"])),
         limit_damping=bool(scene.data["contact"]["limit_damping"]),
+        energy_guard=scene.protocol == "volume" and c.e == 1.0 and not c.frictional,
+        energy_error_max=float(g["energy_error_max"]),
         size_ratio=size_ratio, multi=size_ratio > MULTI_SIZE_RATIO,
         collections=size_collections(scene.d_min, scene.d_max),
         P=scene.pressure, pdamp=max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * c.t_c_mean),

@@ -37,6 +37,8 @@ GUARD_REASONS = {
                         "(pressure control lost: the box is collapsing)",
     "guard_overlap": "largest overlap delta/d_min (d_min: the smallest grain) = {value} exceeded {overlap_max:g} "
                      "(time step too large for the stiffness, or grains passing through each other)",
+    "guard_energy": "energy balance |E - E(0) - W|/(E(0) + |W|) = {value} exceeded {energy_error_max:g} "
+                    "(undamped grains: the integrator is not conserving energy, time step too large)",
 }
 _HALT = re.compile(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)")
 

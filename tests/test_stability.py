@@ -204,3 +204,15 @@ def test_a_forced_unstable_step_is_stopped_and_leaves_no_summary(tmp_path):
     with pytest.raises(RunNotUsable, match="its numbers are not reported"):
         analyse_rundir(tmp_path)
     assert not (tmp_path / "summary.json").exists()
+
+
+def test_energy_balance_guard_on_undamped_grains(tmp_path):
+    base = dict(N=150, contact={"e": 1.0, "mu_p": 0}, loading={"protocol": "volume", "nu": 0.8, "gamma_dot": 0.1},
+                strain={"compression": 5, "preparation": 0.5, "transient": 0.2, "sampling": 1.0})
+    ok = Scene.from_dict(scene_dict(**base))
+    assert has(render(ok).text, r"^fix guard_energy all halt ")
+    assert not has(render(Scene.from_dict(scene_dict())).text, "guard_energy")     # damped: no balance to check
+    run_scene(ok, tmp_path / "ok")                       # t_c/50 keeps the balance to ~ 3e-4
+    fast = Scene.from_dict(scene_dict(**base, timestep={"dt_over_tc": 0.3}))
+    with pytest.raises(RunFailed, match=r"guard guard_energy stopped the run at step \d+: energy balance"):
+        run_scene(fast, tmp_path / "fast", allow_unsafe_dt=True)
