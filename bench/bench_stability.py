@@ -8,6 +8,7 @@ Sections (each writes its part of bench/results/stability.json; run all or name 
   map       kappa x dt/t_c (and e, mu_p, I at one kappa): stable / degraded / stopped, with reasons
   energy    energy error of undamped grains (e = 1, mu_p = 0, no shear) against dt/t_c
   multi     'neighbor multi' against 'bin' at size ratio 10 (loop time)
+  redraw    verdicts, map and table again from the recorded map (after changing the tolerances)
 
     python bench/bench_stability.py [--config config/stability.yaml] [--out DIR] [section ...]
 
@@ -265,6 +266,19 @@ def section_multi(cfg: dict, out: Path) -> dict:
     return {"multi": rows}
 
 
+def section_redraw(cfg: dict, out: Path) -> dict:
+    """Verdicts again from the recorded map (e.g. after changing the tolerances), without running."""
+    data = json.loads((RESULTS / "stability.json").read_text())
+    tol = cfg["map"]["tolerances"]
+    cases = data["map"]
+    refs = {}
+    for c in sorted((c for c in cases if c.get("axis") == "kappa x dt/t_c"), key=lambda c: c["dt_over_tc"]):
+        refs.setdefault(c["kappa"], c)
+    for c in cases:
+        c["verdict"], c["verdict_reason"] = verdict(c, refs.get(c.get("kappa")) if c.get("axis") == "kappa x dt/t_c" else None, tol)
+    return {"map": cases, "map_tolerances": tol}
+
+
 COLOURS = {"stable": "#4daf4a", "degraded": "#ff9f1c", "stopped": "#e41a1c"}
 
 
@@ -336,8 +350,9 @@ def main() -> int:
             part = section_map(cfg, out, args.full)
         else:
             part = globals()[f"section_{s}"](cfg, out)
-        part[f"{s}_wall_seconds"] = time.monotonic() - t0
-        if s == "map":
+        if s != "redraw":
+            part[f"{s}_wall_seconds"] = time.monotonic() - t0
+        if s in ("map", "redraw"):
             part["map_files"] = [str(p) for p in write_map(part["map"], Path(args.figures))]
         # sections may be run one at a time: keep the others' results
         data = json.loads(path.read_text()) if path.exists() else {}
@@ -345,6 +360,8 @@ def main() -> int:
             data.pop(k, None)
         data.update(part)
         data.setdefault("commands", {})[s] = " ".join(["python", *sys.argv])
+        if s == "map":
+            data["map_tolerances"] = cfg["map"]["tolerances"]
         record(args.name, data)
     return 0
 

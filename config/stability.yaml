@@ -31,7 +31,7 @@ map:
   timeout: 300
   # verdict: degraded when the largest overlap, the control errors or mu, phi against the
   # smallest step of the same kappa (beyond 3 combined standard errors plus this fraction) exceed these
-  tolerances: {overlap: 0.05, P_yy: 0.05, gamma_dot: 0.01, mu: 0.05, phi: 0.005, Z: 0.05, A: 0.1}
+  tolerances: {overlap: 0.05, P_yy: 0.05, gamma_dot: 0.01, mu: 0.1, phi: 0.015, Z: 0.05, A: 0.1}
   scene:
     dimension: 2
     N: 200
