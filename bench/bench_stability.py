@@ -132,7 +132,8 @@ def verdict(row: dict, ref: dict | None, tol: dict) -> tuple[str, str]:
             se = math.hypot(row.get(k + "_se") or 0, ref.get(k + "_se") or 0)
             dev = row[k] - ref[k]
             if abs(dev) > 3 * se + tol[k] * abs(ref[k]):
-                why.append(f"{k} {row[k]:.4g} vs {ref[k]:.4g} at the smallest dt")
+                ratio = f"x{row[k] / ref[k]:.2g}" if ref[k] else f"{dev:+.2g}"
+                why.append(f"{k} {ratio} ({row[k]:.4g} vs {ref[k]:.4g} at the smallest dt)")
     return ("degraded", "; ".join(why)) if why else ("stable", "")
 
 
@@ -291,7 +292,8 @@ def short_reason(row: dict) -> str:
         return "LAMMPS error"
     if "time limit" in r:
         return "time limit"
-    return r.split(";")[0][:28]
+    # 'Z x0.46 (...)' -> 'Z x0.46'; several reasons on separate lines
+    return "\n".join(part.split(" (")[0].strip() for part in r.split(";"))
 
 
 def write_map(cases: list[dict], folder: Path) -> list[Path]:
@@ -308,15 +310,18 @@ def write_map(cases: list[dict], folder: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(1.3 * len(xs) + 2, 0.8 * len(kappas) + 1.6))
     for c in grid:
         i, j = xs.index(c["dt_over_tc"]), kappas.index(c["kappa"])
-        ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, color=COLOURS[c["verdict"]]))
-        ax.text(i, j, short_reason(c), ha="center", va="center", fontsize=7, wrap=True)
+        # hatched: refused by shearcell check (run here with the refusal forced off)
+        ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=COLOURS[c["verdict"]], edgecolor="white",
+                                   hatch="//" if c.get("refused_by_check") else None, linewidth=1.5))
+        ax.text(i, j, short_reason(c), ha="center", va="center", fontsize=7)
     ax.set_xlim(-0.5, len(xs) - 0.5), ax.set_ylim(-0.5, len(kappas) - 0.5)
     ax.set_xticks(range(len(xs)), [f"1/{1 / x:.3g}" for x in xs])
     ax.set_yticks(range(len(kappas)), [f"{k:.0e}" for k in kappas])
     ax.set_xlabel("dt / t_c (smallest pair)"), ax.set_ylabel("kappa")
-    ax.set_title("stable / degraded / stopped by a guard (reason in the cell)")
-    ax.legend(handles=[Patch(color=v, label=k) for k, v in COLOURS.items()], loc="upper center",
-              bbox_to_anchor=(0.5, -0.18), ncol=3, frameon=False)
+    ax.set_title("stable / degraded / stopped by a guard (reason in the cell; hatched: refused by check)")
+    ax.legend(handles=[Patch(color=v, label=k) for k, v in COLOURS.items()]
+              + [Patch(facecolor="white", edgecolor="grey", hatch="//", label="refused by check")],
+              loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=4, frameon=False)
     fig.tight_layout()
     paths = [folder / "map.png", folder / "map.svg"]
     for p in paths:

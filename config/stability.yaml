@@ -43,7 +43,7 @@ map:
     observables: [structure, accelerations]
   reduced:
     kappa: [1.0e+3, 1.0e+4, 1.0e+5, 1.0e+6]
-    dt_over_tc: [0.01, 0.02, 0.05, 0.1, 0.2, 0.33, 0.5]
+    dt_over_tc: [0.01, 0.02, 0.05, 0.1, 0.2, 0.33, 0.5, 1.0]
     others:           # one at a time, at the scene above (kappa = 1e4, dt = t_c/50)
       contact.e: [1.0e-6, 0.1, 1.0]
       contact.mu_p: [0, 10]
