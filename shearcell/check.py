@@ -183,6 +183,8 @@ def _warnings(scene: Scene, n: dict) -> list[str]:
                    "of a contact (worse as e -> 0)")
     if D == 2 and scene.width < 0.05:
         out.append(f"{src}: polydispersity.width = {scene.width:g}: nearly equal disks crystallise under shear")
+    if n["cpu_seconds"] > 86400:
+        out.append(f"{src}: predicted {n['cpu_seconds']:.3g} CPU seconds ({n['cpu_seconds'] / 86400:.3g} CPU days)")
     if n["run_segments_shear"] > 1 or n["run_segments_compress"] > 1:
         out.append(f"{src}: {n['steps_total']} steps exceed LAMMPS's limit of {MAX_RUN_STEPS} per run: "
                    f"the run is split into {n['run_segments_compress'] + n['run_segments_shear']} segments")

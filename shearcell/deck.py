@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import jinja2
+import numpy as np
 
 from . import __version__
 from .resources import deck_template_dir
@@ -45,13 +46,12 @@ def jamming_packing(dimension: int, width: float) -> float:
     in 2D they are bounded by hexagonal packing instead.
     """
     if dimension == 2:
-        return HEXAGONAL_2D if width < 0.05 else float(_interp(width, JAMMING_2D))
-    return float(_interp(width, JAMMING_3D))
+        return HEXAGONAL_2D if width < 0.05 else _interp(width, JAMMING_2D)
+    return _interp(width, JAMMING_3D)
 
 
 def _interp(x: float, table: dict[float, float]) -> float:
     xs = sorted(table)
-    import numpy as np
     return float(np.interp(x, xs, [table[k] for k in xs]))
 
 
@@ -148,8 +148,9 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     ratio = scene.dt / c.t_c_min
     omega0_dt, gamma_n_dt = c.omega_0_max * scene.dt, c.gamma_n * scene.dt
     if not allow_unsafe_dt:
-        for problem in step_refusals(scene):
-            raise DeckError(problem)
+        problems = step_refusals(scene)
+        if problems:
+            raise DeckError(problems[0])
         refuse_above_jamming(scene)
     D, N = scene.dimension, scene.N
     obs = scene.observables
