@@ -315,7 +315,7 @@ def write_map(cases: list[dict], folder: Path) -> list[Path]:
                                    hatch="//" if c.get("refused_by_check") else None, linewidth=1.5))
         ax.text(i, j, short_reason(c), ha="center", va="center", fontsize=7)
     ax.set_xlim(-0.5, len(xs) - 0.5), ax.set_ylim(-0.5, len(kappas) - 0.5)
-    ax.set_xticks(range(len(xs)), [f"1/{1 / x:.3g}" for x in xs])
+    ax.set_xticks(range(len(xs)), [f"1/{1 / x:.0f}" for x in xs])
     ax.set_yticks(range(len(kappas)), [f"{k:.0e}" for k in kappas])
     ax.set_xlabel("dt / t_c (smallest pair)"), ax.set_ylabel("kappa")
     ax.set_title("stable / degraded / stopped by a guard (reason in the cell; hatched: refused by check)")

@@ -73,11 +73,11 @@ multi:              # size ratio 10: 'neighbor multi' against 'bin'
   dimensions: [2, 3]
   scene:
     dimension: 2
-    N: 400
+    N: 1500
     polydispersity: {width: 0.8181818}
     contact: {kappa: 1.0e+4, e: 0.5, mu_p: 0.5}
     loading: {protocol: pressure, I: 0.1}
-    strain: {compression: 5, preparation: 0.1, transient: 0, sampling: 0.2}
+    strain: {compression: 3, preparation: 0.05, transient: 0, sampling: 0.1}
     observables: []
 
 convergence:        # bench/bench_convergence.py: mu, phi, Z, C, f, A against dt/t_c and kappa at one I
