@@ -269,7 +269,7 @@ def section_multi(cfg: dict, out: Path) -> dict:
 
 def section_redraw(cfg: dict, out: Path) -> dict:
     """Verdicts again from the recorded map (e.g. after changing the tolerances), without running."""
-    data = json.loads((RESULTS / "stability.json").read_text())
+    data = json.loads((Path(cfg["_results"]) / "stability.json").read_text())
     tol = cfg["map"]["tolerances"]
     cases = data["map"]
     refs = {}
@@ -344,11 +344,14 @@ def main() -> int:
     ap.add_argument("--name", default="stability")
     ap.add_argument("--figures", default=str(REPO / "results" / "stability"),
                     help="folder for the map (PNG, SVG) and the per-case table (CSV)")
+    ap.add_argument("--results", default=str(RESULTS), help="folder for <name>.json (default bench/results)")
     args = ap.parse_args()
     cfg = load_yaml(args.config)
+    cfg["_results"] = args.results
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / f"{args.name}.json"
+    results = Path(args.results)
+    path = results / f"{args.name}.json"
     for s in args.sections:
         t0 = time.monotonic()
         if s == "map":
@@ -358,7 +361,8 @@ def main() -> int:
         if s != "redraw":
             part[f"{s}_wall_seconds"] = time.monotonic() - t0
         if s in ("map", "redraw"):
-            part["map_files"] = [str(p) for p in write_map(part["map"], Path(args.figures))]
+            files = write_map(part["map"], Path(args.figures).resolve())
+            part["map_files"] = [str(p.relative_to(REPO)) if p.is_relative_to(REPO) else str(p) for p in files]
         # sections may be run one at a time: keep the others' results
         data = json.loads(path.read_text()) if path.exists() else {}
         for k in ("benchmark", "command", "date", "machine"):
@@ -367,7 +371,7 @@ def main() -> int:
         data.setdefault("commands", {})[s] = " ".join(["python", *sys.argv])
         if s == "map":
             data["map_tolerances"] = cfg["map"]["tolerances"]
-        record(args.name, data)
+        record(args.name, data, results)
     return 0
 
 

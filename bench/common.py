@@ -14,9 +14,10 @@ OUT = HERE / "out"          # generated data (not committed)
 RESULTS = HERE / "results"  # measured figures (committed)
 
 
-def record(name: str, data: dict) -> Path:
-    """Write bench/results/<name>.json with the command that produced it and the machine."""
-    RESULTS.mkdir(exist_ok=True)
+def record(name: str, data: dict, folder: Path | None = None) -> Path:
+    """Write bench/results/<name>.json (or folder/<name>.json) with the command and the machine."""
+    folder = RESULTS if folder is None else Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
     doc = {
         "benchmark": name,
         "command": " ".join(shlex.quote(a) for a in [Path(sys.executable).name, *sys.argv]),
@@ -25,7 +26,7 @@ def record(name: str, data: dict) -> Path:
                     "python": platform.python_version()},
         **data,
     }
-    path = RESULTS / f"{name}.json"
+    path = folder / f"{name}.json"
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(doc, indent=2) + "\n")
     tmp.replace(path)

@@ -9,11 +9,11 @@ rule stability:
         f"{RES}/stability/map.png",
         f"{RES}/stability/map.svg",
         f"{RES}/stability/cases.csv",
+        f"{RES}/stability/stability.json",
     params:
         full="--full" if config.get("stability_full", False) else "",
-        name="stability_full" if config.get("stability_full", False) else "stability",
         runs=f"{RES}/stability/runs",
         figures=f"{RES}/stability",
     shell:
         "python bench/bench_stability.py map energy --config {input} --out {params.runs} "
-        "--figures {params.figures} --name {params.name} {params.full}"
+        "--figures {params.figures} --results {params.figures} --name stability {params.full}"
