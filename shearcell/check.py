@@ -98,7 +98,6 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
     """Preflight numbers, warnings and refusals of a validated scene (runs nothing)."""
     c = scene.contact
     D, N = scene.dimension, scene.N
-    x = float(scene.data["timestep"]["dt_over_tc"])
     # the deck's own numbers, even for a scene that will be refused
     p = deck_parameters(scene, allow_unsafe_dt=True)
     e_small, e_large = c.e_range
@@ -112,7 +111,7 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
     numbers = dict(
         t_c_min=c.t_c_min, t_c_mean=c.t_c_mean, dt=scene.dt, dt_over_tc=scene.dt / c.t_c_min,
         omega0_dt=c.omega_0_max * scene.dt, gamma_n_dt=c.gamma_n * scene.dt,
-        dt_limited_by=c.step_limited_by(x), dt_over_tc_limit=0.1, step_limit=STEP_LIMIT,
+        dt_limited_by=c.step_limited_by, dt_over_tc_limit=0.1, step_limit=STEP_LIMIT,
         e=c.e, e_smallest=e_small, e_largest=e_large, size_ratio=size_ratio,
         neighbor="multi" if p["multi"] else "bin",
         steps_per_strain=1.0 / (scene.gamma_dot * scene.dt),

@@ -131,8 +131,9 @@ class ContactLaw:
         return {"t_c": self.t_c_min, "omega_0": STEP_BOUND_FACTOR / self.omega_0_max,
                 "gamma_n": STEP_BOUND_FACTOR / g if g > 0 else math.inf}
 
-    def step_limited_by(self, x: float) -> str:
-        """Which scale set the step: 't_c', 'omega_0' or 'gamma_n'."""
+    @property
+    def step_limited_by(self) -> str:
+        """Which scale sets the step: 't_c', 'omega_0' or 'gamma_n'."""
         sc = self.step_scales()
         return min(sc, key=sc.get)
 

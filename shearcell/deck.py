@@ -184,7 +184,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
         dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
         omega0_dt=omega0_dt, gamma_n_dt=gamma_n_dt,
-        dt_limited_by=c.step_limited_by(float(scene.data["timestep"]["dt_over_tc"])),
+        dt_limited_by=c.step_limited_by,
         limit_damping=bool(scene.data["contact"]["limit_damping"]),
         energy_guard=scene.protocol == "volume" and c.e == 1.0 and not c.frictional,
         energy_error_max=float(g["energy_error_max"]),
