@@ -28,6 +28,10 @@ properties:
     minimum: 1
     maximum: 525600
     default: 1440
+  stability_full:
+    description: "target 'stability': true runs the full set of config/stability.yaml (a cluster), false the reduced one"
+    type: boolean
+    default: false
   reference:
     description: "run name of the binary-collision reference state (xi_el) for xi/xi_el"
     type: string

@@ -67,8 +67,10 @@ GUARD_REASONS = {
                          "(pressure control lost: the box is inflating)",
     "guard_height_low": "box height L_y/L_y(shear start) = {value} fell below {height_ratio_min:g} "
                         "(pressure control lost: the box is collapsing)",
-    "guard_overlap": "largest overlap delta/d = {value} exceeded {overlap_max:g} "
+    "guard_overlap": "largest overlap delta/d_min (d_min: the smallest grain) = {value} exceeded {overlap_max:g} "
                      "(time step too large for the stiffness, or grains passing through each other)",
+    "guard_energy": "energy balance |E - E(0) - W|/(E(0) + |W|) = {value} exceeded {energy_error_max:g} "
+                    "(undamped grains: the integrator is not conserving energy, time step too large)",
 }
 _HALT = re.compile(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)")
 _CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
