@@ -17,13 +17,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .deck import (DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters, jamming_packing,
+from .deck import (MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters, jamming_packing,
                    jamming_refusal, step_refusals)
 from .plan import C_COMPRESS, PARALLEL_EFFICIENCY, PHI_GUESS, shear_cost
 from .scene import Scene
 
-#: LAMMPS's largest 'run N' (ENGINES.md); longer stages are run in segments
-MAX_RUN_STEPS = 2 ** 31 - 1
 #: below this kappa grains are soft: overlaps ~ 1/kappa d change the rheology
 KAPPA_SOFT = 1.0e3
 #: fewer grains than this (per dimension) give a box of a few diameters and noisy means

@@ -264,8 +264,13 @@ def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | No
 
     ``walltime``: seconds this job may still run (default: what SLURM says is left, else none);
     the engine checkpoints and stops ``WALLTIME_MARGIN`` before it. ``timeout``: a hard limit
-    after which the engine is killed. Raises RunFailed, RunInterrupted or RunRefused.
+    after which the engine is killed. The preflight (``shearcell check``) runs first and refuses
+    what cannot work (``allow_unsafe_dt`` skips it: only for testing the guards). Raises
+    CheckRefused, RunFailed, RunInterrupted or RunRefused.
     """
+    if not allow_unsafe_dt:
+        from .check import check_scene
+        check_scene(scene, np).raise_if_refused()
     deck = render(scene, allow_unsafe_dt=allow_unsafe_dt)
     return Run(scene, deck, RunFolder(outdir), np, launcher, force).execute(timeout, walltime)
 

@@ -297,15 +297,15 @@ def test_summary_knows_its_run_and_gather_refuses_another(uninterrupted, tmp_pat
     assert s["run_setups"]["setup_steps"] == [] and "no run setup" in s["run_setups"]["verdict"]
     gather([run], tmp_path / "ok.csv")
     # the run is replaced by another scene's run while the old summary stays behind
-    old_summary = (run / "summary.json").read_text()
-    old_manifest = (run / "manifest.json").read_text()
+    analysis_files = [*json.loads((run / "manifest.json").read_text())["files"], "manifest.json"]
+    old = {n: (run / n).read_bytes() for n in analysis_files}
     other = Scene.from_dict(dict(LIFE, loading={"protocol": "pressure", "I": 0.2},
                                  strain={"compression": 2, "preparation": 0.05, "transient": 0.0,
                                          "sampling": 0.1}))
     run_scene(other, run, force=True)
     assert not (run / "summary.json").exists()           # the swap removed the stale analysis
-    (run / "summary.json").write_text(old_summary)
-    (run / "manifest.json").write_text(old_manifest)
+    for n, data in old.items():                          # the old analysis put back whole
+        (run / n).write_bytes(data)
     with pytest.raises(RunNotUsable, match="summary.json was computed from another run"):
         gather([run], tmp_path / "bad.csv")
     assert not (tmp_path / "bad.csv").exists()

@@ -147,7 +147,7 @@ EXTREMES = {
     "nu=phi_J": dict(loading={"protocol": "volume", "nu": jamming_packing(2, 0.2), "gamma_dot": 0.1}),
     "3D e=1e-6": dict(dimension=3, N=250, contact={"e": 1e-6}),
     "size ratio 10": dict(polydispersity={"width": 9 / 11},
-                          strain={"compression": 5, "preparation": 0.3, "transient": 0.2, "sampling": 0.5}),
+                          strain={"compression": 5, "preparation": 1.5, "transient": 0.3, "sampling": 1.0}),
 }
 
 
@@ -200,7 +200,8 @@ def test_a_forced_unstable_step_is_stopped_and_leaves_no_summary(tmp_path):
     with pytest.raises(RunFailed) as exc:
         run_scene(s, tmp_path, allow_unsafe_dt=True)
     assert "guard guard_" in str(exc.value) or "LAMMPS: ERROR" in str(exc.value)
-    assert json.loads((tmp_path / "meta.json").read_text())["status"] == "failed"
+    assert json.loads((tmp_path / "incomplete" / "meta.json").read_text())["status"] == "failed"
+    assert not (tmp_path / "meta.json").exists()
     with pytest.raises(RunNotUsable, match="its numbers are not reported"):
         analyse_rundir(tmp_path)
     assert not (tmp_path / "summary.json").exists()
