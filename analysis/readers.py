@@ -155,7 +155,40 @@ def _open_compressed(path: str, kind: str):
     import zstandard
     global _DECODE_ERRORS
     _DECODE_ERRORS = _DECODE_ERRORS + (zstandard.ZstdError,)
-    return zstandard.ZstdDecompressor().stream_reader(open(path, "rb"), closefd=True)
+    return _ZstdStream(path, zstandard.ZstdDecompressor())
+
+
+class _ZstdStream:
+    """A zstd file as a stream of its frames' bytes that, like gzip, bz2 and lzma, raises
+    EOFError when the file ends inside a frame (zstandard's own stream reader does not say)."""
+
+    def __init__(self, path: str, decompressor):
+        self.fh = open(path, "rb")
+        self.d = decompressor
+        self.obj = decompressor.decompressobj()
+        self.pending = b""
+        self.inside = False          # some input of the current frame has been read
+
+    def read1(self, n: int) -> bytes:
+        while not self.pending:
+            chunk = self.fh.read(1 << 20)
+            if not chunk:
+                if self.inside and not self.obj.eof:
+                    raise EOFError("the zstd stream ends inside a frame")
+                return b""
+            data = self.obj.decompress(chunk)
+            self.inside = not self.obj.eof
+            while self.obj.eof and self.obj.unused_data:      # the next frame of a multi-frame file
+                rest = self.obj.unused_data
+                self.obj = self.d.decompressobj()
+                data += self.obj.decompress(rest)
+                self.inside = not self.obj.eof
+            self.pending = data
+        out, self.pending = self.pending[:n], self.pending[n:]
+        return out
+
+    def close(self) -> None:
+        self.fh.close()
 
 
 _DECODE_ERRORS: tuple = (OSError, ValueError, zlib.error, lzma.LZMAError)
@@ -226,7 +259,8 @@ class _LineStream:
         self.end += got
         if not got:
             self.eof = True
-            if self.end > self.pos and self.buf[self.end - 1] != 0x0A:   # a last line without its newline
+            # a last line without its newline is a whole row, unless the stream was cut inside it
+            if self.end > self.pos and self.buf[self.end - 1] != 0x0A and not self.stream_cut:
                 self.buf[self.end] = 0x0A
                 self.end += 1
                 self.newline_added = True

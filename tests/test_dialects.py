@@ -238,3 +238,17 @@ def test_unwrapped_columns_mapped_as_x_are_read_as_unwrapped(run, tmp_path):
     s = summary(run, tmp_path / "u.txt", columns={"x": "xu", "y": "yu", "z": "zu"})
     same(summary(run, run / "g.txt"), s)
     assert s["coordinates"]["forms"] == ["unwrapped (wrapped into the box)"]
+
+
+@pytest.mark.parametrize("kind, compress", [("xz", lzma.compress), ("zst", zstd)])
+def test_a_stream_cut_anywhere_is_truncation_never_a_bad_number(run, tmp_path, kind, compress):
+    # a cut inside a number (e.g. '-0.12' -> '-') must read as a truncated frame, not as garbage
+    data = compress((run / "g.txt").read_bytes())
+    n = len(list(DumpReader(run / "g.txt")))
+    for q in (0.31, 0.5, 0.77, 0.9, 0.97, 0.999):
+        path = tmp_path / f"g{q}.txt.{kind}"
+        path.write_bytes(data[: int(len(data) * q)])
+        r = DumpReader(path)
+        with pytest.warns(UserWarning, match="truncated|ends early"):
+            got = list(r)
+        assert len(got) < n and len(r.dropped) == 1, q
