@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .readers import _is_number
+
 
 class TimeSeriesError(ValueError):
     pass
@@ -114,12 +116,6 @@ def _first_bad_line(path: Path, ncols: int) -> None:
                 raise TimeSeriesError(f"{path}: line {number}: {bad[:30]!r} is not a number") from None
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 #: time-series lines after a run setup that are compared with the rest of the window

@@ -323,8 +323,11 @@ class Run:
                 return "fresh"
             if _checkpoints(f.work) or whole_periodic_checkpoints(f.work) or (f.work / "final.restart").exists():
                 return "resume"
-        elif f.work.exists() and any(f.work.iterdir()) and not self.force:
-            raise RunRefused(f"{f.work} exists but holds no shearcell run record; remove it or give --force")
+        elif f.work.exists() and any(p.name != ".lock" for p in f.work.iterdir()):
+            if not self.force:
+                raise RunRefused(f"{f.work} exists but holds no shearcell run record; remove it or give --force")
+            # not ours: never deleted, only moved aside
+            f.work.replace(f.path / f"{WORK}.before-shearcell")
         return "fresh"
 
     def execute(self, timeout: float | None, walltime: float | None) -> dict:

@@ -368,3 +368,14 @@ def test_a_resumed_fixed_volume_run_moves_its_grains(tmp_path):
     assert np.median(moved) > 1e-3           # the grains are integrated after the resume
     ts = read_timeseries(rundir / "timeseries.txt")
     assert np.allclose(ts["phi"], 0.8, rtol=1e-9)
+
+
+def test_force_moves_a_foreign_incomplete_folder_aside(tmp_path):
+    (tmp_path / "incomplete").mkdir()
+    (tmp_path / "incomplete" / "mine.txt").write_text("mine")
+    s = Scene.from_dict(scene_dict(strain={"compression": 2, "preparation": 0.05, "transient": 0.0,
+                                           "sampling": 0.05}))
+    with pytest.raises(RunRefused, match="holds no shearcell run record"):
+        run_scene(s, tmp_path)
+    run_scene(s, tmp_path, force=True)
+    assert (tmp_path / "incomplete.before-shearcell" / "mine.txt").read_text() == "mine"
