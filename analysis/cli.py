@@ -11,7 +11,7 @@ def _cmd_analyse(args) -> int:
     if args.rundir:
         if args.grains or args.contacts:
             raise AnalysisError("give a run directory, or --grains/--contacts, not both")
-        res = analyse_rundir(args.rundir)
+        res = analyse_rundir(args.rundir, accept_degraded=args.accept_degraded)
         out = Path(args.output or args.rundir)
     else:
         if not args.output:
@@ -32,6 +32,8 @@ def _cmd_analyse(args) -> int:
     obs = s["observables"]
     show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "a0") if k in obs]
     print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)")
+    if (s.get("stability") or {}).get("verdict") == "degraded":
+        print(f"  DEGRADED, accepted on request: {s['stability']['reason']}")
     for k in show:
         note = f"  ({obs[k]['note']})" if obs[k].get("note") else ""
         print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}{note}")
@@ -78,6 +80,8 @@ def add_analyse_parser(sub) -> None:
                         "or an impossible box, instead of refusing the files")
     a.add_argument("--allow-unmatched", action="store_true",
                    help="analyse only the timesteps both dumps have (default: refuse unmatched frames)")
+    a.add_argument("--accept-degraded", action="store_true",
+                   help="analyse a run whose step was forced past the stable limit (its summary says degraded)")
     a.add_argument("--correlations", action="store_true", help="force correlations C(l), xi, xi(theta)")
     a.add_argument("--l-max", type=float, default=10.0, help="correlation range in d (default 10)")
     a.add_argument("--dl", type=float, default=0.25, help="shell width in d (default 0.25)")

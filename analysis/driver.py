@@ -412,10 +412,12 @@ def _rate_from_tilt(steps, boxes: dict, dt, log, reader) -> tuple[float | None, 
     return ts.true_shear_rate(), f"from the box tilt of the frames and dt = {float(dt):g} ({source})"
 
 
-def analyse_rundir(rundir: str | Path) -> AnalysisResult:
-    """Analyse a run directory written by ``shearcell run`` (refuses failed runs)."""
+def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> AnalysisResult:
+    """Analyse a run directory written by ``shearcell run`` (refuses failed runs, and runs whose
+    step was forced past the stable limit unless ``accept_degraded``: then the summary's
+    ``stability`` says so)."""
     rundir = Path(rundir)
-    meta = load_meta(rundir)
+    meta = load_meta(rundir, accept_degraded)
     run_prov = run_provenance(rundir, meta)
     dv = meta["derived"]
     grains = rundir / "grains.bin"
@@ -441,7 +443,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                    "observables": obs, "assumed": {}, "steady_state": steady,
                    "not_computed": {"all contact and grain observables": "the scene asked for no dumps"},
                    "cost": {"analysis_cpu_seconds": 0.0, "run_cpu_seconds": meta["cpu_seconds"]},
-                   "run_setups": setups, "provenance": run_prov}
+                   "run_setups": setups, "provenance": run_prov, "stability": meta.get("stability")}
         return AnalysisResult(summary, {"strain": ts["strain"], "P_yy": ts["Pyy"], "mu": ts["mu"]})
     step0, dt, gdot = dv["steps_compress"], dv["dt"], dv["gamma_dot"]
     wanted = set(meta["scene"].get("observables", []))
@@ -455,6 +457,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     _cost_columns(res, meta, lo, rundir)
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"
     res.summary["steady_state"] = steady
+    res.summary["stability"] = meta.get("stability")
     res.summary["run_setups"] = setups
     res.summary.setdefault("provenance", {}).update(run_prov)
     res.summary["timeseries"] = ts_means

@@ -51,7 +51,8 @@ def read_analysis(folder: str | Path) -> tuple[dict, dict]:
             return {"name": s["run"], "status": "ok", "source": "dumps", "scene": {"dimension": s["dimension"]},
                     "engine_version": "", "deck_sha256": "", "cpu_seconds": None, "wall_seconds": None,
                     "mpi_ranks": None, "provenance": s.get("provenance")}, s
-    meta = load_meta(folder)
+    meta = load_meta(folder, accept_degraded=path.exists() and
+                     (json.loads(path.read_text()).get("stability") or {}).get("verdict") == "degraded")
     if not path.exists():
         raise AnalysisError(f"{folder}: no summary.json (run 'shearcell analyse {folder}' first)")
     check_summary(folder, s)

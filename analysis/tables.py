@@ -14,8 +14,10 @@ class RunNotUsable(ValueError):
     """A run directory without a complete, successful run."""
 
 
-def load_meta(rundir: str | Path) -> dict:
-    """A complete run's meta.json; RunNotUsable (with what happened) for any other folder."""
+def load_meta(rundir: str | Path, accept_degraded: bool = False) -> dict:
+    """A complete run's meta.json; RunNotUsable (with what happened) for any other folder, and for
+    a run whose meta.json says its step was degraded (forced past the stable limit) unless
+    ``accept_degraded``."""
     path = Path(rundir) / "meta.json"
     if not path.exists():
         work = Path(rundir) / "incomplete" / "meta.json"
@@ -37,6 +39,10 @@ def load_meta(rundir: str | Path) -> dict:
     if meta.get("status") != "ok":
         raise RunNotUsable(f"{rundir}: run failed ({meta.get('failure', 'unknown reason')}); "
                            "its numbers are not reported")
+    st = meta.get("stability") or {}
+    if st.get("verdict") == "degraded" and not accept_degraded:
+        raise RunNotUsable(f"{rundir}: {st.get('reason', 'degraded step')}; its numbers are not reported "
+                           "(shearcell analyse --accept-degraded computes them, marked degraded)")
     return meta
 
 
@@ -56,10 +62,10 @@ def timeseries_means(ts, meta: dict) -> dict:
     return row
 
 
-def timeseries_row(rundir: str | Path) -> dict:
+def timeseries_row(rundir: str | Path, accept_degraded: bool = False) -> dict:
     """Time-series means over the scene's sampling window of a finished run."""
     rundir = Path(rundir)
-    meta = load_meta(rundir)
+    meta = load_meta(rundir, accept_degraded)
     lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
     return timeseries_means(read_timeseries(rundir / "timeseries.txt").window(lo, hi * (1 + 1e-9)), meta)
 

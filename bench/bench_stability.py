@@ -96,11 +96,12 @@ def timeseries_figures(scene: Scene, outdir: Path, ok: bool) -> dict:
         out["height_ratio_max"] = float(np.nanmax(ts["ly"]) / ts["ly"][0])
     if not ok:
         return out  # no numbers from a stopped run
-    row = timeseries_row(outdir)
+    # the map measures what forced steps do: their degraded numbers are accepted here on purpose
+    row = timeseries_row(outdir, accept_degraded=True)
     meta = json.loads((outdir / "meta.json").read_text())
     if scene.needs_contacts or scene.needs_grains:
         from shearcell.analysis.driver import analyse_rundir
-        obs = analyse_rundir(outdir).summary["observables"]
+        obs = analyse_rundir(outdir, accept_degraded=True).summary["observables"]
         for k in ("Z", "A"):
             if k in obs:
                 out[k], out[k + "_se"] = obs[k]["value"], obs[k]["se"]

@@ -92,3 +92,24 @@ convergence:        # bench/bench_convergence.py: mu, phi, Z, C, f, A against dt
     strain: {compression: 15, preparation: 1, transient: 0.5, sampling: 4}
     output: {timeseries_every: 0.01, grains_every: 0.05, contacts_every: 0.05}
     observables: [rheology, structure, decomposition, accelerations]
+
+imax:               # I(nu) at fixed volume and fixed shear rate: its maximum bounds I under imposed P
+  nu: [0.05, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.65, 0.8]
+  scene:
+    dimension: 2
+    N: 200
+    contact: {kappa: 1.0e+5, e: 0.5, mu_p: 0.5}
+    loading: {protocol: volume, nu: 0.3, gamma_dot: 1.0}
+    strain: {compression: 10, preparation: 30, transient: 5, sampling: 15}
+    output: {timeseries_every: 0.01}
+    observables: []
+  materials:        # e and mu_p across the schema's range (mu_p <= 10): I_max grows with dissipation
+    e0.9_mu0.5: {contact: {e: 0.9, mu_p: 0.5}}
+    e0.9_mu10: {contact: {e: 0.9, mu_p: 10}}
+    e0.5_mu0: {contact: {e: 0.5, mu_p: 0}}
+    e0.5_mu0.5: {contact: {e: 0.5, mu_p: 0.5}}
+    e0.5_mu10: {contact: {e: 0.5, mu_p: 10}}
+    e0.1_mu0.5: {contact: {e: 0.1, mu_p: 0.5}}
+    e0.1_mu10: {contact: {e: 0.1, mu_p: 10}}
+    e1e-6_mu0.5: {contact: {e: 1.0e-6, mu_p: 0.5}}
+    e1e-6_mu10: {contact: {e: 1.0e-6, mu_p: 10}}

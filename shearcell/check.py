@@ -17,8 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .deck import (MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters, jamming_packing,
-                   jamming_refusal, step_refusals)
+from .deck import (DT_OVER_TC_LIMIT, MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters,
+                   jamming_packing, jamming_refusal, step_refusals)
 from .plan import C_COMPRESS, PARALLEL_EFFICIENCY, PHI_GUESS, shear_cost
 from .scene import Scene
 
@@ -86,6 +86,35 @@ class CheckReport:
         lines += [f"  warning: {w}" for w in self.warnings]
         lines += [f"  refused: {r}" for r in self.refusals]
         return "\n".join(lines)
+
+
+#: what the stability map measured at steps beyond the limits (bench/results/stability/cases.csv;
+#: 2D, N = 200, e = 0.5, mu_p = 0.5, I = 0.1, kappa 1e3 ... 1e6), quoted by :func:`step_verdict`
+UNRESOLVED_STEP_EVIDENCE = ("on the stability map (bench/results/stability/cases.csv) such steps gave Z 0.37-0.56 "
+                            "times and A 2.3-9.9 times their resolved values at dt = t_c/2, and P_yy off by 5-6 % "
+                            "from dt = t_c/5 at kappa = 1e6, with no guard firing")
+
+
+def step_verdict(params: dict) -> dict:
+    """The verdict a run's meta.json records on its step: 'stable', or 'degraded' with the reason.
+
+    ``params``: the deck's numbers (dt_over_tc, omega0_dt, gamma_n_dt). A step beyond the deck's
+    limits (dt > t_c/10 of the smallest pair, or omega_0 dt or gamma_n dt > 2 pi/10) resolves a
+    contact in too few steps: the time series stays plausible while Z and A are wrong by factors
+    (measured; no run-time guard sees it, since a single run has no resolved reference), so such a
+    run can only be made by forcing (``allow_unsafe_dt``) and its numbers are refused by the
+    analysis unless explicitly accepted.
+    """
+    x, w, g = params["dt_over_tc"], params.get("omega0_dt", 0.0), params.get("gamma_n_dt", 0.0)
+    over = [f"{name} = {v:.3g} > {lim:.3g}" for name, v, lim in
+            (("dt/t_c", x, DT_OVER_TC_LIMIT), ("omega_0 dt", w, STEP_LIMIT), ("gamma_n dt", g, STEP_LIMIT))
+            if v > lim * (1 + 1e-12)]
+    out = {"verdict": "degraded" if over else "stable", "dt_over_tc": x, "omega0_dt": w, "gamma_n_dt": g,
+           "dt_over_tc_limit": DT_OVER_TC_LIMIT, "step_limit": STEP_LIMIT}
+    if over:
+        out["reason"] = (f"degraded: {', '.join(over)} (the step was forced past the stable limit; a contact "
+                         f"lasts about {1 / x:.3g} steps): {UNRESOLVED_STEP_EVIDENCE}")
+    return out
 
 
 def _segments(steps: int) -> int:

@@ -47,6 +47,10 @@ def _cmd_run(args) -> int:
     print(f"{args.output}: ok, {meta['engine_version']}, {meta['mpi_ranks']} rank(s) ({meta['launcher']}), "
           f"{meta['cpu_seconds']:.1f} CPU s, {meta['wall_seconds']:.1f} wall s in "
           f"{len(meta['sessions'])} session(s){resumed}")
+    st = meta.get("stability") or {}
+    if st.get("verdict") == "degraded":
+        print(f"{args.output}: {st['reason']}; 'shearcell analyse' refuses its numbers "
+              "(--accept-degraded shows them, marked degraded)", file=sys.stderr)
     return 0
 
 
@@ -100,7 +104,8 @@ def _cmd_report(args) -> int:
             raise AnalysisError(f"--target: {part!r} is not OBSERVABLE=RELATIVE_ERROR (e.g. mu=0.02)") from None
         if not k.strip() or not 0 < target[k.strip()] < 1:
             raise AnalysisError(f"--target: {part!r}: give a name and a relative error between 0 and 1")
-    print(build_report(args.rundirs, args.output, target=target, reference=args.reference, table=args.table))
+    print(build_report(args.rundirs, args.output, target=target, reference=args.reference, table=args.table,
+                       convergence=args.convergence))
     return 0
 
 
@@ -177,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--target", help="target relative errors, e.g. 'mu=0.02' (the default)")
     rp.add_argument("--table", help="the gathered sweep table (summary.csv or .parquet): the report's numbers")
     rp.add_argument("--reference", help="without --table: the run whose xi is xi_el")
+    rp.add_argument("--convergence", help="the convergence study for the systematic errors "
+                    "(default: bench/results/convergence.json)")
     rp.set_defaults(func=_cmd_report)
 
     try:

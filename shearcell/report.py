@@ -100,6 +100,7 @@ class Sweep:
     target: dict
     outdir: Path
     figs: dict = field(default_factory=dict)      # figure name -> base64 PNG
+    convergence: dict | None = None               # the convergence study (systematic errors), if found
 
     def col(self, key) -> np.ndarray:
         return np.array([_num(r.get(key)) for r in self.rows])
@@ -395,6 +396,19 @@ def table_pointwise(sw: Sweep) -> list[dict]:
     return pointwise_published(sw.rows)
 
 
+def table_systematic(sw: Sweep) -> list[dict]:
+    """Each run's statistical error beside the systematic error of its dt/t_c and kappa, read
+    from the convergence study (shearcell.systematic); settings outside it are said to be."""
+    from .systematic import systematic_rows
+    by_run = {r.get("run"): r for r in sw.rows}
+    out = []
+    for name, rf in sw.runs.items():
+        r = by_run.get(name, {})
+        stats = {k: (_num(r.get(k)), _num(r.get(k + "_se"))) for k in ("mu", "phi", "Z", "C", "f", "A")}
+        out += systematic_rows(name, rf.meta, stats, sw.convergence, rf.summary.get("stability"))
+    return out
+
+
 def table_error_vs_cost(sw: Sweep) -> list[dict]:
     out = []
     for name, rf in sw.runs.items():
@@ -459,7 +473,7 @@ def table_provenance(sw: Sweep) -> list[dict]:
 
 
 TABLE_FUNCTIONS = {"runs": table_runs, "published": table_published, "pointwise": table_pointwise,
-                   "sweep": lambda sw: sw.rows, "error_vs_cost": table_error_vs_cost,
+                   "sweep": lambda sw: sw.rows, "systematic": table_systematic, "error_vs_cost": table_error_vs_cost,
                    "error_prediction": table_error_prediction,
                    "run_length_for_target": table_run_length_for_target, "provenance": table_provenance}
 
@@ -530,6 +544,7 @@ steady state are shown but not fitted. The sweep's {html.escape(f0_line)}: the o
 every figure.</p>
 <p>Errors that are lower bounds (no reblocking plateau):</p><ul>{lb_text}</ul>
 <h2>Runs</h2>{_tab(tables["runs"], list(tables["runs"][0]) if tables["runs"] else [])}
+{_systematic_html(sw, tables["systematic"])}
 <h2>The paper (Macaulay &amp; Rognon)</h2>
 {_img(sw, "fig1a_mu_of_I", captions["fig1a_mu_of_I"])}
 {_img(sw, "fig2a_f_of_A", captions["fig2a_f_of_A"])}
@@ -557,10 +572,26 @@ plus the measured cost per strain; the compression is a fixed cost apart.</p>
 </body></html>"""
 
 
+def _systematic_html(sw: Sweep, rows: list[dict]) -> str:
+    """The systematic error of each run's settings next to its statistical error."""
+    conv = sw.convergence
+    src = (f"the convergence study {html.escape(conv['_path'])} ({html.escape(str(conv.get('command')))}, "
+           f"{html.escape(str(conv.get('date')))})" if conv else "no convergence study (python bench/bench_convergence.py)")
+    cols = ["run", "observable", "value", "se", "dt_over_tc", "kappa", "dt_shift", "dt_shift_se", "kappa_shift",
+            "kappa_shift_se", "within_study", "statement"]
+    return (f"<h2>Systematic error of the settings</h2><p>Statistical error (se: blocked standard error) beside the "
+            f"systematic error of the run's time step and stiffness, from {src}: the shift of each observable from "
+            "its dt -> 0 limit (the study's smallest step) and from its stiffest kappa, with the standard error of "
+            "that difference. A run whose settings or flow lie outside the study is marked OUTSIDE: its systematic "
+            f"error is not measured.</p>{_tab(rows, cols)}")
+
+
 def build_report(rundirs, outdir: str | Path, target: dict | None = None, reference: str | None = None,
-                 table: str | Path | None = None) -> Path:
+                 table: str | Path | None = None, convergence: str | Path | None = None) -> Path:
     """Write the report of a sweep; ``table`` is the gathered summary.csv / .parquet (without it the
-    rows are gathered in memory, with ``reference`` naming the xi_el run)."""
+    rows are gathered in memory, with ``reference`` naming the xi_el run); ``convergence`` the
+    convergence study (default: bench/results/convergence.json, :mod:`shearcell.systematic`)."""
+    from .systematic import load_convergence
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -578,7 +609,7 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
         raise AnalysisError(f"the sweep table names runs that are not among the run folders: {', '.join(map(str, missing))}")
     rows = sorted(rows, key=lambda r: (_num(r.get("I")) if math.isfinite(_num(r.get("I"))) else math.inf))
     runs = {r["run"]: files[r["run"]] for r in rows}
-    sw = Sweep(rows, runs, sweep_fits(rows), target or {"mu": 0.02}, outdir)
+    sw = Sweep(rows, runs, sweep_fits(rows), target or {"mu": 0.02}, outdir, convergence=load_convergence(convergence))
     captions = {}
     for fn in FIGURE_FUNCTIONS:
         fig, captions[fn.__name__] = fn(sw, plt)

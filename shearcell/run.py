@@ -510,6 +510,8 @@ class Run:
             scene_sha256=file_record(w / "scene.yaml")["sha256"],
             files={n: file_record(w / n) for n in names},
         )
+        from .check import step_verdict
+        meta["stability"] = step_verdict(self.deck.params)     # 'degraded' runs are refused by the analysis
         meta.pop("interruption", None)
         meta.pop("checkpoint_step", None)
         self._swap_in(meta)
