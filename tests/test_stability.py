@@ -217,3 +217,45 @@ def test_energy_balance_guard_on_undamped_grains(tmp_path):
     fast = Scene.from_dict(scene_dict(**base, timestep={"dt_over_tc": 0.3}))
     with pytest.raises(RunFailed, match=r"guard guard_energy stopped the run at step \d+: energy balance"):
         run_scene(fast, tmp_path / "fast", allow_unsafe_dt=True)
+
+
+# --- a step forced past the stable limit: recorded 'degraded', its numbers refused unless accepted ---
+FORCED = dict(observables=["structure", "accelerations"],
+              strain={"compression": 8, "preparation": 0.3, "transient": 0.1, "sampling": 0.4})
+
+
+def test_a_forced_unresolved_step_is_degraded_and_its_numbers_are_refused(tmp_path):
+    # dt = t_c/2 finishes without any guard firing (the map: Z x0.41, A x6.8 at kappa = 1e4)
+    s = Scene.from_dict(scene_dict(timestep={"dt_over_tc": 0.5}, **FORCED))
+    assert check_scene(s).refused
+    meta = run_scene(s, tmp_path / "forced", allow_unsafe_dt=True)
+    st = meta["stability"]
+    assert meta["status"] == "ok" and st["verdict"] == "degraded"
+    assert st["reason"].startswith("degraded: dt/t_c = 0.5 > 0.1") and "Z 0.37-0.56 times" in st["reason"]
+    assert json.loads((tmp_path / "forced" / "meta.json").read_text())["stability"]["verdict"] == "degraded"
+    with pytest.raises(RunNotUsable, match=r"dt/t_c = 0.5 > 0.1, .*its numbers are not reported"):
+        analyse_rundir(tmp_path / "forced")
+    with pytest.raises(RunNotUsable, match="degraded"):
+        from shearcell.analysis.tables import timeseries_row
+        timeseries_row(tmp_path / "forced")
+    out = subprocess.run(["shearcell", "analyse", str(tmp_path / "forced")], capture_output=True, text=True)
+    assert out.returncode != 0 and "Traceback" not in out.stderr and "numbers are not reported" in out.stderr
+    assert not (tmp_path / "forced" / "summary.json").exists()
+    # accepted explicitly: computed, and the summary says degraded
+    out = subprocess.run(["shearcell", "analyse", str(tmp_path / "forced"), "--accept-degraded"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "DEGRADED, accepted on request" in out.stdout
+    summary = json.loads((tmp_path / "forced" / "summary.json").read_text())
+    assert summary["stability"]["verdict"] == "degraded"
+    # the default step of the same scene: stable, analysed without asking
+    ok = run_scene(Scene.from_dict(scene_dict(**FORCED)), tmp_path / "ok")
+    assert ok["stability"]["verdict"] == "stable" and ok["stability"]["dt_over_tc"] == pytest.approx(0.02)
+    assert analyse_rundir(tmp_path / "ok").summary["stability"]["verdict"] == "stable"
+
+
+def test_step_verdict_names_each_bound_it_exceeds():
+    from shearcell.check import step_verdict
+    assert step_verdict({"dt_over_tc": 0.1, "omega0_dt": 0.6, "gamma_n_dt": 0.1})["verdict"] == "stable"
+    v = step_verdict({"dt_over_tc": 0.05, "omega0_dt": 0.2, "gamma_n_dt": 0.9})
+    assert v["verdict"] == "degraded" and v["reason"].startswith("degraded: gamma_n dt = 0.9 > 0.628 (")
