@@ -259,3 +259,72 @@ def test_step_verdict_names_each_bound_it_exceeds():
     assert step_verdict({"dt_over_tc": 0.1, "omega0_dt": 0.6, "gamma_n_dt": 0.1})["verdict"] == "stable"
     v = step_verdict({"dt_over_tc": 0.05, "omega0_dt": 0.2, "gamma_n_dt": 0.9})
     assert v["verdict"] == "degraded" and v["reason"].startswith("degraded: gamma_n dt = 0.9 > 0.628 (")
+
+
+# --- the report states the systematic error of each run's settings, from the convergence study ---
+def test_report_states_the_systematic_error_from_the_convergence_study(tmp_path):
+    import csv
+    from shearcell.report import build_report
+    from shearcell.systematic import CONVERGENCE_JSON, load_convergence, systematic_rows
+    conv = load_convergence()
+    assert conv is not None and conv["_path"] == str(CONVERGENCE_JSON)
+    runs = {"default": scene_dict(**FORCED),                                       # the study's flow and step
+            "dense": scene_dict(**FORCED, loading={"protocol": "pressure", "I": 0.05}),   # another flow
+            "forced": scene_dict(**FORCED, timestep={"dt_over_tc": 0.5})}         # a degraded step
+    dirs = []
+    for name, d in runs.items():
+        d["name"] = name
+        run_scene(Scene.from_dict(d), tmp_path / name, allow_unsafe_dt=name == "forced")
+        analyse_rundir(tmp_path / name, accept_degraded=name == "forced").write(tmp_path / name)
+        dirs.append(tmp_path / name)
+    # the numbers come from the study file: a copy with one number changed changes the page
+    changed = json.loads(CONVERGENCE_JSON.read_text())
+    row = next(r for r in changed["dt_axis"] if r["dt_over_tc"] == 0.02)
+    row["mu_minus_ref"], row["mu_minus_ref_se"] = 0.0123, 0.0045
+    (tmp_path / "conv.json").write_text(json.dumps(changed))
+    for study, mu_shift in ((None, next(r for r in conv["dt_axis"] if r["dt_over_tc"] == 0.02)["mu_minus_ref"]),
+                            (tmp_path / "conv.json", 0.0123)):
+        rep = tmp_path / f"report-{study is None}"
+        build_report(dirs, rep, convergence=study)
+        page = (rep / "index.html").read_text()
+        assert "Systematic error of the settings" in page
+        rows = {(r["run"], r["observable"]): r for r in csv.DictReader(open(rep / "systematic.csv"))}
+        assert {k for _, k in rows} == {"mu", "phi", "Z", "C", "f", "A"}
+        mu = rows[("default", "mu")]
+        assert mu["within_study"] == "True" and float(mu["dt_shift"]) == pytest.approx(mu_shift)
+        assert mu["statement"].startswith(f"at dt = t_c/50, mu is within {mu_shift:+.2g} ± ")
+        assert "of its dt -> 0 limit (dt = t_c/200" in mu["statement"] and float(mu["se"]) > 0
+        assert html_escaped(mu["statement"]) in page
+        # Z, f and A are not converged in kappa by 1e6 (measured): said so
+        assert "not converged in kappa" in rows[("default", "Z")]["statement"]
+        dense = rows[("dense", "mu")]
+        assert dense["within_study"] == "False" and dense["statement"].startswith(
+            "OUTSIDE the convergence study: the flow differs from the study's (I = 0.05 (study: 0.1))")
+        assert rows[("forced", "mu")]["statement"].startswith("DEGRADED step, numbers shown only because accepted")
+    # no study at all: said plainly, no number invented
+    assert load_convergence(tmp_path / "absent.json") is None
+    meta = json.loads((tmp_path / "default" / "meta.json").read_text())
+    for r in systematic_rows("default", meta, {"mu": (0.4, 0.01)}, None):
+        assert math.isnan(r["dt_shift"]) and r["statement"].startswith("no convergence study found")
+
+
+def html_escaped(text: str) -> str:
+    import html
+    return html.escape(text)
+
+
+def test_systematic_error_between_and_outside_the_studied_settings():
+    from shearcell.systematic import load_convergence, systematic_rows
+    conv = load_convergence()
+    meta = {"derived": {"dt_over_tc": 0.03}, "scene": scene_dict()}
+    r = {x["observable"]: x for x in systematic_rows("r", meta, {}, conv)}
+    # between t_c/50 and t_c/20: the larger of the two shifts (a bound), kappa = 1e4 studied
+    pts = {p["dt_over_tc"]: p for p in conv["dt_axis"]}
+    worst = max((pts[0.02], pts[0.05]), key=lambda p: abs(p["mu_minus_ref"]) + p["mu_minus_ref_se"])
+    assert r["mu"]["dt_shift"] == worst["mu_minus_ref"] and "between studied steps" in r["mu"]["statement"]
+    assert r["mu"]["within_study"]
+    meta = {"derived": {"dt_over_tc": 0.001}, "scene": scene_dict(contact={"kappa": 1e7})}
+    r = systematic_rows("r", meta, {}, conv)[0]
+    assert not r["within_study"] and math.isnan(r["dt_shift"]) and math.isnan(r["kappa_shift"])
+    assert r["statement"].startswith("OUTSIDE the convergence study: dt = t_c/1e+03 is outside the studied steps "
+                                     "t_c/10 ... t_c/200; kappa = 1e+07 is outside the studied 1000 ... 1e+06")
