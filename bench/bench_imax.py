@@ -65,10 +65,11 @@ def main() -> int:
     ap.add_argument("--config", default=str(REPO / "config" / "stability.yaml"))
     ap.add_argument("--out", default=str(OUT / "imax"))
     ap.add_argument("--only", default=None, help="one material by name")
+    ap.add_argument("--record", default="imax", help="result name (bench/results/NAME.json)")
     args = ap.parse_args()
     c = load_yaml(args.config)["imax"]
     out = Path(args.out)
-    old = RESULTS / "imax.json"
+    old = RESULTS / f"{args.record}.json"
     materials = json.loads(old.read_text())["materials"] if old.exists() and args.only else {}
     for name, over in c["materials"].items():
         if args.only and name != args.only:
@@ -79,13 +80,14 @@ def main() -> int:
             r = {"nu": nu, **one(s, out / f"{name}_nu{nu:g}")}
             rows.append(r)
             print(name, r, flush=True)
-        ok = [r for r in rows if r["status"] == "ok" and math.isfinite(r["I"])]
+        # the maximum over steady flows only (a drifting run has no I of its own)
+        ok = [r for r in rows if r["status"] == "ok" and math.isfinite(r["I"]) and r["steady_verdict"] == "steady"]
         top = max(ok, key=lambda r: r["I"]) if ok else None
         materials[name] = {"over": over, "rows": rows,
                            "I_max": top["I"] if top else None, "I_max_se": top["I_se"] if top else None,
                            "nu_at_I_max": top["nu"] if top else None,
                            "interior_maximum": bool(top) and top["nu"] not in (min(c["nu"]), max(c["nu"]))}
-    record("imax", {"scene": c["scene"], "nu": c["nu"], "materials": materials})
+    record(args.record, {"scene": c["scene"], "nu": c["nu"], "materials": materials})
     return 0
 
 

@@ -111,5 +111,6 @@ imax:               # I(nu) at fixed volume and fixed shear rate: its maximum bo
     e0.5_mu10: {contact: {e: 0.5, mu_p: 10}}
     e0.1_mu0.5: {contact: {e: 0.1, mu_p: 0.5}}
     e0.1_mu10: {contact: {e: 0.1, mu_p: 10}}
-    e1e-6_mu0.5: {contact: {e: 1.0e-6, mu_p: 0.5}}
-    e1e-6_mu10: {contact: {e: 1.0e-6, mu_p: 10}}
+    # nearly perfectly inelastic grains cluster and take ~ 80 strain to reach their steady state
+    e1e-6_mu0.5: {contact: {e: 1.0e-6, mu_p: 0.5}, strain: {preparation: 80, transient: 10, sampling: 30}}
+    e1e-6_mu10: {contact: {e: 1.0e-6, mu_p: 10}, strain: {preparation: 80, transient: 10, sampling: 30}}

@@ -32,9 +32,28 @@ XI_SLOW = 5.0
 #: at inertial number I (delta ~ v sqrt(m/k_n) with v ~ gamma_dot d; the factor measured: the
 #: largest overlap was 0.30 d_min at I = 5, kappa = 1e4, width 0.2)
 COLLISION_OVERLAP = 5.0
-#: above this I, simple shear under imposed P was measured to dilute without bound (2D, e = 0.5 and
-#: e = 0.01 with mu_p = 1 at I = 5; steady at I = 2): kinetic theory bounds I for a steady flow
-I_STEADY_MAX = 2.0
+#: I_max: the largest inertial number I = gamma_dot d / sqrt(P_yy/rho) of a steady simple shear,
+#: by restitution e of the mean pair. At a fixed shear rate P diverges both at jamming and as nu -> 0
+#: (a dilute gas: T ~ (gamma_dot l)^2, l ~ d/nu, so P ~ rho gamma_dot^2 d^2/(nu (1 - e^2))), so I(nu)
+#: has a maximum; under an imposed P a flow asked for I > I_max has no steady state, and on the
+#: dilute side of the maximum P grows as the box dilates, so the barostat dilates it further.
+#: Measured at fixed volume over nu = 0.05 ... 0.8 (bench/bench_imax.py, bench/results/imax.json;
+#: 2D, N = 200, kappa = 1e5, width 0.2): the largest steady I over mu_p in {0, 0.5, 10} at each e
+#: (friction does not raise it monotonically: sticking contacts store energy in their springs)
+I_MAX_MEASURED = {0.9: 0.83, 0.5: 2.26, 0.1: 3.0, 1.0e-6: 4.3}
+#: a pressure-controlled I above this factor times the bound is refused (for what N, kappa, width
+#: and dimension may shift, not measured); above I_MAX_WARN times it, a warning
+I_MAX_REFUSE, I_MAX_WARN = 1.2, 0.8
+
+
+def i_max_bound(e: float) -> float:
+    """Upper bound of I_max for grains of restitution e: the measured I_max at the largest measured
+    e' <= e (I_max falls as e rises: less dissipation, a hotter flow, a higher P at the same rate),
+    or at the smallest measured e below it."""
+    below = [k for k in I_MAX_MEASURED if k <= e]
+    return I_MAX_MEASURED[max(below)] if below else I_MAX_MEASURED[min(I_MAX_MEASURED)]
+
+
 #: memory per rank: MEMORY_BASE_MB + N/ranks x MEMORY_PER_GRAIN_KB, fitted to LAMMPS's own
 #: "Per MPI rank memory allocation" of the shear stage at N = 1000 and 30 000 (with dumps)
 MEMORY_BASE_MB = {2: 11.7, 3: 11.9}
@@ -80,6 +99,8 @@ class CheckReport:
         ]
         if n.get("collision_overlap") is not None:
             rows.append(("collision overlap ~ 5 I/sqrt(kappa) / d_min", f"{n['collision_overlap']:.2g}"))
+        if n.get("I") is not None:
+            rows.append(("loading.I, bound of I_max for this e", f"{n['I']:g}, {n['I_max_bound']:.3g}"))
         if n.get("phi_J") is not None:
             rows.append(("nu, jamming packing phi_J", f"{n['nu']:g}, {n['phi_J']:.3f}"))
         lines += [f"  {k:42s} {v}" for k, v in rows]
@@ -150,6 +171,7 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
                            if scene.inertial_number is not None else None),
         nu=float(scene.data["loading"]["nu"]) if scene.protocol == "volume" else None,
         phi_J=jamming_packing(D, scene.width) if scene.protocol == "volume" else None,
+        I=scene.inertial_number, I_max_bound=i_max_bound(c.e),
     )
     report = CheckReport(scene.source if scene.source != "<scene>" else scene.name, numbers)
     report.refusals += step_refusals(scene)
@@ -164,6 +186,16 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
             f"{report.scene}: field 'contact.kappa' = {c.kappa:g} is too soft for loading.I = {I:g}: collisions "
             f"would overlap by about {coll:.2g} d_min, beyond guards.overlap_max = {omax:g} (the overlap guard "
             f"would stop the run); use contact.kappa >= {(COLLISION_OVERLAP * I / (omax * scene.d_min)) ** 2:.3g}")
+    if scene.protocol == "pressure" and scene.inertial_number is not None:
+        I, b = scene.inertial_number, numbers["I_max_bound"]
+        if I > I_MAX_REFUSE * b:
+            report.refusals.append(
+                f"{report.scene}: field 'loading.I' = {I:g} is above the largest inertial number a steady simple "
+                f"shear reaches with grains of e = {c.e:g}: I_max <= {b:.3g} (measured at fixed volume, "
+                f"bench/results/imax.json); under an imposed P such a flow dilutes without limit (its P grows as "
+                f"it dilutes and the barostat dilutes it further) and has no steady state; give loading.I <= "
+                f"{I_MAX_REFUSE * b:.3g}, or study the dilute flow at fixed packing: protocol 'volume' with "
+                "loading.nu and loading.gamma_dot")
     report.warnings += _warnings(scene, numbers)
     return report
 
@@ -183,10 +215,11 @@ def _warnings(scene: Scene, n: dict) -> list[str]:
         out.append(f"{src}: collisions at loading.I = {I:g} overlap by about {n['collision_overlap']:.2g} d_min "
                    f"with contact.kappa = {c.kappa:g} (~ {COLLISION_OVERLAP:g} I/sqrt(kappa)): grains are soft for "
                    "this flow; raise kappa with I^2")
-    if I is not None and I > I_STEADY_MAX:
-        out.append(f"{src}: loading.I = {I:g} > {I_STEADY_MAX:g}: under imposed P such fast flows were measured to "
-                   "dilute and heat without bound (no steady state; the height and temperature guards may "
-                   "stop them); prefer protocol 'volume' for dilute flows")
+    b = n["I_max_bound"]
+    if scene.protocol == "pressure" and I is not None and I_MAX_WARN * b < I <= I_MAX_REFUSE * b:
+        out.append(f"{src}: loading.I = {I:g} is near the largest I of a steady simple shear with e = {c.e:g} "
+                   f"(I_max <= {b:.3g}, measured at fixed volume): under imposed P the flow may dilute without "
+                   "limit (the height guard then stops it); prefer protocol 'volume' for dilute flows")
     if I is not None and n["box_side"] < XI_SLOW / math.sqrt(I):
         out.append(f"{src}: box height ~ {n['box_side']:.3g} d is shorter than {XI_SLOW:g} d/sqrt(I) = "
                    f"{XI_SLOW / math.sqrt(I):.3g} d at loading.I = {I:g}: slow flows correlate over lengths "

@@ -64,7 +64,11 @@ GUARD_REASONS = {
     "guard_temperature": "granular temperature T = {value} exceeded the bound T_max = {T_max:.6g} "
                          "(the system is heating without bound: time step too large or a blow-up)",
     "guard_height_high": "box height L_y/L_y(shear start) = {value} exceeded {height_ratio_max:g} "
-                         "(pressure control lost: the box is inflating)",
+                         "(the flow dilutes without limit: under an imposed P simple shear has a steady state "
+                         "only below the largest inertial number I_max of these grains, measured at fixed volume "
+                         "(about 0.8 at e = 0.9, 2.2 at e = 0.5, 4.3 for nearly inelastic grains: "
+                         "bench/results/imax.json); above it P grows as the flow dilutes and the barostat dilutes "
+                         "it further; study dilute flows at fixed packing: protocol 'volume' with loading.nu)",
     "guard_height_low": "box height L_y/L_y(shear start) = {value} fell below {height_ratio_min:g} "
                         "(pressure control lost: the box is collapsing)",
     "guard_overlap": "largest overlap delta/d_min (d_min: the smallest grain) = {value} exceeded {overlap_max:g} "

@@ -165,22 +165,73 @@ def test_extreme_scenes_run_to_a_steady_verdict(case, tmp_path):
     assert 0 < summary["observables"]["mu"]["value"] < 1.5
 
 
-def test_a_fast_flow_at_I_5_dilutes_and_no_height_guard_stops_it(tmp_path):
-    # measured: under imposed P no steady state exists at I = 5 for these grains; the box grows
-    # past the old fixed bound of 3 without a blow-up, so the verdict must be "no steady state"
-    s = Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 5}, contact={"kappa": 1e6},
-                                   strain={"compression": 10, "preparation": 5, "transient": 2, "sampling": 5}))
+def test_a_fast_flow_at_I_5_under_pressure_is_refused_and_forced_is_stopped_naming_the_cause(tmp_path):
+    # I(nu) at fixed volume peaks at I_max ~ 2.2 for e = 0.5 (bench/results/imax.json): under an imposed
+    # P a flow at I = 5 dilutes without limit (measured: L_y x9 within ~ 19 strain at kappa = 1e5)
+    s = Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 5}, contact={"kappa": 1e5},
+                                   strain={"compression": 10, "preparation": 60, "transient": 2, "sampling": 5}),
+                        "fast.yaml")
     r = check_scene(s)
-    assert not r.refused and any("loading.I = 5 > 2" in w for w in r.warnings)
+    assert r.refused and r.refusals[0].startswith("fast.yaml: field 'loading.I' = 5 is above the largest inertial "
+                                                  "number a steady simple shear reaches with grains of e = 0.5")
+    assert "protocol 'volume' with loading.nu" in r.refusals[0]
     assert render(s).params["height_ratio_max"] == pytest.approx(9.0)
-    run_scene(s, tmp_path)
-    ts = read_timeseries(tmp_path / "timeseries.txt")
-    assert ts["ly"].max() / ts["ly"][0] > 3
-    st = analyse_rundir(tmp_path).summary["steady_state"]
-    assert not st["steady"] and st["verdict"].startswith("no steady state: drift in")
-    # too soft for such collisions: refused, naming the field
+    with pytest.raises(RunFailed) as exc:
+        run_scene(s, tmp_path, allow_unsafe_dt=True)
+    msg = str(exc.value)
+    assert "guard guard_height_high stopped the run" in msg and "the flow dilutes without limit" in msg
+    assert "study dilute flows at fixed packing: protocol 'volume' with loading.nu" in msg
+    assert not (tmp_path / "meta.json").exists()
+    with pytest.raises(RunNotUsable, match="its numbers are not reported"):
+        analyse_rundir(tmp_path)
+    # near I_max: a warning, not a refusal; well below it: nothing
+    near = check_scene(Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 2}, contact={"kappa": 1e6})))
+    assert not near.refused and any("near the largest I of a steady simple shear" in w for w in near.warnings)
+    assert not any("I_max" in w for w in check_scene(Scene.from_dict(scene_dict())).warnings)
+    # too soft for such collisions: refused, naming the field, too
     soft = check_scene(Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 5}), "soft.yaml"))
-    assert soft.refused and soft.refusals[0].startswith("soft.yaml: field 'contact.kappa' = 10000 is too soft")
+    assert any(m.startswith("soft.yaml: field 'contact.kappa' = 10000 is too soft") for m in soft.refusals)
+
+
+def _measured_I(rundir) -> tuple[float, float]:
+    """I = gamma_dot d / sqrt(P_yy/rho) of a fixed-volume run, with its standard error (d = rho = 1)."""
+    s = analyse_rundir(rundir).summary
+    p, g = s["observables"]["P_yy"], s["observables"]["gamma_dot"]["value"]
+    return g / math.sqrt(p["value"]), 0.5 * g / math.sqrt(p["value"]) * p["se"] / p["value"], s
+
+
+DILUTE = dict(observables=[], contact={"kappa": 1e5, "e": 0.9},
+              strain={"compression": 10, "preparation": 30, "transient": 5, "sampling": 15})
+
+
+def test_I_of_nu_at_fixed_volume_has_a_maximum(tmp_path):
+    # the kinetic-theory argument: P diverges at jamming and, at a fixed rate, as nu -> 0
+    I = {}
+    for nu in (0.05, 0.25, 0.5):
+        s = Scene.from_dict(scene_dict(**DILUTE, loading={"protocol": "volume", "nu": nu, "gamma_dot": 1.0}))
+        run_scene(s, tmp_path / f"nu{nu}")
+        I[nu] = _measured_I(tmp_path / f"nu{nu}")
+        assert I[nu][2]["steady_state"]["verdict"] == "steady", (nu, I[nu][2]["steady_state"])
+    top, se = I[0.25][0], I[0.25][1]
+    for nu in (0.05, 0.5):
+        assert top - I[nu][0] > 4 * math.hypot(se, I[nu][1]), I
+    from shearcell.check import I_MAX_REFUSE, i_max_bound
+    assert top <= I_MAX_REFUSE * i_max_bound(0.9)        # the check's bound holds for what was measured
+
+
+def test_a_dilute_fixed_volume_flow_at_the_largest_steady_I_runs_to_a_steady_verdict(tmp_path):
+    # nearly inelastic, very rough grains at nu = 0.08: I = 4.35 +- 0.05 measured, the largest steady I
+    # found for any grains (bench/results/imax.json); no height guard at fixed volume, no guard fires
+    s = Scene.from_dict(scene_dict(observables=[], contact={"kappa": 1e5, "e": 1e-6, "mu_p": 10},
+                                   loading={"protocol": "volume", "nu": 0.08, "gamma_dot": 1.0},
+                                   strain={"compression": 10, "preparation": 40, "transient": 10, "sampling": 20}))
+    assert not check_scene(s).refused
+    run_scene(s, tmp_path)
+    I, se, summary = _measured_I(tmp_path)
+    assert summary["steady_state"]["verdict"] == "steady", summary["steady_state"]
+    assert I - 3.5 > 3 * se
+    from shearcell.check import I_MAX_REFUSE, i_max_bound
+    assert I <= I_MAX_REFUSE * i_max_bound(1e-6)
 
 
 def test_elastic_frictionless_flow_heats_and_has_no_steady_state(tmp_path):
