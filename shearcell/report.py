@@ -577,13 +577,18 @@ def _systematic_html(sw: Sweep, rows: list[dict]) -> str:
     conv = sw.convergence
     src = (f"the convergence study {html.escape(conv['_path'])} ({html.escape(str(conv.get('command')))}, "
            f"{html.escape(str(conv.get('date')))})" if conv else "no convergence study (python bench/bench_convergence.py)")
+    degraded = [f"<li><b>{html.escape(n)}</b>: {html.escape(str(rf.summary['stability'].get('reason')))}</li>"
+                for n, rf in sw.runs.items() if (rf.summary.get("stability") or {}).get("verdict") == "degraded"]
+    warn = (f"<p><b>Runs at a degraded step</b> (forced past the stable limit; shown only because their analysis "
+            f"was explicitly accepted, their numbers are not trustworthy):</p><ul>{''.join(degraded)}</ul>"
+            if degraded else "")
     cols = ["run", "observable", "value", "se", "dt_over_tc", "kappa", "dt_shift", "dt_shift_se", "kappa_shift",
             "kappa_shift_se", "within_study", "statement"]
     return (f"<h2>Systematic error of the settings</h2><p>Statistical error (se: blocked standard error) beside the "
             f"systematic error of the run's time step and stiffness, from {src}: the shift of each observable from "
             "its dt -> 0 limit (the study's smallest step) and from its stiffest kappa, with the standard error of "
             "that difference. A run whose settings or flow lie outside the study is marked OUTSIDE: its systematic "
-            f"error is not measured.</p>{_tab(rows, cols)}")
+            f"error is not measured.</p>{warn}{_tab(rows, cols)}")
 
 
 def build_report(rundirs, outdir: str | Path, target: dict | None = None, reference: str | None = None,

@@ -109,6 +109,13 @@ def test_a_scene_beyond_two_to_the_31_steps_is_counted_in_segments():
     assert n["steps_shear"] > MAX_RUN_STEPS
     assert n["run_segments_shear"] == math.ceil(n["steps_shear"] / MAX_RUN_STEPS) > 1
     assert any("segments" in w for w in r.warnings)
+    # and the deck renders them: one run command per segment, each ending with a checkpoint
+    d = render(s)
+    assert d.params["n_segments"] == n["run_segments_shear"] and d.params["segment_steps"] == MAX_RUN_STEPS
+    ends = d.segment_ends
+    assert len(ends) == n["run_segments_shear"] and ends[-1] == n["steps_total"]
+    assert all(b - a <= MAX_RUN_STEPS for a, b in zip([n["steps_compress"], *ends[:-1]], ends))
+    assert f"variable        k loop ${{k_first}} {n['run_segments_shear']}" in d.text
 
 
 def test_limit_damping_by_default_and_off_on_request():
@@ -352,6 +359,7 @@ def test_report_states_the_systematic_error_from_the_convergence_study(tmp_path)
         assert dense["within_study"] == "False" and dense["statement"].startswith(
             "OUTSIDE the convergence study: the flow differs from the study's (I = 0.05 (study: 0.1))")
         assert rows[("forced", "mu")]["statement"].startswith("DEGRADED step, numbers shown only because accepted")
+        assert "<b>Runs at a degraded step</b>" in page and "<b>forced</b>: degraded: dt/t_c = 0.5 &gt; 0.1" in page
     # no study at all: said plainly, no number invented
     assert load_convergence(tmp_path / "absent.json") is None
     meta = json.loads((tmp_path / "default" / "meta.json").read_text())
