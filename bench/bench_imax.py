@@ -10,7 +10,7 @@ case is a real fixed-volume run (protocol 'volume') analysed like any other; I i
 the sampled P_yy with its blocked standard error. Materials span the dissipation: I_max grows with
 it (dilute limit I ~ sqrt(phi (1 - e^2))), so the most dissipative grains bound it.
 
-    python bench/bench_imax.py [--config config/stability.yaml] [--only NAME]
+    python bench/bench_imax.py [--config config/stability.yaml] [--only NAME] [--resummarise]
 
 Writes bench/results/imax.json.
 """
@@ -60,19 +60,30 @@ def one(scene: Scene, outdir: Path) -> dict:
             "cpu_seconds": meta["cpu_seconds"], "wall_seconds": time.monotonic() - t0}
 
 
+def maximum(rows: list[dict], nus: list[float]) -> dict:
+    """I_max over the steady flows only (a drifting run has no I of its own), and where."""
+    ok = [r for r in rows if r["status"] == "ok" and math.isfinite(r["I"]) and r["steady_verdict"] == "steady"]
+    top = max(ok, key=lambda r: r["I"]) if ok else None
+    return {"I_max": top["I"] if top else None, "I_max_se": top["I_se"] if top else None,
+            "nu_at_I_max": top["nu"] if top else None,
+            "interior_maximum": bool(top) and top["nu"] not in (min(nus), max(nus))}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(REPO / "config" / "stability.yaml"))
     ap.add_argument("--out", default=str(OUT / "imax"))
     ap.add_argument("--only", default=None, help="one material by name")
     ap.add_argument("--record", default="imax", help="result name (bench/results/NAME.json)")
+    ap.add_argument("--resummarise", action="store_true", help="run nothing: recompute the maxima of the result")
     args = ap.parse_args()
     c = load_yaml(args.config)["imax"]
     out = Path(args.out)
     old = RESULTS / f"{args.record}.json"
-    materials = json.loads(old.read_text())["materials"] if old.exists() and args.only else {}
+    keep = old.exists() and (args.only or args.resummarise)
+    materials = json.loads(old.read_text())["materials"] if keep else {}
     for name, over in c["materials"].items():
-        if args.only and name != args.only:
+        if args.resummarise or (args.only and name != args.only):
             continue
         rows = []
         for nu in c["nu"]:
@@ -80,14 +91,16 @@ def main() -> int:
             r = {"nu": nu, **one(s, out / f"{name}_nu{nu:g}")}
             rows.append(r)
             print(name, r, flush=True)
-        # the maximum over steady flows only (a drifting run has no I of its own)
-        ok = [r for r in rows if r["status"] == "ok" and math.isfinite(r["I"]) and r["steady_verdict"] == "steady"]
-        top = max(ok, key=lambda r: r["I"]) if ok else None
-        materials[name] = {"over": over, "rows": rows,
-                           "I_max": top["I"] if top else None, "I_max_se": top["I_se"] if top else None,
-                           "nu_at_I_max": top["nu"] if top else None,
-                           "interior_maximum": bool(top) and top["nu"] not in (min(c["nu"]), max(c["nu"]))}
-    record(args.record, {"scene": c["scene"], "nu": c["nu"], "materials": materials})
+        materials[name] = {"over": over, "rows": rows}
+    envelope: dict[str, float] = {}
+    for m in materials.values():
+        m.update(maximum(m["rows"], c["nu"]))
+        e = str(merged(c["scene"], m["over"])["contact"]["e"])
+        if m["I_max"] is not None:
+            envelope[e] = max(envelope.get(e, 0.0), m["I_max"])
+    # the bound shearcell.check uses (I_MAX_MEASURED): the largest steady I over mu_p at each e
+    record(args.record, {"scene": c["scene"], "nu": c["nu"], "materials": materials,
+                         "I_max_envelope_by_e": envelope})
     return 0
 
 
