@@ -86,16 +86,18 @@ def main() -> int:
         if args.resummarise or (args.only and name != args.only):
             continue
         rows = []
-        for nu in c["nu"]:
-            s = Scene.from_dict(merged(merged(c["scene"], over), {"loading": {"nu": nu}}))
+        nus = over.get("nu", c["nu"])          # a material may sample nu more finely
+        scene_over = {k: v for k, v in over.items() if k != "nu"}
+        for nu in nus:
+            s = Scene.from_dict(merged(merged(c["scene"], scene_over), {"loading": {"nu": nu}}))
             r = {"nu": nu, **one(s, out / f"{name}_nu{nu:g}")}
             rows.append(r)
             print(name, r, flush=True)
         materials[name] = {"over": over, "rows": rows}
     envelope: dict[str, float] = {}
     for m in materials.values():
-        m.update(maximum(m["rows"], c["nu"]))
-        e = str(merged(c["scene"], m["over"])["contact"]["e"])
+        m.update(maximum(m["rows"], m["over"].get("nu", c["nu"])))
+        e = str(merged(c["scene"], {k: v for k, v in m["over"].items() if k != "nu"})["contact"]["e"])
         if m["I_max"] is not None:
             envelope[e] = max(envelope.get(e, 0.0), m["I_max"])
     # the bound shearcell.check uses (I_MAX_MEASURED): the largest steady I over mu_p at each e

@@ -7,7 +7,12 @@
   spread of e across pair sizes, steps per unit strain and in each stage, run segments, and the
   predicted CPU and wall seconds and memory;
 - warnings: what will run but may mislead (soft grains, a box too small, too few grains, ...);
-- refusals: what cannot work (an unstable step, nu above jamming), each naming the field.
+- refusals: what cannot work (an unstable step, nu above jamming, kappa too soft for the
+  collisions of the scene's I, an imposed-P I above the largest I of a steady flow of such
+  grains: :data:`I_MAX_MEASURED`), each naming the field.
+
+:func:`step_verdict` is the verdict a run's meta.json records on its step ('degraded' when it was
+forced past the limits; the analysis then refuses its numbers unless accepted).
 
 ``report.raise_if_refused()`` raises :class:`CheckRefused` (a DeckError, so the command line
 prints it without a traceback). Natural units: d = 1, rho = 1, stress unit P.
