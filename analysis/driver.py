@@ -427,6 +427,8 @@ def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> Analysi
     lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
     whole = read_timeseries(rundir / "timeseries.txt")
     steady = steady_state(whole, lo, hi)
+    if meta["scene"].get("loading", {}).get("protocol") == "pressure":
+        steady = diluting(steady)
     lo = steady["window_start_strain"]
     ts = whole.window(lo, hi * (1 + 1e-9))
     rate = ts.true_shear_rate()
@@ -546,6 +548,18 @@ def steady_state(ts, scene_start: float, end: float) -> dict:
     return {"verdict": verdict, "steady": not bad, "window_start_strain": start,
             "scene_window_start_strain": scene_start, "detected_transient_end_strain": detected,
             "window_end_strain": end, "drift": drifts}
+
+
+def diluting(steady: dict) -> dict:
+    """Under an imposed P, a drift of phi downwards is named: the flow dilutes without limit (above
+    the largest I of a steady flow of these grains, I_max: shearcell check bounds it)."""
+    d = steady["drift"].get("phi")
+    if steady["steady"] or not d or not d["drifting"] or d["change_over_window"] >= 0:
+        return steady
+    return {**steady, "verdict": steady["verdict"] + (
+        f" (phi falls by {-d['change_over_window']:.2g} over the window: under the imposed P the flow dilutes "
+        "without limit, as it does above the largest inertial number I_max of a steady flow of these grains; "
+        "see shearcell check, and study such flows at fixed packing: protocol 'volume' with loading.nu)")}
 
 
 def parse_columns(spec: str | None) -> dict[str, str]:

@@ -191,6 +191,16 @@ def test_a_fast_flow_at_I_5_under_pressure_is_refused_and_forced_is_stopped_nami
     assert not (tmp_path / "meta.json").exists()
     with pytest.raises(RunNotUsable, match="its numbers are not reported"):
         analyse_rundir(tmp_path)
+    # a shorter forced run ends before the guard: its verdict names the dilution and the remedy
+    short = Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 5}, contact={"kappa": 1e5},
+                                       strain={"compression": 10, "preparation": 5, "transient": 2, "sampling": 5}))
+    run_scene(short, tmp_path / "short", allow_unsafe_dt=True)
+    ts = read_timeseries(tmp_path / "short" / "timeseries.txt")
+    assert 3 < ts["ly"].max() / ts["ly"][0] < 9
+    st = analyse_rundir(tmp_path / "short").summary["steady_state"]
+    assert not st["steady"] and st["drift"]["phi"]["drifting"] and st["drift"]["phi"]["change_over_window"] < 0
+    assert "under the imposed P the flow dilutes without limit" in st["verdict"]
+    assert "protocol 'volume' with loading.nu" in st["verdict"]
     # near I_max: a warning, not a refusal; well below it: nothing
     near = check_scene(Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 2}, contact={"kappa": 1e6})))
     assert not near.refused and any("near the largest I of a steady simple shear" in w for w in near.warnings)
