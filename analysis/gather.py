@@ -76,6 +76,7 @@ def run_row(rundir: str | Path) -> dict:
     row["steady"] = st.get("steady", True)
     row["steady_verdict"] = st.get("verdict", "not assessed")
     row["window_start_strain"] = st.get("window_start_strain", math.nan)
+    row["step_verdict"] = (s.get("stability") or {}).get("verdict", "not recorded")
     row["frames"] = s["frames"]["read"]
     row["frames_dropped"] = s["frames"]["dropped"]
     row["sampled_strain"] = s["window"].get("sampled_strain")

@@ -109,10 +109,12 @@ imax:               # I(nu) at fixed volume and fixed shear rate: its maximum bo
     e0.5_mu0: {contact: {e: 0.5, mu_p: 0}}
     e0.5_mu0.5: {contact: {e: 0.5, mu_p: 0.5}}
     e0.5_mu10: {contact: {e: 0.5, mu_p: 10}}
-    e0.1_mu0.5: {contact: {e: 0.1, mu_p: 0.5}}
-    e0.1_mu10: {contact: {e: 0.1, mu_p: 10}}
-    # nearly perfectly inelastic grains cluster and take ~ 80 strain to reach their steady state;
+    # strongly inelastic grains cluster and take ~ 80 strain to reach their steady state;
     # their maximum lies at low nu, sampled more finely
+    e0.1_mu0.5: {contact: {e: 0.1, mu_p: 0.5}, strain: {preparation: 80, transient: 10, sampling: 30},
+                 nu: [0.05, 0.065, 0.08, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.65, 0.8]}
+    e0.1_mu10: {contact: {e: 0.1, mu_p: 10}, strain: {preparation: 80, transient: 10, sampling: 30},
+                nu: [0.05, 0.065, 0.08, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.65, 0.8]}
     e1e-6_mu0.5: {contact: {e: 1.0e-6, mu_p: 0.5}, strain: {preparation: 80, transient: 10, sampling: 30},
                   nu: [0.05, 0.065, 0.08, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.65, 0.8]}
     e1e-6_mu10: {contact: {e: 1.0e-6, mu_p: 10}, strain: {preparation: 80, transient: 10, sampling: 30},

@@ -369,6 +369,8 @@ def test_report_states_the_systematic_error_from_the_convergence_study(tmp_path)
         assert dense["within_study"] == "False" and dense["statement"].startswith(
             "OUTSIDE the convergence study: the flow differs from the study's (I = 0.05 (study: 0.1))")
         assert rows[("forced", "mu")]["statement"].startswith("DEGRADED step, numbers shown only because accepted")
+        sweep = {r["run"]: r for r in csv.DictReader(open(rep / "sweep.csv"))}
+        assert sweep["forced"]["step_verdict"] == "degraded" and sweep["default"]["step_verdict"] == "stable"
         assert "<b>Runs at a degraded step</b>" in page and "<b>forced</b>: degraded: dt/t_c = 0.5 &gt; 0.1" in page
     # no study at all: said plainly, no number invented
     assert load_convergence(tmp_path / "absent.json") is None
