@@ -285,6 +285,9 @@ def test_energy_balance_guard_on_undamped_grains(tmp_path):
     fast = Scene.from_dict(scene_dict(**base, timestep={"dt_over_tc": 0.3}))
     with pytest.raises(RunFailed, match=r"guard guard_energy stopped the run at step \d+: energy balance"):
         run_scene(fast, tmp_path / "fast", allow_unsafe_dt=True)
+    with pytest.raises(RunNotUsable, match="its numbers are not reported"):
+        analyse_rundir(tmp_path / "fast")
+    assert not (tmp_path / "fast" / "summary.json").exists() and not (tmp_path / "fast" / "meta.json").exists()
 
 
 # --- a step forced past the stable limit: recorded 'degraded', its numbers refused unless accepted ---
