@@ -45,7 +45,9 @@ COLLISION_OVERLAP = 5.0
 #: Measured at fixed volume over nu = 0.05 ... 0.8 (bench/bench_imax.py, bench/results/imax.json;
 #: 2D, N = 200, kappa = 1e5, width 0.2): the largest steady I over mu_p in {0, 0.5, 10} at each e
 #: (friction does not raise it monotonically: sticking contacts store energy in their springs)
-I_MAX_MEASURED = {0.9: 0.83, 0.5: 2.26, 0.1: 3.0, 1.0e-6: 4.3}
+#: (the scatter between neighbouring nu, ~ 0.2 at e <= 0.1 where grains cluster, exceeds the blocked
+#: standard errors, ~ 0.05)
+I_MAX_MEASURED = {0.9: 0.83, 0.5: 2.26, 0.1: 3.77, 1.0e-6: 4.31}
 #: a pressure-controlled I above this factor times the bound is refused (for what N, kappa, width
 #: and dimension may shift, not measured); above I_MAX_WARN times it, a warning
 I_MAX_REFUSE, I_MAX_WARN = 1.2, 0.8
