@@ -129,7 +129,7 @@ def step_verdict(params: dict) -> dict:
     ``params``: the deck's numbers (dt_over_tc, omega0_dt, gamma_n_dt). A step beyond the deck's
     limits (dt > t_c/10 of the smallest pair, or omega_0 dt or gamma_n dt > 2 pi/10) resolves a
     contact in too few steps: the time series stays plausible while Z and A are wrong by factors
-    (measured; no run-time guard sees it, since a single run has no resolved reference), so such a
+    (measured; the guards do not see it: at kappa = 1e4 the largest overlap only doubles), so such a
     run can only be made by forcing (``allow_unsafe_dt``) and its numbers are refused by the
     analysis unless explicitly accepted.
     """
