@@ -1,0 +1,366 @@
+"""Collisions: contact onsets and ends at fine time resolution, and the binary-collision reference.
+
+Pure functions of a sequence of frames (grains and contacts at the same timesteps) sampled every
+k engine steps with k dt well under the contact time t_c (the scene's ``collisions`` windows:
+``decks/lammps/shear.lmp.j2`` writes ``collisions.grains.txt`` and ``collisions.contacts.txt``
+only when the scene asks for the observable ``collisions``). Symbols as in PHYSICS.md, section
+"Kinetic theory, pressure model and STZ (Lois)".
+
+Definitions (stated choices where PHYSICS.md and the talk are silent):
+
+- A pair (i, j) is in contact in a frame when it is a row of that frame's contact dump (overlap
+  > 0). An **onset** is a pair in contact at frame f and not at frame f-1 of the same window; an
+  **end** is a pair in contact at f-1 and not at f. The first frame of a window has no onsets.
+- Pre-collision normal velocity: g = (v_i - v_j) . sigma_hat_ij with sigma_hat_ij the unit vector
+  from i to j (taken from the onset frame's dx: sigma_hat = -dx/|dx|) and the velocities of frame
+  f-1 (the last frame before the contact, free flight): g > 0 for an approaching pair. The image
+  of j nearest to i may lie n box heights above j (Lees-Edwards): its velocity is then
+  v_j + n gamma_dot L_y x_hat, with gamma_dot the true shear rate.
+- F^bc = (1 + e_ij)/dt m_ij g, m_ij = m_i m_j/(m_i + m_j), along dx (the force on i, away from
+  j). **dt is the sampling interval of the window** (k engine steps, in time units): F^bc is the
+  binary-collision impulse (1 + e) m_ij g spread over the interval in which the onset was seen,
+  so that the sum over the onsets of an interval, divided by V, is the rate of momentum transfer
+  by collisions (the talk's Sigma_bc ~ (1 + e)/dt sum R v_n). e_ij is the restitution of the pair
+  from the contact law (it varies with m_ij: shearcell/contact.py), or a given number.
+- Sigma_bc_ab = -(1/V) sum_onsets F^bc_a R_b with R = sigma_ij sigma_hat the centre-to-centre
+  vector at contact (sigma_ij = r_i + r_j, the hard-sphere limit; the same sign convention as the
+  contact stress: tension positive). p^bc = -(Sigma_bc_xx + Sigma_bc_yy)/2 and p^s the same of
+  the measured contact stress sigma^c of the window's frames (PHYSICS.md's P, in the shear plane).
+- z: contacts per grain over the grains that have at least one, pooled over the window's frames
+  (sum of 2 n_pairs over sum of grains with a contact): z -> 1 in the dilute, binary limit.
+  G = alpha (z - 1), alpha = 1/D.
+- A collision is **binary** when both grains have no other contact in any frame from onset to end;
+  for those, the measured restitution is e_meas = -g_after/g_before, with g_after from the end
+  frame's velocities.
+- Molecular chaos (:func:`chaos_test`): the pre-collision g against the distribution predicted by
+  independent Maxwellian velocities of the measured T (T = <|u|^2>/D, each component of u_i - u_j
+  of variance 2T), the mean shear flow between the centres, isotropic contact directions and the
+  collision flux weight g Theta(g); Kolmogorov-Smirnov statistic and p-value.
+
+Errors: per-interval series (onsets and Sigma_bc of each interval, p^s and z of each frame),
+standard errors by reblocking (:func:`stats.blocking`), ratios by jackknife over blocks.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+import numpy as np
+from scipy import special, stats as sps
+
+from .observables import Grains, Interactions, contact_stress, fluctuating_velocity, grain_volumes
+from .stats import block_plan, blocking
+
+#: the dump files of the collision windows (the deck writes them; shearcell/deck.py lists them)
+GRAIN_FILE = "collisions.grains.txt"
+CONTACT_FILE = "collisions.contacts.txt"
+
+
+def pair_keys(i_id: np.ndarray, j_id: np.ndarray) -> np.ndarray:
+    """One integer per unordered pair of atom ids."""
+    a, b = np.minimum(i_id, j_id).astype(np.int64), np.maximum(i_id, j_id).astype(np.int64)
+    return a * (1 << 31) + b
+
+
+def z_of_frame(n_grains: int, i_row: np.ndarray, j_row: np.ndarray) -> tuple[int, int]:
+    """(contacts, grains with at least one contact) of one frame: z = first / second."""
+    if len(i_row) == 0:
+        return 0, 0
+    z = np.bincount(i_row, minlength=n_grains) + np.bincount(j_row, minlength=n_grains)
+    return int(z.sum()), int(np.count_nonzero(z))
+
+
+def image_velocity_shift(g: Grains, i_row, j_row, gamma_dot: float) -> tuple[np.ndarray, np.ndarray]:
+    """(minimum-image separation x_i - x_j', velocity correction) for pairs of one grain frame.
+
+    j' is the image of j nearest to i; it lies n box heights above j, and moves faster by
+    n gamma_dot L_y along x: v_i - v_j' = v_i - v_j - n gamma_dot L_y x_hat (returned as the
+    correction to add to v_i - v_j).
+    """
+    raw = g.x[i_row] - g.x[j_row]
+    sep = g.box.minimum_image(raw)
+    n = np.rint((raw - sep)[:, 1] / g.box.ly)     # (x_j' - x_j)_y / L_y
+    corr = np.zeros_like(raw)
+    corr[:, 0] = -n * gamma_dot * g.box.ly
+    return sep, corr
+
+
+@dataclass
+class Onsets:
+    """Onsets seen at one frame (one row per colliding pair)."""
+    i_id: np.ndarray
+    j_id: np.ndarray
+    g: np.ndarray          # pre-collision normal velocity, > 0 approaching
+    m_ij: np.ndarray
+    e_ij: np.ndarray
+    sigma: np.ndarray      # r_i + r_j
+    n_hat: np.ndarray      # (n, D) unit vector along dx (from j to i)
+    key: np.ndarray | None = None
+
+
+@dataclass
+class CollisionWindows:
+    """Accumulates frames of fine-resolution windows; :meth:`result` gives the observables.
+
+    ``e_of_pair(m_ij)`` gives each pair's restitution (or a constant); ``dt_step`` is the engine
+    time step (time of a frame = step dt_step); ``gamma_dot`` the true shear rate. A new window
+    starts whenever the step gap to the previous frame differs from the window's sampling
+    interval (or ``new_window()`` is called).
+    """
+    e_of_pair: Callable[[np.ndarray], np.ndarray]
+    dt_step: float
+    gamma_dot: float
+    D: int = 2
+    # per-interval series
+    intervals: list = field(default_factory=list)
+    g_pre: list = field(default_factory=list)
+    T_frames: list = field(default_factory=list)
+    windows: int = 0
+    binary_e: list = field(default_factory=list)
+    durations: list = field(default_factory=list)
+    n_onsets: int = 0
+    n_ends: int = 0
+    n_binary: int = 0
+    _prev: tuple | None = None
+    _gap: int | None = None
+    _open: dict = field(default_factory=dict)
+    sigma_mean: list = field(default_factory=list)
+
+    def new_window(self) -> None:
+        self._prev, self._gap, self._open = None, None, {}
+
+    def frame(self, step: int, g: Grains, it: Interactions) -> Onsets | None:
+        """Add one frame; returns its onsets (None for a window's first frame)."""
+        if g.v is None or g.mass is None or g.radius is None:
+            raise ValueError("collision frames need grain velocities, masses and radii")
+        ri, rj = g.row_of_id[it.i_id], g.row_of_id[it.j_id]
+        keys = pair_keys(it.i_id, it.j_id)
+        nc, ng = z_of_frame(g.N, ri, rj)
+        counts = (np.bincount(ri, minlength=g.N) + np.bincount(rj, minlength=g.N)) if it.n else np.zeros(g.N, int)
+        u, _, _ = fluctuating_velocity(g)
+        self.T_frames.append(float((u * u).sum(axis=1).mean() / g.D))
+        sig_c = contact_stress(it, g.box.volume)
+        if self._prev is not None and self._gap is not None and step - self._prev[0] != self._gap:
+            self.new_window()
+        if self._prev is None:
+            self.windows += 1
+            self._prev = (step, g, it, keys, counts)
+            self._open = {int(k): {"step": step, "g": math.nan, "binary": False, "n_ab": None} for k in keys}
+            return None
+        pstep, pg, pit, pkeys, pcounts = self._prev
+        self._gap = step - pstep
+        dt_s = self._gap * self.dt_step
+        new = ~np.isin(keys, pkeys)
+        ended = ~np.isin(pkeys, keys)
+        ons = self._onsets(it, pg, new)
+        self.n_onsets += len(ons.g)
+        self.g_pre.extend(ons.g.tolist())
+        self.sigma_mean.extend(ons.sigma.tolist())
+        # binary-collision stress of this interval: -(1/V) sum F^bc_a R_b; F^bc on i and
+        # R = x_i - x_j at contact both point from j to i (along n_hat)
+        F = ((1.0 + ons.e_ij) * ons.m_ij * ons.g / dt_s)[:, None] * ons.n_hat
+        R = ons.sigma[:, None] * ons.n_hat
+        sig_bc = -(F.T @ R) / g.box.volume
+        self.intervals.append({"step": step, "onsets": len(ons.g),
+                               "p_bc": float(-(sig_bc[0, 0] + sig_bc[1, 1]) / 2),
+                               "s_bc": float((sig_bc[0, 1] + sig_bc[1, 0]) / 2),
+                               "p_s": float(-(sig_c[0, 0] + sig_c[1, 1]) / 2),
+                               "s_s": float((sig_c[0, 1] + sig_c[1, 0]) / 2),
+                               "contacts": nc, "touching_grains": ng, "T": self.T_frames[-1]})
+        # ends: the post-collision normal velocity from this frame, for collisions that stayed binary
+        for k in pkeys[ended]:
+            st = self._open.pop(int(k), None)
+            self.n_ends += 1
+            if st is None or not math.isfinite(st["g"]):
+                continue       # in contact when the window began: onset not seen
+            self.durations.append((step - st["step"]) * self.dt_step)
+            if st["binary"]:
+                self.n_binary += 1
+                a, b = divmod(int(k), 1 << 31)
+                g_after = self._g_after(g, g.row_of_id[a], g.row_of_id[b], st["n_ab"])
+                self.binary_e.append(-g_after / st["g"])
+        binary = (counts[ri] == 1) & (counts[rj] == 1)
+        onset_row = {int(k): n for n, k in enumerate(ons.key)}
+        for n, k in enumerate(keys.tolist()):
+            if k in onset_row:
+                o = onset_row[k]
+                sign = 1.0 if ons.i_id[o] < ons.j_id[o] else -1.0   # n_ab from b to a, a = min id
+                self._open[k] = {"step": step, "g": float(ons.g[o]), "binary": bool(binary[n]),
+                                 "n_ab": sign * ons.n_hat[o]}
+            elif k in self._open:
+                self._open[k]["binary"] &= bool(binary[n])
+        self._prev = (step, g, it, keys, counts)
+        return ons
+
+    def _onsets(self, it: Interactions, pg: Grains, new: np.ndarray) -> Onsets:
+        i_id, j_id = it.i_id[new], it.j_id[new]
+        ri, rj = pg.row_of_id[i_id], pg.row_of_id[j_id]
+        dx = it.dx[new]
+        n_hat = dx / np.linalg.norm(dx, axis=1)[:, None]          # from j to i
+        _, corr = image_velocity_shift(pg, ri, rj, self.gamma_dot)
+        vrel = pg.v[ri] - pg.v[rj] + corr
+        gn = -np.einsum("ij,ij->i", vrel, n_hat)                   # (v_i - v_j) . sigma_hat_ij
+        mi, mj = pg.mass[ri], pg.mass[rj]
+        m_ij = mi * mj / (mi + mj)
+        e = np.broadcast_to(np.asarray(self.e_of_pair(m_ij), float), m_ij.shape).copy()
+        o = Onsets(i_id, j_id, gn, m_ij, e, pg.radius[ri] + pg.radius[rj], n_hat)
+        o.key = pair_keys(i_id, j_id)
+        return o
+
+    def _g_after(self, g: Grains, ra: int, rb: int, n_hat_ab: np.ndarray) -> float:
+        """(v_a - v_b) . sigma_hat_ab at this frame; n_hat_ab points from b to a (a = min id)."""
+        _, corr = image_velocity_shift(g, np.array([ra]), np.array([rb]), self.gamma_dot)
+        vrel = g.v[ra] - g.v[rb] + corr[0]
+        return float(-vrel @ n_hat_ab)
+
+    def result(self) -> dict:
+        """Observables (value, se, plateau, note) and facts of the windows (see module docstring)."""
+        if not self.intervals:
+            return {"observables": {}, "facts": {"windows": self.windows, "intervals": 0,
+                                                   "note": "no interval: a window needs two frames"}}
+        s = {k: np.array([r[k] for r in self.intervals], float) for k in self.intervals[0]}
+        obs = {}
+        for k in ("p_bc", "p_s", "s_bc", "s_s", "T"):
+            obs[k] = _mean_se(s[k])
+        obs["z"] = ratio_se(s["contacts"], s["touching_grains"])
+        D = self.D
+        alpha = 1.0 / D
+        obs["G"] = {**{k: v for k, v in obs["z"].items()}, "value": alpha * (obs["z"]["value"] - 1.0),
+                    "se": alpha * obs["z"]["se"]}
+        obs["ps_over_pbc"] = ratio_se(s["p_s"], s["p_bc"])
+        v = obs["ps_over_pbc"]
+        obs["pressure_excess"] = {**v, "value": v["value"] - 1.0}     # (p^s - p^bc)/p^bc
+        gaps = np.diff([r["step"] for r in self.intervals]) if len(self.intervals) > 1 else np.array([])
+        facts = {"windows": self.windows, "intervals": len(self.intervals), "onsets": self.n_onsets,
+                 "ends": self.n_ends, "binary_collisions": self.n_binary,
+                 "binary_fraction": self.n_binary / self.n_ends if self.n_ends else math.nan,
+                 "sampling_interval_steps": int(np.median(gaps)) if len(gaps) else None,
+                 "dt_of_F_bc": "the window's sampling interval (k engine steps)",
+                 "alpha": alpha}
+        if self.binary_e:
+            be = np.array(self.binary_e)
+            facts["e_measured_binary"] = {"mean": float(be.mean()), "se": float(be.std(ddof=1) / math.sqrt(len(be))) if len(be) > 1 else math.nan,
+                                          "n": len(be)}
+        if self.durations:
+            facts["contact_duration_median"] = float(np.median(self.durations))
+        g = np.array(self.g_pre)
+        if len(g) >= 8:
+            T = float(np.mean(self.T_frames))
+            facts["molecular_chaos"] = chaos_test(g, T, D, self.gamma_dot, float(np.mean(self.sigma_mean)))
+        return {"observables": obs, "facts": facts, "g_pre": g, "series": s}
+
+
+def _mean_se(x) -> dict:
+    b = blocking(x)
+    return {"value": b.mean, "se": b.se, "plateau": b.plateau,
+            "note": "" if b.plateau else f"lower bound: no plateau in {b.n_blocks} blocks"}
+
+
+def ratio_se(a, b) -> dict:
+    """sum(a)/sum(b) with a jackknife error over blocks of consecutive samples (reblocking of a/b)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    tot = b.sum()
+    value = a.sum() / tot if tot else math.nan
+    with np.errstate(invalid="ignore", divide="ignore"):
+        per = np.where(b != 0, a / np.where(b != 0, b, 1), np.nan)
+    plan = block_plan(per[np.isfinite(per)] if np.isfinite(per).any() else a)
+    nb = max(2, min(plan.n_blocks, len(a)))
+    edges = np.linspace(0, len(a), nb + 1).round().astype(int)
+    A = np.array([a[p:q].sum() for p, q in zip(edges[:-1], edges[1:])])
+    B = np.array([b[p:q].sum() for p, q in zip(edges[:-1], edges[1:])])
+    if len(a) < 2 or not tot:
+        return {"value": value, "se": math.nan, "plateau": False, "note": "lower bound: too few samples"}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        jk = (A.sum() - A) / (B.sum() - B)
+    with np.errstate(invalid="ignore"):
+        se = float(math.sqrt((nb - 1) / nb * np.sum((jk - jk.mean()) ** 2)))
+    return {"value": float(value), "se": se, "plateau": plan.plateau, "note": plan.note}
+
+
+# ---------------------------------------------------------------- molecular chaos
+
+def _directions(D: int, n: int = 720) -> np.ndarray:
+    """Evenly spread unit vectors (2D: a circle; 3D: a Fibonacci sphere)."""
+    if D == 2:
+        t = (np.arange(n) + 0.5) * 2 * np.pi / n
+        return np.column_stack([np.cos(t), np.sin(t)])
+    k = np.arange(4 * n) + 0.5
+    z = 1 - 2 * k / (4 * n)
+    phi = np.pi * (1 + 5 ** 0.5) * k
+    r = np.sqrt(1 - z * z)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def chaos_cdf(g, T: float, D: int = 2, gamma_dot: float = 0.0, sigma: float = 1.0) -> np.ndarray:
+    """CDF of the pre-collision normal velocity g under molecular chaos (module docstring).
+
+    For contact direction sigma_hat, g = w + c with w ~ N(0, s^2), s^2 = 2T, and the mean shear
+    flow's part c = -gamma_dot sigma sigma_hat_x sigma_hat_y; collisions weight g Theta(g). With
+    phi, Phi the normal density and distribution of w:
+    int_0^G g phi(g - c) dg = s^2 [phi(-c) - phi(G - c)] + c [Phi((G - c)/s) - Phi(-c/s)],
+    averaged over isotropic directions and normalised by its value at G -> inf. Without shear
+    this is the Rayleigh law 1 - exp(-G^2 / (4T)).
+    """
+    g = np.atleast_1d(np.asarray(g, float))
+    s = math.sqrt(2.0 * T)
+    n = _directions(D)
+    c = -gamma_dot * sigma * n[:, 0] * n[:, 1]
+
+    def dens(u):
+        return np.exp(-0.5 * (u / s) ** 2) / (s * math.sqrt(2 * math.pi))
+
+    def Phi(u):
+        return 0.5 * special.erfc(-u / (s * math.sqrt(2)))
+
+    G = np.maximum(g, 0.0)[:, None]
+    part = s * s * (dens(-c) - dens(G - c)) + c * (Phi(G - c) - Phi(-c))
+    full = s * s * dens(-c) + c * (1 - Phi(-c))
+    return part.mean(axis=1) / full.mean()
+
+
+def chaos_test(g, T: float, D: int = 2, gamma_dot: float = 0.0, sigma: float = 1.0, level: float = 0.01) -> dict:
+    """Kolmogorov-Smirnov test of pre-collision g against :func:`chaos_cdf` at the measured T.
+
+    Returns the statistic, the p-value, the sample size and a verdict at ``level``. Collisions
+    are taken as independent events (the p-value is optimistic if they are correlated).
+    """
+    g = np.asarray(g, float)
+    g = g[np.isfinite(g)]
+    if len(g) < 8 or not (T > 0):
+        return {"statistic": math.nan, "p_value": math.nan, "n": int(len(g)), "T": T,
+                "verdict": "not tested (fewer than 8 collisions or no temperature)"}
+    res = sps.kstest(g, lambda x: chaos_cdf(x, T, D, gamma_dot, sigma))
+    ok = res.pvalue >= level
+    return {"statistic": float(res.statistic), "p_value": float(res.pvalue), "n": int(len(g)), "T": T,
+            "gamma_dot": gamma_dot, "sigma": sigma, "level": level,
+            "verdict": ("consistent with molecular chaos" if ok else "molecular chaos rejected")
+                       + f" at the {level:g} level (KS, n = {len(g)})"}
+
+
+# ---------------------------------------------------------------- reading a run's windows
+
+def analyse_windows(grains, contacts, *, e_of_pair, dt_step: float, gamma_dot: float,
+                    dimension: int | None = None, density: float | None = None) -> dict:
+    """Read the windows' grain and contact dumps (paths) and return :meth:`CollisionWindows.result`."""
+    from .observables import grains_from_frame, interactions_from_frame
+    from .readers import DumpReader, FramePairs
+    gr = DumpReader(grains, "atoms", ("id", "x", "y", "vx", "vy", "radius", "mass"), required3d=("z",),
+                    dimension=dimension)
+    cr = DumpReader(contacts, "entries", ("id1", "id2", "dx", "dy", "fnx", "fny", "ftx", "fty"),
+                    required3d=("dz", "fnz", "ftz"), dimension=dimension)
+    frames = []
+    for gf, cf in FramePairs(gr, cr, evict=False):
+        if gf is None or cf is None:
+            continue
+        frames.append((gf.step, gf, cf))
+    frames.sort(key=lambda t: t[0])
+    D = dimension or (gr.dimension if frames else 2)
+    cw = CollisionWindows(e_of_pair, dt_step, gamma_dot, D)
+    for step, gf, cf in frames:
+        g = grains_from_frame(gf, density, gamma_dot)
+        it = interactions_from_frame(cf, g.box, g)
+        cw.frame(step, g, it)
+    out = cw.result()
+    out["facts"]["frames"] = len(frames)
+    return out

@@ -1,0 +1,150 @@
+"""Lois's measurements: collisions (onsets, F^bc, Sigma_bc, z, G, molecular chaos), Enskog kinetic
+theory, the pressure model and the STZ fit. Hand-built frames with known answers, synthetic
+samples with known distributions and parameters, and one real dilute elastic LAMMPS gas."""
+import math
+
+import numpy as np
+import pytest
+
+from shearcell.analysis.box import Box
+from shearcell.analysis.collisions import CollisionWindows, chaos_cdf, chaos_test
+from shearcell.analysis.observables import Grains, Interactions
+
+M = math.pi / 4          # a disk of diameter 1, rho = 1
+
+
+def grains(box, x, v, radius=0.5, mass=M):
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    n = len(x)
+    ids = np.arange(1, n + 1)
+    row = np.full(n + 1, -1)
+    row[ids] = np.arange(n)
+    return Grains(ids, box, x, np.full(n, radius), np.full(n, mass), v, None, row)
+
+
+def contacts(box, pairs, g, k_n=1e4):
+    """Touching pairs (id1, id2) of grain frame g: dx by minimum image, a repulsive normal force."""
+    D = box.dimension
+    if not pairs:
+        z = np.zeros((0, D))
+        return Interactions(np.zeros(0, int), np.zeros(0, int), z, z, z, box)
+    i = np.array([p[0] for p in pairs])
+    j = np.array([p[1] for p in pairs])
+    dx = box.minimum_image(g.x[g.row_of_id[i]] - g.x[g.row_of_id[j]])
+    dist = np.linalg.norm(dx, axis=1)
+    F = (k_n * (1.0 - dist))[:, None] * dx / dist[:, None]
+    return Interactions(i, j, dx, F, F, box)
+
+
+BOX = Box(10.0, 10.0, 1.0, dimension=2)
+DT = 0.01
+
+
+def head_on(e=0.8, third=False):
+    """Grains 1 and 2 approach head-on at +-1 along x; they touch at step 2 (overlap) until
+    step 3 and leave at -+e; with ``third``, grain 3 touches grain 2 all along."""
+    frames = []
+    xs = {0: (3.0, 4.06), 1: (3.02, 4.04), 2: (3.04, 4.02), 3: (3.04, 4.02), 4: (3.02, 4.04)}
+    for step in range(5):
+        x1, x2 = xs[step]
+        v1, v2 = (1.0, -1.0) if step <= 2 else (-e, e)
+        pos, vel = [(x1, 5.0), (x2, 5.0)], [(v1, 0.0), (v2, 0.0)]
+        if third:
+            pos.append((x2 + 0.98, 5.0))
+            vel.append((v2, 0.0))
+        pos.append((8.0, 8.0))          # a grain far away, never in contact
+        vel.append((0.0, 0.3))
+        g = grains(BOX, pos, vel)
+        pairs = [(1, 2)] if step in (2, 3) else []
+        if third:
+            pairs.append((3, 2))
+        frames.append((step, g, contacts(BOX, pairs, g)))
+    return frames
+
+
+def run_frames(frames, e, gamma_dot=0.0):
+    cw = CollisionWindows(lambda m: e, DT, gamma_dot, 2)
+    out = [cw.frame(s, g, it) for s, g, it in frames]
+    return cw, out
+
+
+def test_two_grain_collision_onset_velocity_force_and_z():
+    e = 0.8
+    frames = head_on(e)
+    cw, ons = run_frames(frames, e)
+    assert ons[0] is None                          # a window's first frame has no onsets
+    assert [len(o.g) for o in ons[1:]] == [0, 1, 0, 0]
+    o = ons[2]
+    assert o.g[0] == pytest.approx(2.0)            # (v_1 - v_2) . sigma_hat_12
+    m_ij = M / 2
+    F_bc = (1 + e) / DT * m_ij * 2.0
+    # p^bc of the onset's interval: (1 + e) m_ij g sigma / (D V dt) with R = sigma n_hat
+    assert cw.intervals[1]["p_bc"] == pytest.approx(F_bc * 1.0 / (2 * BOX.volume))
+    assert cw.intervals[0]["p_bc"] == 0.0
+    assert cw.n_onsets == 1 and cw.n_ends == 1 and cw.n_binary == 1
+    assert cw.binary_e == [pytest.approx(e)]       # -g_after / g_before
+    r = cw.result()
+    # z: 2 contacts on 2 touching grains in the contact frames (the far grain does not count)
+    assert r["observables"]["z"]["value"] == pytest.approx(1.0)
+    assert r["observables"]["G"]["value"] == pytest.approx(0.0)
+    assert r["facts"]["contact_duration_median"] == pytest.approx(2 * DT)
+
+
+def test_three_grain_collision_z_and_not_binary():
+    e = 0.5
+    cw, ons = run_frames(head_on(e, third=True), e)
+    assert [len(o.g) for o in ons[1:]] == [0, 1, 0, 0]
+    assert ons[2].g[0] == pytest.approx(2.0)
+    assert cw.n_binary == 0                        # grain 2 also touches grain 3
+    # frames 1..4: contacts/touching grains = 2/2, 4/3, 4/3, 2/2
+    assert cw.result()["observables"]["z"]["value"] == pytest.approx((2 + 4 + 4 + 2) / (2 + 3 + 3 + 2))
+
+
+def test_onset_across_the_lees_edwards_boundary_uses_the_image_velocity():
+    """Grain 2 sits near the bottom; its image one box height above meets grain 1 along
+    (0.6, 0.8). The image moves faster by gamma_dot L_y along x."""
+    gd = 0.5
+    shift = gd * BOX.ly
+    frames = []
+    for step, gap in ((0, 1.05), (1, 0.99)):
+        x1 = np.array([5.0, 9.5])
+        x2i = x1 + gap * np.array([0.6, 0.8])         # image of grain 2, above the box
+        x2 = x2i - np.array([0.0, BOX.ly])
+        g = grains(BOX, [x1, x2], [(0.0, 0.0), (-shift, -1.0)])
+        frames.append((step, g, contacts(BOX, [(1, 2)] if step == 1 else [], g)))
+    cw, ons = run_frames(frames, 1.0, gamma_dot=gd)
+    # v_1 - v_2' = (0, 0) - (-shift + shift, -1) = (0, 1): g = 0.8 (without the shift: 0.6 shift + 0.8)
+    assert ons[1].g[0] == pytest.approx(0.8)
+
+
+# ---------------------------------------------------------------- molecular chaos
+
+def flux_weighted_sample(T, n, rng, D=2):
+    """Pre-collision g of independent Maxwellian velocities (variance T per component) and
+    isotropic directions, accepted with probability proportional to g (the collision flux)."""
+    out = []
+    while len(out) < n:
+        w = rng.normal(0.0, math.sqrt(2 * T), 4 * n)
+        w = w[w > 0]
+        keep = rng.uniform(0, 1, len(w)) < w / (6 * math.sqrt(2 * T))
+        out.extend(w[keep & (w < 6 * math.sqrt(2 * T))].tolist())
+    return np.array(out[:n])
+
+
+def test_chaos_cdf_is_rayleigh_without_shear_and_a_distribution_with_shear():
+    g = np.linspace(0, 5, 11)
+    assert chaos_cdf(g, 0.7, 2) == pytest.approx(1 - np.exp(-g ** 2 / (4 * 0.7)), abs=1e-9)
+    F = chaos_cdf(np.linspace(0, 20, 200), 0.5, 3, gamma_dot=1.0, sigma=1.0)
+    assert F[0] == pytest.approx(0.0, abs=1e-12) and F[-1] == pytest.approx(1.0, abs=1e-9)
+    assert np.all(np.diff(F) >= -1e-12)
+
+
+def test_chaos_statistic_accepts_maxwellian_and_rejects_bimodal():
+    rng = np.random.default_rng(3)
+    T = 0.4
+    ok = chaos_test(flux_weighted_sample(T, 3000, rng), T, 2)
+    assert ok["p_value"] > 0.01 and "consistent" in ok["verdict"]
+    # two populations at T/4 and 7T/4: the same mean temperature T, far from one Maxwellian
+    mix = np.concatenate([flux_weighted_sample(T / 4, 1500, rng), flux_weighted_sample(7 * T / 4, 1500, rng)])
+    bad = chaos_test(mix, T, 2)
+    assert bad["p_value"] < 1e-6 and "rejected" in bad["verdict"]
