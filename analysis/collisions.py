@@ -11,9 +11,11 @@ Definitions (stated choices where PHYSICS.md and the talk are silent):
 - A pair (i, j) is in contact in a frame when it is a row of that frame's contact dump (overlap
   > 0). An **onset** is a pair in contact at frame f and not at frame f-1 of the same window; an
   **end** is a pair in contact at f-1 and not at f. The first frame of a window has no onsets.
-- Pre-collision normal velocity: g = (v_i - v_j) . sigma_hat_ij with sigma_hat_ij the unit vector
-  from i to j (taken from the onset frame's dx: sigma_hat = -dx/|dx|) and the velocities of frame
-  f-1 (the last frame before the contact, free flight): g > 0 for an approaching pair. The image
+- Pre-collision normal velocity: g = (v_i - v_j) . sigma_hat_ij with the velocities of frame f-1
+  (the last frame before the contact) and sigma_hat_ij the unit vector from i to j at the instant
+  of contact, |x_i - x_j| = r_i + r_j, found by free flight from frame f-1 (:func:`at_contact`;
+  exact while no other force acts): g > 0 for an approaching pair. The same for the post-collision
+  g_after, by free flight back from the end frame. The image
   of j nearest to i may lie n box heights above j (Lees-Edwards): its velocity is then
   v_j + n gamma_dot L_y x_hat, with gamma_dot the true shear rate.
 - F^bc = (1 + e_ij)/dt m_ij g, m_ij = m_i m_j/(m_i + m_j), along dx (the force on i, away from
@@ -26,6 +28,10 @@ Definitions (stated choices where PHYSICS.md and the talk are silent):
   vector at contact (sigma_ij = r_i + r_j, the hard-sphere limit; the same sign convention as the
   contact stress: tension positive). p^bc = -(Sigma_bc_xx + Sigma_bc_yy)/2 and p^s the same of
   the measured contact stress sigma^c of the window's frames (PHYSICS.md's P, in the shear plane).
+- Soft grains: during a contact |x_i - x_j| < sigma_ij, so even for strictly binary collisions
+  p^s = p^bc (1 - <(2/pi) delta_max/sigma>), with delta_max = g/omega_0 (omega_0 = sqrt(k_n/m_ij),
+  undamped) averaged with the impulse as weight; given k_n, that estimate is reported beside the
+  measured p^s/p^bc (``ps_over_pbc_softness_estimate``: about 1 - 4 sqrt(T/(pi kappa m_ij)) / sigma).
 - z: contacts per grain over the grains that have at least one, pooled over the window's frames
   (sum of 2 n_pairs over sum of grains with a contact): z -> 1 in the dilute, binary limit.
   G = alpha (z - 1), alpha = 1/D.
@@ -63,6 +69,22 @@ def pair_keys(i_id: np.ndarray, j_id: np.ndarray) -> np.ndarray:
     return a * (1 << 31) + b
 
 
+def at_contact(r: np.ndarray, w: np.ndarray, sigma: np.ndarray, direction: int) -> np.ndarray:
+    """Unit vector from j to i when |r| = sigma, by free flight from separation r = x_i - x_j' with
+    relative velocity w: forward in time (``direction`` +1, from the frame before an onset) or
+    backward (-1, from the frame after an end). Exact while no other force acts; where no such
+    time exists (the pair did not fly freely) the frame's own direction r/|r| is kept."""
+    rw = np.einsum("ij,ij->i", r, w) * direction
+    ww = np.einsum("ij,ij->i", w, w)
+    c = np.einsum("ij,ij->i", r, r) - sigma ** 2
+    disc = rw * rw - ww * c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tau = np.where((disc >= 0) & (ww > 0), (-rw - np.sqrt(np.maximum(disc, 0))) / ww, 0.0)
+    tau = np.where(np.isfinite(tau) & (tau >= 0), tau, 0.0)
+    rc = r + direction * tau[:, None] * w
+    return rc / np.linalg.norm(rc, axis=1)[:, None]
+
+
 def z_of_frame(n_grains: int, i_row: np.ndarray, j_row: np.ndarray) -> tuple[int, int]:
     """(contacts, grains with at least one contact) of one frame: z = first / second."""
     if len(i_row) == 0:
@@ -95,7 +117,7 @@ class Onsets:
     m_ij: np.ndarray
     e_ij: np.ndarray
     sigma: np.ndarray      # r_i + r_j
-    n_hat: np.ndarray      # (n, D) unit vector along dx (from j to i)
+    n_hat: np.ndarray      # (n, D) unit vector from j to i at contact
     key: np.ndarray | None = None
 
 
@@ -112,6 +134,7 @@ class CollisionWindows:
     dt_step: float
     gamma_dot: float
     D: int = 2
+    k_n: float | None = None       # normal stiffness: gives the soft-grain estimate of p^s/p^bc
     # per-interval series
     intervals: list = field(default_factory=list)
     g_pre: list = field(default_factory=list)
@@ -126,6 +149,7 @@ class CollisionWindows:
     _gap: int | None = None
     _open: dict = field(default_factory=dict)
     sigma_mean: list = field(default_factory=list)
+    _soft: list = field(default_factory=lambda: [0.0, 0.0])
 
     def new_window(self) -> None:
         self._prev, self._gap, self._open = None, None, {}
@@ -146,7 +170,7 @@ class CollisionWindows:
         if self._prev is None:
             self.windows += 1
             self._prev = (step, g, it, keys, counts)
-            self._open = {int(k): {"step": step, "g": math.nan, "binary": False, "n_ab": None} for k in keys}
+            self._open = {int(k): {"step": step, "g": math.nan, "binary": False} for k in keys}
             return None
         pstep, pg, pit, pkeys, pcounts = self._prev
         self._gap = step - pstep
@@ -157,12 +181,16 @@ class CollisionWindows:
         self.n_onsets += len(ons.g)
         self.g_pre.extend(ons.g.tolist())
         self.sigma_mean.extend(ons.sigma.tolist())
+        if self.k_n:
+            J = (1.0 + ons.e_ij) * ons.m_ij * ons.g
+            self._soft[0] += float((J * ons.sigma).sum())
+            self._soft[1] += float((J * (2 / np.pi) * ons.g / np.sqrt(self.k_n / ons.m_ij)).sum())
         # binary-collision stress of this interval: -(1/V) sum F^bc_a R_b; F^bc on i and
         # R = x_i - x_j at contact both point from j to i (along n_hat)
         F = ((1.0 + ons.e_ij) * ons.m_ij * ons.g / dt_s)[:, None] * ons.n_hat
         R = ons.sigma[:, None] * ons.n_hat
         sig_bc = -(F.T @ R) / g.box.volume
-        self.intervals.append({"step": step, "onsets": len(ons.g),
+        self.intervals.append({"step": step, "dt_s": dt_s, "onsets": len(ons.g),
                                "p_bc": float(-(sig_bc[0, 0] + sig_bc[1, 1]) / 2),
                                "s_bc": float((sig_bc[0, 1] + sig_bc[1, 0]) / 2),
                                "p_s": float(-(sig_c[0, 0] + sig_c[1, 1]) / 2),
@@ -178,16 +206,13 @@ class CollisionWindows:
             if st["binary"]:
                 self.n_binary += 1
                 a, b = divmod(int(k), 1 << 31)
-                g_after = self._g_after(g, g.row_of_id[a], g.row_of_id[b], st["n_ab"])
-                self.binary_e.append(-g_after / st["g"])
+                g_after = self._g_after(g, g.row_of_id[a], g.row_of_id[b])
+                self.binary_e.append((st["g"], g_after))
         binary = (counts[ri] == 1) & (counts[rj] == 1)
         onset_row = {int(k): n for n, k in enumerate(ons.key)}
         for n, k in enumerate(keys.tolist()):
             if k in onset_row:
-                o = onset_row[k]
-                sign = 1.0 if ons.i_id[o] < ons.j_id[o] else -1.0   # n_ab from b to a, a = min id
-                self._open[k] = {"step": step, "g": float(ons.g[o]), "binary": bool(binary[n]),
-                                 "n_ab": sign * ons.n_hat[o]}
+                self._open[k] = {"step": step, "g": float(ons.g[onset_row[k]]), "binary": bool(binary[n])}
             elif k in self._open:
                 self._open[k]["binary"] &= bool(binary[n])
         self._prev = (step, g, it, keys, counts)
@@ -196,23 +221,22 @@ class CollisionWindows:
     def _onsets(self, it: Interactions, pg: Grains, new: np.ndarray) -> Onsets:
         i_id, j_id = it.i_id[new], it.j_id[new]
         ri, rj = pg.row_of_id[i_id], pg.row_of_id[j_id]
-        dx = it.dx[new]
-        n_hat = dx / np.linalg.norm(dx, axis=1)[:, None]          # from j to i
-        _, corr = image_velocity_shift(pg, ri, rj, self.gamma_dot)
+        sep, corr = image_velocity_shift(pg, ri, rj, self.gamma_dot)
         vrel = pg.v[ri] - pg.v[rj] + corr
+        sigma = pg.radius[ri] + pg.radius[rj]
+        n_hat = at_contact(sep, vrel, sigma, +1)
         gn = -np.einsum("ij,ij->i", vrel, n_hat)                   # (v_i - v_j) . sigma_hat_ij
         mi, mj = pg.mass[ri], pg.mass[rj]
         m_ij = mi * mj / (mi + mj)
         e = np.broadcast_to(np.asarray(self.e_of_pair(m_ij), float), m_ij.shape).copy()
-        o = Onsets(i_id, j_id, gn, m_ij, e, pg.radius[ri] + pg.radius[rj], n_hat)
-        o.key = pair_keys(i_id, j_id)
-        return o
+        return Onsets(i_id, j_id, gn, m_ij, e, sigma, n_hat, pair_keys(i_id, j_id))
 
-    def _g_after(self, g: Grains, ra: int, rb: int, n_hat_ab: np.ndarray) -> float:
-        """(v_a - v_b) . sigma_hat_ab at this frame; n_hat_ab points from b to a (a = min id)."""
-        _, corr = image_velocity_shift(g, np.array([ra]), np.array([rb]), self.gamma_dot)
-        vrel = g.v[ra] - g.v[rb] + corr[0]
-        return float(-vrel @ n_hat_ab)
+    def _g_after(self, g: Grains, ra: int, rb: int) -> float:
+        """(v_a - v_b) . sigma_hat_ab at the end of the contact, from this frame's free flight."""
+        sep, corr = image_velocity_shift(g, np.array([ra]), np.array([rb]), self.gamma_dot)
+        vrel = g.v[[ra]] - g.v[[rb]] + corr
+        n = at_contact(sep, vrel, g.radius[[ra]] + g.radius[[rb]], -1)
+        return float(-(vrel * n).sum())
 
     def result(self) -> dict:
         """Observables (value, se, plateau, note) and facts of the windows (see module docstring)."""
@@ -221,14 +245,17 @@ class CollisionWindows:
                                                    "note": "no interval: a window needs two frames"}}
         s = {k: np.array([r[k] for r in self.intervals], float) for k in self.intervals[0]}
         obs = {}
-        for k in ("p_bc", "p_s", "s_bc", "s_s", "T"):
-            obs[k] = _mean_se(s[k])
-        obs["z"] = ratio_se(s["contacts"], s["touching_grains"])
+        # names in the run summary: the windows' own p^s, s^s and T carry "_windows" (the
+        # frame loop's P, tau and T are over the 0.05-strain frames)
+        for k, name in (("p_bc", "p_bc"), ("p_s", "p_s_windows"), ("s_bc", "s_bc"), ("s_s", "s_s_windows"),
+                        ("T", "T_windows")):
+            obs[name] = _mean_se(s[k])
+        obs["z_I"] = ratio_se(s["contacts"], s["touching_grains"])
         D = self.D
         alpha = 1.0 / D
-        obs["G"] = {**{k: v for k, v in obs["z"].items()}, "value": alpha * (obs["z"]["value"] - 1.0),
-                    "se": alpha * obs["z"]["se"]}
+        obs["G"] = {**obs["z_I"], "value": alpha * (obs["z_I"]["value"] - 1.0), "se": alpha * obs["z_I"]["se"]}
         obs["ps_over_pbc"] = ratio_se(s["p_s"], s["p_bc"])
+        obs["onset_rate"] = _mean_se(s["onsets"] / s["dt_s"])     # onsets per unit time in the box
         v = obs["ps_over_pbc"]
         obs["pressure_excess"] = {**v, "value": v["value"] - 1.0}     # (p^s - p^bc)/p^bc
         gaps = np.diff([r["step"] for r in self.intervals]) if len(self.intervals) > 1 else np.array([])
@@ -238,10 +265,14 @@ class CollisionWindows:
                  "sampling_interval_steps": int(np.median(gaps)) if len(gaps) else None,
                  "dt_of_F_bc": "the window's sampling interval (k engine steps)",
                  "alpha": alpha}
+        if self.k_n and self._soft[0]:
+            facts["ps_over_pbc_softness_estimate"] = 1.0 - self._soft[1] / self._soft[0]
         if self.binary_e:
-            be = np.array(self.binary_e)
-            facts["e_measured_binary"] = {"mean": float(be.mean()), "se": float(be.std(ddof=1) / math.sqrt(len(be))) if len(be) > 1 else math.nan,
-                                          "n": len(be)}
+            # -sum g_after / sum g_before: grazing collisions (g -> 0) would dominate a mean of ratios
+            gb, ga = np.array(self.binary_e).T
+            r = ratio_se(-ga, gb)
+            facts["e_measured_binary"] = {"value": r["value"], "se": r["se"], "n": len(gb),
+                                          "definition": "-sum g_after / sum g_before over binary collisions"}
         if self.durations:
             facts["contact_duration_median"] = float(np.median(self.durations))
         g = np.array(self.g_pre)
@@ -341,26 +372,97 @@ def chaos_test(g, T: float, D: int = 2, gamma_dot: float = 0.0, sigma: float = 1
 # ---------------------------------------------------------------- reading a run's windows
 
 def analyse_windows(grains, contacts, *, e_of_pair, dt_step: float, gamma_dot: float,
-                    dimension: int | None = None, density: float | None = None) -> dict:
-    """Read the windows' grain and contact dumps (paths) and return :meth:`CollisionWindows.result`."""
+                    dimension: int | None = None, density: float | None = None, rdf_every: int = 10,
+                    k_n: float | None = None) -> dict:
+    """Read the windows' grain and contact dumps (paths) and return the collision observables.
+
+    Beside :meth:`CollisionWindows.result`: the measured g0 (every ``rdf_every``-th frame,
+    :class:`kinetic.ContactRDF`), the windows' packing fraction, and the Enskog predictions at
+    the measured nu, T and g0 (and with the closed-form g0) for pressure and shear stress.
+    """
+    from .kinetic import ContactRDF, enskog_pressure, enskog_shear_stress, g0_closed
     from .observables import grains_from_frame, interactions_from_frame
     from .readers import DumpReader, FramePairs
     gr = DumpReader(grains, "atoms", ("id", "x", "y", "vx", "vy", "radius", "mass"), required3d=("z",),
                     dimension=dimension)
     cr = DumpReader(contacts, "entries", ("id1", "id2", "dx", "dy", "fnx", "fny", "ftx", "fty"),
                     required3d=("dz", "fnz", "ftz"), dimension=dimension)
-    frames = []
-    for gf, cf in FramePairs(gr, cr, evict=False):
-        if gf is None or cf is None:
-            continue
-        frames.append((gf.step, gf, cf))
+    frames = [(gf.step, gf, cf) for gf, cf in FramePairs(gr, cr, evict=False) if gf is not None and cf is not None]
     frames.sort(key=lambda t: t[0])
-    D = dimension or (gr.dimension if frames else 2)
-    cw = CollisionWindows(e_of_pair, dt_step, gamma_dot, D)
-    for step, gf, cf in frames:
+    if not frames:
+        return {"observables": {}, "facts": {"frames": 0, "note": "no collision-window frames"}}
+    D = frames[0][1].box.dimension
+    cw = CollisionWindows(e_of_pair, dt_step, gamma_dot, D, k_n)
+    rdf = ContactRDF()
+    phi, d_mean, rho = [], [], []
+    for n, (step, gf, cf) in enumerate(frames):
         g = grains_from_frame(gf, density, gamma_dot)
         it = interactions_from_frame(cf, g.box, g)
         cw.frame(step, g, it)
+        vol = grain_volumes(g.radius, D)
+        phi.append(float(vol.sum() / g.box.volume))
+        d_mean.append(float(2 * g.radius.mean()))
+        rho.append(float(g.mass.sum() / vol.sum()))
+        if n % rdf_every == 0:
+            rdf.frame(g.x, g.radius, g.box)
     out = cw.result()
     out["facts"]["frames"] = len(frames)
+    obs = out["observables"]
+    obs["phi_windows"] = _mean_se(phi)
+    g0 = rdf.g0()
+    obs["g0"] = {k: g0[k] for k in ("value", "se", "plateau")}
+    out["g0"] = g0
+    nu, T, d, r = obs["phi_windows"]["value"], obs["T_windows"]["value"], float(np.mean(d_mean)), float(np.mean(rho))
+    e_mean = float(np.mean(e_of_pair(np.array([grain_mass_of(d, D, r) / 2]))))
+    kin = {}
+    for label, g0v in (("measured", g0["value"]), ("closed_form", float(g0_closed(nu, D)))):
+        p = enskog_pressure(nu, T, e_mean, g0v, D, r)
+        kin[label] = {"g0": g0v, "p": float(p["p"]), "p_collisional": float(p["p_collisional"]),
+                      "p_kinetic": float(p["p_kinetic"]),
+                      "s": float(enskog_shear_stress(nu, T, gamma_dot, g0v, D, d, r))}
+    # errors of the measured-g0 predictions from those of T and g0 (first order, independent)
+    pc = kin["measured"]["p_collisional"]
+    rel_T = obs["T_windows"]["se"] / T if T else math.nan
+    rel_g = g0["se"] / g0["value"] if g0["value"] else math.nan
+    obs["p_c_enskog"] = {"value": pc, "se": pc * math.hypot(rel_T, rel_g), "note": "Enskog collisional pressure, measured g0"}
+    obs["p_enskog"] = {"value": kin["measured"]["p"], "se": kin["measured"]["p"] * math.hypot(rel_T, rel_g * pc / kin["measured"]["p"]),
+                       "note": "Enskog pressure (kinetic + collisional), measured g0"}
+    obs["s_enskog"] = {"value": kin["measured"]["s"], "se": kin["measured"]["s"] * math.hypot(0.5 * rel_T, rel_g),
+                       "note": "elastic Enskog shear stress, measured g0 (the 1/g0 and g0 terms' errors bounded by rel. error of g0)"}
+    out["kinetic"] = {"nu": nu, "T": T, "d": d, "rho": r, "e": e_mean, "gamma_dot": gamma_dot, **kin,
+                      "sources": "analysis/kinetic.py (Jenkins & Richman 1985, Lun et al. 1984, Gass 1971, "
+                                 "Chapman & Cowling, Henderson 1975, Carnahan & Starling 1969)"}
     return out
+
+
+def grain_mass_of(d: float, D: int, rho: float) -> float:
+    return rho * (math.pi * d * d / 4 if D == 2 else math.pi * d ** 3 / 6)
+
+
+def collision_results(rundir, meta: dict, gamma_dot: float) -> dict:
+    """The collision windows of a run directory (observable 'collisions'); e of each pair from
+    the contact law in meta.json (k_n, gamma_n: e = exp(-gamma_n t_c/2) at its m_ij; with
+    limit_damping the engine's e is slightly larger, the contact ending when the force vanishes)."""
+    from pathlib import Path
+    from shearcell.contact import restitution
+    rundir = Path(rundir)
+    dv = meta["derived"]
+    kn, gn = float(dv["kn"]), float(dv["gamma_n"])
+    e_of_pair = np.vectorize(lambda m: restitution(kn, gn, float(m)), otypes=[float])
+    gp, cp = rundir / GRAIN_FILE, rundir / CONTACT_FILE
+    if not (gp.exists() and cp.exists()):
+        return {"observables": {}, "facts": {"note": f"no {GRAIN_FILE} / {CONTACT_FILE} in {rundir}"}}
+    return analyse_windows(gp, cp, e_of_pair=e_of_pair, dt_step=float(dv["dt"]), gamma_dot=gamma_dot,
+                           dimension=int(meta["scene"]["dimension"]), k_n=kn)
+
+
+def attach_collisions(res, windows: dict | None) -> None:
+    """Put the windows' observables into a run's summary (``collisions`` and ``observables``)."""
+    if windows is None:
+        return
+    res.summary["observables"].update(windows.get("observables", {}))
+    res.summary["collisions"] = {"facts": windows.get("facts", {}), "kinetic": windows.get("kinetic"),
+                                 "g0": windows.get("g0")}
+    g = windows.get("g_pre")
+    if g is not None and len(g):
+        res.curves["collisions_g"] = {"g_pre": np.asarray(g, float)}

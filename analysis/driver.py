@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import AnalysisError
+from .collisions import attach_collisions, collision_results
 from .correlations import ForceCorrelation, ForceHistogram, correlation_results, max_range
 from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convention_defect, frame_record,
                           grains_from_frame, interactions_from_frame)
@@ -431,6 +432,8 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     ts_means = timeseries_means(ts, meta)   # the same (steady) window as the dump analysis
     # every run command's setup (segment boundaries) and every resume from a checkpoint
     setups = restart_effect(ts, [*meta.get("segment_ends", [])[:-1], *meta.get("restarts", [])])
+    wanted = set(meta["scene"].get("observables", []))
+    windows = collision_results(rundir, meta, rate) if "collisions" in wanted else None
     if g is None and c is None:
         # the scene asked for no dumps: the engine's time series is all there is
         obs = {k: {"value": ts_means[k], "se": ts_means[k + "_se"]} for k in ("mu", "P_yy", "P", "phi")}
@@ -442,9 +445,10 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                    "not_computed": {"all contact and grain observables": "the scene asked for no dumps"},
                    "cost": {"analysis_cpu_seconds": 0.0, "run_cpu_seconds": meta["cpu_seconds"]},
                    "run_setups": setups, "provenance": run_prov}
-        return AnalysisResult(summary, {"strain": ts["strain"], "P_yy": ts["Pyy"], "mu": ts["mu"]})
+        res = AnalysisResult(summary, {"strain": ts["strain"], "P_yy": ts["Pyy"], "mu": ts["mu"]})
+        attach_collisions(res, windows)
+        return res
     step0, dt, gdot = dv["steps_compress"], dv["dt"], dv["gamma_dot"]
-    wanted = set(meta["scene"].get("observables", []))
     res = analyse(g, c, shear_rate=rate, dimension=meta["scene"]["dimension"],
                   strain_of_step=lambda s: (s - step0) * dt * gdot, name=meta["name"],
                   correlation=dict(meta["scene"].get("correlation", {})) if "correlations" in wanted else None,
@@ -453,6 +457,7 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
                   extra={"source": "run", "scene": meta["scene"], "engine_version": meta["engine_version"],
                          "deck_sha256": meta["deck_sha256"]})
     _cost_columns(res, meta, lo, rundir)
+    attach_collisions(res, windows)
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"
     res.summary["steady_state"] = steady
     res.summary["run_setups"] = setups

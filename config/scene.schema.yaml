@@ -95,7 +95,7 @@ properties:
     uniqueItems: true
     default: [rheology]
     items:
-      enum: [rheology, structure, decomposition, accelerations, correlations, force_distribution, virial_check]
+      enum: [rheology, structure, decomposition, accelerations, correlations, force_distribution, virial_check, collisions]
   correlation:
     description: "settings of the force-correlation analysis (observable 'correlations')"
     type: object
@@ -107,6 +107,15 @@ properties:
       sectors: {type: integer, minimum: 0, maximum: 360, default: 8, description: "angular sectors for xi(theta); 0: none"}
       force: {enum: [normal, total], default: normal, description: "'normal' or 'total' force magnitude"}
       unnormalised: {type: boolean, default: false, description: "also keep the talk's unnormalised sum"}
+  collisions:
+    description: "fine-resolution windows of the observable 'collisions' (contact onsets and ends; Lois's binary-collision reference)"
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      windows: {type: integer, minimum: 1, maximum: 1000, default: 2, description: "windows spread evenly over the sampling stage, 1 to 1000"}
+      duration: {type: number, exclusiveMinimum: 0, maximum: 1.0e+7, default: 100, description: "length of each window in contact times t_c of the smallest pair"}
+      every: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 0.1, description: "sampling interval in t_c of the smallest pair, at most 0.5 (rounded to whole steps, at least 1)"}
   guards:
     description: "run-time sanity bounds; the run stops when one is left"
     type: object

@@ -130,6 +130,8 @@ class Deck:
             out.append("contacts.txt")
         if self.params["virial"]:
             out.append("virial.txt")
+        if self.params["collisions"]:
+            out += ["collisions.grains.txt", "collisions.contacts.txt"]
         return out
 
     @property
@@ -221,12 +223,43 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     )
     names = (["dx", "dy", "dz", "fnx", "fny", "fnz", "ftx", "fty", "ftz"] if D == 3
              else ["dx", "dy", "fnx", "fny", "ftx", "fty"])
+    params.update(collision_windows(scene, params))
     params["contact_colnames"] = " ".join(f"colname {i + 3} {n}" for i, n in enumerate(names))
     params["contact_columns"] = ["id1", "id2", *names]
     xyz = ("x", "y", "z")[:D]
     params["grain_columns"] = " ".join(
         ["id", "radius", "mass", *xyz, *("v" + a for a in xyz), *(("f" + a for a in xyz) if scene.needs_grain_forces else ())])
     return params
+
+
+def collision_windows(scene: Scene, p: dict) -> dict:
+    """Steps of the fine-resolution windows of the observable 'collisions' (``cw_*``), or
+    ``collisions: False``.
+
+    ``cw_windows`` windows of ``cw_steps`` steps (a multiple of ``cw_every``), one per equal slot
+    of ``cw_gap`` steps of the sampling stage, centred in it; grains and contacts are dumped every
+    ``cw_every`` steps (the scene's ``collisions.every`` t_c of the smallest pair, at least one
+    step) from each window's first step to its last: ``cw_frames`` frames in all.
+    """
+    if "collisions" not in scene.observables:
+        return {"collisions": False}
+    cw = scene.data["collisions"]
+    t_c = scene.contact.t_c_min
+    every = max(1, int(math.floor(float(cw["every"]) * t_c / scene.dt + 1e-9)))
+    n_w = int(cw["windows"])
+    gap = p["steps_sample"] // n_w
+    steps = every * max(1, int(round(float(cw["duration"]) * t_c / scene.dt / every)))
+    if steps > gap - every:
+        raise DeckError(
+            f"{scene.source}: field 'collisions.duration': {n_w} window(s) of {cw['duration']:g} t_c "
+            f"({steps} steps) do not fit in the sampling stage ({p['steps_sample']} steps, {gap} per "
+            "window); shorten collisions.duration, give fewer collisions.windows or a longer strain.sampling")
+    start = p["step_sample0"] + (gap - steps) // 2
+    return {"collisions": True, "cw_every": every, "cw_steps": steps, "cw_windows": n_w, "cw_gap": gap,
+            "cw_start": start, "cw_never": 2 * p["step_end"] + 1000, "cw_every_tc": every * scene.dt / t_c,
+            "cw_frames": n_w * (steps // every + 1),
+            "cw_grain_columns": " ".join(["id", "radius", "mass", *("xyz"[:scene.dimension]),
+                                          *("v" + a for a in "xyz"[:scene.dimension])])}
 
 
 def step_refusals(scene: Scene) -> list[str]:

@@ -395,7 +395,8 @@ class Run:
             m = _PERIODIC.match(p.name) or _CHECKPOINT.match(p.name)
             if m and int(m.group(1)) != s or (m and p.name.startswith("periodic.")):
                 p.unlink()
-        truncate_text_dump(w / "contacts.txt", s)
+        for name in ("contacts.txt", "collisions.grains.txt", "collisions.contacts.txt"):
+            truncate_text_dump(w / name, s)
         for part in w.glob("grains.*.bin"):
             truncate_binary_dump(part, s)
         for name in ("timeseries.txt", "virial.txt"):

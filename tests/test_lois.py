@@ -82,10 +82,11 @@ def test_two_grain_collision_onset_velocity_force_and_z():
     assert cw.intervals[1]["p_bc"] == pytest.approx(F_bc * 1.0 / (2 * BOX.volume))
     assert cw.intervals[0]["p_bc"] == 0.0
     assert cw.n_onsets == 1 and cw.n_ends == 1 and cw.n_binary == 1
-    assert cw.binary_e == [pytest.approx(e)]       # -g_after / g_before
+    assert cw.binary_e == [(pytest.approx(2.0), pytest.approx(-2 * e))]   # (g_before, g_after)
     r = cw.result()
+    assert r["facts"]["e_measured_binary"]["value"] == pytest.approx(e)
     # z: 2 contacts on 2 touching grains in the contact frames (the far grain does not count)
-    assert r["observables"]["z"]["value"] == pytest.approx(1.0)
+    assert r["observables"]["z_I"]["value"] == pytest.approx(1.0)
     assert r["observables"]["G"]["value"] == pytest.approx(0.0)
     assert r["facts"]["contact_duration_median"] == pytest.approx(2 * DT)
 
@@ -97,7 +98,7 @@ def test_three_grain_collision_z_and_not_binary():
     assert ons[2].g[0] == pytest.approx(2.0)
     assert cw.n_binary == 0                        # grain 2 also touches grain 3
     # frames 1..4: contacts/touching grains = 2/2, 4/3, 4/3, 2/2
-    assert cw.result()["observables"]["z"]["value"] == pytest.approx((2 + 4 + 4 + 2) / (2 + 3 + 3 + 2))
+    assert cw.result()["observables"]["z_I"]["value"] == pytest.approx((2 + 4 + 4 + 2) / (2 + 3 + 3 + 2))
 
 
 def test_onset_across_the_lees_edwards_boundary_uses_the_image_velocity():
@@ -110,11 +111,13 @@ def test_onset_across_the_lees_edwards_boundary_uses_the_image_velocity():
         x1 = np.array([5.0, 9.5])
         x2i = x1 + gap * np.array([0.6, 0.8])         # image of grain 2, above the box
         x2 = x2i - np.array([0.0, BOX.ly])
-        g = grains(BOX, [x1, x2], [(0.0, 0.0), (-shift, -1.0)])
+        g = grains(BOX, [x1, x2], [(0.0, 0.0), (-0.6 - shift, -0.8)])
         frames.append((step, g, contacts(BOX, [(1, 2)] if step == 1 else [], g)))
     cw, ons = run_frames(frames, 1.0, gamma_dot=gd)
-    # v_1 - v_2' = (0, 0) - (-shift + shift, -1) = (0, 1): g = 0.8 (without the shift: 0.6 shift + 0.8)
-    assert ons[1].g[0] == pytest.approx(0.8)
+    # v_1 - v_2' = (0, 0) - (-0.6 - shift + shift, -0.8) = (0.6, 0.8), along the centre line: g = 1
+    # (without the image's velocity the pair would not even meet head-on)
+    assert ons[1].g[0] == pytest.approx(1.0)
+    assert ons[1].n_hat[0] == pytest.approx([-0.6, -0.8])
 
 
 # ---------------------------------------------------------------- molecular chaos
