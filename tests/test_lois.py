@@ -151,3 +151,74 @@ def test_chaos_statistic_accepts_maxwellian_and_rejects_bimodal():
     mix = np.concatenate([flux_weighted_sample(T / 4, 1500, rng), flux_weighted_sample(7 * T / 4, 1500, rng)])
     bad = chaos_test(mix, T, 2)
     assert bad["p_value"] < 1e-6 and "rejected" in bad["verdict"]
+
+
+# ---------------------------------------------------------------- kinetic theory
+
+def test_enskog_pressure_limits_and_closed_forms():
+    from shearcell.analysis.kinetic import enskog_pressure, g0_closed
+    assert g0_closed(0.0, 2) == pytest.approx(1.0) and g0_closed(0.0, 3) == pytest.approx(1.0)
+    assert g0_closed(0.3, 2) == pytest.approx((1 - 2.1 / 16) / 0.49)
+    assert g0_closed(0.3, 3) == pytest.approx(0.85 / 0.343)
+    # elastic: p = rho nu T (1 + 2^(D-1) nu g0) (the hard-sphere virial equation)
+    for D in (2, 3):
+        p = enskog_pressure(0.2, 1.5, 1.0, 1.3, D)
+        assert p["p"] == pytest.approx(0.2 * 1.5 * (1 + 2 ** (D - 1) * 0.2 * 1.3))
+        # perfectly inelastic: the collisional part halves
+        p0 = enskog_pressure(0.2, 1.5, 0.0, 1.3, D)
+        assert p0["p_collisional"] == pytest.approx(p["p_collisional"] / 2)
+
+
+def test_contact_rdf_of_an_ideal_gas_is_one():
+    """Uniform random points (no excluded volume): g(s) = 1 near s = 1, so g0 = 1 within errors."""
+    from shearcell.analysis.kinetic import ContactRDF
+    rng = np.random.default_rng(5)
+    box = Box(30.0, 30.0, 1.0, xy=4.0, dimension=2)
+    rdf = ContactRDF()
+    for _ in range(20):
+        s = rng.uniform(0, 1, (900, 2))
+        x = s @ box.h[:2, :2].T
+        rdf.frame(x, rng.uniform(0.4, 0.6, 900), box)
+    g0 = rdf.g0()
+    assert abs(g0["value"] - 1.0) < 4 * g0["se"] + 0.02
+
+
+# ---------------------------------------------------------------- pressure model and STZ
+
+def test_pressure_model_limits_and_test_statistic():
+    from shearcell.analysis.lois import pressure_model, pressure_model_test
+    assert pressure_model(0.0, 3.0) == 0.0                      # dilute: z -> 1
+    assert pressure_model(0.3, 1.0) == pytest.approx(0.0)       # xi -> xi_el
+    assert pressure_model(0.3, 2.0) == pytest.approx(2 * (0.3 - 0.09) / 0.7)
+    rng = np.random.default_rng(1)
+    rows = []
+    for z, r in ((1.1, 1.2), (1.3, 1.5), (1.6, 2.0), (1.9, 3.0), (2.2, 4.0), (1.5, 1.8)):
+        y = float(pressure_model(0.5 * (z - 1), r))
+        rows.append({"run": f"z{z}", "dimension": 2, "z_I": z, "z_I_se": 0.0, "xi_over_xi_el": r,
+                     "xi_over_xi_el_se": 0.0, "pressure_excess": y + rng.normal(0, 0.01), "pressure_excess_se": 0.01})
+    res = pressure_model_test(rows)
+    assert res["status"] == "consistent" and res["n"] == 6
+    fit = res["alpha_fit"]
+    assert fit["status"] == "determined"
+    assert abs(fit["params"]["alpha"]["value"] - 0.5) < 3 * fit["params"]["alpha"]["se"]
+    # the same data read as 3D (alpha = 1/3): the model is rejected
+    assert pressure_model_test(rows, D=3)["status"] == "rejected"
+
+
+def test_stz_fit_recovers_parameters_and_says_not_determined_on_degenerate_data():
+    from shearcell.analysis.lois import stz_fit, stz_law
+    A, kappa, zeta = 0.5, 6.0, 8.0
+    mu = np.linspace(0.25, 0.6, 9)
+    y0 = stz_law(mu, A, kappa, zeta)
+    assert np.all(y0 > 0)
+    rng = np.random.default_rng(2)
+    se = 0.01 * y0
+    fit = stz_fit(mu, y0 + rng.normal(0, 1, len(mu)) * se, se)
+    assert fit["status"] == "determined", fit.get("reason")
+    for k, v in (("A", A), ("kappa", kappa), ("zeta", zeta)):
+        p = fit["params"][k]
+        assert abs(p["value"] - v) < 3.5 * p["se"], (k, p)
+        assert p["ci95"][0] < v < p["ci95"][1] or abs(p["value"] - v) < 3.5 * p["se"]
+    # every run at the same mu: only one number is measured, three cannot be determined
+    flat = stz_fit(np.full(6, 0.4), np.full(6, 1.0) + rng.normal(0, 0.01, 6), np.full(6, 0.01))
+    assert flat["status"] == "not determined" and not flat["ok"] and flat["reason"]
