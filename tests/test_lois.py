@@ -222,3 +222,62 @@ def test_stz_fit_recovers_parameters_and_says_not_determined_on_degenerate_data(
     # every run at the same mu: only one number is measured, three cannot be determined
     flat = stz_fit(np.full(6, 0.4), np.full(6, 1.0) + rng.normal(0, 0.01, 6), np.full(6, 0.01))
     assert flat["status"] == "not determined" and not flat["ok"] and flat["reason"]
+
+
+# ---------------------------------------------------------------- the deck and a real run
+
+def test_deck_has_the_collision_windows_only_when_asked():
+    from shearcell.deck import render
+    from shearcell.scene import Scene
+    from conftest import scene_dict
+    plain = render(Scene.from_dict(scene_dict(observables=["rheology"])))
+    assert "cw_" not in plain.text and "collisions" not in " ".join(plain.outputs)
+    d = render(Scene.from_dict(scene_dict(observables=["collisions"], collisions={"windows": 3, "duration": 20, "every": 0.1})))
+    p = d.params
+    assert "dump            cw_grains" in d.text and "collisions.contacts.txt" in d.outputs
+    # every = 0.1 t_c of the smallest pair at dt = t_c/50: 5 steps; 20 t_c = 1000 steps
+    assert p["cw_every"] == 5 and p["cw_steps"] == 1000 and p["cw_windows"] == 3
+    assert p["cw_frames"] == 3 * (1000 // 5 + 1)
+    assert p["cw_start"] >= p["step_sample0"] and p["cw_start"] + 2 * p["cw_gap"] + p["cw_steps"] <= p["step_end"]
+
+
+def test_collision_windows_that_do_not_fit_are_refused():
+    from shearcell.deck import DeckError, render
+    from shearcell.scene import Scene
+    from conftest import scene_dict
+    with pytest.raises(DeckError, match="collisions.duration"):
+        render(Scene.from_dict(scene_dict(observables=["collisions"], collisions={"windows": 4, "duration": 1e5})))
+
+
+def test_dilute_elastic_gas_binary_collision_pressure_and_enskog(tmp_path):
+    """A real LAMMPS run: 200 equal elastic frictionless disks at nu = 0.3, heated by shear to
+    gamma_dot d/sqrt(T) ~ 0.1 (near equilibrium). Collisions there are binary, so the contact
+    pressure is p^bc up to the grains' softness (its estimate from the onsets); p^bc is the
+    Enskog collisional pressure with the measured g0 within Enskog's accuracy (10 %) and the
+    measured restitution of binary collisions is 1."""
+    from shearcell.analysis.driver import analyse_rundir
+    from shearcell.run import run_scene
+    from shearcell.scene import Scene
+    scene = Scene.from_dict({
+        "dimension": 2, "N": 200, "seed": 11, "polydispersity": {"distribution": "uniform", "width": 0.0},
+        "contact": {"kappa": 1.0e4, "e": 1.0, "mu_p": 0.0},
+        "loading": {"protocol": "volume", "nu": 0.3, "gamma_dot": 0.5},
+        "strain": {"compression": 5, "preparation": 16, "transient": 0, "sampling": 4},
+        "output": {"timeseries_every": 0.05}, "observables": ["collisions"],
+        "collisions": {"windows": 2, "duration": 100, "every": 0.2}})
+    run_scene(scene, tmp_path)
+    res = analyse_rundir(tmp_path)
+    o, c = res.summary["observables"], res.summary["collisions"]
+    f = c["facts"]
+    assert f["frames"] == 2 * (100 * 50 // 10 + 1) and f["onsets"] > 1000
+    assert f["binary_fraction"] > 0.5
+    e = f["e_measured_binary"]
+    assert abs(e["value"] - 1.0) < 4 * e["se"] + 2e-3
+    r, soft = o["ps_over_pbc"], f["ps_over_pbc_softness_estimate"]
+    assert 0.9 < soft < 1.0
+    assert abs(r["value"] - soft) < 3 * r["se"] + 0.005
+    assert abs(o["z_I"]["value"] - 1.0) < 0.15                  # dilute: z -> 1
+    pc = o["p_c_enskog"]
+    assert abs(o["p_bc"]["value"] / pc["value"] - 1) < 0.10 + 2 * math.hypot(o["p_bc"]["se"] / o["p_bc"]["value"],
+                                                                             pc["se"] / pc["value"])
+    assert "molecular chaos" in f["molecular_chaos"]["verdict"]
