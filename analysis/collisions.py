@@ -43,8 +43,11 @@ Definitions (stated choices where PHYSICS.md and the talk are silent):
   of variance 2T), the mean shear flow between the centres, isotropic contact directions and the
   collision flux weight g Theta(g); Kolmogorov-Smirnov statistic and p-value.
 
-Errors: per-interval series (onsets and Sigma_bc of each interval, p^s and z of each frame),
-standard errors by reblocking (:func:`stats.blocking`), ratios by jackknife over blocks.
+Errors: per-interval series (onsets and Sigma_bc of each interval, p^s and z of each frame).
+With at least 4 windows (spread over the sampling stage, so farther apart than the flow's
+correlation time) a mean's standard error is the spread of the windows' means and a ratio's a
+jackknife over windows; with fewer, reblocking of the series (:func:`stats.blocking`), marked a
+lower bound when it finds no plateau (a window shorter than the correlation time has none).
 """
 from __future__ import annotations
 
@@ -190,7 +193,7 @@ class CollisionWindows:
         F = ((1.0 + ons.e_ij) * ons.m_ij * ons.g / dt_s)[:, None] * ons.n_hat
         R = ons.sigma[:, None] * ons.n_hat
         sig_bc = -(F.T @ R) / g.box.volume
-        self.intervals.append({"step": step, "dt_s": dt_s, "onsets": len(ons.g),
+        self.intervals.append({"step": step, "window": self.windows, "dt_s": dt_s, "onsets": len(ons.g),
                                "p_bc": float(-(sig_bc[0, 0] + sig_bc[1, 1]) / 2),
                                "s_bc": float((sig_bc[0, 1] + sig_bc[1, 0]) / 2),
                                "p_s": float(-(sig_c[0, 0] + sig_c[1, 1]) / 2),
@@ -247,15 +250,16 @@ class CollisionWindows:
         obs = {}
         # names in the run summary: the windows' own p^s, s^s and T carry "_windows" (the
         # frame loop's P, tau and T are over the 0.05-strain frames)
+        w = s["window"]
         for k, name in (("p_bc", "p_bc"), ("p_s", "p_s_windows"), ("s_bc", "s_bc"), ("s_s", "s_s_windows"),
                         ("T", "T_windows")):
-            obs[name] = _mean_se(s[k])
-        obs["z_I"] = ratio_se(s["contacts"], s["touching_grains"])
+            obs[name] = _mean_se(s[k], w)
+        obs["z_I"] = ratio_se(s["contacts"], s["touching_grains"], w)
         D = self.D
         alpha = 1.0 / D
         obs["G"] = {**obs["z_I"], "value": alpha * (obs["z_I"]["value"] - 1.0), "se": alpha * obs["z_I"]["se"]}
-        obs["ps_over_pbc"] = ratio_se(s["p_s"], s["p_bc"])
-        obs["onset_rate"] = _mean_se(s["onsets"] / s["dt_s"])     # onsets per unit time in the box
+        obs["ps_over_pbc"] = ratio_se(s["p_s"], s["p_bc"], w)
+        obs["onset_rate"] = _mean_se(s["onsets"] / s["dt_s"], w)     # onsets per unit time in the box
         v = obs["ps_over_pbc"]
         obs["pressure_excess"] = {**v, "value": v["value"] - 1.0}     # (p^s - p^bc)/p^bc
         gaps = np.diff([r["step"] for r in self.intervals]) if len(self.intervals) > 1 else np.array([])
@@ -270,7 +274,7 @@ class CollisionWindows:
         if self.binary_e:
             # -sum g_after / sum g_before: grazing collisions (g -> 0) would dominate a mean of ratios
             gb, ga = np.array(self.binary_e).T
-            r = ratio_se(-ga, gb)
+            r = ratio_se(-ga, gb)      # collisions are independent events
             facts["e_measured_binary"] = {"value": r["value"], "se": r["se"], "n": len(gb),
                                           "definition": "-sum g_after / sum g_before over binary collisions"}
         if self.durations:
@@ -282,31 +286,61 @@ class CollisionWindows:
         return {"observables": obs, "facts": facts, "g_pre": g, "series": s}
 
 
-def _mean_se(x) -> dict:
+#: with at least this many windows, errors come from the spread between windows
+MIN_WINDOWS_FOR_ERRORS = 4
+
+
+def _groups(window, n: int):
+    """Block edges: one block per window when there are enough windows, else None."""
+    if window is None:
+        return None
+    w = np.asarray(window)
+    cuts = np.nonzero(np.diff(w))[0] + 1
+    if len(cuts) + 1 < MIN_WINDOWS_FOR_ERRORS:
+        return None
+    return np.concatenate([[0], cuts, [n]])
+
+
+def _mean_se(x, window=None) -> dict:
+    """Mean and standard error: from the windows' means when there are at least
+    MIN_WINDOWS_FOR_ERRORS windows (spread over the sampling stage, longer apart than the
+    flow's correlation time), else by reblocking of the series (a lower bound without plateau)."""
+    x = np.asarray(x, float)
+    edges = _groups(window, len(x))
+    if edges is not None:
+        m = np.array([x[a:b].mean() for a, b in zip(edges[:-1], edges[1:])])
+        return {"value": float(x.mean()), "se": float(m.std(ddof=1) / math.sqrt(len(m))), "plateau": True,
+                "note": f"from the spread of {len(m)} windows"}
     b = blocking(x)
     return {"value": b.mean, "se": b.se, "plateau": b.plateau,
             "note": "" if b.plateau else f"lower bound: no plateau in {b.n_blocks} blocks"}
 
 
-def ratio_se(a, b) -> dict:
-    """sum(a)/sum(b) with a jackknife error over blocks of consecutive samples (reblocking of a/b)."""
+def ratio_se(a, b, window=None) -> dict:
+    """sum(a)/sum(b) with a jackknife error over blocks: the windows (at least
+    MIN_WINDOWS_FOR_ERRORS), else blocks of consecutive samples sized by reblocking of a/b."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     tot = b.sum()
     value = a.sum() / tot if tot else math.nan
-    with np.errstate(invalid="ignore", divide="ignore"):
-        per = np.where(b != 0, a / np.where(b != 0, b, 1), np.nan)
-    plan = block_plan(per[np.isfinite(per)] if np.isfinite(per).any() else a)
-    nb = max(2, min(plan.n_blocks, len(a)))
-    edges = np.linspace(0, len(a), nb + 1).round().astype(int)
-    A = np.array([a[p:q].sum() for p, q in zip(edges[:-1], edges[1:])])
-    B = np.array([b[p:q].sum() for p, q in zip(edges[:-1], edges[1:])])
     if len(a) < 2 or not tot:
         return {"value": value, "se": math.nan, "plateau": False, "note": "lower bound: too few samples"}
+    edges = _groups(window, len(a))
+    if edges is not None:
+        plateau, note = True, f"jackknife over {len(edges) - 1} windows"
+    else:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            per = np.where(b != 0, a / np.where(b != 0, b, 1), np.nan)
+        plan = block_plan(per[np.isfinite(per)] if np.isfinite(per).sum() >= 2 else a)
+        nb = max(2, min(plan.n_blocks, len(a)))
+        edges = np.linspace(0, len(a), nb + 1).round().astype(int)
+        plateau, note = plan.plateau, plan.note
+    A = np.array([a[p:q].sum() for p, q in zip(edges[:-1], edges[1:])])
+    B = np.array([b[p:q].sum() for p, q in zip(edges[:-1], edges[1:])])
+    nb = len(A)
     with np.errstate(invalid="ignore", divide="ignore"):
         jk = (A.sum() - A) / (B.sum() - B)
-    with np.errstate(invalid="ignore"):
         se = float(math.sqrt((nb - 1) / nb * np.sum((jk - jk.mean()) ** 2)))
-    return {"value": float(value), "se": se, "plateau": plan.plateau, "note": plan.note}
+    return {"value": float(value), "se": se, "plateau": plateau, "note": note}
 
 
 # ---------------------------------------------------------------- molecular chaos
@@ -466,3 +500,22 @@ def attach_collisions(res, windows: dict | None) -> None:
     g = windows.get("g_pre")
     if g is not None and len(g):
         res.curves["collisions_g"] = {"g_pre": np.asarray(g, float)}
+
+
+def table_columns(summary: dict) -> dict:
+    """Sweep-table columns of a run's collision facts (the observables are columns already):
+    the molecular-chaos test, the measured restitution of binary collisions, the softness
+    estimate of p^s/p^bc and the Enskog predictions with the closed-form g0."""
+    cw = summary.get("collisions")
+    if not cw:
+        return {}
+    f = cw.get("facts") or {}
+    mc = f.get("molecular_chaos") or {}
+    e = f.get("e_measured_binary") or {}
+    cf = (cw.get("kinetic") or {}).get("closed_form") or {}
+    return {"chaos_statistic": mc.get("statistic"), "chaos_p_value": mc.get("p_value"), "chaos_n": mc.get("n"),
+            "e_measured_binary": e.get("value"), "e_measured_binary_se": e.get("se"),
+            "binary_fraction": f.get("binary_fraction"), "collision_onsets": f.get("onsets"),
+            "ps_over_pbc_softness_estimate": f.get("ps_over_pbc_softness_estimate"),
+            "g0_closed_form": cf.get("g0"), "p_enskog_closed_form": cf.get("p"),
+            "p_c_enskog_closed_form": cf.get("p_collisional"), "s_enskog_closed_form": cf.get("s")}

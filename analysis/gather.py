@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 from .errors import AnalysisError
+from .collisions import table_columns as collision_columns
 from .fits import f0_columns
 from .outputs import check_outputs
 from .tables import check_summary, load_meta, write_rows
@@ -71,6 +72,7 @@ def run_row(rundir: str | Path) -> dict:
     if fd:
         row["PF_has_peak"] = fd["has_peak"]
         row["PF_peak_F_over_mean"] = fd["peak_F_over_mean"]
+    row.update(collision_columns(s))
     st = s.get("steady_state", {})
     row["steady"] = st.get("steady", True)
     row["steady_verdict"] = st.get("verdict", "not assessed")

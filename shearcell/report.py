@@ -17,6 +17,7 @@ import html
 import io
 import json
 import math
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -589,7 +590,179 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
     tmp = outdir / "fits.json.tmp"
     tmp.write_text(json.dumps(_finite(sw.fits), indent=2) + "\n")
     tmp.replace(outdir / "fits.json")
+    page = _page(sw, captions, tables)
+    lois = lois_section(sw, plt)
+    if lois:
+        page = page.replace("<h2>Error against run time</h2>", lois + "\n<h2>Error against run time</h2>", 1)
     tmp = outdir / "index.html.tmp"
-    tmp.write_text(_page(sw, captions, tables))
+    tmp.write_text(page)
     tmp.replace(outdir / "index.html")
     return outdir / "index.html"
+
+
+# ---------------------------------------------------------------- Lois's measurements (issue 13)
+
+#: the talk's anisotropy of xi(theta) (a_0, theta_0 in degrees)
+TALK_A0, TALK_THETA0_DEG = 0.21, 0.75
+
+
+def _has(sw: Sweep, key: str) -> bool:
+    return bool(np.isfinite(sw.col(key)).any())
+
+
+def _x_nu(sw: Sweep) -> np.ndarray:
+    nu = sw.col("nu_imposed")
+    return np.where(np.isfinite(nu), nu, sw.col("phi"))
+
+
+def lois_section(sw: Sweep, plt) -> str:
+    """The talk's measurements at fixed nu (HTML with its figures), or "" when the sweep has none
+    of the needed observables (collisions, correlations with a reference run, force distribution).
+
+    Figures: xi/xi_el against nu and 1 - e; the P(F) peak position against nu and P(F) of each run;
+    a_0 and theta_0 against nu beside the talk's 0.21 and 0.75 deg; the pressure model, measured
+    against predicted; z_I and G against nu; the STZ steady state with its fit; measured pressure
+    and shear stress against nu beside Enskog (measured and closed-form g0). Tables: the pressure
+    model per run, the STZ constants, the molecular-chaos test per run.
+    """
+    from .analysis.lois import pressure_model_test, stz_columns, stz_fit, stz_law
+    have_cw, have_xi = _has(sw, "p_bc"), _has(sw, "xi_over_xi_el")
+    if not (have_cw or have_xi or _has(sw, "a0")):
+        return ""
+    nu, e = _x_nu(sw), sw.col("e")
+    parts = ["<h2>Lois's measurements (fixed packing fraction)</h2>"]
+
+    def fig_done(fig, name, caption):
+        _save(sw, fig, name, plt)
+        parts.append(_img(sw, name, caption))
+
+    if have_xi:
+        fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
+        sc = a.scatter(nu, sw.col("xi_over_xi_el"), c=e, cmap="viridis", zorder=3)
+        a.errorbar(nu, sw.col("xi_over_xi_el"), yerr=sw.col("xi_over_xi_el_se"), fmt="none", ecolor="gray")
+        fig.colorbar(sc, ax=a, label="e")
+        a.axhline(1, color="gray", lw=0.5)
+        a.set_xlabel(r"$\nu$")
+        a.set_ylabel(r"$\xi/\xi_{el}$")
+        sc = b.scatter(1 - e, sw.col("xi_over_xi_el"), c=nu, cmap="plasma", zorder=3)
+        b.errorbar(1 - e, sw.col("xi_over_xi_el"), yerr=sw.col("xi_over_xi_el_se"), fmt="none", ecolor="gray")
+        fig.colorbar(sc, ax=b, label=r"$\nu$")
+        b.set_xlabel("1 - e")
+        b.axhline(1, color="gray", lw=0.5)
+        _data(sw, "lois_xi", ["nu_imposed", "e", "xi", "xi_se", "xi_over_xi_el", "xi_over_xi_el_se", "xi_el_reference"])
+        fig_done(fig, "lois_xi", f"xi/xi_el against nu (colour: e) and against 1 - e (colour: nu); reference run {sw.reference}")
+    if _has(sw, "PF_peak_F_over_mean") or any(rf.pf is not None for rf in sw.runs.values()):
+        fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
+        peak = np.array([_num(r.get("PF_peak_F_over_mean")) if r.get("PF_has_peak") in (True, "True", 1) else 0.0
+                         for r in sw.rows])
+        a.plot(nu, peak, "o")
+        a.set_xlabel(r"$\nu$")
+        a.set_ylabel(r"peak of $P(F)$ at $F/\langle F\rangle$ (0: none)")
+        order = np.argsort(nu)
+        cmap = plt.get_cmap("plasma")
+        for k, i in enumerate(order):
+            rf = sw.runs[sw.rows[i]["run"]]
+            if rf.pf is None:
+                continue
+            lin = rf.pf["scale"] == "linear"
+            b.plot(rf.pf["F_over_mean"][lin], rf.pf["P"][lin], "-", color=cmap(k / max(len(order) - 1, 1)),
+                   label=f"nu = {nu[i]:.3g}, e = {e[i]:.2g}")
+        b.set_xlabel(r"$F/\langle F\rangle$")
+        b.set_ylabel(r"$P(F)$")
+        b.legend(fontsize=6)
+        _data(sw, "lois_pf_peak", ["nu_imposed", "e", "PF_has_peak", "PF_peak_F_over_mean", "PF_tail_decay"])
+        fig_done(fig, "lois_pf_peak", "P(F): the peak (jamming signature) against nu, and P(F/<F>) of every run (linear axes)")
+    if _has(sw, "a0"):
+        fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
+        a.errorbar(nu, sw.col("a0"), yerr=sw.col("a0_se"), fmt="o")
+        a.axhline(TALK_A0, color="gray", ls=":", label=f"talk: {TALK_A0}")
+        a.set_ylabel(r"$a_0$")
+        b.errorbar(nu, np.degrees(sw.col("theta0")), yerr=np.degrees(sw.col("theta0_se")), fmt="o")
+        b.axhline(TALK_THETA0_DEG, color="gray", ls=":", label=f"talk: {TALK_THETA0_DEG} deg")
+        b.set_ylabel(r"$\theta_0$ (deg)")
+        for ax in (a, b):
+            ax.set_xlabel(r"$\nu$")
+            ax.legend(fontsize=7)
+        _data(sw, "lois_anisotropy", ["nu_imposed", "e", "a0", "a0_se", "theta0", "theta0_se"],
+              {"talk_a0": TALK_A0, "talk_theta0_deg": TALK_THETA0_DEG})
+        fig_done(fig, "lois_anisotropy", f"anisotropy of xi(theta): a_0 and theta_0 against nu, beside the talk's "
+                                          f"a_0 = {TALK_A0} and theta_0 = {TALK_THETA0_DEG} deg")
+    tables = ""
+    if have_cw:
+        pm = pressure_model_test(sw.rows)
+        write_rows(pm["runs"], sw.outdir / "lois_pressure_model.csv")
+        fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
+        if pm["runs"]:
+            m = np.array([[p["predicted"], p["predicted_se"], p["measured"], p["measured_se"]] for p in pm["runs"]])
+            a.errorbar(m[:, 0], m[:, 2], xerr=m[:, 1], yerr=m[:, 3], fmt="o")
+            lim = [min(0.0, np.nanmin(m[:, [0, 2]])), np.nanmax(m[:, [0, 2]]) * 1.1 + 1e-9]
+            a.plot(lim, lim, "k:", lw=0.8)
+        else:
+            a.text(0.5, 0.5, "not tested:\n" + "\n".join(textwrap.wrap(str(pm.get("reason", "")), 40)),
+                   ha="center", va="center", transform=a.transAxes, fontsize=7)
+        a.set_xlabel(r"$2(G-G^{\xi/\xi_{el}})/(1-G)$")
+        a.set_ylabel(r"$(p^s-p^{bc})/p^{bc}$")
+        sw.errbar(b, nu, "z_I", r"$z_I$", color="k")
+        sw.errbar(b, nu, "G", r"$G=\alpha(z_I-1)$", color="tab:blue")
+        b.set_xlabel(r"$\nu$")
+        b.legend(fontsize=7)
+        fig_done(fig, "lois_pressure_model", "pressure model: measured (p^s - p^bc)/p^bc against 2(G - G^(xi/xi_el))/(1 - G), "
+                                             f"alpha = 1/D: {pm['status']} ({pm.get('reason', '')}); z_I and G against nu")
+        fa = pm.get("alpha_fit") or {}
+        tables += (f"<p>Pressure model: {html.escape(pm['status'])}: {html.escape(str(pm.get('reason', '')))}. "
+                   f"alpha fitted: {html.escape(_const_text(fa, 'alpha'))}.</p>"
+                   + _tab(pm["runs"], ["run", "G", "xi_over_xi_el", "measured", "measured_se", "predicted",
+                                       "predicted_se", "residual_in_se"]))
+        # kinetic theory
+        fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
+        sw.errbar(a, nu, "p_bc", r"$p^{bc}$", color="tab:red")
+        sw.errbar(a, nu, "p_s_windows", r"$p^s$ (contacts)", color="k")
+        sw.errbar(a, nu, "p_c_enskog", r"Enskog collisional, measured $g_0$", color="tab:blue", fmt="s")
+        a.plot(nu, sw.col("p_c_enskog_closed_form"), "x", color="tab:green", label="Enskog collisional, closed-form $g_0$")
+        a.set_yscale("log")
+        sw.errbar(b, nu, "tau", r"measured $s$", color="k")
+        sw.errbar(b, nu, "s_enskog", r"elastic Enskog $s$, measured $g_0$", color="tab:blue", fmt="s")
+        b.plot(nu, sw.col("s_enskog_closed_form"), "x", color="tab:green", label="closed-form $g_0$")
+        b.set_yscale("log")
+        for ax in (a, b):
+            ax.set_xlabel(r"$\nu$")
+            ax.legend(fontsize=6)
+        _data(sw, "lois_kinetic", ["nu_imposed", "e", "p_bc", "p_bc_se", "p_s_windows", "p_s_windows_se", "p_c_enskog",
+                                   "p_c_enskog_se", "p_c_enskog_closed_form", "tau", "tau_se", "s_enskog", "s_enskog_se",
+                                   "s_enskog_closed_form", "g0", "g0_se", "g0_closed_form"])
+        fig_done(fig, "lois_kinetic", "kinetic theory: the binary-collision and contact pressures against nu beside the Enskog "
+                                      "collisional pressure (measured g0: Henderson 2D / Carnahan-Starling 3D as crosses); "
+                                      "shear stress beside elastic Enskog (no 1 - e corrections)")
+        chaos = [{"run": r.get("run"), "nu": _num(r.get("nu_imposed")), "e": _num(r.get("e")),
+                  "statistic": _num(r.get("chaos_statistic")), "p_value": _num(r.get("chaos_p_value")),
+                  "collisions": _num(r.get("chaos_n")), "binary_fraction": _num(r.get("binary_fraction")),
+                  "e_measured_binary": _num(r.get("e_measured_binary"))} for r in sw.rows]
+        write_rows(chaos, sw.outdir / "lois_molecular_chaos.csv")
+        tables += ("<p>Molecular chaos: KS test of the pre-collision normal velocities against the flux-weighted "
+                   "Maxwellian of the measured T (with the mean shear across a contact):</p>"
+                   + _tab(chaos, list(chaos[0]) if chaos else []))
+    mu, y, ye = stz_columns(sw.rows)
+    if np.isfinite(y).sum() >= 1:
+        fit = stz_fit(mu, y, ye)
+        fig, ax = plt.subplots(figsize=(5.5, 4))
+        ax.errorbar(mu, y, yerr=ye, fmt="o", label="runs")
+        if fit.get("ok"):
+            g = np.linspace(np.nanmin(mu) * 0.9, np.nanmax(mu) * 1.1, 200)
+            ax.plot(g, stz_law(g, *[fit["params"][k]["value"] for k in ("A", "kappa", "zeta")]), "-", label="STZ fit")
+        ax.set_xlabel(r"$\mu = s/p$")
+        ax.set_ylabel(r"$d\dot\gamma/\sqrt{T}$")
+        ax.legend(fontsize=7)
+        write_rows([{"constant": k, **v} for k, v in (fit.get("params") or {}).items()], sw.outdir / "lois_stz.csv")
+        fig_done(fig, "lois_stz", f"STZ flowing steady state: {fit['law']}; {fit['status']}"
+                                  + (f" ({fit.get('reason')})" if fit.get("reason") else ""))
+        tables += "<p>STZ constants (95 % intervals): " + html.escape(
+            "; ".join(_const_text(fit, k) for k in ("A", "kappa", "zeta"))) + "</p>"
+    return "\n".join(parts) + tables
+
+
+def _const_text(fit: dict, k: str) -> str:
+    p = (fit.get("params") or {}).get(k)
+    if not p:
+        return f"{k}: {fit.get('status', 'not determined')} ({fit.get('reason', '')})"
+    det = "" if fit.get("ok") else f" [not determined: {fit.get('reason', '')}]"
+    return f"{k} = {p['value']:.4g} [{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}]{det}"

@@ -281,3 +281,9 @@ def test_dilute_elastic_gas_binary_collision_pressure_and_enskog(tmp_path):
     assert abs(o["p_bc"]["value"] / pc["value"] - 1) < 0.10 + 2 * math.hypot(o["p_bc"]["se"] / o["p_bc"]["value"],
                                                                              pc["se"] / pc["value"])
     assert "molecular chaos" in f["molecular_chaos"]["verdict"]
+    # the report has the section, with the kinetic-theory figure and the chaos table
+    from shearcell.report import build_report
+    res.write(tmp_path)
+    page = build_report([tmp_path], tmp_path / "report").read_text()
+    assert "Lois's measurements" in page and (tmp_path / "report" / "lois_kinetic.png").exists()
+    assert "lois_pressure_model" in page and "Molecular chaos" in page
