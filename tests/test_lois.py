@@ -287,3 +287,55 @@ def test_dilute_elastic_gas_binary_collision_pressure_and_enskog(tmp_path):
     page = build_report([tmp_path], tmp_path / "report").read_text()
     assert "Lois's measurements" in page and (tmp_path / "report" / "lois_kinetic.png").exists()
     assert "lois_pressure_model" in page and "Molecular chaos" in page
+
+
+def test_dilute_elastic_gas_in_3d(tmp_path):
+    """The same in 3D (spheres, nu = 0.2): the window dumps carry dz; p^bc is Enskog's
+    collisional pressure with the measured g0 (Carnahan-Starling's within 10 %), e_measured = 1."""
+    from shearcell.analysis.driver import analyse_rundir
+    from shearcell.run import run_scene
+    from shearcell.scene import Scene
+    scene = Scene.from_dict({
+        "dimension": 3, "N": 250, "seed": 11, "polydispersity": {"distribution": "uniform", "width": 0.0},
+        "contact": {"kappa": 1.0e4, "e": 1.0, "mu_p": 0.0},
+        "loading": {"protocol": "volume", "nu": 0.2, "gamma_dot": 0.5},
+        "strain": {"compression": 5, "preparation": 12, "transient": 0, "sampling": 4},
+        "output": {"timeseries_every": 0.05}, "observables": ["collisions"],
+        "collisions": {"windows": 4, "duration": 40, "every": 0.2}})
+    run_scene(scene, tmp_path)
+    s = analyse_rundir(tmp_path).summary
+    o, f, kin = s["observables"], s["collisions"]["facts"], s["collisions"]["kinetic"]
+    assert f["onsets"] > 1000
+    e = f["e_measured_binary"]
+    assert abs(e["value"] - 1.0) < 4 * e["se"] + 2e-3
+    pc = o["p_c_enskog"]
+    assert abs(o["p_bc"]["value"] / pc["value"] - 1) < 0.10 + 2 * math.hypot(o["p_bc"]["se"] / o["p_bc"]["value"],
+                                                                             pc["se"] / pc["value"])
+    assert abs(o["g0"]["value"] / kin["closed_form"]["g0"] - 1) < 0.10
+    assert 1.0 <= o["z_I"]["value"] < 1.1
+    assert 0.95 < o["ps_over_pbc"]["value"] <= 1.0 + 3 * o["ps_over_pbc"]["se"]
+
+
+def test_binary_collision_stress_does_not_depend_on_the_sampling_interval(tmp_path):
+    """The dumps do not change the trajectory, so the same collisions are seen every 0.1 and
+    every 0.25 t_c: p^bc (total impulse over the windows' time) and the onset g agree."""
+    from shearcell.analysis.driver import analyse_rundir
+    from shearcell.run import run_scene
+    from shearcell.scene import Scene
+    out = {}
+    for every in (0.1, 0.25):
+        scene = Scene.from_dict({
+            "dimension": 2, "N": 200, "seed": 5, "contact": {"kappa": 1.0e4, "e": 0.9, "mu_p": 0.0},
+            "loading": {"protocol": "volume", "nu": 0.4, "gamma_dot": 0.5},
+            "strain": {"compression": 5, "preparation": 4, "transient": 0, "sampling": 1},
+            "output": {"timeseries_every": 0.05}, "observables": ["collisions"],
+            "collisions": {"windows": 1, "duration": 40, "every": every}})
+        run_scene(scene, tmp_path / str(every))
+        out[every] = analyse_rundir(tmp_path / str(every)).summary
+    a, b = (out[k]["observables"] for k in (0.1, 0.25))
+    fa, fb = (out[k]["collisions"]["facts"] for k in (0.1, 0.25))
+    assert fa["sampling_interval_steps"] == 5 and fb["sampling_interval_steps"] == 12
+    assert abs(fa["onsets"] - fb["onsets"]) <= 2 and fa["onsets"] > 100
+    # the windows cover the same steps up to one interval: p^bc to within that edge effect
+    assert a["p_bc"]["value"] == pytest.approx(b["p_bc"]["value"], rel=0.03)
+    assert a["z_I"]["value"] == pytest.approx(b["z_I"]["value"], rel=0.02)
