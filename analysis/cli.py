@@ -26,6 +26,7 @@ def _cmd_analyse(args) -> int:
                       name=Path(args.output).name, correlation=corr,
                       force_distribution=args.force_distribution, skip_bad_frames=args.skip_bad_frames,
                       allow_unmatched=args.allow_unmatched, window=window, dt=args.dt, log=args.log)
+        _collision_windows(args, res)
         out = Path(args.output)
     js, pq = res.write(out)
     s = res.summary
@@ -46,6 +47,30 @@ def _cmd_analyse(args) -> int:
     if s["not_computed"]:
         print(f"  not computed: {', '.join(sorted(s['not_computed']))} (reasons in summary.json)")
     return 0
+
+
+def _collision_windows(args, res) -> None:
+    """--collision-grains/--collision-contacts: fine-resolution windows of existing dumps
+    (:mod:`.collisions`), with the pairs' restitution, the MD timestep and the shear rate given."""
+    from .collisions import analyse_windows, attach_collisions
+    from .errors import AnalysisError
+    if not (args.collision_grains or args.collision_contacts):
+        return
+    if not (args.collision_grains and args.collision_contacts):
+        raise AnalysisError("give both --collision-grains and --collision-contacts")
+    if args.restitution is None or args.dt is None:
+        raise AnalysisError("collision windows need --restitution E (the normal restitution of the pairs) "
+                            "and --dt (the MD timestep)")
+    rate = args.shear_rate if args.shear_rate is not None else res.summary.get("shear_rate")
+    if rate is None:
+        raise AnalysisError("collision windows need the true shear rate: give --shear-rate")
+    e = float(args.restitution)
+    w = analyse_windows(args.collision_grains, args.collision_contacts, e_of_pair=lambda m: e,
+                        dt_step=float(args.dt), gamma_dot=float(rate), dimension=args.dimension,
+                        density=args.density, k_n=args.kn)
+    attach_collisions(res, w)
+    res.summary.setdefault("assumed", {})["collisions"] = (
+        f"restitution {e:g} for every pair (--restitution), MD timestep {args.dt:g}, shear rate {rate:.6g}")
 
 
 def _cmd_gather(args) -> int:
@@ -84,6 +109,10 @@ def add_analyse_parser(sub) -> None:
     a.add_argument("--sectors", type=int, default=8, help="angular sectors for xi(theta) (0: none)")
     a.add_argument("--force", choices=("normal", "total"), default="normal", help="force magnitude used")
     a.add_argument("--force-distribution", action="store_true", help="P(F/<F>) with peak and tail")
+    a.add_argument("--collision-grains", help="grain dump(s) of fine-resolution collision windows (observable 'collisions')")
+    a.add_argument("--collision-contacts", help="contact dump(s) of the same windows and timesteps")
+    a.add_argument("--restitution", type=float, help="normal restitution e of the pairs (for F^bc), with --collision-*")
+    a.add_argument("--kn", type=float, help="normal stiffness k_n (optional: the soft-grain estimate of p^s/p^bc)")
     a.set_defaults(func=_cmd_analyse)
 
     g = sub.add_parser("gather", help="one row per run: results/summary.csv and .parquet")

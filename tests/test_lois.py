@@ -2,6 +2,7 @@
 theory, the pressure model and the STZ fit. Hand-built frames with known answers, synthetic
 samples with known distributions and parameters, and one real dilute elastic LAMMPS gas."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -281,6 +282,17 @@ def test_dilute_elastic_gas_binary_collision_pressure_and_enskog(tmp_path):
     assert abs(o["p_bc"]["value"] / pc["value"] - 1) < 0.10 + 2 * math.hypot(o["p_bc"]["se"] / o["p_bc"]["value"],
                                                                              pc["se"] / pc["value"])
     assert "molecular chaos" in f["molecular_chaos"]["verdict"]
+    # the same windows as anybody's dumps, through the command line: the same numbers
+    import json, subprocess, sys
+    dv = json.loads((tmp_path / "meta.json").read_text())["derived"]
+    w = [str(tmp_path / n) for n in ("collisions.grains.txt", "collisions.contacts.txt")]
+    subprocess.run([str(Path(sys.executable).parent / "shearcell"), "analyse", "--grains", w[0], "--contacts", w[1],
+                    "--collision-grains", w[0], "--collision-contacts", w[1], "--restitution", "1",
+                    "--dt", repr(dv["dt"]), "--shear-rate", repr(o["gamma_dot"]["value"]),
+                    "-o", str(tmp_path / "external")], check=True, capture_output=True)
+    ext = json.loads((tmp_path / "external" / "summary.json").read_text())["observables"]
+    assert ext["p_bc"]["value"] == pytest.approx(o["p_bc"]["value"], rel=1e-9)
+    assert ext["z_I"]["value"] == pytest.approx(o["z_I"]["value"], rel=1e-12)
     # the report has the section, with the kinetic-theory figure and the chaos table
     from shearcell.report import build_report
     res.write(tmp_path)
