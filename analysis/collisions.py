@@ -35,7 +35,8 @@ Definitions (stated choices where PHYSICS.md and the talk are silent):
 - z: contacts per grain over the grains that have at least one, pooled over the window's frames
   (sum of 2 n_pairs over sum of grains with a contact): z -> 1 in the dilute, binary limit.
   G = alpha (z - 1), alpha = 1/D.
-- A collision is **binary** when both grains have no other contact in any frame from onset to end;
+- A collision is **binary** when both grains have no other contact in any frame from onset to end
+  (``binary_fraction``: of the collisions whose onset and end were both seen);
   for those, the measured restitution is e_meas = -g_after/g_before, with g_after from the end
   frame's velocities.
 - Molecular chaos (:func:`chaos_test`): the pre-collision g against the distribution predicted by
@@ -148,6 +149,7 @@ class CollisionWindows:
     n_onsets: int = 0
     n_ends: int = 0
     n_binary: int = 0
+    n_ends_seen: int = 0           # ends of contacts whose onset was seen
     _prev: tuple | None = None
     _gap: int | None = None
     _open: dict = field(default_factory=dict)
@@ -175,7 +177,7 @@ class CollisionWindows:
             self._prev = (step, g, it, keys, counts)
             self._open = {int(k): {"step": step, "g": math.nan, "binary": False} for k in keys}
             return None
-        pstep, pg, pit, pkeys, pcounts = self._prev
+        pstep, pg, _, pkeys, _ = self._prev
         self._gap = step - pstep
         dt_s = self._gap * self.dt_step
         new = ~np.isin(keys, pkeys)
@@ -205,6 +207,7 @@ class CollisionWindows:
             self.n_ends += 1
             if st is None or not math.isfinite(st["g"]):
                 continue       # in contact when the window began: onset not seen
+            self.n_ends_seen += 1
             self.durations.append((step - st["step"]) * self.dt_step)
             if st["binary"]:
                 self.n_binary += 1
@@ -265,7 +268,7 @@ class CollisionWindows:
         gaps = np.diff([r["step"] for r in self.intervals]) if len(self.intervals) > 1 else np.array([])
         facts = {"windows": self.windows, "intervals": len(self.intervals), "onsets": self.n_onsets,
                  "ends": self.n_ends, "binary_collisions": self.n_binary,
-                 "binary_fraction": self.n_binary / self.n_ends if self.n_ends else math.nan,
+                 "binary_fraction": self.n_binary / self.n_ends_seen if self.n_ends_seen else math.nan,
                  "sampling_interval_steps": int(np.median(gaps)) if len(gaps) else None,
                  "dt_of_F_bc": "the window's sampling interval (k engine steps)",
                  "alpha": alpha}

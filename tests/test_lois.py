@@ -86,6 +86,7 @@ def test_two_grain_collision_onset_velocity_force_and_z():
     assert cw.binary_e == [(pytest.approx(2.0), pytest.approx(-2 * e))]   # (g_before, g_after)
     r = cw.result()
     assert r["facts"]["e_measured_binary"]["value"] == pytest.approx(e)
+    assert r["facts"]["binary_fraction"] == 1.0
     # z: 2 contacts on 2 touching grains in the contact frames (the far grain does not count)
     assert r["observables"]["z_I"]["value"] == pytest.approx(1.0)
     assert r["observables"]["G"]["value"] == pytest.approx(0.0)
