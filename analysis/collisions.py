@@ -489,8 +489,12 @@ def collision_results(rundir, meta: dict, gamma_dot: float) -> dict:
     gp, cp = rundir / GRAIN_FILE, rundir / CONTACT_FILE
     if not (gp.exists() and cp.exists()):
         return {"observables": {}, "facts": {"note": f"no {GRAIN_FILE} / {CONTACT_FILE} in {rundir}"}}
-    return analyse_windows(gp, cp, e_of_pair=e_of_pair, dt_step=float(dv["dt"]), gamma_dot=gamma_dot,
-                           dimension=int(meta["scene"]["dimension"]), k_n=kn)
+    import time
+    t0 = time.process_time()
+    out = analyse_windows(gp, cp, e_of_pair=e_of_pair, dt_step=float(dv["dt"]), gamma_dot=gamma_dot,
+                          dimension=int(meta["scene"]["dimension"]), k_n=kn)
+    out["cpu_seconds"] = time.process_time() - t0
+    return out
 
 
 def attach_collisions(res, windows: dict | None) -> None:
@@ -500,6 +504,10 @@ def attach_collisions(res, windows: dict | None) -> None:
     res.summary["observables"].update(windows.get("observables", {}))
     res.summary["collisions"] = {"facts": windows.get("facts", {}), "kinetic": windows.get("kinetic"),
                                  "g0": windows.get("g0")}
+    if "cpu_seconds" in windows:       # the windows are read apart from the frame loop
+        cost = res.summary.setdefault("cost", {})
+        cost["collisions_cpu_seconds"] = windows["cpu_seconds"]
+        cost["analysis_cpu_seconds"] = cost.get("analysis_cpu_seconds", 0.0) + windows["cpu_seconds"]
     g = windows.get("g_pre")
     if g is not None and len(g):
         res.curves["collisions_g"] = {"g_pre": np.asarray(g, float)}

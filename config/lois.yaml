@@ -41,7 +41,14 @@ sweeps:
       contact.e: [0.3, 0.5, 0.9, 0.99]
 
 scenes:
-  # binary-collision reference: nearly elastic, dilute, sheared at fixed volume, the same grains
+  # binary-collision reference: nearly elastic, dilute, sheared at fixed volume, the same grains.
+  # Contacts are rare there (a snapshot holds about N gamma_dot t_c-proportional contacts), so it
+  # is sheared 10x faster, longer, and sampled every 0.005 strain (2000 frames). Even so the
+  # nearest shells (l < 0.5 d) may hold fewer pairs than xi's 800-pair rule: then xi_el is not
+  # finite and `gather --reference lois-el` refuses (a reduced run, N = 1000 with 600 frames,
+  # had 50 pairs in the shell 0.25-0.5 d).
   - name: lois-el
     contact: {kappa: 1.0e+5, e: 0.99, mu_p: 0.0}
-    loading: {protocol: volume, nu: 0.3, gamma_dot: 0.1}
+    loading: {protocol: volume, nu: 0.3, gamma_dot: 1.0}
+    strain: {compression: 5, preparation: 10, transient: 2, sampling: 10}
+    output: {timeseries_every: 0.01, grains_every: 0.005, contacts_every: 0.005}

@@ -709,8 +709,9 @@ def lois_section(sw: Sweep, plt) -> str:
         fig_done(fig, "lois_pressure_model", "pressure model: measured (p^s - p^bc)/p^bc against 2(G - G^(xi/xi_el))/(1 - G), "
                                              f"alpha = 1/D: {pm['status']} ({pm.get('reason', '')}); z_I and G against nu")
         fa = pm.get("alpha_fit") or {}
-        tables += (f"<p>Pressure model: {html.escape(pm['status'])}: {html.escape(str(pm.get('reason', '')))}. "
-                   f"alpha fitted: {html.escape(_const_text(fa, 'alpha'))}.</p>"
+        alpha_text = f" alpha fitted: {html.escape(_const_text(fa, 'alpha'))}." if fa else ""
+        tables += (f"<p>Pressure model: {html.escape(pm['status'])}: {html.escape(str(pm.get('reason', '')))}."
+                   f"{alpha_text}</p>"
                    + _tab(pm["runs"], ["run", "G", "xi_over_xi_el", "measured", "measured_se", "predicted",
                                        "predicted_se", "residual_in_se"]))
         # kinetic theory
@@ -745,10 +746,11 @@ def lois_section(sw: Sweep, plt) -> str:
     if np.isfinite(y).sum() >= 1:
         fit = stz_fit(mu, y, ye)
         fig, ax = plt.subplots(figsize=(5.5, 4))
-        ax.errorbar(mu, y, yerr=ye, fmt="o", label="runs")
-        if fit.get("ok"):
+        ax.errorbar(mu, y, yerr=ye, fmt="o", label="steady runs")
+        if fit.get("params"):
             g = np.linspace(np.nanmin(mu) * 0.9, np.nanmax(mu) * 1.1, 200)
-            ax.plot(g, stz_law(g, *[fit["params"][k]["value"] for k in ("A", "kappa", "zeta")]), "-", label="STZ fit")
+            ax.plot(g, stz_law(g, *[fit["params"][k]["value"] for k in ("A", "kappa", "zeta")]),
+                    "-" if fit.get("ok") else "--", label="STZ fit" + ("" if fit.get("ok") else " (not determined)"))
         ax.set_xlabel(r"$\mu = s/p$")
         ax.set_ylabel(r"$d\dot\gamma/\sqrt{T}$")
         ax.legend(fontsize=7)
