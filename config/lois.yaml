@@ -44,9 +44,9 @@ scenes:
   # binary-collision reference: nearly elastic, dilute, sheared at fixed volume, the same grains.
   # Contacts are rare there (a snapshot holds about N gamma_dot t_c-proportional contacts), so it
   # is sheared 10x faster, longer, and sampled every 0.005 strain (2000 frames). Even so the
-  # nearest shells (l < 0.5 d) may hold fewer pairs than xi's 800-pair rule: then xi_el is not
-  # finite and `gather --reference lois-el` refuses (a reduced run, N = 1000 with 600 frames,
-  # had 50 pairs in the shell 0.25-0.5 d).
+  # nearest shell (l < 0.5 d) holds fewer pairs than xi's 800-pair rule: measured, only the
+  # shell 0.5-0.75 d enters xi before C's first zero, so xi_el = 0.625 (that shell's centre, set
+  # by correlation.dl): read xi/xi_el with that in mind (README, "Lois's measurements").
   - name: lois-el
     contact: {kappa: 1.0e+5, e: 0.99, mu_p: 0.0}
     loading: {protocol: volume, nu: 0.3, gamma_dot: 1.0}
