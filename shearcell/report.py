@@ -630,7 +630,8 @@ def lois_section(sw: Sweep, plt) -> str:
     if not (have_cw or have_xi or _has(sw, "a0")):
         return ""
     nu, e = _x_nu(sw), sw.col("e")
-    parts = ["<h2>Lois's measurements (fixed packing fraction)</h2>"]
+    parts = ["<h2>Lois's measurements</h2><p>Against nu: the imposed packing fraction, or the measured phi "
+             "of a pressure-controlled run.</p>"]
 
     def fig_done(fig, name, caption):
         _save(sw, fig, name, plt)
