@@ -352,3 +352,50 @@ def test_binary_collision_stress_does_not_depend_on_the_sampling_interval(tmp_pa
     # the windows cover the same steps up to one interval: p^bc to within that edge effect
     assert a["p_bc"]["value"] == pytest.approx(b["p_bc"]["value"], rel=0.03)
     assert a["z_I"]["value"] == pytest.approx(b["z_I"]["value"], rel=0.02)
+
+
+def test_a_run_stopped_inside_a_collision_window_resumes_without_lost_or_doubled_frames(tmp_path):
+    """SIGKILL after a checkpoint inside the window (the dumps then hold frames past it), then the
+    same command: the window's dumps hold exactly the frames the deck plans (start + j k), once."""
+    import json, signal, subprocess, sys, time
+    from shearcell.analysis.readers import DumpReader
+    from shearcell.deck import render
+    from shearcell.scene import Scene
+    from conftest import write_scene
+    scene = {"dimension": 2, "N": 300, "seed": 4, "contact": {"kappa": 1.0e4, "e": 0.7, "mu_p": 0.0},
+             "loading": {"protocol": "volume", "nu": 0.7, "gamma_dot": 0.1},
+             "strain": {"compression": 5, "preparation": 0, "transient": 0, "sampling": 1.4},
+             "output": {"timeseries_every": 0.01, "checkpoint_every": 0.1}, "observables": ["collisions"],
+             "collisions": {"windows": 1, "duration": 600, "every": 0.5}}
+    p = render(Scene.from_dict(scene)).params
+    planned = list(range(p["cw_start"], p["cw_start"] + p["cw_steps"] + 1, p["cw_every"]))
+    scene_file = write_scene(tmp_path / "s.yaml", scene)
+    rundir = tmp_path / "run"
+    cmd = [sys.executable, "-m", "shearcell.cli", "run", str(scene_file), "-o", str(rundir)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    work = rundir / "incomplete"
+    t0 = time.monotonic()
+    def last_frame() -> int:
+        try:
+            tail = (work / "collisions.grains.txt").read_bytes()[-200000:]
+        except OSError:
+            return -1
+        marks = tail.split(b"ITEM: TIMESTEP\n")
+        return max((int(m.split(b"\n", 1)[0]) for m in marks[1:-1]), default=-1)
+
+    ckpt = 0
+    while time.monotonic() - t0 < 120:
+        steps = [int(q.name.split(".")[1]) for q in [*work.glob("checkpoint.*.restart"), *work.glob("periodic.*.restart")]]
+        ckpt = max(steps, default=0)
+        if ckpt > p["cw_start"] + p["cw_every"] and last_frame() > ckpt + 2 * p["cw_every"]:
+            break                                  # frames past that checkpoint are written
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)               # the engine dies with it; no checkpoint now
+    proc.communicate(timeout=60)
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((rundir / "meta.json").read_text())
+    (resumed,) = meta["restarts"]
+    assert planned[0] < resumed < planned[-1]                  # the stop fell inside the window
+    for name, kind in (("collisions.grains.txt", "atoms"), ("collisions.contacts.txt", "entries")):
+        assert [f.step for f in DumpReader(rundir / name, kind=kind)] == planned, name
