@@ -360,6 +360,7 @@ def test_a_run_stopped_inside_a_collision_window_resumes_without_lost_or_doubled
     import json, signal, subprocess, sys, time
     from shearcell.analysis.readers import DumpReader
     from shearcell.deck import render
+    from shearcell.run import whole_periodic_checkpoints
     from shearcell.scene import Scene
     from conftest import write_scene
     scene = {"dimension": 2, "N": 300, "seed": 4, "contact": {"kappa": 1.0e4, "e": 0.7, "mu_p": 0.0},
@@ -385,7 +386,9 @@ def test_a_run_stopped_inside_a_collision_window_resumes_without_lost_or_doubled
 
     ckpt = 0
     while time.monotonic() - t0 < 120:
-        steps = [int(q.name.split(".")[1]) for q in [*work.glob("checkpoint.*.restart"), *work.glob("periodic.*.restart")]]
+        # complete checkpoints only (what a resume may use)
+        steps = [int(q.name.split(".")[1]) for q in work.glob("checkpoint.*.restart")]
+        steps += whole_periodic_checkpoints(work) if work.is_dir() else []
         ckpt = max(steps, default=0)
         if ckpt > p["cw_start"] + p["cw_every"] and last_frame() > ckpt + 2 * p["cw_every"]:
             break                                  # frames past that checkpoint are written
