@@ -16,7 +16,10 @@ so xi does not change with l_max once the first zero lies inside it. With ``sect
 same is done per angular sector of the pair direction theta in [0, pi) (from the flow direction
 x), and xi(theta) = (xi/2pi)(1 - a_0 sin[2(theta - theta_0)]) is fitted. Errors of xi, xi_fit,
 a_0, theta_0 (and of C(l), xi(theta), the P(F) tail): Flyvbjerg-Petersen reblocking of per-frame
-jackknife pseudo-values, with the plateau verdict (:func:`correlation_results`).
+jackknife pseudo-values, with the plateau verdict (:func:`correlation_results`). xi is "not
+determined" (NaN with the reason) when fewer than MIN_SHELLS shells with enough pairs lie before
+C's first zero or when C there is not resolved from zero (:func:`correlation_length`,
+:func:`_resolved`): such a number would be set by the shell width dl, not by the data.
 
 Pair search: the primary cell's points are padded with their periodic images within l_max of the
 cell (shifts of the triclinic box vectors, any tilt); a C cell list with cells of side l_max then
@@ -205,9 +208,22 @@ def pair_sums_fft(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray
 #: w_a w_b over m ordered (m/2 distinct) pairs has standard error sqrt(2/m), 0.05 at 800.
 MIN_PAIRS = 800
 
+#: shells that must enter xi (before C's first zero) for xi to be determined. With k shells the
+#: midpoint rule places xi between shell centres, so a C(l) resolved by few shells gives an xi set
+#: by the shell width dl: for a C falling linearly to zero over k shells it is off the continuous
+#: value by 50 %, 12 % and 6 % at k = 1, 2, 3 (one shell: xi is that shell's centre, whatever C).
+MIN_SHELLS = 3
+
+#: xi is determined only where C(l) is resolved from zero: the integral of C over the shells used
+#: must exceed RESOLVED_SE standard errors (its per-frame jackknife pseudo-values, reblocked). Of
+#: forces uncorrelated within the errors, the first zero of C is where the noise first dips below
+#: zero, and the integral would return a number set by the noise and dl.
+RESOLVED_SE = 3.0
+
 
 def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = None,
-                       min_pairs: int = MIN_PAIRS, usable: np.ndarray | None = None, fit: bool = True) -> dict:
+                       min_pairs: int = MIN_PAIRS, usable: np.ndarray | None = None, fit: bool = True,
+                       min_shells: int = MIN_SHELLS) -> dict:
     """xi = int_0 l C dl / int_0 C dl over the shells (centres l, equal widths) before the first
     zero of C, or up to the last shell (l_max) when C has no zero inside; midpoint rule.
     xi_fit from a weighted straight line through log C over the same shells.
@@ -218,8 +234,16 @@ def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = 
     mask) overrides the rule, so that resamplings of the same frames use the same shells;
     ``fit`` False skips xi_fit (NaN).
 
+    xi is *not determined* (``determined`` False, xi and xi_fit NaN, ``reason`` says why) when
+    no shell has enough pairs, when C is not positive in the nearest shell that has, when fewer
+    than ``min_shells`` (:data:`MIN_SHELLS`) shells enter before C's first zero, or when the
+    centroid of C lies within one shell width of the first shell used (C concentrated in one
+    shell, noise after it): the shells then do not resolve C(l), and the integral would return a
+    number set by dl.
+
     Returns xi, xi_fit, l_upper (where the integral stops), first_zero (None without a zero),
-    ``integrated_to`` ("first zero" or "l_max": then xi depends on l_max) and shells_used.
+    ``integrated_to`` ("first zero" or "l_max": then xi depends on l_max), shells_used,
+    determined and reason (None when determined).
     """
     l, C = np.asarray(l, float), np.asarray(C, float)
     dl = l[1] - l[0] if len(l) > 1 else 1.0
@@ -227,10 +251,19 @@ def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = 
         usable = np.ones(len(l), bool) if pairs is None else np.asarray(pairs, float) >= min_pairs
     usable = usable & np.isfinite(C)
     idx = np.nonzero(usable)[0]
-    nan = {"xi": math.nan, "xi_fit": math.nan, "l_upper": math.nan, "first_zero": None,
-           "integrated_to": None, "shells_used": 0}
-    if len(idx) < 2 or C[idx[0]] <= 0:
-        return nan
+    rule = f"at least {min_pairs} ordered pairs" if pairs is not None else "pairs enough (the given mask)"
+
+    def undetermined(reason, used=0, first_zero=None, upper=math.nan):
+        return {"xi": math.nan, "xi_fit": math.nan, "l_upper": upper, "first_zero": first_zero,
+                "integrated_to": None if first_zero is None and not used else
+                ("first zero" if first_zero is not None else "l_max"),
+                "shells_used": int(used), "determined": False, "reason": reason}
+
+    if len(idx) == 0:
+        most = f" (the fullest holds {int(np.max(pairs))})" if pairs is not None and len(pairs) else ""
+        return undetermined(f"too few pairs: no shell has {rule}{most}")
+    if C[idx[0]] <= 0:
+        return undetermined(f"C is not positive in the nearest shell with {rule} (l = {l[idx[0]]:.3g})")
     neg = idx[C[idx] <= 0]
     first_zero = None
     if len(neg):
@@ -240,13 +273,29 @@ def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = 
         use = idx[idx < k]
     else:
         use = idx
+    upper = float(l[use[-1]] + 0.5 * dl)
+    if len(use) < min_shells:
+        before = f"before C's first zero at l = {first_zero:.3g}" if first_zero is not None else "within l_max"
+        nearer = ""
+        short = np.asarray(pairs, float)[: use[0]] if pairs is not None else np.zeros(0)
+        if short.sum() > 0:
+            nearer = f"; the {use[0]} nearer shells hold {int(short.sum())} pairs together"
+        return undetermined(f"too few qualifying shells: {len(use)} shell(s) with {rule} {before} "
+                            f"(xi needs {min_shells}; with fewer it is set by the shell width "
+                            f"dl = {dl:.3g}, not by C){nearer}", len(use), first_zero, upper)
     xi = float(np.sum(l[use] * C[use]) / np.sum(C[use]))
+    start = float(l[use[0]] - 0.5 * dl)
+    if xi - start < dl:
+        return undetermined(f"C(l) is not resolved by the shells: its weight lies within one shell width "
+                            f"dl = {dl:.3g} of the first shell used (l from {start:.3g}; centroid {xi:.3g}), "
+                            "so xi would be set by dl", len(use), first_zero, upper)
     xi_fit = math.nan
     if fit and len(use) >= 2:
         slope, _ = np.polyfit(l[use], np.log(C[use]), 1, w=np.sqrt(C[use]))
         xi_fit = float(-1.0 / slope) if slope < 0 else math.inf
-    return {"xi": xi, "xi_fit": xi_fit, "l_upper": float(l[use[-1]] + 0.5 * dl), "first_zero": first_zero,
-            "integrated_to": "first zero" if first_zero is not None else "l_max", "shells_used": int(len(use))}
+    return {"xi": xi, "xi_fit": xi_fit, "l_upper": upper, "first_zero": first_zero,
+            "integrated_to": "first zero" if first_zero is not None else "l_max", "shells_used": int(len(use)),
+            "determined": True, "reason": None}
 
 
 def fit_anisotropy(theta: np.ndarray, xi_theta: np.ndarray) -> dict:
@@ -320,13 +369,16 @@ class ForceCorrelation:
         return self._lengths(c, masks or self.masks(c))
 
     def _lengths(self, c: dict, m: dict, only_xi: bool = False) -> dict:
-        res = correlation_length(c["l"], c["C"], usable=m["shells"], fit=not only_xi)
+        res = correlation_length(c["l"], c["C"], pairs=c.get("pairs"), min_pairs=self.min_pairs,
+                                 usable=m["shells"], fit=not only_xi)
         if self.sectors and not only_xi:
             theta = (np.arange(self.sectors) + 0.5) * np.pi / self.sectors
             xi_t = np.array([correlation_length(c["l"], row, usable=mk, fit=False)["xi"]
                              for row, mk in zip(c["C_sector"], m["sectors"])])
             res["xi_theta"] = xi_t
             res.update(fit_anisotropy(theta, xi_t))
+            if not res["determined"]:     # xi(theta)'s scale is xi: not determined with it
+                res.update(a0=math.nan, theta0=math.nan)
         return res
 
     def pseudo_values(self, frames=None, only_xi: bool = False) -> tuple[dict, dict]:
@@ -455,6 +507,26 @@ def force_distribution(F_over_mean: np.ndarray, **kw) -> dict:
     return h.result()
 
 
+def _resolved(corr: ForceCorrelation, whole: dict, ps: dict) -> str | None:
+    """None when int C dl over the shells xi used exceeds :data:`RESOLVED_SE` standard errors,
+    else the reason xi is not determined (C not resolved from zero)."""
+    if not whole["determined"]:
+        return None
+    c = corr.curves()
+    use = corr.masks(c)["shells"] & np.isfinite(c["C"]) & (c["l"] < whole["l_upper"])
+    integral = float(np.sum(c["C"][use]) * corr.dl)
+    x = ps["C"][:, use].sum(1) * corr.dl
+    x = x[np.isfinite(x)]
+    if len(x) < 4:
+        return f"C(l) not resolved from zero: {len(x)} frames give no error of int C dl"
+    se = se_in_blocks(x, block_plan(x).n_blocks)
+    if integral > RESOLVED_SE * se:
+        return None
+    return (f"C(l) not resolved from zero: int C dl over the {int(use.sum())} shells before its first zero "
+            f"is {integral:.3g} +- {se:.2g} (needs {RESOLVED_SE:g} standard errors): the forces are "
+            "uncorrelated within the errors, so the first zero and xi would be set by noise and dl")
+
+
 def correlation_results(corr: ForceCorrelation) -> tuple[dict, dict, dict]:
     """(observables, settings and range, curves) of an accumulated :class:`ForceCorrelation`.
 
@@ -465,6 +537,9 @@ def correlation_results(corr: ForceCorrelation) -> tuple[dict, dict, dict]:
     """
     whole, ps = corr.pseudo_values()
     n = len(corr.frames)
+    resolved = _resolved(corr, whole, ps)
+    if whole["determined"] and resolved is not None:
+        whole.update(determined=False, reason=resolved, xi=math.nan, xi_fit=math.nan)
     obs = {}
     plan = None
     for key in ("xi", "xi_fit") + (("a0", "theta0") if corr.sectors else ()):
@@ -478,7 +553,12 @@ def correlation_results(corr: ForceCorrelation) -> tuple[dict, dict, dict]:
                 plan = p
         obs[key] = {"value": whole[key], "se": se, "n_blocks": nb, "plateau": plateau, "note": note,
                     "method": "reblocking of per-frame jackknife pseudo-values"}
-    if ps["xi"] is not None and not np.isfinite(ps["xi"]).all() and math.isfinite(whole["xi"]):
+        if not whole["determined"]:
+            obs[key].update(value=math.nan, se=math.nan, plateau=False, status="not determined",
+                            reason=whole["reason"], note=f"not determined: {whole['reason']}")
+        else:
+            obs[key]["status"] = "determined"
+    if whole["determined"] and not np.isfinite(ps["xi"]).all() and math.isfinite(whole["xi"]):
         obs["xi"]["note"] = (obs["xi"]["note"] + "; " if obs["xi"]["note"] else "") + \
             f"{int((~np.isfinite(ps['xi'])).sum())} leave-one-out values undefined"
     nb = plan.n_blocks if plan else min(10, n)
@@ -486,9 +566,11 @@ def correlation_results(corr: ForceCorrelation) -> tuple[dict, dict, dict]:
             "min_pairs": corr.min_pairs, "shells_used": whole["shells_used"],
             "integrated_to": whole["l_upper"], "range_end": whole["integrated_to"],
             "first_zero": whole["first_zero"],
+            "xi_status": "determined" if whole["determined"] else f"not determined: {whole['reason']}",
+            "min_shells": MIN_SHELLS,
             "shell_rule": f"a shell enters xi with at least {corr.min_pairs} ordered pairs (absolute)",
             "normalisation": "mean removed, divided by var(F) of each frame"}
-    if whole["integrated_to"] == "l_max":
+    if whole["determined"] and whole["integrated_to"] == "l_max":
         info["warning"] = "C has no zero below l_max: xi is integrated to l_max and depends on it"
     c = corr.curves()
     cols = {"l": c["l"], "C": c["C"], "pairs": c["pairs"],

@@ -297,14 +297,16 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         spacing = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
         summary["window"].update(strain_first=float(s[0]), strain_last=float(s[-1]),
                                  sampled_strain=float(s[-1] - s[0] + spacing))
-    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr)
-    curves = {"error_vs_strain": ev}
+    xi_curves = {}
     if corr is not None and corr.frames:
         xi_obs, summary["correlation"], xi_curves = correlation_results(corr)
         obs.update(xi_obs)
-        curves.update(xi_curves)
     elif correlation is not None:
         missing["correlations"] = "needs contact frames"
+    # xi's error against run length only where xi is determined
+    xi_ok = corr is not None and obs.get("xi", {}).get("status") == "determined"
+    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr if xi_ok else None)
+    curves = {"error_vs_strain": ev, **xi_curves}
     if hist is not None and hist.n:
         r = hist.result()
         obs["PF_tail_decay"] = {"value": r["tail_decay"], "se": r["tail_decay_se"],

@@ -342,3 +342,82 @@ def test_force_distribution_tail_has_an_error():
     r = h.result()
     assert 0 < r["tail_decay_se"] < 0.05
     assert abs(r["tail_decay"] - 1.0) < 3 * r["tail_decay_se"] + 0.02
+
+
+def _field_2d(L, n, lam, frames, rng):
+    box = Box(L, L, 1.0, 0.0, dimension=2)
+    out = []
+    for _ in range(frames):
+        p = random_points(box, n, rng)
+        dr = box.minimum_image((p[:, None, :] - p[None, :, :]).reshape(-1, 2)).reshape(n, n, 2)
+        cov = np.exp(-np.hypot(dr[..., 0], dr[..., 1]) / lam)
+        field = 5.0 + np.linalg.cholesky(cov + 1e-9 * np.eye(n)) @ rng.normal(size=n)
+        out.append((p, np.column_stack([field, np.zeros(n)])))
+    return box, out
+
+
+def _xi_of(box, frames, **kw):
+    fc = ForceCorrelation(**kw)
+    for p, F in frames:
+        fc.frame(p, F, box)
+    return corr.correlation_results(fc)
+
+
+def test_xi_does_not_depend_on_dl_or_l_max_where_determined():
+    """A 2D field with covariance exp(-r/1.5): xi is determined at every shell width and range,
+    and the values agree within their errors (same frames: the differences are far smaller)."""
+    rng = np.random.default_rng(31)
+    box, frames = _field_2d(28.0, 900, 1.5, 8, rng)
+    res = {(dl, l_max): _xi_of(box, frames, l_max=l_max, dl=dl)
+           for dl, l_max in [(0.125, 8.0), (0.25, 8.0), (0.5, 8.0), (0.25, 12.0)]}
+    ref = res[(0.25, 8.0)][0]["xi"]
+    for key, (obs, info, _) in res.items():
+        xi = obs["xi"]
+        assert xi["status"] == "determined" and info["xi_status"] == "determined", (key, info)
+        assert info["shells_used"] >= corr.MIN_SHELLS
+        assert 0 < xi["se"] < 0.3 * xi["value"]
+        assert abs(xi["value"] - ref["value"]) < math.hypot(xi["se"], ref["se"]), (key, xi, ref)
+
+
+def test_one_shell_correlation_says_not_determined_whatever_dl():
+    """The dilute binary-collision state as measured (config/lois.yaml's reference, 2008 frames):
+    one shell clears the 800-pair rule before C's first zero; xi must not be that shell's centre."""
+    l = np.arange(8) * 0.25 + 0.125
+    pairs = np.array([0, 610, 6458, 8598, 4682, 3154, 6064, 8324])
+    C = np.array([np.nan, -0.130, 0.0097, -0.0094, -0.0099, -0.0177, -0.0394, 0.0025])
+    r = correlation_length(l, C, pairs=pairs)
+    assert not r["determined"] and math.isnan(r["xi"]) and math.isnan(r["xi_fit"])
+    assert "too few qualifying shells" in r["reason"] and "dl" in r["reason"] and r["shells_used"] == 1
+    r = correlation_length(l, C, pairs=pairs // 20)
+    assert not r["determined"] and "too few pairs" in r["reason"]
+    # a field correlated over 0.1 d seen through shells of 0.25 and 0.5 d: not determined either
+    rng = np.random.default_rng(5)
+    box, frames = _field_2d(25.0, 700, 0.1, 6, rng)
+    for dl in (0.25, 0.5):
+        obs, info, _ = _xi_of(box, frames, l_max=6.0, dl=dl, sectors=4)
+        assert obs["xi"]["status"] == "not determined" and math.isnan(obs["xi"]["value"])
+        assert math.isnan(obs["a0"]["value"]) and info["xi_status"].startswith("not determined")
+
+
+def test_shells_positive_by_noise_are_not_resolved_and_a_signal_is():
+    """Per-frame shell sums built by hand: four shells whose C is 0.01 +- 0.1 a frame (noise, as
+    the dilute reference gave at dl = 0.05: four shells within 1 se of zero) before C turns
+    negative pass the shell rules but are not resolved from zero; C = 0.3 with the same noise is."""
+    rng = np.random.default_rng(3)
+    out = {}
+    for mean in (0.01, 0.3):
+        fc = ForceCorrelation(l_max=2.0, dl=0.1)
+        for _ in range(40):
+            cnt = np.zeros(20)
+            cnt[5:] = 100.0                                   # shells from l = 0.5 on
+            C = np.zeros(20)
+            C[5:9] = mean + rng.normal(0, 0.1, 4)
+            C[9:] = -0.2
+            fc.frames.append({"s": C * cnt, "cnt": cnt, "V": 900.0})
+        out[mean] = corr.correlation_results(fc)
+    obs, info, _ = out[0.01]
+    assert obs["xi"]["status"] == "not determined" and "not resolved from zero" in info["xi_status"]
+    assert info["shells_used"] >= corr.MIN_SHELLS
+    obs, info, _ = out[0.3]
+    assert obs["xi"]["status"] == "determined", info
+    assert obs["xi"]["value"] == pytest.approx(0.7, abs=0.05)     # centroid of four equal shells
