@@ -96,11 +96,17 @@ def run_row(rundir: str | Path) -> dict:
 
 def _error_facts(rundir: Path) -> dict:
     """A run's observables whose standard error is a lower bound (no reblocking plateau), and
-    where its xi integral stops ("first zero", or "l_max": then xi depends on l_max)."""
+    where its xi integral stops ("first zero", or "l_max": then xi depends on l_max), and whether
+    xi is determined ("determined" or "not determined: <reason>"; "" without correlations)."""
     s = json.loads((Path(rundir) / "summary.json").read_text())
+    corr = s.get("correlation") or {}
+    status = corr.get("xi_status") or ""
+    if corr and not status:      # a summary written before the status was recorded
+        xi = (s.get("observables", {}).get("xi") or {}).get("value")
+        status = "determined" if xi is not None and math.isfinite(xi) else "not determined: no finite xi"
     return {"lower_bound_errors": ", ".join(k for k, v in s.get("observables", {}).items()
                                             if isinstance(v, dict) and v.get("plateau") is False),
-            "xi_range": (s.get("correlation") or {}).get("range_end") or ""}
+            "xi_range": corr.get("range_end") or "", "xi_status": status}
 
 
 def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple[Path, Path]:
@@ -117,16 +123,23 @@ def gather_rows(rundirs, reference: str | None = None) -> list[dict]:
         ref = next((r for r in rows if r["run"] == reference), None)
         if ref is None:
             raise AnalysisError(f"reference run {reference!r} is not among the gathered runs")
-        if not math.isfinite(ref.get("xi", math.nan)):
-            raise AnalysisError(f"reference run {reference!r} has no finite xi: it needs the 'correlations' "
-                                "observable and enough contact pairs within l_max (a dilute reference "
-                                "state needs more grains or frames)")
+        if not ref.get("xi_status"):
+            raise AnalysisError(f"reference run {reference!r} has no xi: it needs the 'correlations' observable")
+        ref_ok = ref["xi_status"] == "determined" and math.isfinite(ref.get("xi", math.nan))
         for r in rows:
-            if math.isfinite(r.get("xi", math.nan)):
+            r["xi_el_reference"] = reference
+            r["xi_over_xi_el"] = r["xi_over_xi_el_se"] = math.nan
+            if not ref_ok:
+                r["xi_over_xi_el_status"] = (f"not determined: xi_el not determined (reference {reference}: "
+                                             f"{ref['xi_status'].removeprefix('not determined: ')})")
+            elif r.get("xi_status") == "determined" and math.isfinite(r.get("xi", math.nan)):
                 ratio = r["xi"] / ref["xi"]
                 rel = math.hypot(_rel(r, "xi"), _rel(ref, "xi")) if r is not ref else 0.0
                 r["xi_over_xi_el"], r["xi_over_xi_el_se"] = ratio, abs(ratio) * rel
-                r["xi_el_reference"] = reference
+                r["xi_over_xi_el_status"] = "determined"
+            else:
+                r["xi_over_xi_el_status"] = (f"not determined: xi not determined "
+                                             f"({(r.get('xi_status') or 'no correlations').removeprefix('not determined: ')})")
     # the sweep's f_0 (one definition: fits.f0_fit) and each run's mu^s, nu^s with it
     for r, cols in zip(rows, f0_columns(rows)):
         r.update(cols)

@@ -11,6 +11,9 @@ pressure model and STZ (Lois)").
   its p-value (``consistent`` at the 0.01 level or ``rejected``). The talk's sum runs to
   xi/xi_el - 1 (an integer); the closed form is used for any r >= 1, as the talk writes it.
   alpha is also fitted (one parameter, bounded to (0, 1]) with a verdict as in :mod:`.fits`.
+  A run whose xi/xi_el is not determined (``xi_over_xi_el_status``: its xi, or the reference's
+  xi_el, resolved by too few correlation shells) is left out and listed with the reason; when
+  xi_el itself is not determined the model is "not tested: xi_el not determined".
 - STZ flowing steady state: d gamma_dot / sqrt(T) = A [sinh(kappa mu) - cosh(kappa mu)/(zeta mu)],
   mu = s/p, with A (the proportionality constant), kappa and zeta fitted (weighted by the error
   of the left side; the error of mu is left out). Bounds A in (0, 100], kappa in (0, 50],
@@ -50,8 +53,12 @@ def pressure_model(G, r):
 def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
     """The pressure model against the runs (module docstring); per-run comparison and chi^2."""
     use = _steady(rows)
-    per, chi2, n = [], 0.0, 0
+    per, chi2, n, left_out = [], 0.0, 0, []
     for row in use:
+        status = str(row.get("xi_over_xi_el_status") or "")
+        if status.startswith("not determined"):
+            left_out.append({"run": row.get("run"), "reason": status})
+            continue
         Dr = int(_num(row.get("dimension")) if D is None else D)
         alpha = 1.0 / Dr
         y, ye = _num(row.get("pressure_excess")), _num(row.get("pressure_excess_se"))
@@ -72,14 +79,20 @@ def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
         if math.isfinite(resid):
             chi2 += resid ** 2
             n += 1
-    out = {"runs": per, "n": n, "alpha": "1/D"}
+    out = {"runs": per, "n": n, "alpha": "1/D", "left_out": left_out}
+    el = next((x["reason"] for x in left_out if "xi_el not determined" in x["reason"]), None)
+    if el is not None:
+        out.update(status="not tested", reason=el.removeprefix("not determined: "))
+        return out
     if n == 0:
-        out.update(status="not tested", reason="no run has pressure_excess, z_I and xi_over_xi_el "
-                   "(observables 'collisions' and 'correlations', and gather --reference)")
+        out.update(status="not tested", reason="no run has pressure_excess, z_I and a determined xi_over_xi_el "
+                   "(observables 'collisions' and 'correlations', and gather --reference)"
+                   + (f"; {len(left_out)} runs left out: xi/xi_el not determined" if left_out else ""))
         return out
     p = float(sps.chi2.sf(chi2, n))
     out.update(chi2=chi2, dof=n, p_value=p, status="consistent" if p >= LEVEL else "rejected",
-               reason=f"chi^2 = {chi2:.3g} for {n} runs, p = {p:.3g} (level {LEVEL:g})")
+               reason=f"chi^2 = {chi2:.3g} for {n} runs, p = {p:.3g} (level {LEVEL:g})"
+               + (f"; {len(left_out)} runs left out: xi/xi_el not determined" if left_out else ""))
     out["alpha_fit"] = fit_alpha(per)
     return out
 

@@ -245,10 +245,16 @@ def correlation_length(sw: Sweep, plt):
         axs[2].set_xlabel(r"$\mathcal{I}$")
         axs[2].set_ylabel(r"$\xi/\xi_{el}$")
         axs[2].legend(fontsize=7)
-    _data(sw, "correlation_length", ["I", "xi", "xi_se", "xi_fit", "xi_range", "xi_over_xi_el", "xi_over_xi_el_se",
-                                     "xi_el_reference"])
+    _data(sw, "correlation_length", ["I", "xi", "xi_se", "xi_fit", "xi_range", "xi_status", "xi_over_xi_el",
+                                     "xi_over_xi_el_se", "xi_over_xi_el_status", "xi_el_reference"])
     tail = (f"; xi/xi_el against the reference run {ref}" if ref else
             "; no reference run named, so no xi/xi_el (shearcell gather --reference RUN)")
+    el = _xi_el_not_determined(sw)
+    if el:
+        tail += f"; xi/xi_el {el}"
+    undet = [str(r.get("run")) for r in sw.rows if str(r.get("xi_status") or "").startswith("not determined")]
+    if undet:
+        tail += f"; xi not determined (too few correlation shells with enough pairs) in {', '.join(undet)}"
     open_ = [str(r.get("run")) for r in sw.rows if r.get("xi_range") == "l_max"]
     if open_:
         tail += f"; C has no zero below l_max in {', '.join(open_)}: there xi is integrated to l_max and depends on it"
@@ -642,6 +648,12 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
 TALK_A0, TALK_THETA0_DEG = 0.21, 0.75
 
 
+def _xi_el_not_determined(sw: Sweep) -> str | None:
+    """"not determined: xi_el not determined (reference ...: reason)" when the sweep's xi_el is not."""
+    return next((str(r["xi_over_xi_el_status"]) for r in sw.rows
+                 if "xi_el not determined" in str(r.get("xi_over_xi_el_status") or "")), None)
+
+
 def _has(sw: Sweep, key: str) -> bool:
     return bool(np.isfinite(sw.col(key)).any())
 
@@ -663,7 +675,7 @@ def lois_section(sw: Sweep, plt) -> str:
     """
     from .analysis.lois import pressure_model_test, stz_columns, stz_fit, stz_law
     have_cw, have_xi = _has(sw, "p_bc"), _has(sw, "xi_over_xi_el")
-    if not (have_cw or have_xi or _has(sw, "a0")):
+    if not (have_cw or have_xi or _has(sw, "a0") or _xi_el_not_determined(sw)):
         return ""
     nu, e = _x_nu(sw), sw.col("e")
     parts = ["<h2>Lois's measurements</h2><p>Against nu: the imposed packing fraction, or the measured phi "
@@ -688,6 +700,8 @@ def lois_section(sw: Sweep, plt) -> str:
         b.axhline(1, color="gray", lw=0.5)
         _data(sw, "lois_xi", ["nu_imposed", "e", "xi", "xi_se", "xi_over_xi_el", "xi_over_xi_el_se", "xi_el_reference"])
         fig_done(fig, "lois_xi", f"xi/xi_el against nu (colour: e) and against 1 - e (colour: nu); reference run {sw.reference}")
+    elif _xi_el_not_determined(sw):
+        parts.append(f"<p>xi/xi_el: {html.escape(_xi_el_not_determined(sw))}; no xi/xi_el figure.</p>")
     if _has(sw, "PF_peak_F_over_mean") or any(rf.pf is not None for rf in sw.runs.values()):
         fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
         peak = np.array([_num(r.get("PF_peak_F_over_mean")) if r.get("PF_has_peak") in (True, "True", 1) else 0.0
