@@ -80,7 +80,8 @@ def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
             chi2 += resid ** 2
             n += 1
     out = {"runs": per, "n": n, "alpha": "1/D", "left_out": left_out}
-    el = next((x["reason"] for x in left_out if "xi_el not determined" in x["reason"]), None)
+    el = next((str(r["xi_over_xi_el_status"]) for r in rows           # a sweep-wide fact
+               if "xi_el not determined" in str(r.get("xi_over_xi_el_status") or "")), None)
     if el is not None:
         out.update(status="not tested", reason=el.removeprefix("not determined: "))
         return out

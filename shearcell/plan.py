@@ -15,6 +15,10 @@ x_2D = 0.2, x_3D = 0, b = 50 rebuild-equivalents, f_P = 1.45 for the barostat an
 looser fixed-volume packings have fewer contacts and cost less. Compression costs
 c_comp = 0.085 (2D) / 0.127 (3D) under pressure, 0.044 / 0.07 at fixed volume. ``--np``
 divides wall time by ranks x 0.9 (ENGINES.md: 1.8x on 2 free cores).
+
+The collision windows (observable 'collisions') add a separate term,
+:func:`collision_window_cost`: engine CPU, analysis CPU and text written, per grain and window
+frame, measured by bench/bench_collisions.py.
 """
 from __future__ import annotations
 
@@ -43,6 +47,24 @@ class Plan:
     cpu_seconds: float
     wall_seconds: float
     ranks: int
+    #: the collision windows' share (:func:`collision_window_cost`); cpu_seconds includes the engine's
+    collision_windows: dict | None = None
+
+
+#: the collision windows' cost per grain and window frame, measured by bench/bench_collisions.py
+#: (bench/results/collisions.json, 2D N = 1000, 304 frames: 1.75 us engine CPU against the same
+#: run without windows, 4.0 us analysis CPU, 127.7 kB per 1000 grains of text)
+CW_ENGINE_US, CW_ANALYSIS_US, CW_BYTES_PER_GRAIN = 1.75, 4.0, 127.7
+
+
+def collision_window_cost(scene: Scene, params: dict) -> dict:
+    """Engine CPU seconds, analysis CPU seconds, bytes and frames of a scene's collision windows
+    (all 0 without the observable), from the deck's own window frame count ``cw_frames``."""
+    frames = int(params.get("cw_frames", 0)) if params.get("collisions") else 0
+    grain_frames = scene.N * frames
+    return {"frames": frames, "cpu_seconds": grain_frames * CW_ENGINE_US * 1e-6,
+            "analysis_cpu_seconds": grain_frames * CW_ANALYSIS_US * 1e-6,
+            "bytes": grain_frames * CW_BYTES_PER_GRAIN}
 
 
 def shear_cost(scene: Scene) -> float:
@@ -63,8 +85,11 @@ def plan_scene(scene: Scene, ranks: int = 1) -> Plan:
     c_shear = shear_cost(scene)
     steps = p["steps_compress"] + p["steps_shear"]
     cpu = scene.N * (p["steps_compress"] * c_comp + p["steps_shear"] * c_shear) * 1e-6
+    cw = collision_window_cost(scene, p)
+    cpu += cw["cpu_seconds"]
     speedup = 1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY
-    return Plan(scene.name, scene.N, steps, cpu / (steps * scene.N) * 1e6, cpu, cpu / speedup, ranks)
+    return Plan(scene.name, scene.N, steps, cpu / (steps * scene.N) * 1e6, cpu, cpu / speedup, ranks,
+                collision_windows=cw)
 
 
 def plan_config(runs: dict[str, Scene], ranks: int = 1) -> list[Plan]:

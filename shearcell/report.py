@@ -238,7 +238,10 @@ def correlation_length(sw: Sweep, plt):
     ax2.set_xscale("log")
     ax2.set_xlabel(r"$\mathcal{I}$")
     ax2.set_ylabel(r"$\xi/d$")
-    if ref:
+    if ref and not _has(sw, "xi_over_xi_el"):
+        axs[2].text(0.5, 0.5, "\n".join(textwrap.wrap(_xi_el_not_determined(sw) or "no xi/xi_el", 40)),
+                    ha="center", va="center", transform=axs[2].transAxes, fontsize=7)
+    elif ref:
         sw.errbar(axs[2], sw.I, "xi_over_xi_el", rf"$\xi/\xi_{{el}}$ (reference {ref})", color="tab:blue")
         axs[2].axhline(1, color="gray", lw=0.5)
         axs[2].set_xscale("log")

@@ -205,6 +205,16 @@ def test_pressure_model_limits_and_test_statistic():
     assert abs(fit["params"]["alpha"]["value"] - 0.5) < 3 * fit["params"]["alpha"]["se"]
     # the same data read as 3D (alpha = 1/3): the model is rejected
     assert pressure_model_test(rows, D=3)["status"] == "rejected"
+    # a run whose xi is not determined is left out, named, whatever number its row holds
+    rows[0]["xi_over_xi_el_status"] = "not determined: xi not determined (too few qualifying shells: ...)"
+    res = pressure_model_test(rows)
+    assert res["n"] == 5 and [x["run"] for x in res["left_out"]] == ["z1.1"] and "1 runs left out" in res["reason"]
+    # xi_el not determined: the model is not tested, with the reason, and uses no number
+    for r in rows:
+        r["xi_over_xi_el_status"] = "not determined: xi_el not determined (reference el: too few qualifying shells)"
+    res = pressure_model_test(rows)
+    assert res["status"] == "not tested" and res["reason"].startswith("xi_el not determined")
+    assert res["runs"] == [] and "alpha_fit" not in res
 
 
 def test_stz_fit_recovers_parameters_and_says_not_determined_on_degenerate_data():
@@ -265,11 +275,14 @@ def test_dilute_elastic_gas_binary_collision_pressure_and_enskog(tmp_path):
         "contact": {"kappa": 1.0e4, "e": 1.0, "mu_p": 0.0},
         "loading": {"protocol": "volume", "nu": 0.3, "gamma_dot": 0.5},
         "strain": {"compression": 5, "preparation": 16, "transient": 0, "sampling": 4},
-        "output": {"timeseries_every": 0.05}, "observables": ["collisions"],
+        "output": {"timeseries_every": 0.05}, "observables": ["collisions", "correlations"],
         "collisions": {"windows": 2, "duration": 100, "every": 0.2}})
     run_scene(scene, tmp_path)
     res = analyse_rundir(tmp_path)
     o, c = res.summary["observables"], res.summary["collisions"]
+    # the binary-collision state's xi (xi_el) is not determined here: no number, the reason said
+    assert o["xi"]["status"] == "not determined" and math.isnan(o["xi"]["value"])
+    assert res.summary["correlation"]["xi_status"].startswith("not determined: ")
     f = c["facts"]
     assert f["frames"] == 2 * (100 * 50 // 10 + 1) and f["onsets"] > 1000
     assert f["binary_fraction"] > 0.5
@@ -297,9 +310,12 @@ def test_dilute_elastic_gas_binary_collision_pressure_and_enskog(tmp_path):
     # the report has the section, with the kinetic-theory figure and the chaos table
     from shearcell.report import build_report
     res.write(tmp_path)
-    page = build_report([tmp_path], tmp_path / "report").read_text()
+    page = build_report([tmp_path], tmp_path / "report", reference=res.summary["run"]).read_text()
     assert "Lois's measurements" in page and (tmp_path / "report" / "lois_kinetic.png").exists()
     assert "lois_pressure_model" in page and "Molecular chaos" in page
+    # this run as the reference: xi/xi_el and the pressure model say xi_el is not determined
+    assert "xi/xi_el: not determined: xi_el not determined" in page
+    assert "Pressure model: not tested: xi_el not determined" in page
 
 
 def test_dilute_elastic_gas_in_3d(tmp_path):
@@ -402,3 +418,32 @@ def test_a_run_stopped_inside_a_collision_window_resumes_without_lost_or_doubled
     assert planned[0] < resumed < planned[-1]                  # the stop fell inside the window
     for name, kind in (("collisions.grains.txt", "atoms"), ("collisions.contacts.txt", "entries")):
         assert [f.step for f in DumpReader(rundir / name, kind=kind)] == planned, name
+
+
+def test_plan_prices_the_collision_windows():
+    """The same scene with and without 'collisions': the plan differs by the windows' measured
+    cost per grain and window frame (bench/results/collisions.json) times N and the frames the
+    deck writes (2 windows of 100 t_c every 0.2 t_c at dt = t_c/50: 2 x 501, as the real run of
+    test_dilute_elastic_gas_binary_collision_pressure_and_enskog counts)."""
+    import json
+    from shearcell.plan import CW_ANALYSIS_US, CW_BYTES_PER_GRAIN, CW_ENGINE_US, plan_scene
+    from shearcell.scene import Scene
+    base = {"dimension": 2, "N": 200, "seed": 11, "polydispersity": {"distribution": "uniform", "width": 0.0},
+            "contact": {"kappa": 1.0e4, "e": 1.0, "mu_p": 0.0},
+            "loading": {"protocol": "volume", "nu": 0.3, "gamma_dot": 0.5},
+            "strain": {"compression": 5, "preparation": 16, "transient": 0, "sampling": 4},
+            "output": {"timeseries_every": 0.05}}
+    plain = plan_scene(Scene.from_dict({**base, "observables": ["rheology"]}))
+    cw = plan_scene(Scene.from_dict({**base, "observables": ["rheology", "collisions"],
+                                     "collisions": {"windows": 2, "duration": 100, "every": 0.2}}))
+    frames = 2 * (100 * 50 // 10 + 1)
+    assert plain.collision_windows["frames"] == 0 and plain.collision_windows["cpu_seconds"] == 0
+    assert cw.collision_windows["frames"] == frames and cw.steps == plain.steps
+    assert cw.cpu_seconds - plain.cpu_seconds == pytest.approx(200 * frames * CW_ENGINE_US * 1e-6, rel=1e-9)
+    assert cw.collision_windows["analysis_cpu_seconds"] == pytest.approx(200 * frames * CW_ANALYSIS_US * 1e-6)
+    assert cw.collision_windows["bytes"] == pytest.approx(200 * frames * CW_BYTES_PER_GRAIN)
+    # the constants are the benchmark's measurements
+    m = json.loads((Path(__file__).resolve().parents[1] / "bench" / "results" / "collisions.json").read_text())
+    assert CW_ENGINE_US == pytest.approx(m["extra_cpu_seconds_per_frame_and_grain"] * 1e6, rel=0.02)
+    assert CW_ANALYSIS_US == pytest.approx(m["analysis_cpu_seconds_per_frame_and_grain"] * 1e6, rel=0.02)
+    assert CW_BYTES_PER_GRAIN == pytest.approx(m["bytes_per_frame"] / m["scene"]["N"], rel=0.02)
