@@ -75,7 +75,7 @@ def main(argv):
         row = {"nu": meta["scene"]["loading"]["nu"], "e": meta["scene"]["contact"]["e"], "N": meta["scene"]["N"],
                "frames": len(fine.frames), "run_cpu_seconds": meta.get("cpu_seconds"),
                "contacts_per_frame": float(np.mean([f["n"] for f in fine.frames])) if fine.frames else 0.0,
-               "z_I": (o.get("z_I") or {}).get("value"), "binary_fraction": (o.get("binary_fraction") or {}).get("value"),
+               "z_I": (o.get("z_I") or {}).get("value"), "binary_fraction": ((s.get("collisions") or {}).get("facts") or {}).get("binary_fraction"),
                "by_dl": {}}
         for dl in WIDTHS:
             c = coarsen(fine, dl) if dl != FINE else fine

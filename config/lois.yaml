@@ -41,12 +41,14 @@ sweeps:
       contact.e: [0.3, 0.5, 0.9, 0.99]
 
 scenes:
-  # binary-collision reference: nearly elastic, dilute, sheared at fixed volume, the same grains.
-  # Contacts are rare there (a snapshot holds about N gamma_dot t_c-proportional contacts), so it
-  # is sheared 10x faster, longer, and sampled every 0.005 strain (2000 frames). Even so the
-  # nearest shell (l < 0.5 d) holds fewer pairs than xi's 800-pair rule: measured, only the
-  # shell 0.5-0.75 d enters xi before C's first zero, so xi_el = 0.625 (that shell's centre, set
-  # by correlation.dl): read xi/xi_el with that in mind (README, "Lois's measurements").
+  # binary-collision reference: nearly elastic, dilute, sheared at fixed volume, the same grains
+  # (PHYSICS.md's definition of xi_el). Contacts are rare there, so it is sheared 10x faster,
+  # longer, and sampled every 0.005 strain (2008 frames). Measured (bench/bench_xi_el.py,
+  # README "Lois's measurements"): its xi is NOT DETERMINED - the forces of elastic grains are
+  # uncorrelated within the errors (C(l) = 0 +- 0.02 at l = 0.5-1.5 d here, 0 +- 0.003 at
+  # nu = 0.7 with 2e5 pairs a shell), so no pair count, N or denser elastic state gives xi_el,
+  # and the pressure model reports "not tested: xi_el not determined". Kept as the reference so
+  # that the sweep says so, not to be replaced by a state that gives a number.
   - name: lois-el
     contact: {kappa: 1.0e+5, e: 0.99, mu_p: 0.0}
     loading: {protocol: volume, nu: 0.3, gamma_dot: 1.0}
