@@ -45,8 +45,9 @@ scenes:
   # (PHYSICS.md's definition of xi_el). Contacts are rare there, so it is sheared 10x faster,
   # longer, and sampled every 0.005 strain (2008 frames). Measured (bench/bench_xi_el.py,
   # README "Lois's measurements"): its xi is NOT DETERMINED - the forces of elastic grains are
-  # uncorrelated within the errors (C(l) = 0 +- 0.02 at l = 0.5-1.5 d here, 0 +- 0.003 at
-  # nu = 0.7 with 2e5 pairs a shell), so no pair count, N or denser elastic state gives xi_el,
+  # uncorrelated within the errors (C(l) within 2.2 se of 0, se 0.02-0.05, at l = 0.5-1.5 d
+  # here; within 1.9 se, se 0.002-0.003, at nu = 0.7 with 1.4e5-3.1e5 pairs a 0.1-d shell), so
+  # no pair count, N or denser elastic state gives xi_el,
   # and the pressure model reports "not tested: xi_el not determined". Kept as the reference so
   # that the sweep says so, not to be replaced by a state that gives a number.
   - name: lois-el

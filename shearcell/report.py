@@ -394,7 +394,7 @@ FIGURES = [f.__name__ for f in FIGURE_FUNCTIONS]
 
 def table_runs(sw: Sweep) -> list[dict]:
     return [{k: r.get(k) for k in ["run", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s",
-                                   "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "xi_range", "steady_verdict",
+                                   "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "xi_range", "xi_status", "steady_verdict",
                                    "lower_bound_errors"]} for r in sw.rows]
 
 
