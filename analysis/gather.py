@@ -1,7 +1,8 @@
 """Sweep tables: one row per run from each run's summary.json, as CSV and Parquet.
 
 Beside each run's own numbers, xi/xi_el against a named reference run (first-order propagated
-error, the two runs independent), and the sweep's f_0 (:func:`fits.f0_fit`, the one definition:
+error, the two runs independent; NaN with ``xi_over_xi_el_status`` "not determined: ..." when
+the run's xi or the reference's xi_el is not determined), and the sweep's f_0 (:func:`fits.f0_fit`, the one definition:
 the weighted line f = f_0 + s A through the steady runs) with each run's mu^s = beta f_0 and nu^s,
 their errors carrying the beta-f_0 covariance (:func:`fits.f0_columns`).
 """

@@ -170,7 +170,7 @@ SWEEP = {
     "sweeps": [{"name": "small", "product": {"loading.I": [0.05, 0.1, 0.2, 0.4]}}],
     # a nearly elastic reference at a dense I: a dilute one needs far more grains or frames than a
     # test affords to reach the pair count a shell needs to enter xi (its C(l) is then noise, and
-    # xi undefined: gather refuses it as a reference)
+    # xi not determined: every xi/xi_el would be "not determined")
     "scenes": [{"name": "small-el", "contact": {"e": 0.99}, "loading": {"protocol": "pressure", "I": 0.05}}],
 }
 
