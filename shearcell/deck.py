@@ -157,6 +157,9 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
              else ["dx", "dy", "fnx", "fny", "ftx", "fty"])
     params["contact_colnames"] = " ".join(f"colname {i + 3} {n}" for i, n in enumerate(names))
     params["contact_columns"] = ["id1", "id2", *names]
+    xyz = ("x", "y", "z")[:D]
+    params["grain_columns"] = " ".join(
+        ["id", "radius", "mass", *xyz, *("v" + a for a in xyz), *(("f" + a for a in xyz) if scene.needs_grain_forces else ())])
     return params
 
 

@@ -186,7 +186,7 @@ def test_correlation_observable_decides_the_deck():
     with_xi = scene_dict(observables=["correlations"])
     d0 = render(Scene.from_dict(base)).text
     d1 = render(Scene.from_dict(with_xi)).text
-    assert "dump            contacts" in d1 and "fx fy fz" not in d1.split("dump            grains")[1].split("\n")[0]
+    assert "dump            contacts" in d1 and " fx" not in d1.split("dump            grains")[1].split("\n")[0]
     assert "dump            contacts" in render(Scene.from_dict(scene_dict(observables=["force_distribution"]))).text
     assert "dump            contacts" in d0
     none = render(Scene.from_dict(scene_dict(observables=[]))).text

@@ -63,6 +63,9 @@ def test_deck_contains_what_the_scene_needs(D, protocol, frictional):
     # the shear runs in segments that end with a checkpoint; the last one becomes final.restart
     assert has(text, r"^run \$\(v_seg_end:%\.0f\) upto$") and has(text, r"^write_restart checkpoint.tmp$")
     assert has(text, r"^shell mv checkpoint\.\$\(step:%\.0f\)\.restart final\.restart$")
+    # a resumed session (which skips the compression block) integrates the grains too
+    resumed = commands(text.split("\nlabel           resume\n")[1])
+    assert any(re.match(r"fix (integrate|barostat) all n[vp][eh]/sphere", c) for c in resumed)
     # grains come from the data file made from the seed, never from LAMMPS's per-rank random()
     assert has(text, r"^read_data grains.data$") and not has(text, r"random\(") and not has(text, "create_atoms")
 
@@ -74,8 +77,8 @@ def test_outputs_follow_observables():
     vir = render(variant(2, "pressure", True, ["virial_check"])).text
     assert not has(none, "^dump ")
     assert has(rheo, r"^dump contacts all local ") and has(rheo, r"^dump grains all custom ")
-    assert not has(rheo, r"grains.\$\{session\}.bin .* fx fy fz")          # no per-grain forces unless asked
-    assert has(acc, r"grains.\$\{session\}.bin .* fx fy fz") and not has(acc, r"^dump contacts ")
+    assert not has(rheo, r"grains.\$\{session\}.bin .* fx fy")          # no per-grain forces unless asked
+    assert has(acc, r"grains.\$\{session\}.bin .* fx fy$") and not has(acc, r"^dump contacts ")
     assert has(vir, r"pressure NULL virial") and not has(rheo, r"pressure NULL virial")
 
 
