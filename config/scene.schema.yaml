@@ -56,7 +56,9 @@ properties:
       I: {type: number, minimum: 1.0e-6, maximum: 10, description: "inertial number, 1e-6 to 10"}
       gamma_dot: {type: number, exclusiveMinimum: 0, maximum: 1.0e+3, description: "true shear rate > 0, in units of sqrt(P/rho)/d"}
       nu: {type: number, minimum: 0.05, maximum: 0.95, description: "packing fraction for protocol 'volume', 0.05 to 0.95"}
-      pdamp: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 0.3, description: "barostat period in inertial times t_i, > 0 (raised to at least 20 t_c)"}
+      control: {enum: [barostat, rate], default: barostat, description: "P_yy control under protocol 'pressure': 'barostat' (fix nph/sphere y every step; about 1.5x the cost of a fixed-volume run) or 'rate' (the box's y strain rate is gain*(P_yy - P)/P each step, fix deform/pressure, at most 0.2 L_y per unit strain; cheaper, holds P_yy within the targets at I = 0.05 but not at I >= 0.1: see README)"}
+      gain: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.3, description: "control 'rate': y strain rate per relative P_yy error, in 1/t_i (measured: 0.1 and 0.3 hold P_yy, 1 rings)"}
+      pdamp: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 0.3, description: "barostat period in inertial times t_i, > 0 (raised to at least 20 t_c); the compression always uses the barostat"}
   strain:
     description: "shear strain of each stage: preparation (not recorded), transient (recorded, discarded), sampling"
     type: object

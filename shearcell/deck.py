@@ -24,6 +24,9 @@ DT_OVER_TC_LIMIT = 0.1
 MAX_RUN_STEPS = 2 ** 31 - 1
 #: the barostat period is never shorter than this many mean contact times
 PDAMP_MIN_TC = 20.0
+#: control 'rate': L_y changes by at most this fraction per unit shear strain (the start of shear
+#: from rest at high I spikes P_yy tenfold; an unbraked box overshoots and refills slowly)
+P_MAX_RATE_PER_STRAIN = 0.2
 #: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
 
@@ -141,6 +144,9 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
         P=scene.pressure, pdamp=max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * c.t_c_mean),
         ptemp=T_scale, nu=float(scene.data["loading"].get("nu", 0.0)),
+        control=scene.data["loading"].get("control", "barostat"),
+        p_gain=float(scene.data["loading"].get("gain", 0.3)) / scene.t_i,
+        p_max_rate=P_MAX_RATE_PER_STRAIN * scene.gamma_dot,
         steps_compress=steps_compress, steps_prep=steps_prep, steps_transient=steps_transient,
         steps_sample=steps_sample, steps_shear=steps_shear,
         step_sample0=steps_compress + steps_prep + steps_transient + 1,

@@ -50,10 +50,22 @@ def test_deck_contains_what_the_scene_needs(D, protocol, frictional):
     # tangential history only with friction
     assert has(text, r"^pair_style gran/hooke/history ") == frictional
     assert has(text, r"^pair_style gran/hooke \$") == (not frictional)
-    # pressure controller only under the pressure protocol
-    assert has(text, r"^fix barostat all nph/sphere y ") == (protocol == "pressure")
-    assert has(text, r"^fix barostat all nph/sphere y .* mtk no$") == (protocol == "pressure")
-    assert has(text, r"xy variable v_xy_displacement v_xy_rate remap v flip yes") == (protocol == "pressure")
+    # pressure controller only under the pressure protocol: by default the barostat; with
+    # control 'rate' the box rate, in the one fix deform that also drives the tilt, and the
+    # grains integrated as at fixed volume
+    pressure = protocol == "pressure"
+    assert has(text, r"^fix barostat all nph/sphere y .* mtk no$") == pressure
+    assert has(text, r"^fix shear all deform 1 xy variable v_xy_displacement v_xy_rate remap v flip yes$") == pressure
+    assert has(text, r"^fix integrate all nve/sphere( disc)?$") == (not pressure)
+    assert not has(text, r"deform/pressure")
+    if pressure:
+        s = variant(D, protocol, frictional)
+        s.data["loading"]["control"] = "rate"
+        rate = render(s).text
+        assert has(rate, r"^fix shear all deform/pressure 1 xy variable v_xy_displacement v_xy_rate "
+                         r"y pressure \$\{P\} \$\{P_gain\} normalize/pressure yes max/rate \S+ remap v flip yes$")
+        assert has(rate, r"^variable Pyy equal c_shear_press\[2\]$")
+        assert has(rate, r"^fix integrate all nve/sphere( disc)?$") and not has(rate, r"^fix barostat ")
     assert has(text, r"^fix shear all deform 1 xy erate \$\{gamma_dot\} remap v flip yes$") == (protocol == "volume")
     assert has(text, r"^fix guard_height_high ") == (protocol == "pressure")
     # no observable asked: no dumps, no contact computes beyond the overlap guard

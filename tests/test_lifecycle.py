@@ -13,6 +13,7 @@ import pytest
 
 from shearcell.analysis.readers import DumpReader
 from shearcell.analysis.tables import timeseries_row
+from shearcell.analysis.timeseries import read_timeseries
 from shearcell.deck import MAX_RUN_STEPS, DeckError, render
 from shearcell.engine import find_executable
 from shearcell.outputs import binary_frame_spans
@@ -336,3 +337,49 @@ def test_ctrl_c_of_snakemake_stops_the_engine_and_the_rerun_resumes(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     meta = json.loads((tmp_path / "out" / "runs" / "life" / "meta.json").read_text())
     assert meta["restarts"] == [m["checkpoint_step"]]
+
+
+def stop_in_shear_and_resume(scene: dict, tmp_path: Path) -> tuple[Path, dict, int]:
+    """Run ``scene``, SIGTERM it after its first checkpoint inside the shear, resume it."""
+    scene_file = write_scene(tmp_path / "s.yaml", scene)
+    rundir = tmp_path / "run"
+    shear0 = render(Scene.from_dict(scene)).params["steps_compress"]
+    proc = start_run(scene_file, rundir)
+    wait_for(checkpoint_after(rundir / "incomplete", shear0), 120, "a checkpoint inside the shear stage")
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    r = subprocess.run([sys.executable, "-m", "shearcell.cli", "run", str(scene_file), "-o", str(rundir)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((rundir / "meta.json").read_text())
+    assert len(meta["restarts"]) == 1 and len(meta["sessions"]) == 2
+    return rundir, meta, meta["restarts"][0]
+
+
+def test_a_resumed_fixed_volume_run_moves_its_grains(tmp_path):
+    scene = {**LIFE, "loading": {"protocol": "volume", "nu": 0.8, "gamma_dot": 0.1}}
+    rundir, meta, resumed = stop_in_shear_and_resume(scene, tmp_path)
+    frames = [f for f in DumpReader(rundir / "grains.bin") if f.step > resumed]
+    assert len(frames) >= 2
+    moved = np.abs(frames[-1]["x"] - frames[0]["x"])
+    assert np.median(moved) > 1e-3           # the grains are integrated after the resume
+    ts = read_timeseries(rundir / "timeseries.txt")
+    assert np.allclose(ts["phi"], 0.8, rtol=1e-9)
+
+
+def test_rate_control_holds_p_yy_and_the_true_rate_across_a_resume(tmp_path):
+    scene = {**LIFE, "N": 400, "loading": {"protocol": "pressure", "I": 0.05, "control": "rate"},
+             "strain": {"compression": 20, "preparation": 1, "transient": 0.5, "sampling": 2}}
+    scene["output"] = {**LIFE["output"], "checkpoint_every": 0.5}
+    rundir, meta, resumed = stop_in_shear_and_resume(scene, tmp_path)
+    text = (rundir / "in.shear").read_text()
+    assert "deform/pressure" in text and "nph/sphere y" not in text
+    row = timeseries_row(rundir)
+    assert abs(row["P_yy"] - 1.0) < 0.05
+    assert abs(row["gamma_dot_true"] / row["gamma_dot_imposed"] - 1) < 1e-3
+    ts = read_timeseries(rundir / "timeseries.txt").window(1.5)
+    after = np.asarray(ts["step"]) > resumed
+    assert after.sum() > 20 and abs(np.mean(np.asarray(ts["Pyy"])[after]) - 1.0) < 0.05
+    assert np.std(ts["Pyy"]) / np.mean(ts["Pyy"]) < 0.3 and np.ptp(ts["ly"]) > 0
+    assert np.nanmax(np.abs(ts.true_shear_rate_series()[1:] / meta["derived"]["gamma_dot"] - 1)) < 0.01
