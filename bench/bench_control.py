@@ -1,8 +1,9 @@
 """Pressure and shear-rate control, and the cost of outputs and control, in one run.
 
-    python bench/bench_control.py [--N 2500] [--I 0.05] [--sampling 4]
+    python bench/bench_control.py [--N 2500] [--I 0.05] [--sampling 4] [--control rate|barostat] [--name control]
 
-Runs the same 2D scene twice: (1) production: P_yy control and the default observables
+Runs the same 2D scene twice: (1) production: P_yy control (``loading.control``, default the
+scene's default) and the default observables
 (rheology, structure, decomposition, accelerations) at the default intervals; (2) baseline: the
 same grains at the packing fraction the production run reached, fixed volume (no controller),
 no dumps, a time-series line only every 10 strain. Reports the cost per atom-step of each shear
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, loop_time, record  # noqa: E402
+from common import OUT, record, timing_breakdown  # noqa: E402
 
 from shearcell.analysis.timeseries import read_timeseries  # noqa: E402
 from shearcell.run import run_scene  # noqa: E402
@@ -30,13 +31,16 @@ def main() -> None:
     ap.add_argument("--N", type=int, default=2500)
     ap.add_argument("--I", type=float, default=0.05)
     ap.add_argument("--sampling", type=float, default=4.0)
+    ap.add_argument("--control", choices=["rate", "barostat"], default=None)
+    ap.add_argument("--name", default="control", help="result file bench/results/<name>.json")
     args = ap.parse_args()
+    loading = {"protocol": "pressure", "I": args.I, **({"control": args.control} if args.control else {})}
     base = {"dimension": 2, "N": args.N, "seed": 11,
             "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
             "strain": {"compression": 20, "preparation": 1, "transient": 1, "sampling": args.sampling}}
-    prod = Scene.from_dict({**base, "loading": {"protocol": "pressure", "I": args.I},
+    prod = Scene.from_dict({**base, "loading": loading,
                             "observables": ["rheology", "structure", "decomposition", "accelerations"]})
-    d = OUT / "control"
+    d = OUT / args.name
     run_scene(prod, d / "production")
     lo, hi = 2.0, 2.0 + args.sampling
     ts = read_timeseries(d / "production" / "timeseries.txt").window(lo, hi * (1 + 1e-9))
@@ -47,11 +51,14 @@ def main() -> None:
     run_scene(bare, d / "baseline")
     cost = {}
     for name in ("production", "baseline"):
-        t, steps, atoms = loop_time((d / name / "log.lammps").read_text())
-        cost[name] = {"loop_seconds": t, "steps": steps, "atoms": atoms, "us_per_atom_step": 1e6 * t / (steps * atoms)}
+        b = timing_breakdown((d / name / "log.lammps").read_text())
+        t, steps, atoms = b["loop_seconds"], b["steps"], b["atoms"]
+        cost[name] = {"loop_seconds": t, "steps": steps, "atoms": atoms, "us_per_atom_step": 1e6 * t / (steps * atoms),
+                      "sections_seconds": b["sections"], "loop_over_pair": t / b["sections"]["Pair"]}
     P = prod.pressure
-    record("control", {
+    record(args.name, {
         "scene": {"N": args.N, "I": args.I, "kappa": 1e4, "e": 0.5, "mu_p": 0.5, "sampling_strain": args.sampling,
+                  "control": prod.data["loading"]["control"], "gain_per_t_i": prod.data["loading"]["gain"],
                   "pdamp_t_i": prod.data["loading"]["pdamp"]},
         "targets": {"mean_P_yy": "within 1 % of P", "std_P_yy": "under 5 % of P",
                     "true_shear_rate": "mean within 0.1 % of imposed"},
@@ -61,6 +68,9 @@ def main() -> None:
         "timeseries_lines": len(ts),
         "cost": cost,
         "cost_ratio_production_over_baseline": cost["production"]["us_per_atom_step"] / cost["baseline"]["us_per_atom_step"],
+        # each run's loop time in units of its own Pair time: less disturbed by other work on the
+        # machine, but it counts the production's every-step virial (inside Pair) as free
+        "loop_over_pair_ratio": cost["production"]["loop_over_pair"] / cost["baseline"]["loop_over_pair"],
     })
 
 

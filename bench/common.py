@@ -41,3 +41,18 @@ def loop_time(log_text: str) -> tuple[float, int, int]:
         raise ValueError("no 'Loop time' line in the log")
     t, steps, atoms = m[-1]
     return float(t), int(steps), int(atoms)
+
+
+SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
+
+
+def timing_breakdown(log_text: str) -> dict:
+    """Loop time, steps, atoms and the section times ("MPI task timing breakdown") of the last run."""
+    import re
+    loop, steps, atoms = loop_time(log_text)
+    last = log_text[log_text.rindex("Loop time of "):]
+    sections = {}
+    for name in SECTIONS:
+        m = re.search(rf"^{name}\s*\|[^|]*\|\s*(\S+)\s*\|", last, re.M)   # the avg column
+        sections[name] = float(m.group(1)) if m else 0.0
+    return {"loop_seconds": loop, "steps": steps, "atoms": atoms, "sections": sections}
