@@ -135,8 +135,9 @@ def _rename(cols, new):
 def scaled(cols, b):
     ys = (cols["y"] - b.ylo) / b.ly
     xs = (cols["x"] - b.xlo - ys * b.xy) / b.lx
-    zs = (cols["z"] - b.zlo) / b.lz
-    cols["x"], cols["y"], cols["z"] = xs, ys, zs
+    cols["x"], cols["y"] = xs, ys
+    if "z" in cols:                     # the deck's 2D dumps have no z
+        cols["z"] = (cols["z"] - b.zlo) / b.lz
     return _rename(cols, {"x": "xs", "y": "ys", "z": "zs"})
 
 
@@ -189,7 +190,7 @@ def test_string_column_no_observable_needs_is_skipped(run, tmp_path):
     out = []
     for x in ls:
         if x.startswith("ITEM: ATOMS"):
-            out.append(x.replace("ITEM: ATOMS id type", "ITEM: ATOMS id element type"))
+            out.append(x.replace("ITEM: ATOMS id ", "ITEM: ATOMS id element "))
         elif len(x.split()) > 6 and not x.startswith("ITEM"):
             t = x.split()
             out.append(" ".join([t[0], "Si" if int(t[0]) % 2 else "O"] + t[1:]) + "\n")
@@ -201,9 +202,10 @@ def test_string_column_no_observable_needs_is_skipped(run, tmp_path):
     with pytest.raises(DumpFormatError, match=r"g.txt: line 10: column element: '(Si|O)' is not a number"):
         list(DumpReader(tmp_path / "g.txt"))
     # a non-numeric value in a column the analysis needs: file, line and column named
-    k = next(i for i, x in enumerate(out) if x.startswith("ITEM: ATOMS")) + 30
+    head = next(i for i, x in enumerate(out) if x.startswith("ITEM: ATOMS"))
+    k = head + 30
     t = out[k].split()
-    t[8] = "fast"                       # vx
+    t[out[head].split()[2:].index("vx")] = "fast"
     out[k] = " ".join(t) + "\n"
     (tmp_path / "g2.txt").write_text("".join(out))
     with pytest.raises(DumpFormatError, match=rf"g2.txt: line {k + 1}: column vx: 'fast' is not a number"):
