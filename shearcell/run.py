@@ -67,8 +67,10 @@ GUARD_REASONS = {
                          "(pressure control lost: the box is inflating)",
     "guard_height_low": "box height L_y/L_y(shear start) = {value} fell below {height_ratio_min:g} "
                         "(pressure control lost: the box is collapsing)",
-    "guard_overlap": "largest overlap delta/d = {value} exceeded {overlap_max:g} "
+    "guard_overlap": "largest overlap delta/d_min (d_min: the smallest grain) = {value} exceeded {overlap_max:g} "
                      "(time step too large for the stiffness, or grains passing through each other)",
+    "guard_energy": "energy balance |E - E(0) - W|/(E(0) + |W|) = {value} exceeded {energy_error_max:g} "
+                    "(undamped grains: the integrator is not conserving energy, time step too large)",
 }
 _HALT = re.compile(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)")
 _CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
@@ -262,8 +264,13 @@ def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | No
 
     ``walltime``: seconds this job may still run (default: what SLURM says is left, else none);
     the engine checkpoints and stops ``WALLTIME_MARGIN`` before it. ``timeout``: a hard limit
-    after which the engine is killed. Raises RunFailed, RunInterrupted or RunRefused.
+    after which the engine is killed. The preflight (``shearcell check``) runs first and refuses
+    what cannot work (``allow_unsafe_dt`` skips it: only for testing the guards). Raises
+    CheckRefused, RunFailed, RunInterrupted or RunRefused.
     """
+    if not allow_unsafe_dt:
+        from .check import check_scene
+        check_scene(scene, np).raise_if_refused()
     deck = render(scene, allow_unsafe_dt=allow_unsafe_dt)
     return Run(scene, deck, RunFolder(outdir), np, launcher, force).execute(timeout, walltime)
 
@@ -316,8 +323,11 @@ class Run:
                 return "fresh"
             if _checkpoints(f.work) or whole_periodic_checkpoints(f.work) or (f.work / "final.restart").exists():
                 return "resume"
-        elif f.work.exists() and any(f.work.iterdir()) and not self.force:
-            raise RunRefused(f"{f.work} exists but holds no shearcell run record; remove it or give --force")
+        elif f.work.exists() and any(p.name != ".lock" for p in f.work.iterdir()):
+            if not self.force:
+                raise RunRefused(f"{f.work} exists but holds no shearcell run record; remove it or give --force")
+            # not ours: never deleted, only moved aside
+            f.work.replace(f.path / f"{WORK}.before-shearcell")
         return "fresh"
 
     def execute(self, timeout: float | None, walltime: float | None) -> dict:

@@ -298,13 +298,15 @@ def test_summary_knows_its_run_and_gather_refuses_another(uninterrupted, tmp_pat
     assert s["run_setups"]["setup_steps"] == [] and "no run setup" in s["run_setups"]["verdict"]
     gather([run], tmp_path / "ok.csv")
     # the run is replaced by another scene's run while the old summary stays behind
-    old_summary = (run / "summary.json").read_text()
+    analysis_files = [*json.loads((run / "manifest.json").read_text())["files"], "manifest.json"]
+    old = {n: (run / n).read_bytes() for n in analysis_files}
     other = Scene.from_dict(dict(LIFE, loading={"protocol": "pressure", "I": 0.2},
                                  strain={"compression": 2, "preparation": 0.05, "transient": 0.0,
                                          "sampling": 0.1}))
     run_scene(other, run, force=True)
     assert not (run / "summary.json").exists()           # the swap removed the stale analysis
-    (run / "summary.json").write_text(old_summary)
+    for n, data in old.items():                          # the old analysis put back whole
+        (run / n).write_bytes(data)
     with pytest.raises(RunNotUsable, match="summary.json was computed from another run"):
         gather([run], tmp_path / "bad.csv")
     assert not (tmp_path / "bad.csv").exists()
@@ -383,3 +385,14 @@ def test_rate_control_holds_p_yy_and_the_true_rate_across_a_resume(tmp_path):
     assert after.sum() > 20 and abs(np.mean(np.asarray(ts["Pyy"])[after]) - 1.0) < 0.05
     assert np.std(ts["Pyy"]) / np.mean(ts["Pyy"]) < 0.3 and np.ptp(ts["ly"]) > 0
     assert np.nanmax(np.abs(ts.true_shear_rate_series()[1:] / meta["derived"]["gamma_dot"] - 1)) < 0.01
+
+
+def test_force_moves_a_foreign_incomplete_folder_aside(tmp_path):
+    (tmp_path / "incomplete").mkdir()
+    (tmp_path / "incomplete" / "mine.txt").write_text("mine")
+    s = Scene.from_dict(scene_dict(strain={"compression": 2, "preparation": 0.05, "transient": 0.0,
+                                           "sampling": 0.05}))
+    with pytest.raises(RunRefused, match="holds no shearcell run record"):
+        run_scene(s, tmp_path)
+    run_scene(s, tmp_path, force=True)
+    assert (tmp_path / "incomplete.before-shearcell" / "mine.txt").read_text() == "mine"
