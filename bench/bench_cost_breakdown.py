@@ -1,6 +1,6 @@
 """Where a production run's time goes: the production deck with each component removed in turn.
 
-    python bench/bench_cost_breakdown.py [--N 1000] [--I 0.05] [--sampling 2] [--repeat 1]
+    python bench/bench_cost_breakdown.py [--N 1000] [--I 0.05] [--sampling 1] [--repeat 1] [--only V ...]
 
 Renders the production deck of one 2D scene (P_yy control, the default observables: rheology,
 structure, decomposition, accelerations) and runs it, and variants of the same text with one
@@ -18,14 +18,27 @@ component taken out, on the same grains (the data file from the seed) for the sa
 - ``bare``: every component above removed at once (the bare engine: pair, neighbour lists,
   ``nve/sphere``, ``enforce2d``, the Lees-Edwards deform; the checkpoints kept);
 - ``bare_virial_every_step``: ``bare`` plus the pair virial on every step (sampled by a
-  ``fix ave/time``): the floor of any P_yy controller that acts every step.
+  ``fix ave/time``): the floor of any P_yy controller that acts every step;
+- ``bare_temperature_every_step`` / ``bare_pressure_every_step``: ``bare`` plus a ``compute temp``
+  (one O(N) pass over the velocities) / a ``compute pressure`` with it, evaluated every step;
+- ``bare_barostat``: ``bare`` with the barostat instead of ``nve/sphere`` (the controller alone);
+- ``bare_barostat_no_temperature``: the same, its temperature (and so the kinetic part of its
+  pressure) taken from an empty group: what the barostat's own temperature passes cost (it
+  computes the temperature four times a step, twice as a tensor);
+- ``bare_barostat_virial_pressure``: the barostat reading a virial-only pressure (it still
+  computes its temperature);
+- ``bare_barostat_pchain0``: no thermostat chain on the barostat variable (O(1) work);
+- ``bare_rate``: ``bare`` with the ``control: rate`` controller (``fix deform/pressure``).
 
 The figures come from LAMMPS's own "MPI task timing breakdown" of the shear stage (the last
 ``run`` of each log), which is steadier than wall time on shared machines: the shear stage's loop
 time relative to ``bare``, and each section (Pair, Neigh, Comm, Output, Modify, Other) in units of
 the same run's Pair time (``loop_over_pair`` relative to ``bare`` is the figure least disturbed by
 other work on the machine). Variants run one after another in this process tree; ``--repeat 2``
-runs the whole list twice (interleaved) and keeps the smaller loop time of each.
+runs the whole list twice (interleaved, ABAB) and keeps the smaller loop time of each; the spread
+of ``loop_over_pair`` over the repeats is recorded. ``bare`` runs at the volume the compression
+reached, the others at the volume their controller holds (sheared packings dilate, so their Pair
+time is smaller): compare the barostat variants with each other in Modify / Pair.
 """
 from __future__ import annotations
 
@@ -123,6 +136,45 @@ def bare_virial_every_step(t: str, D: int) -> str:
                 "fix             p_sample all ave/time 1 1 1 c_p_every_step[2]")
 
 
+def _with_barostat(t: str, D: int) -> str:
+    disc = " disc" if D == 2 else ""
+    t = _sub(t, rf"^fix\s+integrate all nve/sphere{disc}\n", "")
+    return _sub(t, r"^(fix\s+shear all deform 1 xy variable .*)$",
+                f"\\1\nfix             barostat all nph/sphere y ${{P}} ${{P}} ${{Pdamp}}{disc} ptemp ${{Ptemp}} mtk no")
+
+
+def _after_deform(t: str, extra: str) -> str:
+    return _sub(t, r"^(fix\s+shear all deform 1 xy variable .*)$", "\\1\n" + extra)
+
+
+def bare_temperature_every_step(t: str, D: int) -> str:
+    return _after_deform(bare(t, D), "compute         T_every all temp\nfix             T_sample all ave/time 1 1 1 c_T_every")
+
+
+def bare_pressure_every_step(t: str, D: int) -> str:
+    return _after_deform(bare(t, D), "compute         T_every all temp\ncompute         p_every all pressure T_every\n"
+                                     "fix             p_sample all ave/time 1 1 1 c_p_every[2]")
+
+
+def bare_barostat(t: str, D: int) -> str:
+    return _with_barostat(bare(t, D), D)
+
+
+def bare_barostat_no_temperature(t: str, D: int) -> str:
+    t = _sub(bare_barostat(t, D), r"^(fix\s+barostat all nph/sphere .*)$",
+             "group           nobody empty\ncompute         T_none nobody temp\n\\1\nfix_modify      barostat temp T_none")
+    return t
+
+
+def bare_barostat_virial_pressure(t: str, D: int) -> str:
+    return _sub(bare_barostat(t, D), r"^(fix\s+barostat all nph/sphere .*)$",
+                "compute         p_virial all pressure NULL virial\n\\1\nfix_modify      barostat press p_virial")
+
+
+def bare_barostat_pchain0(t: str, D: int) -> str:
+    return _sub(bare_barostat(t, D), r"^(fix\s+barostat all nph/sphere .*)$", "\\1 pchain 0")
+
+
 VARIANTS = {
     "production": lambda t, D: t,
     "control_rate": None,                 # rendered from the scene with control: rate
@@ -135,7 +187,21 @@ VARIANTS = {
     "grain_dump_unused_columns": grain_dump_unused_columns,
     "bare": bare,
     "bare_virial_every_step": bare_virial_every_step,
+    "bare_temperature_every_step": bare_temperature_every_step,
+    "bare_pressure_every_step": bare_pressure_every_step,
+    "bare_barostat": bare_barostat,
+    "bare_barostat_no_temperature": bare_barostat_no_temperature,
+    "bare_barostat_virial_pressure": bare_barostat_virial_pressure,
+    "bare_barostat_pchain0": bare_barostat_pchain0,
+    "bare_rate": None,                    # bare with the rate controller's fix deform/pressure
 }
+
+
+def bare_rate(t_rate: str, D: int) -> str:
+    """``bare`` of the control: rate deck: the rate controller alone."""
+    for f in (no_guards, no_overlap_check, no_timeseries, no_grain_dump, no_contact_dump):
+        t_rate = f(t_rate, D)
+    return t_rate
 
 
 def run_variant(name: str, text: str, scene: Scene, folder: Path) -> dict:
@@ -152,14 +218,16 @@ def run_variant(name: str, text: str, scene: Scene, folder: Path) -> dict:
     if r.returncode != 0 or "SHEARCELL-DONE" not in log:
         err = [line for line in log.splitlines() if line.startswith("ERROR")]
         raise RuntimeError(f"variant {name}: the engine failed ({err[:1] or r.stderr[-500:]})")
-    return timing_breakdown(log)
+    res = timing_breakdown(log)
+    res["builds"] = int(re.findall(r"Neighbor list builds = (\d+)", log)[-1])
+    return res
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--N", type=int, default=1000)
     ap.add_argument("--I", type=float, default=0.05)
-    ap.add_argument("--sampling", type=float, default=2.0)
+    ap.add_argument("--sampling", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--only", nargs="*", help="variants to run (default: all; bare always)")
     ap.add_argument("--name", default="cost_breakdown", help="result file bench/results/<name>.json")
@@ -176,12 +244,15 @@ def main() -> None:
     names = args.only or list(VARIANTS)
     if "bare" not in names:
         names.append("bare")
-    texts = {n: render(production_scene("rate")).text if n == "control_rate"
+    rate_text = render(production_scene("rate")).text
+    texts = {n: rate_text if n == "control_rate" else bare_rate(rate_text, scene.dimension) if n == "bare_rate"
              else VARIANTS[n](deck.text, scene.dimension) for n in names}
     best: dict[str, dict] = {}
+    spread: dict[str, list] = {n: [] for n in names}
     for _ in range(args.repeat):
         for n in names:
             res = run_variant(n, texts[n], scene, OUT / args.name / n)
+            spread[n].append(res["loop_seconds"] / (res["sections"]["Pair"] or float("nan")))
             if n not in best or res["loop_seconds"] < best[n]["loop_seconds"]:
                 best[n] = res
     steps = {b["steps"] for b in best.values()}
@@ -197,6 +268,8 @@ def main() -> None:
             "us_per_atom_step": 1e6 * b["loop_seconds"] / (b["steps"] * b["atoms"]),
             "loop_over_bare": b["loop_seconds"] / ref["loop_seconds"],
             "loop_over_pair": b["loop_seconds"] / pair,
+            "loop_over_pair_repeats": spread[n],
+            "neighbour_builds": b["builds"],
             "sections_over_pair": {k: v / pair for k, v in b["sections"].items()},
             "sections_seconds": b["sections"],
         }
