@@ -6,6 +6,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 for script, args in [("bench_readers.py", []), ("bench_correlations.py", []), ("bench_control.py", []),
                      ("bench_analysis_cost.py", []), ("bench_analysis_cost.py", ["--no-correlations"]),
-                     ("bench_plan.py", []), ("bench_cost_breakdown.py", ["--repeat", "2"])]:
+                     ("bench_plan.py", []), ("bench_cost_breakdown.py", ["--repeat", "2"]),
+                     ("bench_control_scan.py", []), ("bench_scale.py", []), ("bench_mpi.py", [])]:
     print(f"== {script} {' '.join(args)}", flush=True)
     subprocess.run([sys.executable, str(HERE / script), *args], check=True)
