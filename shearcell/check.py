@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from .deck import (MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters, jamming_packing,
                    jamming_refusal, step_refusals)
-from .plan import C_COMPRESS, PARALLEL_EFFICIENCY, PHI_GUESS, shear_cost
+from .plan import PARALLEL_EFFICIENCY, box_height, compress_cost, shear_cost
 from .scene import Scene
 
 #: below this kappa grains are soft: overlaps ~ 1/kappa d change the rheology
@@ -101,11 +101,10 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
     e_small, e_large = c.e_range
     size_ratio = scene.d_max / scene.d_min if scene.d_min > 0 else math.inf
     c_shear = shear_cost(scene)
-    cpu = N * (p["steps_compress"] * C_COMPRESS[(D, scene.protocol)] + p["steps_shear"] * c_shear) * 1e-6
+    cpu = N * (p["steps_compress"] * compress_cost(scene) + p["steps_shear"] * c_shear) * 1e-6
     wall = cpu / (1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY)
     memory = MEMORY_BASE_MB[D] + N / ranks * MEMORY_PER_GRAIN_KB[D] / 1024.0
-    phi = PHI_GUESS[D] if scene.protocol == "pressure" else float(scene.data["loading"]["nu"])
-    L = (N * scene.mean_grain_volume / phi) ** (1.0 / D)
+    L = box_height(scene)
     numbers = dict(
         t_c_min=c.t_c_min, t_c_mean=c.t_c_mean, dt=scene.dt, dt_over_tc=scene.dt / c.t_c_min,
         omega0_dt=c.omega_0_max * scene.dt, gamma_n_dt=c.gamma_n * scene.dt,

@@ -2,19 +2,24 @@
 
 Steps come from the rendered deck's own numbers (compression, preparation, transient,
 sampling). CPU seconds = N x (compression steps x c_comp + shear steps x c_shear), with costs
-per atom-step in microseconds calibrated on this project's machines (2 cores, December 2026,
-single runs; bench/bench_plan.py checks the model against other real runs):
+per atom-step in microseconds fitted section by section (LAMMPS's timing breakdown) on this
+project's machines (2 shared cores, December 2026) by bench/bench_plan.py, which also checks
+them on runs it did not fit (target +-30 %):
 
-    c_shear = a_D * (N/1000)**x_D * (1 + b * r) * (f_P, or at fixed volume min(1, e^((nu-0.79)/0.1)))
-    r = gamma_dot L_y dt / (skin/2)
+    c_shear = (N/1000)**x_D * (C_FLOOR + C_CONTROL + pair + neigh)
+    pair    = C_PAIR_NB phi/phi_ref + C_PAIR_CONTACTS min(4, exp((phi - phi_ref)/w))
+    neigh   = B r (C_NEIGH0 + C_NEIGH1 phi/phi_ref),   r = gamma_dot L_y dt / (skin/2)
 
-r is the rate of neighbour-list rebuilds forced by the streaming motion (the top grains move by
-gamma_dot L_y dt a step; a rebuild comes every skin/2 of travel), L_y estimated from N at a
-packing fraction of 0.8 (2D) or 0.6 (3D) under pressure, or nu. a_2D = 0.034, a_3D = 0.089,
-x_2D = 0.2, x_3D = 0, b = 50 rebuild-equivalents, f_P = 1.45 for the barostat and its outputs;
-looser fixed-volume packings have fewer contacts and cost less. Compression costs
-c_comp = 0.085 (2D) / 0.127 (3D) under pressure, 0.044 / 0.07 at fixed volume. ``--np``
-divides wall time by ranks x 0.9 (ENGINES.md: 1.8x on 2 free cores).
+C_FLOOR is what every grain costs whatever its contacts (integration, communication, guards:
+Modify + Comm + Other), so that no scene, however dilute, is priced below it; C_CONTROL is the
+P_yy controller's addition (barostat or rate, 0 at fixed volume). The pair work has a part that
+grows with the neighbours per grain (phi) and one that comes with lasting contacts, which appear
+steeply near jamming (phi_ref = 0.8 in 2D, 0.58 in 3D: where pressure-controlled flows sit;
+w = 0.1 / 0.03); phi is nu at fixed volume, phi_ref under pressure. A neighbour-list build costs
+C_NEIGH0 + C_NEIGH1 phi/phi_ref per grain, and B r builds come a step: r is the streaming
+motion's rate (the top grains move by gamma_dot L_y dt a step; a rebuild comes every skin/2 of
+travel), B = 2 its measured ratio to the builds. Compression: a constant per dimension and
+protocol. ``--np`` divides wall time by ranks x 0.9 (ENGINES.md: 1.8x on 2 free cores).
 """
 from __future__ import annotations
 
@@ -24,13 +29,18 @@ from dataclasses import dataclass
 from .deck import SKIN, deck_parameters
 from .scene import Scene
 
-A_SHEAR = {2: 0.034, 3: 0.0894}
+# fitted by bench/bench_plan.py (bench/results/plan.json, "fitted"); 3D 'rate' scaled from 2D
+C_FLOOR = {2: 0.0200, 3: 0.0300}
+C_CONTROL = {(2, "barostat"): 0.0274, (2, "rate"): 0.0069, (3, "barostat"): 0.0412, (3, "rate"): 0.0103}
+C_PAIR_NB = {2: 0.0080, 3: 0.0149}
+C_PAIR_CONTACTS = {2: 0.0164, 3: 0.0318}
+C_NEIGH0 = {2: 0.0166, 3: 0.219}
+C_NEIGH1 = {2: 0.192, 3: 0.778}
+BUILDS_PER_R = {2: 2.03, 3: 2.20}
+PHI_REF = {2: 0.8, 3: 0.58}
+CONTACT_WIDTH = {2: 0.1, 3: 0.03}
 N_EXPONENT = {2: 0.2, 3: 0.0}
-REBUILD_COST = 50.0
-NU_SCALE = 0.1   # fixed volume below nu = 0.79: fewer contacts, cost x exp((nu - 0.79)/0.1)
-FACTOR_BAROSTAT = 1.45
-C_COMPRESS = {(2, "pressure"): 0.085, (3, "pressure"): 0.127, (2, "volume"): 0.044, (3, "volume"): 0.07}
-PHI_GUESS = {2: 0.8, 3: 0.6}
+C_COMPRESS = {(2, "pressure"): 0.0646, (3, "pressure"): 0.108, (2, "volume"): 0.0256, (3, "volume"): 0.0338}
 PARALLEL_EFFICIENCY = 0.9
 
 
@@ -45,21 +55,46 @@ class Plan:
     ranks: int
 
 
+def packing_fraction(scene: Scene) -> float:
+    """nu at fixed volume, PHI_REF under pressure."""
+    return PHI_REF[scene.dimension] if scene.protocol == "pressure" else float(scene.data["loading"]["nu"])
+
+
+def box_height(scene: Scene) -> float:
+    """L_y estimated from N at ``packing_fraction``."""
+    return (scene.N * scene.mean_grain_volume / packing_fraction(scene)) ** (1.0 / scene.dimension)
+
+
+def streaming_rate(scene: Scene) -> float:
+    """r = gamma_dot L_y dt / (skin/2): the top grains' travel a step in half-skins."""
+    return scene.gamma_dot * box_height(scene) * scene.dt / (SKIN / 2)
+
+
+def terms(scene: Scene) -> tuple[float, float, float]:
+    """(phi/phi_ref, min(4, exp((phi - phi_ref)/w)), phi/phi_ref): the pair and build factors."""
+    D = scene.dimension
+    phi = packing_fraction(scene)
+    return phi / PHI_REF[D], min(4.0, math.exp((phi - PHI_REF[D]) / CONTACT_WIDTH[D])), phi / PHI_REF[D]
+
+
 def shear_cost(scene: Scene) -> float:
     """Cost of one sheared atom-step, microseconds."""
     D = scene.dimension
-    phi = PHI_GUESS[D] if scene.protocol == "pressure" else float(scene.data["loading"]["nu"])
-    L_y = (scene.N * scene.mean_grain_volume / phi) ** (1.0 / D)
-    r = scene.gamma_dot * L_y * scene.dt / (SKIN / 2)
-    c = A_SHEAR[D] * (scene.N / 1000.0) ** N_EXPONENT[D] * (1 + REBUILD_COST * r)
-    if scene.protocol == "pressure":
-        return c * FACTOR_BAROSTAT
-    return c * min(1.0, math.exp((phi - 0.79) / NU_SCALE))
+    control = C_CONTROL[(D, scene.data["loading"].get("control", "barostat"))] if scene.protocol == "pressure" else 0.0
+    pair_nb, pair_c, neigh = terms(scene)
+    c = C_FLOOR[D] + control + C_PAIR_NB[D] * pair_nb + C_PAIR_CONTACTS[D] * pair_c \
+        + BUILDS_PER_R[D] * streaming_rate(scene) * (C_NEIGH0[D] + C_NEIGH1[D] * neigh)
+    return (scene.N / 1000.0) ** N_EXPONENT[D] * c
+
+
+def compress_cost(scene: Scene) -> float:
+    """Cost of one atom-step of the compression stage, microseconds."""
+    return C_COMPRESS[(scene.dimension, scene.protocol)]
 
 
 def plan_scene(scene: Scene, ranks: int = 1) -> Plan:
     p = deck_parameters(scene)
-    c_comp = C_COMPRESS[(scene.dimension, scene.protocol)]
+    c_comp = compress_cost(scene)
     c_shear = shear_cost(scene)
     steps = p["steps_compress"] + p["steps_shear"]
     cpu = scene.N * (p["steps_compress"] * c_comp + p["steps_shear"] * c_shear) * 1e-6

@@ -13,7 +13,7 @@ from shearcell.analysis.fits import (LAWS, PUBLISHED_LAWS, compare_published, f0
                                      mu_law, pointwise_published, sweep_fits)
 from shearcell.analysis.summary import product
 from shearcell.deck import deck_parameters
-from shearcell.plan import plan_scene
+from shearcell.plan import plan_scene, shear_cost
 from shearcell.report import FIGURES
 from shearcell.scene import Scene
 
@@ -143,10 +143,10 @@ def test_plan_counts_the_decks_steps():
     d = deck_parameters(s)
     assert p.steps == d["steps_compress"] + d["steps_prep"] + d["steps_transient"] + d["steps_sample"]
     assert p.cpu_seconds == pytest.approx(p.steps * 800 * p.us_per_atom_step * 1e-6)
-    # faster shear means more neighbour rebuilds per step
-    fast = plan_scene(Scene.from_dict(scene_dict(N=800, loading={"protocol": "pressure", "I": 0.5})))
-    assert fast.us_per_atom_step > p.us_per_atom_step
-    assert plan_scene(Scene.from_dict(scene_dict(N=800, dimension=3))).us_per_atom_step > p.us_per_atom_step
+    # faster shear means more neighbour rebuilds per sheared step
+    fast = Scene.from_dict(scene_dict(N=800, loading={"protocol": "pressure", "I": 0.5}))
+    assert shear_cost(fast) > shear_cost(s)
+    assert shear_cost(Scene.from_dict(scene_dict(N=800, dimension=3))) > shear_cost(s)
 
 
 def test_plan_command_on_the_paper_config():

@@ -1,0 +1,63 @@
+"""The cost model of `shearcell plan`: its structure (the constants are fitted and checked against
+real runs by bench/bench_plan.py, never by a timed test)."""
+from __future__ import annotations
+
+import pytest
+from conftest import scene_dict
+
+from shearcell import plan
+from shearcell.check import check_scene
+from shearcell.deck import deck_parameters
+from shearcell.scene import Scene
+
+
+def _vol(nu: float, D: int = 2, **over) -> Scene:
+    return Scene.from_dict(scene_dict(dimension=D, N=1000, loading={"protocol": "volume", "nu": nu, "gamma_dot": 0.1},
+                                      **over))
+
+
+def test_no_scene_costs_less_than_the_per_atom_floor():
+    # the dilute elastic reference of config/paper.yaml was priced 25x below the engine's floor
+    for D in (2, 3):
+        for nu in (0.05, 0.1, 0.3):
+            s = _vol(nu, D, contact={"e": 0.99})
+            assert plan.shear_cost(s) >= plan.C_FLOOR[D]
+            assert plan.compress_cost(s) >= plan.C_FLOOR[D]
+
+
+def test_cost_grows_with_the_packing_fraction_and_the_dimension():
+    # at equal streaming rate r (a looser box of the same N is taller: its top streams faster and
+    # forces more neighbour rebuilds, priced apart)
+    scenes = [_vol(nu) for nu in (0.1, 0.3, 0.5, 0.7, 0.85)]
+    rebuild = [plan.BUILDS_PER_R[2] * plan.streaming_rate(s) * (plan.C_NEIGH0[2] + plan.C_NEIGH1[2] * plan.terms(s)[2])
+               for s in scenes]
+    costs = [plan.shear_cost(s) - b for s, b in zip(scenes, rebuild)]
+    assert costs == sorted(costs) and costs[-1] > 2 * costs[0]
+    heights = [plan.box_height(s) for s in scenes]
+    assert heights == sorted(heights, reverse=True)
+    rates = [plan.streaming_rate(s) for s in scenes]
+    assert rates == sorted(rates, reverse=True)
+    assert plan.shear_cost(_vol(0.5, 3)) > plan.shear_cost(_vol(0.5, 2))
+
+
+def test_rate_control_is_priced_below_the_barostat():
+    bar = Scene.from_dict(scene_dict(N=1000, loading={"protocol": "pressure", "I": 0.05}))
+    rate = Scene.from_dict(scene_dict(N=1000, loading={"protocol": "pressure", "I": 0.05, "control": "rate"}))
+    vol = Scene.from_dict(scene_dict(N=1000, loading={"protocol": "volume", "nu": plan.PHI_REF[2], "gamma_dot": bar.gamma_dot}))
+    assert plan.shear_cost(bar) - plan.shear_cost(rate) == pytest.approx(
+        plan.C_CONTROL[(2, "barostat")] - plan.C_CONTROL[(2, "rate")])
+    assert plan.shear_cost(vol) < plan.shear_cost(rate) < plan.shear_cost(bar)
+
+
+@pytest.mark.parametrize("over", [
+    {"loading": {"protocol": "volume", "nu": 0.3, "gamma_dot": 0.1}},
+    {"loading": {"protocol": "pressure", "I": 0.2}, "dimension": 3},
+])
+def test_check_and_plan_price_a_scene_alike(over):
+    # one cost model: the preflight's CPU seconds are the plan's
+    s = Scene.from_dict(scene_dict(N=700, **over))
+    p = plan.plan_scene(s)
+    assert check_scene(s).numbers["cpu_seconds"] == pytest.approx(p.cpu_seconds, rel=1e-12)
+    d = deck_parameters(s)
+    assert p.cpu_seconds == pytest.approx(
+        700e-6 * (d["steps_compress"] * plan.compress_cost(s) + d["steps_shear"] * plan.shear_cost(s)), rel=1e-12)
