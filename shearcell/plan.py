@@ -39,7 +39,7 @@ C_NEIGH1 = {2: 0.192, 3: 0.778}
 BUILDS_PER_R = {2: 2.03, 3: 2.20}
 PHI_REF = {2: 0.8, 3: 0.58}
 CONTACT_WIDTH = {2: 0.1, 3: 0.03}
-N_EXPONENT = {2: 0.2, 3: 0.0}
+N_EXPONENT = {2: 0.05, 3: 0.09}   # from bench/bench_scale.py (N = 10^3 to 10^5)
 C_COMPRESS = {(2, "pressure"): 0.0646, (3, "pressure"): 0.108, (2, "volume"): 0.0256, (3, "volume"): 0.0338}
 PARALLEL_EFFICIENCY = 0.9
 
