@@ -3,13 +3,15 @@
     python bench/bench_plan.py [--reuse]
 
 Runs each scene below through ``shearcell run`` (``--reuse``: complete runs in bench/out/plan are
-read again, not re-run) and reads LAMMPS's loop time and sections of its compression and of its
-shear stage (us per atom-step), times the loop's "% CPU use" (CPU, not wall, time). From the FIT scenes it fits the constants of ``shearcell/plan.py``
-section by section (recorded under ``fitted``): the floor = (Modify + Comm + Other + Output) per
-atom-step of the fixed-volume scenes; the controller's addition to it (pressure scenes); Pair
-per atom-step / (phi/phi_ref); Neigh per atom-step / (builds per step x phi/phi_ref), with the
-builds per step measured against the model's streaming rate r; the compression costs. The
-constants in plan.py are these, copied by hand. Then it compares the plan's predicted CPU seconds
+read again, not re-run; about 4 minutes without) and reads LAMMPS's loop time and sections of
+its compression and of its shear stage (us per atom-step), times the loop's "% CPU use" (CPU,
+not wall, time). From the FIT scenes it fits the constants of ``shearcell/plan.py`` section by
+section (recorded under ``fitted``): the floor = (Modify + Comm + Other + Output) per atom-step
+of the fixed-volume scenes; each controller's addition to it (pressure scenes); the pair term
+a phi' + b min(4, e^((phi - phi_ref)/w)) and the cost per neighbour build c + e phi' by
+non-negative least squares on relative residuals; the builds per step against the model's
+streaming rate r; the compression costs. The N exponents come from bench_scale.py (these runs
+are all near N = 1000). The constants in plan.py are these, copied by hand. Then it compares the plan's predicted CPU seconds
 (plan.py as it is) with each run's measured CPU seconds (whole engine process: start-up, data file,
 checkpoints included) for every scene (target: within +-30 % on the CHECK scenes, which no fit
 uses: other N, I, packing fractions, e and dimension, dilute ones among them).
