@@ -370,6 +370,23 @@ def test_a_resumed_fixed_volume_run_moves_its_grains(tmp_path):
     assert np.allclose(ts["phi"], 0.8, rtol=1e-9)
 
 
+def test_rate_control_holds_p_yy_and_the_true_rate_across_a_resume(tmp_path):
+    scene = {**LIFE, "N": 400, "loading": {"protocol": "pressure", "I": 0.05, "control": "rate"},
+             "strain": {"compression": 20, "preparation": 1, "transient": 0.5, "sampling": 2}}
+    scene["output"] = {**LIFE["output"], "checkpoint_every": 0.5}
+    rundir, meta, resumed = stop_in_shear_and_resume(scene, tmp_path)
+    text = (rundir / "in.shear").read_text()
+    assert "deform/pressure" in text and "nph/sphere y" not in text
+    row = timeseries_row(rundir)
+    assert abs(row["P_yy"] - 1.0) < 0.05
+    assert abs(row["gamma_dot_true"] / row["gamma_dot_imposed"] - 1) < 1e-3
+    ts = read_timeseries(rundir / "timeseries.txt").window(1.5)
+    after = np.asarray(ts["step"]) > resumed
+    assert after.sum() > 20 and abs(np.mean(np.asarray(ts["Pyy"])[after]) - 1.0) < 0.05
+    assert np.std(ts["Pyy"]) / np.mean(ts["Pyy"]) < 0.3 and np.ptp(ts["ly"]) > 0
+    assert np.nanmax(np.abs(ts.true_shear_rate_series()[1:] / meta["derived"]["gamma_dot"] - 1)) < 0.01
+
+
 def test_force_moves_a_foreign_incomplete_folder_aside(tmp_path):
     (tmp_path / "incomplete").mkdir()
     (tmp_path / "incomplete" / "mine.txt").write_text("mine")
