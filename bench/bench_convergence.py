@@ -25,16 +25,12 @@ from common import OUT, record  # noqa: E402
 from shearcell.analysis.driver import analyse_rundir  # noqa: E402
 from shearcell.run import run_scene  # noqa: E402
 from shearcell.scene import Scene, load_yaml  # noqa: E402
+from shearcell.sweep import deep_merge  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 KEYS = ("mu", "phi", "Z", "C", "f", "A")
 
 
-def merged(base: dict, over: dict) -> dict:
-    out = json.loads(json.dumps(base))
-    for k, v in over.items():
-        out[k] = merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
 
 
 def one(scene: Scene, outdir: Path) -> dict:
@@ -70,11 +66,11 @@ def main() -> int:
     out = Path(args.out)
     dt_rows, kappa_rows = [], []
     for x in c["dt_over_tc"]:
-        r = one(Scene.from_dict(merged(c["scene"], {"timestep": {"dt_over_tc": x}})), out / f"dt{x:g}")
+        r = one(Scene.from_dict(deep_merge(c["scene"], {"timestep": {"dt_over_tc": x}})), out / f"dt{x:g}")
         dt_rows.append({"dt_over_tc": x, **r})
         print(dt_rows[-1], flush=True)
     for kappa in c["kappa"]:
-        r = one(Scene.from_dict(merged(c["scene"], {"contact": {"kappa": kappa}})), out / f"kappa{kappa:g}")
+        r = one(Scene.from_dict(deep_merge(c["scene"], {"contact": {"kappa": kappa}})), out / f"kappa{kappa:g}")
         kappa_rows.append({"kappa": kappa, **r})
         print(kappa_rows[-1], flush=True)
     against(dt_rows, min(dt_rows, key=lambda r: r["dt_over_tc"]))

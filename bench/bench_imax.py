@@ -30,15 +30,11 @@ from common import OUT, RESULTS, record  # noqa: E402
 from shearcell.analysis.driver import analyse_rundir  # noqa: E402
 from shearcell.run import RunFailed, run_scene  # noqa: E402
 from shearcell.scene import Scene, load_yaml  # noqa: E402
+from shearcell.sweep import deep_merge  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def merged(base: dict, over: dict) -> dict:
-    out = json.loads(json.dumps(base))
-    for k, v in over.items():
-        out[k] = merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
 
 
 def one(scene: Scene, outdir: Path) -> dict:
@@ -89,7 +85,7 @@ def main() -> int:
         nus = over.get("nu", c["nu"])          # a material may sample nu more finely
         scene_over = {k: v for k, v in over.items() if k != "nu"}
         for nu in nus:
-            s = Scene.from_dict(merged(merged(c["scene"], scene_over), {"loading": {"nu": nu}}))
+            s = Scene.from_dict(deep_merge(deep_merge(c["scene"], scene_over), {"loading": {"nu": nu}}))
             r = {"nu": nu, **one(s, out / f"{name}_nu{nu:g}")}
             rows.append(r)
             print(name, r, flush=True)
@@ -97,7 +93,7 @@ def main() -> int:
     envelope: dict[str, float] = {}
     for m in materials.values():
         m.update(maximum(m["rows"], m["over"].get("nu", c["nu"])))
-        e = str(merged(c["scene"], {k: v for k, v in m["over"].items() if k != "nu"})["contact"]["e"])
+        e = str(deep_merge(c["scene"], {k: v for k, v in m["over"].items() if k != "nu"})["contact"]["e"])
         if m["I_max"] is not None:
             envelope[e] = max(envelope.get(e, 0.0), m["I_max"])
     # the bound shearcell.check uses (I_MAX_MEASURED): the largest steady I over mu_p at each e

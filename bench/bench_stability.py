@@ -32,7 +32,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import OUT, RESULTS, loop_time, record  # noqa: E402
 
 from shearcell.deck import Deck, _environment, deck_parameters, render  # noqa: E402
-from shearcell.run import RunFailed, engine_command, run_deck  # noqa: E402
+from shearcell.engine import engine_binary  # noqa: E402
+from shearcell.packing import make_packing  # noqa: E402
+from shearcell.run import RunFailed, run_deck  # noqa: E402
 from shearcell.scene import Scene, load_yaml  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -231,8 +233,13 @@ def section_energy(cfg: dict, out: Path) -> dict:
         d = out / f"energy-x{x:g}"
         d.mkdir(parents=True, exist_ok=True)
         (d / "in.energy").write_text(text)
+        make_packing(sc.N, sc.dimension, sc.d_min, sc.d_max, sc.mean_grain_volume,
+                     int(sc.data["seed"])).write_data(d / "grains.data")
         import subprocess
-        subprocess.run(engine_command("in.energy", 1), cwd=d, capture_output=True)
+        binary, env = engine_binary()
+        done = subprocess.run([binary, "-in", "in.energy", "-log", "log.lammps"], cwd=d, env=env, capture_output=True)
+        if done.returncode != 0:
+            raise SystemExit(f"energy case dt/t_c = {x:g}: the engine failed (exit {done.returncode}); see {d / 'log.lammps'}")
         f = d / "energy.txt"
         errs = list(np.loadtxt(f, ndmin=2)[:, 1]) if f.exists() and f.stat().st_size else []
         rows.append({"dt_over_tc": x, "t_c_span": c["t_c_span"], "energy_error_max": max(errs) if errs else None,

@@ -63,10 +63,15 @@ def candidates(nus) -> list[str]:
 
 
 def main(argv):
+    import argparse
+    ap = argparse.ArgumentParser(description="xi_el of binary-collision reference candidates (see the docstring)")
+    ap.add_argument("rundirs", nargs="*", help="run directories made by 'shearcell run' and 'shearcell analyse'")
+    ap.add_argument("--nu", nargs="+", help="run config/lois.yaml's reference 'lois-el' at these nu first")
+    args = ap.parse_args(argv)
+    if not args.nu and not args.rundirs:
+        ap.error("give run directories or --nu")
     out = {"fine_dl": FINE, "l_max": L_MAX, "runs": {}}
-    if argv and argv[0] == "--nu":
-        argv = candidates(argv[1:])
-    for arg in argv:
+    for arg in (candidates(args.nu) if args.nu else args.rundirs):
         rundir = Path(arg)
         s = json.loads((rundir / "summary.json").read_text())
         meta = json.loads((rundir / "meta.json").read_text())

@@ -15,3 +15,22 @@ def test_conda_env_matches_pyproject():
     assert conda_pins == set(pins)
     for p in pins:
         assert re.fullmatch(r"[A-Za-z0-9_.\[\]-]+==[0-9][0-9A-Za-z.]*", p), p
+
+
+def test_every_bench_script_imports_and_parses_its_arguments():
+    """A benchmark whose import is broken (a renamed function) fails here, not on a user's
+    cluster: each script's --help runs its imports and its argument parser."""
+    import subprocess
+    import sys
+    scripts = sorted(p for p in (REPO / "bench").glob("bench_*.py"))
+    assert len(scripts) >= 10
+    code = ("import runpy, sys\n"
+            "for path in sys.argv[1:]:\n"
+            "    sys.argv = [path, '--help']\n"
+            "    try:\n"
+            "        runpy.run_path(path, run_name='__main__')\n"
+            "    except SystemExit as exc:\n"
+            "        assert exc.code in (0, None), (path, exc.code)\n")
+    done = subprocess.run([sys.executable, "-c", code, *map(str, scripts)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
