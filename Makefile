@@ -1,5 +1,5 @@
 # make demo : virtual environment with everything, then the default sweep (config/config.yaml)
-# make test : the same environment (and Debian's SLURM for the cluster tests), then the whole test suite
+# make test : the same environment (and Debian's SLURM and LIGGGHTS for the cluster and walls tests), then the whole test suite
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -21,6 +21,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	bash scripts/install-slurm.sh
+	bash scripts/install-liggghts.sh
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/pytest -q -ra
 
 bench: $(STAMP)

@@ -86,9 +86,24 @@ properties:
     properties:
       dt_over_tc: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.02, description: "x in dt = x min(t_c, 2 pi/omega_0, 2 pi/gamma_n) of the smallest pair, 0 < x <= 1 (decks refuse above 0.1)"}
   engine:
-    description: "simulation engine"
-    enum: [lammps]
+    description: "simulation engine: 'lammps', or 'liggghts' (LIGGGHTS-PUBLIC 3.8, only with geometry 'walls')"
+    enum: [lammps, liggghts]
     default: lammps
+  geometry:
+    description: "'lees-edwards' (default: periodic simple shear in a tilting box) or 'walls' (plane shear between rough walls of frozen grains, periodic in x (and z), top wall driven)"
+    enum: [lees-edwards, walls]
+    default: lees-edwards
+  walls:
+    description: "settings of geometry 'walls' (PHYSICS.md symbols; lengths in d)"
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      aspect: {type: number, minimum: 0.25, maximum: 20, default: 2.0, description: "gap height / L_x of the flowing layer, 0.25 to 20 (L_x from N at packing 0.8 in 2D, 0.6 in 3D)"}
+      layers: {type: integer, minimum: 1, maximum: 5, default: 2, description: "rows of frozen grains in each wall, 1 to 5"}
+      core_margin: {type: number, minimum: 0, maximum: 1000, description: "distance in d from each wall's inner surface excluded from the core; default: found from the packing-fraction profile (at least 2 d)"}
+      bin_width: {type: number, exclusiveMinimum: 0, maximum: 100, default: 1.0, description: "bin width of the profiles across the gap, in d"}
+      inertia: {enum: [disk, sphere], description: "2D moment of inertia: 'disk' (m r^2/2, the default; LIGGGHTS 3.8's only choice in 2D) or 'sphere' (2 m r^2/5, LAMMPS only)"}
   observables:
     description: "what the analysis should measure; decides the deck's computes, fixes and dumps"
     type: array

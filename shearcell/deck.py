@@ -100,9 +100,9 @@ def _num(value) -> str:
     return repr(value)
 
 
-def _environment() -> jinja2.Environment:
+def _environment(engine: str = "lammps") -> jinja2.Environment:
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(deck_template_dir("lammps"))),
+        loader=jinja2.FileSystemLoader(str(deck_template_dir(engine))),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
         keep_trailing_newline=True, autoescape=False)
     env.filters["num"] = _num
@@ -125,7 +125,7 @@ class Deck:
         """Data files a complete run holds besides its log (grains.bin joined from the sessions)."""
         out = ["timeseries.txt", "final.restart"]
         if self.params["grains"]:
-            out.append("grains.bin")
+            out.append(self.params.get("grain_file", "grains.bin"))
         if self.params["contacts"]:
             out.append("contacts.txt")
         if self.params["virial"]:
@@ -275,8 +275,11 @@ def render(scene: Scene, allow_unsafe_dt: bool = False) -> Deck:
     ``allow_unsafe_dt`` (only to test the guards) lets an unstable step or a packing beyond
     jamming through.
     """
-    if scene.data["engine"] != "lammps":  # pragma: no cover - schema allows only lammps today
-        raise DeckError(f"{scene.source}: engine {scene.data['engine']!r} has no deck template")
+    if scene.geometry == "walls":       # either engine (shearcell/walls.py)
+        from .walls import walls_parameters
+        params = walls_parameters(scene, allow_unsafe_dt)
+        text = _environment(scene.engine).get_template("walls.lmp.j2").render(**params)
+        return Deck(text, params)
     params = deck_parameters(scene, allow_unsafe_dt)
     text = _environment().get_template("shear.lmp.j2").render(**params)
     return Deck(text, params)

@@ -76,6 +76,20 @@ def engine_binary() -> tuple[str, dict]:
     return find_executable("lmp"), env
 
 
+#: the LIGGGHTS executable (Debian's liggghts package, scripts/install-liggghts.sh)
+LIGGGHTS = "liggghts"
+
+
+def liggghts_binary() -> tuple[str, dict]:
+    """Debian's ``liggghts`` (built with OpenMPI) and its environment. Serial only here: its MPI
+    launcher would be OpenMPI's mpirun, not the MPICH one of the lammps wheel."""
+    found = shutil.which(LIGGGHTS)
+    if not found:
+        raise EngineError("cannot find 'liggghts': install Debian's liggghts package "
+                          "(scripts/install-liggghts.sh, as root)")
+    return found, dict(os.environ, OMP_NUM_THREADS="1")
+
+
 def choose_launcher(np: int, launcher: str = "auto") -> str:
     """'serial', 'mpirun' or 'srun' for ``np`` ranks (``auto``: srun inside a SLURM job)."""
     if launcher not in ("auto", "mpirun", "srun"):

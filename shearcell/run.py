@@ -95,8 +95,9 @@ class RunRefused(RuntimeError):
 
 # --- log parsing ----------------------------------------------------------------------------------
 def engine_version(log_text: str) -> str | None:
-    """The exact version line LAMMPS prints first, e.g. 'LAMMPS (22 Jul 2025 - Update 4)'."""
-    m = re.search(r"^(LAMMPS \([^)]*\))", log_text, re.M)
+    """The exact version line the engine prints first, e.g. 'LAMMPS (22 Jul 2025 - Update 4)' or
+    'LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled ...)'."""
+    m = re.search(r"^((?:LAMMPS|LIGGGHTS) \([^)]*\))", log_text, re.M)
     return m.group(1) if m else None
 
 
@@ -363,12 +364,17 @@ class Run:
         s = self.scene
         (w / "scene.yaml").write_text(self.scene_text)
         self.deck.write(w, "in.shear")
-        make_packing(s.N, s.dimension, s.d_min, s.d_max, s.mean_grain_volume,
-                     int(s.data["seed"])).write_data(w / "grains.data")
+        if s.geometry == "walls":
+            from .walls import walls_packing
+            walls_packing(s).write_data(w / "grains.data")
+        else:
+            make_packing(s.N, s.dimension, s.d_min, s.d_max, s.mean_grain_volume,
+                         int(s.data["seed"])).write_data(w / "grains.data")
         p = self.deck.params
         _write_json(w / "meta.json", {
             "shearcell_version": __version__, "name": s.name, "status": "new", "scene": s.data,
-            "deck_sha256": self.deck.sha256, "engine": ENGINE,
+            "deck_sha256": self.deck.sha256, "engine": s.engine, "geometry": s.geometry,
+            "inertia": s.inertia,
             "derived": {k: p[k] for k in ("kn", "kt", "gamma_n", "gamma_t", "dt", "t_c", "dt_over_tc",
                                           "e_small", "e_large", "gamma_dot", "steps_compress",
                                           "steps_prep", "steps_transient", "steps_sample",
@@ -377,6 +383,9 @@ class Run:
                                           "pdamp")},
             "segment_ends": self.deck.segment_ends,
             "sessions": [],
+            **({"walls": {k: p[k] for k in ("n_flow", "n_bottom", "n_top", "n_row", "L_x", "area", "load",
+                                            "y_bottom_surface", "y_top_surface", "inertia")}}
+               if s.geometry == "walls" else {}),
         })
 
     def _work_record(self) -> dict:
@@ -420,7 +429,14 @@ class Run:
                                      "not starting (resubmit with more time)")
             var["walltime"] = int(walltime - margin)
         log_name = f"log.{n}.lammps"
-        lmp, env = engine_binary()
+        if self.scene.engine == "liggghts":
+            from .engine import EngineError, liggghts_binary
+            if self.launcher != "serial":
+                raise EngineError("engine liggghts runs serially here (np = 1): its MPI is OpenMPI, "
+                                  "the workflow's launchers are the lammps wheel's MPICH and srun")
+            lmp, env = liggghts_binary()
+        else:
+            lmp, env = engine_binary()
         if self.launcher == "serial":
             # inside a SLURM step (srun --mpi=pmi2) a serial engine must not try to join its PMI
             env = {k: v for k, v in env.items() if not k.startswith(("PMI_", "PMIX_", "PMI2_"))}
@@ -482,7 +498,7 @@ class Run:
         w, f = self.folder.work, self.folder
         for name in ("timeseries.txt", "virial.txt"):
             strictly_increasing(w / name)
-        if self.deck.params["grains"]:
+        if self.deck.params["grains"] and self.deck.params.get("grain_file", "grains.bin") == "grains.bin":
             parts = sorted(w.glob("grains.*.bin"), key=lambda q: int(q.name.split(".")[1]))
             join_files(parts, w / "grains.bin")
         logs = sorted(w.glob("log.*.lammps"), key=lambda q: int(q.name.split(".")[1]))

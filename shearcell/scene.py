@@ -248,6 +248,28 @@ def _check_loading(loading: dict, source: str) -> None:
                 raise SceneError(f"{source}: missing field 'loading.{k}' (protocol 'volume' needs nu and gamma_dot)")
 
 
+def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
+    """Engine and geometry go together: LIGGGHTS only between walls (it cannot do Lees-Edwards:
+    ENGINES.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
+    geometry, engine = data["geometry"], data["engine"]
+    if engine == "liggghts" and geometry != "walls":
+        raise SceneError(f"{source}: field 'engine' = 'liggghts' with field 'geometry' = {geometry!r}: LIGGGHTS "
+                         "runs only geometry 'walls' (it cannot do Lees-Edwards periodicity); "
+                         "set geometry: walls, or engine: lammps")
+    if given_walls and geometry != "walls":
+        raise SceneError(f"{source}: field 'walls' is for geometry 'walls' (geometry is {geometry!r}); "
+                         "remove it or set geometry: walls")
+    if geometry == "walls" and data["loading"]["protocol"] != "pressure":
+        raise SceneError(f"{source}: field 'loading.protocol' = {data['loading']['protocol']!r}: geometry "
+                         "'walls' holds the top wall under the normal stress P only (protocol 'pressure'); "
+                         "fixed-volume walls are not implemented")
+    if engine == "liggghts" and data["dimension"] == 2 and data["walls"].get("inertia") == "sphere":
+        raise SceneError(f"{source}: field 'engine' = 'liggghts' with field 'walls.inertia' = 'sphere': "
+                         "LIGGGHTS 3.8's fix nve/sphere gives 2D grains the inertia of disks (m r^2/2; "
+                         "measured, tests/test_liggghts.py) and has no sphere option in 2D; "
+                         "set walls.inertia: disk, or engine: lammps")
+
+
 @dataclass(frozen=True)
 class Scene:
     """A validated scene with every default filled (``data``) and its derived parameters."""
@@ -257,8 +279,10 @@ class Scene:
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<scene>") -> "Scene":
+        given_walls = isinstance(data, dict) and "walls" in data
         data = validate(copy.deepcopy(data), source)
         _check_loading(data["loading"], source)
+        _check_geometry(data, given_walls, source)
         return cls(data, source)
 
     @classmethod
@@ -286,6 +310,25 @@ class Scene:
     def pressure(self) -> float:
         """Imposed P (protocol 'pressure') or the stress unit in which kappa is given ('volume')."""
         return float(self.data["loading"]["P"])
+
+    @property
+    def geometry(self) -> str:
+        return self.data["geometry"]
+
+    @property
+    def engine(self) -> str:
+        return self.data["engine"]
+
+    @property
+    def inertia(self) -> str:
+        """2D moment of inertia of the grains: 'disk' or 'sphere' (3D: always 'sphere').
+        Lees-Edwards decks use disks in 2D; walls: the scene's walls.inertia, default disk (the only
+        choice of LIGGGHTS 3.8 in 2D: its fix nve/sphere uses m r^2/2 there, measured)."""
+        if self.dimension == 3:
+            return "sphere"
+        if self.geometry != "walls":
+            return "disk"
+        return self.data["walls"].get("inertia") or "disk"
 
     @property
     def observables(self) -> set[str]:

@@ -1,0 +1,214 @@
+"""Geometry 'walls': plane shear between two rough walls of frozen grains (both engines).
+
+Layout (natural units, d = 1, rho = 1, stress unit P; x flow, y gradient, z neutral):
+
+- periodic in x (and z in 3D), y bounded (shrink-wrapped);
+- each wall is ``walls.layers`` rows of grains with the scene's diameters on a square lattice of
+  spacing a = L_x / floor(L_x / d_max) >= d_max (in 3D the same lattice in z), the rows staggered
+  by a/2 and 1.05 d_max apart, each centre jittered in y by up to 0.1 d_min: a rough wall that no
+  grain can pass. The wall's inner surface is at the mean y of its innermost row's centres; the
+  gap h is the distance between the two inner surfaces;
+- L_x (= L_z in 3D) is chosen so that the N flowing grains fill a gap of ``walls.aspect`` L_x at
+  packing PHI_GAP (0.8 in 2D, 0.6 in 3D);
+- the flowing grains start at rest on a staggered lattice (cells of 1.05 d_max in x, rows
+  sqrt(3)/2 cells apart, 90 % of the cells filled at random) between the walls.
+
+Ids: 1..N flowing grains, then the bottom wall, then the top wall (all atom type 1). The bottom
+wall never moves. The top wall moves as one rigid body: every one of its grains gets the same
+force (the sum of the contact forces on the wall, shared out), plus a downward load P L_x (L_z)
+in total, so that it carries the normal stress P. Wall grains all have the mean grain mass
+(equal forces then give equal accelerations: a rigid body); its x velocity is held at U = gamma_dot h, with
+h the gap at the end of compression.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: packing fraction of the gap used to size the box from N
+PHI_GAP = {2: 0.8, 3: 0.6}
+#: row spacing of wall layers and cell side of the dilute start, in units of d_max
+ROW_MARGIN = 1.05
+#: fraction of the start lattice's cells that hold a grain
+START_FILL = 0.9
+#: y jitter of wall grains, in units of d_min
+WALL_JITTER = 0.1
+
+
+@dataclass(frozen=True)
+class WallsPacking:
+    """Grains of a fresh walls run: diameters, positions (n x 3), box, group sizes, wall offsets."""
+
+    diameters: np.ndarray
+    positions: np.ndarray
+    dimension: int
+    L_x: float
+    n_flow: int
+    n_bottom: int
+    n_top: int
+    y_bottom_surface: float     # mean y of the bottom wall's innermost row
+    y_top_surface: float        # mean y of the top wall's innermost row
+    bottom_cm_offset: float     # y of the bottom wall's centre of mass minus its inner surface
+    top_cm_offset: float        # y of the top wall's centre of mass minus its inner surface
+
+    @property
+    def L_z(self) -> float:
+        return self.L_x if self.dimension == 3 else 1.0
+
+    @property
+    def area(self) -> float:
+        """Wall area: L_x (2D, a length) or L_x L_z (3D)."""
+        return self.L_x * (self.L_x if self.dimension == 3 else 1.0)
+
+    def write_data(self, path: str | Path) -> Path:
+        """LAMMPS/LIGGGHTS data file (atom_style sphere: id type diameter density x y z), atomically."""
+        path = Path(path)
+        D, n = self.dimension, len(self.diameters)
+        y = self.positions[:, 1]
+        ylo, yhi = float(y.min()) - 2.0, float(y.max()) + 2.0
+        zlo, zhi = (-0.5, 0.5) if D == 2 else (0.0, self.L_z)
+        head = (f"shearcell walls grains ({D}D: {self.n_flow} flowing, {self.n_bottom} bottom wall, "
+                f"{self.n_top} top wall; generated from the scene's seed)\n\n"
+                f"{n} atoms\n1 atom types\n\n"
+                f"0 {self.L_x!r} xlo xhi\n{ylo!r} {yhi!r} ylo yhi\n{zlo!r} {zhi!r} zlo zhi\n\n"
+                "Atoms\n\n")
+        table = np.column_stack([np.arange(1, n + 1), np.ones(n), self.diameters, np.ones(n), self.positions])
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "w") as fh:
+            fh.write(head)
+            np.savetxt(fh, table, fmt=["%d", "%d", "%.17g", "%d", "%.17g", "%.17g", "%.17g"])
+        os.replace(tmp, path)
+        return path
+
+
+def box_length(N: int, dimension: int, mean_grain_volume: float, aspect: float, d_max: float) -> float:
+    """L_x (= L_z in 3D) such that N grains fill a gap of aspect L_x at packing PHI_GAP, at least
+    4 d_max, rounded to six significant digits."""
+    V = N * mean_grain_volume / PHI_GAP[dimension]
+    L = max((V / aspect) ** (1.0 / dimension), 4.0 * d_max)
+    # six significant digits: LIGGGHTS writes its dumps' box header with %g, which then holds the
+    # periodic length exactly (the minimum image of rebuilt branch vectors needs it)
+    return float(f"{L:.6g}")
+
+
+def make_walls_packing(N: int, dimension: int, d_min: float, d_max: float, mean_grain_volume: float,
+                       seed: int, aspect: float, layers: int) -> WallsPacking:
+    """The grains of a fresh walls run, a function of its arguments only (see the module docstring)."""
+    D = dimension
+    rng = np.random.Generator(np.random.PCG64(seed))
+    L = box_length(N, D, mean_grain_volume, aspect, d_max)
+    # wall lattice in x (and z)
+    m = max(1, int(math.floor(L / d_max)))
+    a = L / m
+    row_dy = ROW_MARGIN * d_max
+
+    def wall(y_inner: float, direction: int) -> np.ndarray:
+        rows = []
+        for k in range(layers):
+            shift = 0.5 * a * (k % 2)
+            if D == 2:
+                x = (np.arange(m) + 0.5) * a + shift
+                z = np.zeros(m)
+            else:
+                gx, gz = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+                x = (gx.ravel() + 0.5) * a + shift
+                z = (gz.ravel() + 0.5) * a + shift
+            x = np.mod(x, L)
+            z = np.mod(z, L) if D == 3 else z
+            y = y_inner + direction * k * row_dy + (rng.random(len(x)) - 0.5) * 2 * WALL_JITTER * d_min
+            rows.append(np.column_stack([x, y, z]))
+        return np.concatenate(rows)
+
+    # dilute start lattice for the flowing grains
+    c = ROW_MARGIN * d_max
+    mx = max(1, int(math.floor(L / c)))
+    cx = L / mx
+    cells_per_row = mx * (mx if D == 3 else 1)
+    ny = int(math.ceil(N / (START_FILL * cells_per_row)))
+    cells = rng.permutation(cells_per_row * ny)[:N]
+    diameters = d_min + (d_max - d_min) * rng.random(N)
+    if D == 2:
+        ix, iy = cells % mx, cells // mx
+        iz = np.zeros(N)
+    else:
+        ix, iz, iy = cells % mx, (cells // mx) % mx, cells // (mx * mx)
+    free_x = (cx - diameters)
+    pos = np.zeros((N, 3))
+    # rows staggered by half a cell, sqrt(3)/2 cells apart (no two cells' grains can touch)
+    cy = c * math.sqrt(3.0) / 2.0
+    pos[:, 0] = np.mod((ix + 0.5 + 0.5 * (iy % 2)) * cx + (rng.random(N) - 0.5) * free_x, L)
+    y0 = row_dy                                       # first cell row centre above the bottom wall
+    pos[:, 1] = y0 + iy * cy
+    if D == 3:
+        pos[:, 2] = (iz + 0.5) * cx + (rng.random(N) - 0.5) * free_x
+    y_top_inner = y0 + (ny - 1) * cy + row_dy
+    bottom = wall(0.0, -1)
+    top = wall(y_top_inner, +1)
+    n_row = m ** (D - 1)
+    d_walls = d_min + (d_max - d_min) * rng.random(len(bottom) + len(top))
+    diam = np.concatenate([diameters, d_walls])
+    positions = np.concatenate([pos, bottom, top])
+    yb = float(bottom[:n_row, 1].mean())
+    yt = float(top[:n_row, 1].mean())
+    cm_b = float(bottom[:, 1].mean())                 # wall grains all have one mass (see walls_parameters)
+    cm_t = float(top[:, 1].mean())
+    return WallsPacking(diam, positions, D, L, N, len(bottom), len(top), yb, yt, cm_b - yb, cm_t - yt)
+
+
+def walls_packing(scene) -> WallsPacking:
+    """The walls packing of a validated scene (from its seed)."""
+    w = scene.data["walls"]
+    return make_walls_packing(scene.N, scene.dimension, scene.d_min, scene.d_max, scene.mean_grain_volume,
+                              int(scene.data["seed"]), float(w["aspect"]), int(w["layers"]))
+
+
+#: LIGGGHTS has no ``fix halt``: its deck runs in chunks of this many guard intervals and checks
+#: the guards between them (every run's setup costs a neighbour build; harmless without Lees-Edwards)
+LIGGGHTS_GUARD_CHUNK = 10
+#: during compression the top wall is braked (``fix viscous``) to this terminal speed, in sqrt(P/rho):
+#: a heavy wall falling freely onto the grains overlaps them by ~0.2 d on impact (measured)
+V_BRAKE = 2.0
+
+
+def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
+    """Every number of a walls deck (either engine): the Lees-Edwards deck's contact law, step and
+    stage lengths (:func:`shearcell.deck.deck_parameters`), plus the walls layout."""
+    from .deck import MAX_RUN_STEPS, DeckError, deck_parameters
+    p = deck_parameters(scene, allow_unsafe_dt)
+    pk = walls_packing(scene)
+    D = scene.dimension
+    n, nb, nt = pk.n_flow, pk.n_bottom, pk.n_top
+    n_row = nb // int(scene.data["walls"]["layers"])
+    for key in ("steps_compress", "steps_prep", "steps_transient", "steps_sample"):
+        if p[key] > MAX_RUN_STEPS:
+            raise DeckError(f"{scene.source}: stage {key[6:]} is {p[key]} steps, more than one run command "
+                            f"takes ({MAX_RUN_STEPS}); shorten it (walls decks run each stage in one command)")
+    load = scene.pressure * pk.area
+    p.update(
+        geometry="walls", engine=scene.engine, inertia=scene.inertia,
+        n_flow=n, n_bottom=nb, n_top=nt, n_row=n_row,
+        bottom_first=n + 1, bottom_last=n + nb, top_first=n + nb + 1, top_last=n + nb + nt,
+        L_x=pk.L_x, area=pk.area, load=load, load_per_grain=-load / nt,
+        y_bottom_surface=pk.y_bottom_surface, y_top_surface=pk.y_top_surface,
+        cm_offsets=pk.top_cm_offset - pk.bottom_cm_offset,
+        V_flow=float(sum(np.pi * (pk.diameters[:n] / 2) ** 2) if D == 2
+                     else sum(4.0 / 3.0 * np.pi * (pk.diameters[:n] / 2) ** 3)),
+        step_sample0=p["steps_compress"] + p["steps_prep"] + p["steps_transient"] + 1,
+        segment_steps=p["steps_shear"], n_segments=1,
+        grain_file="grains.bin" if scene.engine == "lammps" else "grains.txt",
+        guard_chunk=LIGGGHTS_GUARD_CHUNK * p["every_guard"],
+        brake=(load / nt) / (V_BRAKE * math.sqrt(scene.pressure)),
+        pdamp=None, ptemp=None, m_wall=scene.mean_grain_mass,
+    )
+    xyz = ("x", "y", "z")[:D]
+    cols = ["id", "radius", "mass", *xyz, *("v" + a for a in xyz)]
+    if scene.needs_grain_forces:
+        cols += ["f" + a for a in xyz]
+    p["grain_column_list"] = cols
+    p["contact_fields"] = " ".join(f"c_pair_gran[{k}]" for k in range(1, 10))
+    p["grain_format"] = " ".join(["%d"] + ["%.17g"] * (len(cols) - 1))
+    return p
