@@ -1,0 +1,172 @@
+"""Analysis of a walls run: profiles across the gap, the homogeneous core, observables in the core.
+
+One pass over the grain and contact frames (matched by timestep, the same readers as every run:
+LIGGGHTS's ``compute pair/gran/local`` dump is read through a column mapping, its branch vectors
+rebuilt from the grain frame by the minimum image in x (and z)). In each frame:
+
+- the wall surfaces y_b, y_t are the mean y of each wall's innermost row (ids from meta.json);
+- the gap [y_b, y_t] is cut into n_bins = round(h0 / walls.bin_width) bins (h0: the gap at shear
+  start), the same number in every frame, so profiles average bin by bin;
+- only flowing grains (ids 1..n_flow) and their contacts enter: the wall layers are excluded;
+- per bin (analysis/profiles.py): grain volume share, mass, momentum, grain count (by centre),
+  contact count, contact stress sum sum F_a l_b and kinetic stress sum (velocities relative to the
+  bin's mean), and the moments of F_y and l_x for C.
+
+The core is the set of bins farther than a margin from both surfaces: ``walls.core_margin`` from the
+scene, else found from the time-averaged phi profile (:func:`profiles.core_from_phi`, tolerance
+max(PHI_TOLERANCE, 3 standard errors of each bin), at least 2 d). In the core (PHYSICS.md definitions): phi, sigma, P, tau, mu, Z (contacts
+on core grains over core grains), C (Pearson of F_y and l_x over the contacts on core grains), the
+local shear rate gdot (mass-weighted linear fit of the core's v_x profile) and I = gdot d sqrt(rho/P).
+Errors: reblocking (analysis/stats.py) of the per-frame series; C (a ratio of pooled sums) from
+N_BLOCKS_C contiguous blocks of frames.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import AnalysisError
+from .observables import contacts as contacts_of, grains_from_frame, interactions_from_frame
+from .profiles import core_from_phi, frame_profiles, linear_rate, slab_shares
+from .readers import DumpReader, FramePairs
+from .stats import blocking
+
+#: column mapping of LIGGGHTS's contact dump (compute pair/gran/local id force_normal force_tangential):
+#: id1 id2 periodic-flag fn (on id1) ft (on id1); no dx: branch vectors come from the grain frame
+LIGGGHTS_CONTACT_COLUMNS = {"id1": "c_pair_gran[1]", "id2": "c_pair_gran[2]",
+                            "fnx": "c_pair_gran[4]", "fny": "c_pair_gran[5]", "fnz": "c_pair_gran[6]",
+                            "ftx": "c_pair_gran[7]", "fty": "c_pair_gran[8]", "ftz": "c_pair_gran[9]"}
+CONTACT_COLUMNS = {"lammps": {}, "liggghts": LIGGGHTS_CONTACT_COLUMNS}
+#: phi tolerance of the automatic core: a bin belongs to the core when its time-averaged phi is within
+#: max(PHI_TOLERANCE, 3 standard errors of that bin's frame-to-frame mean) of the central median
+PHI_TOLERANCE = 0.03
+N_BLOCKS_C = 8
+
+
+def contact_reader(path, engine: str) -> DumpReader:
+    """The contact dump of either engine, read by the one DumpReader through a column mapping."""
+    required = ("id1", "id2", "fnx", "fny", "ftx", "fty") + (("dx", "dy") if engine == "lammps" else ())
+    return DumpReader(path, kind="entries", required=required, columns=CONTACT_COLUMNS[engine])
+
+
+def walls_frame(gf, cf, walls: dict, n_bins: int, D: int) -> dict:
+    """Per-bin extensive sums of one frame (see the module docstring)."""
+    g = grains_from_frame(gf)
+    it = interactions_from_frame(cf, gf.box, g) if cf is not None else None
+    n, nb, nr = walls["n_flow"], walls["n_bottom"], walls["n_row"]
+    ids = g.ids
+    y = g.x[:, 1]
+    yb = float(y[(ids > n) & (ids <= n + nr)].mean())
+    yt = float(y[(ids > n + nb) & (ids <= n + nb + nr)].mean())
+    edges = np.linspace(yb, yt, n_bins + 1)
+    flow = ids <= n
+    rec = {"step": gf.step, "y_bottom": yb, "y_top": yt}
+    Fl = cy = None
+    if it is not None:
+        c = contacts_of(g, it)
+        on_flow = flow[c.grain]
+        Fl = c.F[on_flow][:, :, None] * c.l[on_flow][:, None, :]
+        cy = y[c.grain[on_flow]]
+        kc = np.searchsorted(edges, cy, side="right") - 1
+        ok = (kc >= 0) & (kc < n_bins)
+        rec["n_contacts"] = np.bincount(kc[ok], minlength=n_bins)
+        Fy, lx = c.F[on_flow][ok, 1], c.l[on_flow][ok, 0]
+        rec["moments"] = np.stack([np.bincount(kc[ok], weights=w, minlength=n_bins)
+                                   for w in (Fy, Fy * Fy, lx, lx * lx, Fy * lx)], axis=1)
+    p = frame_profiles(y[flow], g.radius[flow], g.mass[flow], g.v[flow] if g.v is not None else None,
+                       edges, walls["area"], D, cy, Fl)
+    shares = slab_shares(y[flow], g.radius[flow], edges, D)
+    vol = shares.sum(axis=1)
+    w = shares * (g.mass[flow] / vol)[:, None]
+    rec.update(V=p["V"], vol=shares.sum(axis=0), mass=w.sum(axis=0),
+               momentum=(w * g.v[flow][:, 0][:, None]).sum(axis=0), n_grains=p["n_grains"],
+               sigV=p["sigma"] * p["V"][:, None, None], y=p["y"], phi=p["phi"], vx=p["vx"],
+               d_mean=float(2 * g.radius[flow].mean()), rho=float(g.mass[flow].sum() / vol.sum()))
+    return rec
+
+
+def core_values(rec: dict, core: np.ndarray, D: int) -> dict:
+    """Observables of one frame's core bins."""
+    V = rec["V"][core].sum()
+    sig = rec["sigV"][core].sum(axis=0) / V
+    P = -(sig[0, 0] + sig[1, 1]) / 2
+    tau = (sig[0, 1] + sig[1, 0]) / 2
+    y, m = rec["y"][core], rec["mass"][core]
+    vx = rec["momentum"][core] / np.where(m > 0, m, 1.0)
+    _, gdot = linear_rate(y, vx, m)
+    out = {"phi": rec["vol"][core].sum() / V, "P": P, "tau": tau, "mu": tau / P, "P_yy": -sig[1, 1],
+           "gamma_dot": gdot, "I": gdot * rec["d_mean"] * math.sqrt(rec["rho"] / P) if P > 0 else math.nan,
+           "gap": rec["y_top"] - rec["y_bottom"]}
+    if "n_contacts" in rec:
+        out["Z"] = rec["n_contacts"][core].sum() / max(1, rec["n_grains"][core].sum())
+        out["moments"] = np.concatenate([[rec["n_contacts"][core].sum()], rec["moments"][core].sum(axis=0)])
+    return out
+
+
+def pearson(m: np.ndarray) -> float:
+    """C from pooled sums (n, sum a, sum a^2, sum b, sum b^2, sum ab)."""
+    n, sa, saa, sb, sbb, sab = m
+    cov = sab / n - sa * sb / n ** 2
+    return float(cov / math.sqrt((saa / n - (sa / n) ** 2) * (sbb / n - (sb / n) ** 2)))
+
+
+def analyse_walls(rundir: str | Path) -> dict:
+    """Profiles and core observables of a complete walls run (mean, standard error per quantity)."""
+    rundir = Path(rundir)
+    meta = json.loads((rundir / "meta.json").read_text())
+    if meta.get("geometry") != "walls" or meta.get("status") != "ok":
+        raise AnalysisError(f"{rundir}: not a complete walls run (meta.json geometry/status)")
+    walls, scene, engine = meta["walls"], meta["scene"], meta["engine"]
+    D = int(scene["dimension"])
+    h0 = float((rundir / "shear_start.txt").read_text().split()[0])
+    width = float(scene["walls"]["bin_width"])
+    n_bins = max(3, int(round(h0 / width)))
+    grain_file = rundir / ("grains.bin" if (rundir / "grains.bin").exists() else "grains.txt")
+    gr = DumpReader(grain_file, kind="atoms", required=("id", "x", "y", "radius", "mass", "vx", "vy"))
+    cr = contact_reader(rundir / "contacts.txt", engine) if (rundir / "contacts.txt").exists() else None
+    step0 = meta["derived"]["step_sample0"] - 1
+    frames = [walls_frame(g, c, walls, n_bins, D) for g, c in FramePairs(gr, cr) if g is not None
+              and g.step >= step0]
+    if len(frames) < 4:
+        raise AnalysisError(f"{rundir}: {len(frames)} sampled frames; at least 4 are needed")
+    mean_y = np.mean([f["y"] - f["y_bottom"] for f in frames], axis=0)
+    mean_phi = np.mean([f["phi"] for f in frames], axis=0)
+    mean_vx = np.nanmean([f["vx"] for f in frames], axis=0)
+    h = float(np.mean([f["y_top"] - f["y_bottom"] for f in frames]))
+    given = scene["walls"].get("core_margin")
+    se_phi = np.std([f["phi"] for f in frames], axis=0, ddof=1) / math.sqrt(len(frames))
+    tol = np.maximum(PHI_TOLERANCE, 3 * se_phi)
+    margin = float(given) if given is not None else core_from_phi(mean_y, mean_phi, 0.0, h, tol)
+    core = (mean_y > margin) & (mean_y < h - margin)
+    if core.sum() < 2:
+        raise AnalysisError(f"{rundir}: the core (margin {margin:.3g} d from each wall) holds fewer than 2 bins "
+                            f"of the gap h = {h:.3g} d; give a smaller walls.core_margin or a taller gap")
+    per = [core_values(f, core, D) for f in frames]
+    result = {"engine": engine, "engine_version": meta.get("engine_version"), "inertia": meta.get("inertia"),
+              "dimension": D, "frames": len(frames), "core_margin": margin,
+              "core_margin_from": "scene" if given is not None else "phi profile",
+              "core_bins": int(core.sum()), "n_bins": n_bins, "gap": h}
+    for key in ("mu", "phi", "P", "P_yy", "tau", "gamma_dot", "I", "Z", "gap"):
+        if key in per[0]:
+            b = blocking([p[key] for p in per])
+            result[key] = {"mean": b.mean, "se": b.se, "plateau": b.plateau}
+    if "moments" in per[0]:
+        mom = np.array([p["moments"] for p in per])
+        blocks = np.array_split(mom, N_BLOCKS_C)
+        cb = [pearson(b.sum(axis=0)) for b in blocks if len(b)]
+        result["C"] = {"mean": pearson(mom.sum(axis=0)), "se": float(np.std(cb, ddof=1) / math.sqrt(len(cb))),
+                       "plateau": None}
+    sig = np.mean([f["sigV"] / f["V"][:, None, None] for f in frames], axis=0)
+    P_prof = -(sig[:, 0, 0] + sig[:, 1, 1]) / 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gd = np.gradient(mean_vx, mean_y)
+        result["profiles"] = {"y": mean_y.tolist(), "phi": mean_phi.tolist(), "vx": mean_vx.tolist(),
+                              "P": P_prof.tolist(), "tau": ((sig[:, 0, 1] + sig[:, 1, 0]) / 2).tolist(),
+                              "gamma_dot": gd.tolist(),
+                              "I": (gd * frames[0]["d_mean"] / np.sqrt(np.where(P_prof > 0, P_prof, np.nan))).tolist(),
+                              "core": core.tolist()}
+    result["cpu_seconds"] = meta.get("cpu_seconds")
+    return result
