@@ -1,0 +1,192 @@
+"""Geometry 'walls': scene rules, decks holding only what the scene needs, profiles (exact
+invariants), and short real runs in LAMMPS and LIGGGHTS that reach a steady core and agree."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shearcell.analysis.profiles import (bin_edges, core_from_phi, frame_profiles, linear_rate,
+                                         shear_rate_profile, slab_shares)
+from shearcell.analysis.walls import analyse_walls
+from shearcell.deck import render
+from shearcell.run import run_scene
+from shearcell.scene import Scene, SceneError
+from shearcell.walls import walls_packing
+
+from conftest import scene_dict
+
+WALLS = dict(geometry="walls", N=300, seed=11, loading={"protocol": "pressure", "I": 0.1},
+             strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 4},
+             output={"timeseries_every": 0.02, "grains_every": 0.1, "contacts_every": 0.1},
+             observables=["rheology"])
+
+
+def walls_scene(**over) -> Scene:
+    return Scene.from_dict(scene_dict(**{**WALLS, **over}), "walls.yaml")
+
+
+# --- scene ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("over, expected", [
+    ({"engine": "liggghts"}, ["field 'engine' = 'liggghts'", "field 'geometry' = 'lees-edwards'"]),
+    ({"walls": {"layers": 2}}, ["field 'walls'", "geometry: walls"]),
+    ({"geometry": "walls", "loading": {"protocol": "volume", "nu": 0.8, "gamma_dot": 0.1}},
+     ["field 'loading.protocol'", "walls"]),
+    ({"geometry": "walls", "engine": "liggghts", "walls": {"inertia": "sphere"}},
+     ["field 'walls.inertia' = 'sphere'", "field 'engine' = 'liggghts'"]),
+    ({"geometry": "walls", "walls": {"aspect": 0.1}}, ["field 'walls.aspect'"]),
+])
+def test_bad_walls_scenes_name_the_fields(over, expected):
+    with pytest.raises(SceneError) as exc:
+        Scene.from_dict(scene_dict(**over), "bad.yaml")
+    for text in expected:
+        assert text in str(exc.value)
+
+
+def test_default_scene_is_lees_edwards_in_lammps_with_disk_inertia():
+    s = Scene.from_dict(scene_dict(), "s.yaml")
+    assert (s.geometry, s.engine, s.inertia) == ("lees-edwards", "lammps", "disk")
+    assert walls_scene(engine="liggghts").inertia == "disk"
+    assert walls_scene(walls={"inertia": "sphere"}).inertia == "sphere"
+
+
+# --- packing -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("D", [2, 3])
+def test_walls_packing_has_no_overlap_and_rows_that_hold_the_grains(D):
+    s = walls_scene(dimension=D, N=200 if D == 2 else 300)
+    pk = walls_packing(s)
+    x, r = pk.positions, pk.diameters / 2
+    L = pk.L_x
+    d = x[:, None, :] - x[None, :, :]
+    d[..., 0] -= L * np.round(d[..., 0] / L)
+    if D == 3:
+        d[..., 2] -= L * np.round(d[..., 2] / L)
+    dist = np.linalg.norm(d[..., :D], axis=2)
+    np.fill_diagonal(dist, np.inf)
+    assert (dist - (r[:, None] + r[None, :])).min() > 0
+    flow_y = x[:pk.n_flow, 1]
+    assert pk.y_bottom_surface < flow_y.min() and flow_y.max() < pk.y_top_surface
+    assert float(f"{L:g}") == L          # LIGGGHTS's %g box header holds L_x exactly
+
+
+# --- decks ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("engine", ["lammps", "liggghts"])
+def test_walls_decks_hold_only_what_the_scene_needs(engine):
+    bare = render(walls_scene(engine=engine, observables=[])).text
+    full = render(walls_scene(engine=engine, observables=["rheology"])).text
+    for text in (bare, full):
+        assert "deform" not in text and "xy" not in text.replace("xy0", "")
+        assert "aveforce" in text and "setforce" in text
+        assert "guard_overlap" in text and "guard_temperature" in text and "guard_height_low" in text
+    assert "dump            contacts" not in bare and "dump            grains" not in bare
+    assert "dump            contacts" in full and "dump            grains" in full
+    if engine == "liggghts":
+        assert "pair/gran/local delta" in bare and "force_normal" not in bare
+        assert "communicate     single vel yes" in full and "disc" not in full
+    else:
+        assert "pair/local dx dy fx fy p1 p2" in full and "nve/sphere disc" in full
+        sphere = render(walls_scene(walls={"inertia": "sphere"})).text
+        assert "fix             integrate flow nve/sphere\n" in sphere
+
+
+# --- profiles: exact invariants and hand-built answers --------------------------------------------
+@pytest.fixture
+def random_layer():
+    rng = np.random.default_rng(3)
+    n, D, area = 400, 2, 12.0
+    y = rng.uniform(1.0, 29.0, n)
+    radius = rng.uniform(0.4, 0.6, n)
+    mass = math.pi * radius ** 2
+    v = rng.normal(size=(n, D))
+    nc = 700
+    owner = rng.integers(0, n, nc)
+    Fl = rng.normal(size=(nc, D, D))
+    return y, radius, mass, v, owner, Fl, area, D
+
+
+@pytest.mark.parametrize("width", [0.37, 1.0, 2.5, 7.0])
+def test_profile_integrals_do_not_depend_on_bin_width(random_layer, width):
+    y, radius, mass, v, owner, Fl, area, D = random_layer
+    edges = bin_edges(0.0, 30.0, width)
+    p = frame_profiles(y, radius, mass, v, edges, area, D, y[owner], Fl)
+    assert (p["phi"] * p["V"]).sum() == pytest.approx((math.pi * radius ** 2).sum(), rel=1e-12)
+    assert (p["sigc"] * p["V"][:, None, None]).sum(axis=0) == pytest.approx(Fl.sum(axis=0), rel=1e-12)
+    shares = slab_shares(y, radius, edges, D)
+    momentum = (shares * (mass / shares.sum(axis=1))[:, None] * v[:, 0][:, None]).sum()
+    assert momentum == pytest.approx((mass * v[:, 0]).sum(), rel=1e-12)
+
+
+def test_slab_shares_of_a_sphere_and_a_disk_are_exact():
+    r = np.array([0.5])
+    # a disk cut through its centre: half its area in each slab; a sphere likewise
+    assert slab_shares(np.array([1.0]), r, np.array([0.0, 1.0, 2.0]), 2)[0] == pytest.approx([math.pi / 8] * 2)
+    assert slab_shares(np.array([1.0]), r, np.array([0.0, 1.0, 2.0]), 3)[0] == pytest.approx([math.pi / 12] * 2)
+    # a cap of height r/2 of a sphere: pi h^2 (3r - h)/3
+    h = 0.25
+    cap = slab_shares(np.array([0.0]), r, np.array([0.25, 1.0]), 3)[0][0]
+    assert cap == pytest.approx(math.pi * h * h * (3 * 0.5 - h) / 3)
+
+
+def test_linear_velocity_profile_gives_its_rate():
+    rng = np.random.default_rng(5)
+    n, gdot, u0 = 3000, 0.0731, -0.4
+    y = rng.uniform(0.0, 40.0, n)
+    radius = np.full(n, 0.05)         # small grains: slab shares ~ centre assignment
+    v = np.column_stack([u0 + gdot * y, np.zeros(n)])
+    p = frame_profiles(y, radius, np.ones(n), v, bin_edges(0.0, 40.0, 2.0), 1.0, 2)
+    got_u0, got = linear_rate(p["y"], p["vx"])
+    assert got == pytest.approx(gdot, rel=2e-3) and got_u0 == pytest.approx(u0, abs=0.01)
+    # the gradient of an exactly linear profile is its slope everywhere
+    yb = np.linspace(0, 10, 11)
+    assert shear_rate_profile(yb, 2.0 + gdot * yb) == pytest.approx(np.full(11, gdot))
+
+
+def test_core_from_phi_excludes_layered_bins_near_walls():
+    y = np.arange(0.5, 30.0, 1.0)
+    phi = np.full_like(y, 0.80)
+    phi[:4] = [0.45, 0.70, 0.74, 0.84]      # layering at the bottom wall
+    phi[-2:] = [0.72, 0.44]
+    margin = core_from_phi(y, phi, 0.0, 30.0, 0.03)
+    assert margin == pytest.approx(4.0)      # the first four bins from the bottom are out
+    assert core_from_phi(y, np.full_like(y, 0.8), 0.0, 30.0, 0.03) == 2.0   # the stated minimum
+
+
+# --- real runs in both engines --------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def walls_runs(tmp_path_factory):
+    out = {}
+    for engine in ("lammps", "liggghts"):
+        folder = tmp_path_factory.mktemp(f"walls-{engine}")
+        meta = run_scene(walls_scene(engine=engine), folder)
+        out[engine] = (meta, folder, analyse_walls(folder))
+    return out
+
+
+@pytest.mark.parametrize("engine", ["lammps", "liggghts"])
+def test_short_walls_run_reaches_a_steady_core(walls_runs, engine):
+    meta, folder, res = walls_runs[engine]
+    assert meta["status"] == "ok" and meta["engine"] == engine and meta["inertia"] == "disk"
+    assert meta["engine_version"].startswith("LAMMPS (" if engine == "lammps" else "LIGGGHTS (")
+    assert res["core_bins"] >= 3
+    # the top wall carries P (force control): the core's P_yy is the imposed P within its errors
+    assert abs(res["P_yy"]["mean"] - 1.0) < 3 * res["P_yy"]["se"] + 0.05
+    # a flowing dense core: positive local rate, phi below jamming, mu between static and dilute values
+    assert res["gamma_dot"]["mean"] > 5 * res["gamma_dot"]["se"]
+    assert 0.70 < res["phi"]["mean"] < 0.84
+    assert 0.15 < res["mu"]["mean"] < 0.7
+    # the core's velocity profile is linear: its rate profile is flat within the core
+    prof = res["profiles"]
+    core = np.array(prof["core"])
+    vx, y = np.array(prof["vx"])[core], np.array(prof["y"])[core]
+    _, gd = linear_rate(y, vx)
+    resid = vx - (vx.mean() + gd * (y - y.mean()))
+    assert np.abs(resid).max() < 0.15 * gd * (y.max() - y.min())
+
+
+def test_the_two_engines_agree_in_the_core(walls_runs):
+    a, b = walls_runs["lammps"][2], walls_runs["liggghts"][2]
+    for key in ("mu", "phi", "Z", "C"):
+        sa, sb = a[key], b[key]
+        combined = math.hypot(sa["se"], sb["se"])
+        assert abs(sa["mean"] - sb["mean"]) < 3 * combined, (key, sa, sb)
