@@ -95,21 +95,22 @@ def linear_rate(y: np.ndarray, vx: np.ndarray, weights: np.ndarray | None = None
 def core_from_phi(y: np.ndarray, phi: np.ndarray, y_bottom: float, y_top: float, tolerance,
                   minimum: float = 2.0) -> float:
     """Margin (distance from each wall surface) of the homogeneous core found from a (time-averaged)
-    phi profile: the reference phi_c is the median of the central half of the gap; from each wall
-    inwards, the core starts at the first bin from which every bin up to the centre lies within
-    ``tolerance`` (a number, or one per bin) of phi_c. The margin is the larger of the two sides, at least ``minimum`` (in d)."""
+    phi profile of equal bins: the reference phi_c is the median of the central half of the gap;
+    phi is smoothed by a running mean over 3 bins; from each wall inwards, the core starts at the
+    first bin whose smoothed phi lies within ``tolerance`` (a number, or one per bin) of phi_c (the
+    layered, dilute bins at a wall lie outside it). The margin is the larger of the two sides, at
+    least ``minimum`` (in d), at most half the gap."""
     h = y_top - y_bottom
     mid = (y > y_bottom + 0.25 * h) & (y < y_top - 0.25 * h)
-    if not mid.any():
+    if not mid.any() or len(y) < 3:
         return minimum
     phi_c = float(np.median(phi[mid]))
-    bad = np.abs(phi - phi_c) > tolerance
+    smooth = np.convolve(np.pad(phi, 1, mode="edge"), np.ones(3) / 3.0, mode="valid")
+    good = np.abs(smooth - phi_c) <= tolerance
+    half = 0.5 * (y[1] - y[0])
     centre = 0.5 * (y_bottom + y_top)
-    margin = minimum
-    lower = np.where(bad & (y < centre))[0]
-    if len(lower):
-        margin = max(margin, y[lower.max()] - y_bottom + 0.5 * (y[1] - y[0]))
-    upper = np.where(bad & (y > centre))[0]
-    if len(upper):
-        margin = max(margin, y_top - y[upper.min()] + 0.5 * (y[1] - y[0]))
-    return float(min(margin, 0.5 * h))
+    lower = np.where(good & (y < centre))[0]
+    upper = np.where(good & (y > centre))[0]
+    m_lo = y[lower.min()] - half - y_bottom if len(lower) else 0.5 * h
+    m_hi = y_top - (y[upper.max()] + half) if len(upper) else 0.5 * h
+    return float(min(max(minimum, m_lo, m_hi), 0.5 * h))

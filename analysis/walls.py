@@ -40,8 +40,9 @@ LIGGGHTS_CONTACT_COLUMNS = {"id1": "c_pair_gran[1]", "id2": "c_pair_gran[2]",
                             "fnx": "c_pair_gran[4]", "fny": "c_pair_gran[5]", "fnz": "c_pair_gran[6]",
                             "ftx": "c_pair_gran[7]", "fty": "c_pair_gran[8]", "ftz": "c_pair_gran[9]"}
 CONTACT_COLUMNS = {"lammps": {}, "liggghts": LIGGGHTS_CONTACT_COLUMNS}
-#: phi tolerance of the automatic core: a bin belongs to the core when its time-averaged phi is within
-#: max(PHI_TOLERANCE, 3 standard errors of that bin's frame-to-frame mean) of the central median
+#: phi tolerance of the automatic core: from each wall, the core starts at the first bin whose
+#: time-averaged phi (smoothed over 3 bins) is within max(PHI_TOLERANCE, 3 standard errors of that
+#: bin's frame-to-frame mean) of the central median
 PHI_TOLERANCE = 0.03
 N_BLOCKS_C = 8
 

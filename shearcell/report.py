@@ -593,3 +593,45 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
     tmp.write_text(_page(sw, captions, tables))
     tmp.replace(outdir / "index.html")
     return outdir / "index.html"
+
+
+# --- engines and geometries side by side (walls geometry, bench/bench_walls.py) ----------------------
+ENGINE_COLUMNS = ("mu", "phi", "Z", "C", "I", "P_yy")
+
+
+def table_engines(walls: dict) -> list[dict]:
+    """One row per run of a walls cross-validation (bench/results/walls.json: ``runs`` name ->
+    core values, engine version, inertia, cost): value and standard error of each observable, the
+    engine, the moment of inertia used, the region measured and the cost per atom-step."""
+    rows = []
+    for name, r in walls["runs"].items():
+        row = {"run": name, "engine": r.get("engine_version"), "inertia": r.get("inertia"),
+               "region": (f"core ({r['core_margin']:g} d from each wall)" if r.get("core_margin") is not None
+                          else "whole box (Lees-Edwards)"),
+               "us_per_atom_step": (r.get("cost") or {}).get("us_per_atom_step")}
+        for k in ENGINE_COLUMNS:
+            v = r["core"].get(k)
+            row[k], row[k + "_se"] = (v["mean"], v["se"]) if v else (None, None)
+        rows.append(row)
+    return rows
+
+
+def engines_section(walls: dict) -> str:
+    """HTML section: the runs of a walls cross-validation side by side, with the inertia each used
+    and each comparison's difference in combined standard errors."""
+    rows = table_engines(walls)
+    cols = ["run", "engine", "inertia", "region", *[c for k in ENGINE_COLUMNS for c in (k, k + "_se")],
+            "us_per_atom_step"]
+    comp = []
+    for pair, obs in walls.get("agreement", {}).items():
+        for k, a in obs.items():
+            comp.append({"comparison": pair, "quantity": k, "difference": a["difference"],
+                         "combined_se": a["combined_se"], "sigmas": a["sigmas"],
+                         "verdict": "agree (< 3 se)" if a["within_3_se"] else "DIFFER (>= 3 se)"})
+    inertias = sorted({str(r["inertia"]) for r in rows})
+    return (f"<h2>Geometries and engines</h2><p>Moment of inertia used: {html.escape(', '.join(inertias))} "
+            "(per run below; LIGGGHTS 3.8 gives 2D grains disk inertia, m r²/2, and has no other choice in 2D). "
+            "Walls runs are measured in their core, the wall layers excluded; the Lees-Edwards run in its whole box. "
+            f"Cost: the engine's own loop time per atom-step, all stages and dumps included.</p>"
+            f"{_tab(rows, cols)}{_tab(comp, ['comparison', 'quantity', 'difference', 'combined_se', 'sigmas', 'verdict'])}"
+            + (f"<p>{html.escape(walls['notes'])}</p>" if walls.get("notes") else ""))

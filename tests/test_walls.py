@@ -148,7 +148,8 @@ def test_core_from_phi_excludes_layered_bins_near_walls():
     phi[:4] = [0.45, 0.70, 0.74, 0.84]      # layering at the bottom wall
     phi[-2:] = [0.72, 0.44]
     margin = core_from_phi(y, phi, 0.0, 30.0, 0.03)
-    assert margin == pytest.approx(4.0)      # the first four bins from the bottom are out
+    # smoothed over 3 bins: 0.63, 0.76 are out, then (0.74 + 0.84 + 0.80)/3 is in: three bins out
+    assert margin == pytest.approx(3.0)
     assert core_from_phi(y, np.full_like(y, 0.8), 0.0, 30.0, 0.03) == 2.0   # the stated minimum
 
 
@@ -190,3 +191,19 @@ def test_the_two_engines_agree_in_the_core(walls_runs):
         sa, sb = a[key], b[key]
         combined = math.hypot(sa["se"], sb["se"])
         assert abs(sa["mean"] - sb["mean"]) < 3 * combined, (key, sa, sb)
+
+
+def test_engines_section_shows_both_engines_and_the_inertia():
+    from shearcell.report import engines_section, table_engines
+    core = {k: {"mean": 0.5, "se": 0.01} for k in ("mu", "phi", "Z", "C", "I", "P_yy")}
+    walls = {"runs": {"a": {"engine_version": "LAMMPS (x)", "inertia": "disk", "core_margin": 4.0, "core": core,
+                            "cost": {"us_per_atom_step": 0.09}},
+                      "b": {"engine_version": "LIGGGHTS (y)", "inertia": "disk", "core_margin": 4.0, "core": core,
+                            "cost": {"us_per_atom_step": 0.16}}},
+             "agreement": {"a_vs_b": {"mu": {"difference": 0.05, "combined_se": 0.01, "sigmas": 5.0,
+                                             "within_3_se": False}}}}
+    html_text = engines_section(walls)
+    assert "LAMMPS (x)" in html_text and "LIGGGHTS (y)" in html_text
+    assert "Moment of inertia used: disk" in html_text and "DIFFER" in html_text
+    rows = table_engines(walls)
+    assert [r["us_per_atom_step"] for r in rows] == [0.09, 0.16] and rows[0]["region"].startswith("core (4 d")
