@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import AnalysisError
-from .observables import contacts as contacts_of, grains_from_frame, interactions_from_frame
+from .observables import contacts as contacts_of, grain_volumes, grains_from_frame, interactions_from_frame
 from .profiles import core_from_phi, frame_profiles, linear_rate, slab_shares
 from .readers import DumpReader, FramePairs
 from .stats import blocking
@@ -80,12 +80,13 @@ def walls_frame(gf, cf, walls: dict, n_bins: int, D: int) -> dict:
     p = frame_profiles(y[flow], g.radius[flow], g.mass[flow], g.v[flow] if g.v is not None else None,
                        edges, walls["area"], D, cy, Fl)
     shares = slab_shares(y[flow], g.radius[flow], edges, D)
-    vol = shares.sum(axis=1)
-    w = shares * (g.mass[flow] / vol)[:, None]
+    vol = shares.sum(axis=1)                    # 0 for a grain wholly inside a wall's layers
+    w = shares * (g.mass[flow] / np.where(vol > 0, vol, 1.0))[:, None]
     rec.update(V=p["V"], vol=shares.sum(axis=0), mass=w.sum(axis=0),
                momentum=(w * g.v[flow][:, 0][:, None]).sum(axis=0), n_grains=p["n_grains"],
                sigV=p["sigma"] * p["V"][:, None, None], y=p["y"], phi=p["phi"], vx=p["vx"],
-               d_mean=float(2 * g.radius[flow].mean()), rho=float(g.mass[flow].sum() / vol.sum()))
+               d_mean=float(2 * g.radius[flow].mean()),
+               rho=float(g.mass[flow][vol > 0].sum() / grain_volumes(g.radius[flow][vol > 0], D).sum()))
     return rec
 
 
@@ -96,8 +97,8 @@ def core_values(rec: dict, core: np.ndarray, D: int) -> dict:
     P = -(sig[0, 0] + sig[1, 1]) / 2
     tau = (sig[0, 1] + sig[1, 0]) / 2
     y, m = rec["y"][core], rec["mass"][core]
-    vx = rec["momentum"][core] / np.where(m > 0, m, 1.0)
-    _, gdot = linear_rate(y, vx, m)
+    full = m > 0
+    _, gdot = linear_rate(y[full], rec["momentum"][core][full] / m[full], m[full])
     out = {"phi": rec["vol"][core].sum() / V, "P": P, "tau": tau, "mu": tau / P, "P_yy": -sig[1, 1],
            "gamma_dot": gdot, "I": gdot * rec["d_mean"] * math.sqrt(rec["rho"] / P) if P > 0 else math.nan,
            "gap": rec["y_top"] - rec["y_bottom"]}
