@@ -136,6 +136,9 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
             f"would overlap by about {coll:.2g} d_min, beyond guards.overlap_max = {omax:g} (the overlap guard "
             f"would stop the run); use contact.kappa >= {(COLLISION_OVERLAP * I / (omax * scene.d_min)) ** 2:.3g}")
     report.warnings += _warnings(scene, numbers)
+    if scene.geometry == "walls":
+        from .walls import walls_warnings
+        report.warnings += walls_warnings(scene, report.scene)
     return report
 
 

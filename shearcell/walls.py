@@ -212,3 +212,25 @@ def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
     p["contact_fields"] = " ".join(f"c_pair_gran[{k}]" for k in range(1, 10))
     p["grain_format"] = " ".join(["%d"] + ["%.17g"] * (len(cols) - 1))
     return p
+
+
+#: compression (in t_i) below which the top wall was measured not to have settled from the start lattice
+COMPRESSION_MIN = 30.0
+
+
+def walls_warnings(scene, where: str) -> list[str]:
+    """Preflight warnings of a walls scene (shearcell check): what runs but may mislead."""
+    out = []
+    if float(scene.data["strain"]["compression"]) < COMPRESSION_MIN:
+        out.append(f"{where}: field 'strain.compression' = {scene.data['strain']['compression']:g} t_i: the top "
+                   f"wall settles from the start lattice in about {COMPRESSION_MIN:g} t_i (measured, 2D, N = 300); "
+                   "a shorter compression leaves the gap still closing during the shear")
+    if scene.engine == "liggghts":
+        out.append(f"{where}: engine liggghts: guards are checked every "
+                   f"{LIGGGHTS_GUARD_CHUNK * int(scene.data['guards']['every'])} steps (between run chunks, no "
+                   "fix halt); stop requests and wall-time limits are not seen (the workflow kills the engine, "
+                   "and the next session starts again from the beginning); serial only")
+    if scene.dimension == 3:
+        out.append(f"{where}: 3D walls: small grains sink up to ~0.7 d into the holes of the walls' square "
+                   "lattices (rougher walls); keep walls.core_margin >= 2 d")
+    return out

@@ -207,3 +207,14 @@ def test_engines_section_shows_both_engines_and_the_inertia():
     assert "Moment of inertia used: disk" in html_text and "DIFFER" in html_text
     rows = table_engines(walls)
     assert [r["us_per_atom_step"] for r in rows] == [0.09, 0.16] and rows[0]["region"].startswith("core (4 d")
+
+
+def test_check_warns_about_what_a_walls_scene_cannot_do():
+    from shearcell.check import check_scene
+    short = walls_scene(engine="liggghts", strain={"compression": 10, "preparation": 0.5, "transient": 0.5,
+                                                    "sampling": 1})
+    report = check_scene(short)
+    assert not report.refused
+    text = "\n".join(report.warnings)
+    assert "field 'strain.compression' = 10" in text and "engine liggghts: guards are checked every 1000 steps" in text
+    assert not any("liggghts" in w for w in check_scene(walls_scene()).warnings)
