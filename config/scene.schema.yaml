@@ -92,12 +92,10 @@ properties:
   geometry:
     description: "'lees-edwards' (default: periodic simple shear in a tilting box) or 'walls' (plane shear between rough walls of frozen grains, periodic in x (and z), top wall driven)"
     enum: [lees-edwards, walls]
-    default: lees-edwards
   walls:
-    description: "settings of geometry 'walls' (PHYSICS.md symbols; lengths in d)"
+    description: "settings of geometry 'walls' (PHYSICS.md symbols; lengths in d); filled with defaults for geometry 'walls' only"
     type: object
     additionalProperties: false
-    default: {}
     properties:
       aspect: {type: number, minimum: 0.25, maximum: 20, default: 2.0, description: "gap height / L_x of the flowing layer, 0.25 to 20 (L_x from N at packing 0.8 in 2D, 0.6 in 3D)"}
       layers: {type: integer, minimum: 1, maximum: 5, default: 2, description: "rows of frozen grains in each wall, 1 to 5"}

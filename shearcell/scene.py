@@ -251,7 +251,7 @@ def _check_loading(loading: dict, source: str) -> None:
 def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
     """Engine and geometry go together: LIGGGHTS only between walls (it cannot do Lees-Edwards:
     ENGINES.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
-    geometry, engine = data["geometry"], data["engine"]
+    geometry, engine = data.get("geometry", "lees-edwards"), data["engine"]
     if engine == "liggghts" and geometry != "walls":
         raise SceneError(f"{source}: field 'engine' = 'liggghts' with field 'geometry' = {geometry!r}: LIGGGHTS "
                          "runs only geometry 'walls' (it cannot do Lees-Edwards periodicity); "
@@ -280,7 +280,11 @@ class Scene:
     @classmethod
     def from_dict(cls, data: dict, source: str = "<scene>") -> "Scene":
         given_walls = isinstance(data, dict) and "walls" in data
-        data = validate(copy.deepcopy(data), source)
+        data = copy.deepcopy(data)
+        # geometry and walls are left out of a Lees-Edwards scene (its record stays as before)
+        if isinstance(data, dict) and data.get("geometry") == "walls" and "walls" not in data:
+            data["walls"] = {}
+        data = validate(data, source)
         _check_loading(data["loading"], source)
         _check_geometry(data, given_walls, source)
         return cls(data, source)
@@ -313,7 +317,8 @@ class Scene:
 
     @property
     def geometry(self) -> str:
-        return self.data["geometry"]
+        """'lees-edwards' (the default, not written into the scene's record) or 'walls'."""
+        return self.data.get("geometry", "lees-edwards")
 
     @property
     def engine(self) -> str:
