@@ -416,6 +416,9 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     """Analyse a run directory written by ``shearcell run`` (refuses failed runs)."""
     rundir = Path(rundir)
     meta = load_meta(rundir)
+    if meta.get("geometry") == "walls":     # the whole box holds walls: only the core is measured
+        raise AnalysisError(f"{rundir}: a walls run: analyse it with python -m shearcell.analysis.walls "
+                            f"{rundir} (profiles across the gap and observables of its core)")
     run_prov = run_provenance(rundir, meta)
     dv = meta["derived"]
     grains = rundir / "grains.bin"

@@ -33,6 +33,7 @@ from .observables import contacts as contacts_of, grain_volumes, grains_from_fra
 from .profiles import core_from_phi, frame_profiles, linear_rate, slab_shares
 from .readers import DumpReader, FramePairs
 from .stats import blocking
+from ..outputs import record_own_files
 
 #: column mapping of LIGGGHTS's contact dump (compute pair/gran/local id force_normal force_tangential):
 #: id1 id2 periodic-flag fn (on id1) ft (on id1); no dx: branch vectors come from the grain frame
@@ -172,3 +173,33 @@ def analyse_walls(rundir: str | Path) -> dict:
                               "core": core.tolist()}
     result["cpu_seconds"] = meta.get("cpu_seconds")
     return result
+
+
+def main(argv=None) -> int:
+    """``python -m shearcell.analysis.walls RUN [RUN ...]``: write RUN/walls.json (temp name, then
+    renamed) and print the core's observables; an expected failure prints one line, no traceback."""
+    import argparse
+    import sys
+    ap = argparse.ArgumentParser(prog="python -m shearcell.analysis.walls", description=__doc__.split("\n")[0])
+    ap.add_argument("runs", nargs="+")
+    args = ap.parse_args(argv)
+    for run in args.runs:
+        try:
+            res = analyse_walls(run)
+        except (AnalysisError, OSError, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        out = Path(run) / "walls.json"
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(json.dumps(res, indent=2, default=float) + "\n")
+        tmp.replace(out)
+        record_own_files(Path(run), [out.name])      # a later run in this folder may replace it
+        core = ", ".join(f"{k} = {res[k]['mean']:.4g} +- {res[k]['se']:.2g}" for k in ("mu", "phi", "Z", "C", "I")
+                         if k in res)
+        print(f"{out}: {res['engine']} ({res['inertia']} inertia), core {res['core_margin']:.3g} d from each wall "
+              f"({res['core_margin_from']}): {core}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -218,3 +218,17 @@ def test_check_warns_about_what_a_walls_scene_cannot_do():
     text = "\n".join(report.warnings)
     assert "field 'strain.compression' = 10" in text and "engine liggghts: guards are checked every 1000 steps" in text
     assert not any("liggghts" in w for w in check_scene(walls_scene()).warnings)
+
+
+def test_walls_runs_are_analysed_by_the_walls_analysis_only(walls_runs, capsys):
+    from shearcell.analysis.driver import analyse_rundir
+    from shearcell.analysis.errors import AnalysisError
+    from shearcell.analysis.walls import main
+    folder = walls_runs["liggghts"][1]
+    with pytest.raises(AnalysisError, match="a walls run: analyse it with python -m shearcell.analysis.walls"):
+        analyse_rundir(folder)
+    assert main([str(folder)]) == 0
+    assert (folder / "walls.json").exists() and "disk inertia" in capsys.readouterr().out
+    # the run folder stays a shearcell run folder: running the scene again finds it complete
+    meta = run_scene(walls_scene(engine="liggghts"), folder)
+    assert meta.get("already_complete")
