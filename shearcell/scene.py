@@ -259,10 +259,6 @@ def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
     if given_walls and geometry != "walls":
         raise SceneError(f"{source}: field 'walls' is for geometry 'walls' (geometry is {geometry!r}); "
                          "remove it or set geometry: walls")
-    if geometry == "walls" and data["loading"]["protocol"] != "pressure":
-        raise SceneError(f"{source}: field 'loading.protocol' = {data['loading']['protocol']!r}: geometry "
-                         "'walls' holds the top wall under the normal stress P only (protocol 'pressure'); "
-                         "fixed-volume walls are not implemented")
     if engine == "liggghts" and data["dimension"] == 2 and data["walls"].get("inertia") == "sphere":
         raise SceneError(f"{source}: field 'engine' = 'liggghts' with field 'walls.inertia' = 'sphere': "
                          "LIGGGHTS 3.8's fix nve/sphere gives 2D grains the inertia of disks (m r^2/2; "

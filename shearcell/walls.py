@@ -18,7 +18,9 @@ wall never moves. The top wall moves as one rigid body: every one of its grains 
 force (the sum of the contact forces on the wall, shared out), plus a downward load P L_x (L_z)
 in total, so that it carries the normal stress P. Wall grains all have the mean grain mass
 (equal forces then give equal accelerations: a rigid body); its x velocity is held at U = gamma_dot h, with
-h the gap at the end of compression.
+h the gap at the end of compression. At fixed volume (protocol 'volume'), after the compression under
+P the top wall is moved at constant speed to the gap h_nu = V_flow / (nu A) in T_MOVE t_i and held
+there (every force on it cancelled); loading.P is then only the compression load and stress unit.
 """
 from __future__ import annotations
 
@@ -172,6 +174,8 @@ LIGGGHTS_GUARD_CHUNK = 10
 #: during compression the top wall is braked (``fix viscous``) to this terminal speed, in sqrt(P/rho):
 #: a heavy wall falling freely onto the grains overlaps them by ~0.2 d on impact (measured)
 V_BRAKE = 2.0
+#: fixed volume: time in t_i over which the top wall is moved from its loaded gap to h_nu
+T_MOVE = 10.0
 
 
 def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
@@ -188,6 +192,14 @@ def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
             raise DeckError(f"{scene.source}: stage {key[6:]} is {p[key]} steps, more than one run command "
                             f"takes ({MAX_RUN_STEPS}); shorten it (walls decks run each stage in one command)")
     load = scene.pressure * pk.area
+    V_flow = float(np.sum(np.pi * (pk.diameters[:n] / 2) ** 2) if D == 2
+                   else np.sum(4.0 / 3.0 * np.pi * (pk.diameters[:n] / 2) ** 3))
+    # fixed volume: after the compression under P the top wall moves at constant speed, in
+    # T_MOVE t_i, to the gap h_nu = V_flow / (nu A) between the inner surfaces, and is held there
+    steps_load = p["steps_compress"]
+    steps_move = int(round(T_MOVE * scene.t_i / scene.dt)) if scene.protocol == "volume" else 0
+    p["steps_compress"] = steps_load + steps_move
+    p["step_end"] = p["steps_compress"] + p["steps_shear"]
     p.update(
         geometry="walls", engine=scene.engine, inertia=scene.inertia,
         n_flow=n, n_bottom=nb, n_top=nt, n_row=n_row,
@@ -195,8 +207,8 @@ def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
         L_x=pk.L_x, area=pk.area, load=load, load_per_grain=-load / nt,
         y_bottom_surface=pk.y_bottom_surface, y_top_surface=pk.y_top_surface,
         cm_offsets=pk.top_cm_offset - pk.bottom_cm_offset,
-        V_flow=float(sum(np.pi * (pk.diameters[:n] / 2) ** 2) if D == 2
-                     else sum(4.0 / 3.0 * np.pi * (pk.diameters[:n] / 2) ** 3)),
+        V_flow=V_flow, steps_load=steps_load, steps_move=steps_move, t_move=steps_move * scene.dt,
+        h_nu=V_flow / (p["nu"] * pk.area) if scene.protocol == "volume" else None,
         step_sample0=p["steps_compress"] + p["steps_prep"] + p["steps_transient"] + 1,
         segment_steps=p["steps_shear"], n_segments=1,
         grain_file="grains.bin" if scene.engine == "lammps" else "grains.txt",
@@ -230,6 +242,10 @@ def walls_warnings(scene, where: str) -> list[str]:
                    f"{LIGGGHTS_GUARD_CHUNK * int(scene.data['guards']['every'])} steps (between run chunks, no "
                    "fix halt); stop requests and wall-time limits are not seen (the workflow kills the engine, "
                    "and the next session starts again from the beginning); serial only")
+    if scene.protocol == "volume":
+        out.append(f"{where}: field 'loading.nu' = {scene.data['loading']['nu']:g} is the mean packing of the "
+                   "gap between the walls' inner surfaces; the layered grains next to the walls are looser, so "
+                   "the core is denser than nu (the analysis reports the core's phi)")
     if scene.dimension == 3:
         out.append(f"{where}: 3D walls: small grains sink up to ~0.7 d into the holes of the walls' square "
                    "lattices (rougher walls); keep walls.core_margin >= 2 d")

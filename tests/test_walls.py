@@ -31,8 +31,6 @@ def walls_scene(**over) -> Scene:
 @pytest.mark.parametrize("over, expected", [
     ({"engine": "liggghts"}, ["field 'engine' = 'liggghts'", "field 'geometry' = 'lees-edwards'"]),
     ({"walls": {"layers": 2}}, ["field 'walls'", "geometry: walls"]),
-    ({"geometry": "walls", "loading": {"protocol": "volume", "nu": 0.8, "gamma_dot": 0.1}},
-     ["field 'loading.protocol'", "walls"]),
     ({"geometry": "walls", "engine": "liggghts", "walls": {"inertia": "sphere"}},
      ["field 'walls.inertia' = 'sphere'", "field 'engine' = 'liggghts'"]),
     ({"geometry": "walls", "walls": {"aspect": 0.1}}, ["field 'walls.aspect'"]),
@@ -232,3 +230,21 @@ def test_walls_runs_are_analysed_by_the_walls_analysis_only(walls_runs, capsys):
     # the run folder stays a shearcell run folder: running the scene again finds it complete
     meta = run_scene(walls_scene(engine="liggghts"), folder)
     assert meta.get("already_complete")
+
+
+@pytest.mark.parametrize("engine", ["lammps", "liggghts"])
+def test_fixed_volume_walls_hold_the_gap_of_nu(engine, tmp_path):
+    scene = walls_scene(engine=engine, N=200, loading={"protocol": "volume", "nu": 0.76, "gamma_dot": 0.1},
+                        strain={"compression": 30, "preparation": 0.2, "transient": 0.1, "sampling": 0.5},
+                        observables=[])
+    deck = render(scene)
+    assert "wall_hold" in deck.text and "guard_height" not in deck.text.split("Fixed volume")[1]
+    h_nu = deck.params["h_nu"]
+    assert h_nu == pytest.approx(deck.params["V_flow"] / (0.76 * deck.params["area"]))
+    meta = run_scene(scene, tmp_path)
+    assert meta["status"] == "ok"
+    rows = [line.split() for line in (tmp_path / "timeseries.txt").read_text().splitlines()
+            if not line.startswith("#")]
+    gap = np.array([float(r[3]) for r in rows])
+    assert gap == pytest.approx(np.full(len(gap), h_nu), rel=1e-9)
+    assert float((tmp_path / "shear_start.txt").read_text().split()[0]) == pytest.approx(h_nu, rel=1e-9)
