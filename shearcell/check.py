@@ -139,6 +139,9 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
     if scene.geometry == "walls":
         from .walls import walls_warnings
         report.warnings += walls_warnings(scene, report.scene)
+        if scene.engine == "liggghts" and ranks > 1:
+            report.refusals.append(f"{report.scene}: field 'engine' = 'liggghts' runs serially here ({ranks} "
+                                   "ranks asked): its MPI is OpenMPI, not the workflow's launchers; use --np 1")
     return report
 
 

@@ -216,6 +216,7 @@ def test_check_warns_about_what_a_walls_scene_cannot_do():
     text = "\n".join(report.warnings)
     assert "field 'strain.compression' = 10" in text and "engine liggghts: guards are checked every 1000 steps" in text
     assert not any("liggghts" in w for w in check_scene(walls_scene()).warnings)
+    assert any("runs serially" in r for r in check_scene(short, ranks=2).refusals)
 
 
 def test_walls_runs_are_analysed_by_the_walls_analysis_only(walls_runs, capsys):
