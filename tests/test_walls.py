@@ -170,6 +170,14 @@ def test_short_walls_run_reaches_a_steady_core(walls_runs, engine):
     assert res["core_bins"] >= 3
     # the top wall carries P (force control): the core's P_yy is the imposed P within its errors
     assert abs(res["P_yy"]["mean"] - 1.0) < 3 * res["P_yy"]["se"] + 0.05
+    # momentum balance (no gravity): the shear and normal stress in the core are those the top wall
+    # feels (time series, from the forces on the wall grains), within their errors
+    from shearcell.analysis.stats import blocking
+    ts = np.loadtxt(folder / "timeseries.txt", comments="#")
+    ts = ts[ts[:, 2] >= meta["sampling_strain"][1]]
+    tau_wall, P_wall = blocking(ts[:, 5]), blocking(ts[:, 4])
+    assert abs(res["tau"]["mean"] - tau_wall.mean) < 3 * math.hypot(res["tau"]["se"], tau_wall.se) + 0.02
+    assert abs(P_wall.mean - 1.0) < 3 * P_wall.se + 0.02
     # a flowing dense core: positive local rate, phi below jamming, mu between static and dilute values
     assert res["gamma_dot"]["mean"] > 5 * res["gamma_dot"]["se"]
     assert 0.70 < res["phi"]["mean"] < 0.84
