@@ -17,8 +17,10 @@ scene, else found from the time-averaged phi profile (:func:`profiles.core_from_
 max(PHI_TOLERANCE, 3 standard errors of each bin), at least 2 d). In the core (PHYSICS.md definitions): phi, sigma, P, tau, mu, Z (contacts
 on core grains over core grains), C (Pearson of F_y and l_x over the contacts on core grains), the
 local shear rate gdot (mass-weighted linear fit of the core's v_x profile) and I = gdot d sqrt(rho/P).
-Errors: reblocking (analysis/stats.py) of the per-frame series; C (a ratio of pooled sums) from
-N_BLOCKS_C contiguous blocks of frames.
+Errors: the larger of the reblocking error (analysis/stats.py) and the spread of N_BLOCKS_C
+contiguous block means (short walls runs correlate over a good part of their window: the gap and
+the wall breathe, and reblocking alone came out too small in repeated runs); C (a ratio of pooled
+sums) from N_BLOCKS_C contiguous blocks of frames.
 """
 from __future__ import annotations
 
@@ -109,6 +111,12 @@ def core_values(rec: dict, core: np.ndarray, D: int) -> dict:
     return out
 
 
+def _block_se(x: np.ndarray, n_blocks: int = N_BLOCKS_C) -> float:
+    """Standard error of the mean from n_blocks contiguous blocks (the spread of block means)."""
+    means = [b.mean() for b in np.array_split(x, n_blocks) if len(b)]
+    return float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else math.nan
+
+
 def pearson(m: np.ndarray) -> float:
     """C from pooled sums (n, sum a, sum a^2, sum b, sum b^2, sum ab)."""
     n, sa, saa, sb, sbb, sab = m
@@ -116,8 +124,10 @@ def pearson(m: np.ndarray) -> float:
     return float(cov / math.sqrt((saa / n - (sa / n) ** 2) * (sbb / n - (sb / n) ** 2)))
 
 
-def analyse_walls(rundir: str | Path) -> dict:
-    """Profiles and core observables of a complete walls run (mean, standard error per quantity)."""
+def analyse_walls(rundir: str | Path, core_margin: float | str | None = "scene") -> dict:
+    """Profiles and core observables of a complete walls run (mean, standard error per quantity).
+    ``core_margin``: "scene" (the scene's walls.core_margin, else found from the phi profile),
+    None (found from the phi profile) or a distance in d."""
     rundir = Path(rundir)
     meta = json.loads((rundir / "meta.json").read_text())
     if meta.get("geometry") != "walls" or meta.get("status") != "ok":
@@ -139,7 +149,7 @@ def analyse_walls(rundir: str | Path) -> dict:
     mean_phi = np.mean([f["phi"] for f in frames], axis=0)
     mean_vx = np.nanmean([f["vx"] for f in frames], axis=0)
     h = float(np.mean([f["y_top"] - f["y_bottom"] for f in frames]))
-    given = scene["walls"].get("core_margin")
+    given = scene["walls"].get("core_margin") if core_margin == "scene" else core_margin
     se_phi = np.std([f["phi"] for f in frames], axis=0, ddof=1) / math.sqrt(len(frames))
     tol = np.maximum(PHI_TOLERANCE, 3 * se_phi)
     margin = float(given) if given is not None else core_from_phi(mean_y, mean_phi, 0.0, h, tol)
@@ -154,8 +164,11 @@ def analyse_walls(rundir: str | Path) -> dict:
               "core_bins": int(core.sum()), "n_bins": n_bins, "gap": h}
     for key in ("mu", "phi", "P", "P_yy", "tau", "gamma_dot", "I", "Z", "gap"):
         if key in per[0]:
-            b = blocking([p[key] for p in per])
-            result[key] = {"mean": b.mean, "se": b.se, "plateau": b.plateau}
+            x = np.array([p[key] for p in per])
+            b = blocking(x)
+            se_blocks = _block_se(x)
+            result[key] = {"mean": b.mean, "se": max(b.se, se_blocks), "se_reblocking": b.se,
+                           "se_blocks": se_blocks, "plateau": b.plateau}
     if "moments" in per[0]:
         mom = np.array([p["moments"] for p in per])
         blocks = np.array_split(mom, N_BLOCKS_C)

@@ -20,7 +20,7 @@ from conftest import scene_dict
 WALLS = dict(geometry="walls", N=300, seed=11, loading={"protocol": "pressure", "I": 0.1},
              strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 4},
              output={"timeseries_every": 0.02, "grains_every": 0.1, "contacts_every": 0.1},
-             observables=["rheology"])
+             observables=["rheology"], walls={"core_margin": 3.0})
 
 
 def walls_scene(**over) -> Scene:
@@ -236,6 +236,12 @@ def test_walls_runs_are_analysed_by_the_walls_analysis_only(walls_runs, capsys):
         analyse_rundir(folder)
     assert main([str(folder)]) == 0
     assert (folder / "walls.json").exists() and "disk inertia" in capsys.readouterr().out
+    # the core found from the phi profile: the layered bins at the walls are out, a core remains
+    auto = analyse_walls(folder, core_margin=None)
+    assert auto["core_margin_from"] == "phi profile"
+    assert 2.0 <= auto["core_margin"] < 0.5 * auto["gap"]["mean"] - 1.0 and auto["core_bins"] >= 3
+    phi = np.array(auto["profiles"]["phi"])
+    assert phi[0] < auto["phi"]["mean"] - 0.1 and phi[-1] < auto["phi"]["mean"] - 0.1
     # the run folder stays a shearcell run folder: running the scene again finds it complete
     meta = run_scene(walls_scene(engine="liggghts"), folder)
     assert meta.get("already_complete")
