@@ -12,7 +12,8 @@ The engine never outlives the workflow:
 
 Under SLURM (``SLURM_JOB_ID`` set and ``srun`` found) MPI ranks are started with
 ``srun --mpi=pmi2`` (Slurm's default ``--mpi=none`` would start independent one-rank copies);
-elsewhere with the ``mpirun`` of the lammps wheel.
+elsewhere with the ``mpirun`` of the lammps wheel. LIGGGHTS (geometry 'walls' only) is Debian's
+``liggghts`` binary, run serially (:func:`liggghts_binary`).
 """
 from __future__ import annotations
 
