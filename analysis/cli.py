@@ -31,7 +31,8 @@ def _cmd_analyse(args) -> int:
     s = res.summary
     obs = s["observables"]
     show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "a0") if k in obs]
-    print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)")
+    print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)"
+          + (f"; observables of the {s['region']}" if s.get("observables_from") == "core" else ""))
     for k in show:
         note = f"  ({obs[k]['note']})" if obs[k].get("note") else ""
         print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}{note}")

@@ -46,6 +46,7 @@ class AnalysisResult:
     summary: dict
     table: dict = field(repr=False)
     curves: dict = field(default_factory=dict, repr=False)   # name -> columns, one Parquet each
+    texts: dict = field(default_factory=dict, repr=False)    # name -> text of a further file (walls.json)
 
     def write(self, outdir: str | Path) -> tuple[Path, Path]:
         """Write summary.json, frames.parquet and the curve tables, all or none
@@ -59,6 +60,7 @@ class AnalysisResult:
 
         files = {"frames.parquet": parquet(self.table)}
         files.update({f"{name}.parquet": parquet(cols) for name, cols in self.curves.items()})
+        files.update({name: (lambda t: lambda path: path.write_text(t))(text) for name, text in self.texts.items()})
         text = json.dumps(_jsonable(self.summary), indent=2) + "\n"
         files["summary.json"] = lambda path: path.write_text(text)
         write_outputs(outdir, files)
@@ -417,8 +419,8 @@ def analyse_rundir(rundir: str | Path) -> AnalysisResult:
     rundir = Path(rundir)
     meta = load_meta(rundir)
     if meta.get("geometry") == "walls":     # the whole box holds walls: only the core is measured
-        raise AnalysisError(f"{rundir}: a walls run: analyse it with python -m shearcell.analysis.walls "
-                            f"{rundir} (profiles across the gap and observables of its core)")
+        from .walls import walls_analysis
+        return walls_analysis(rundir)
     run_prov = run_provenance(rundir, meta)
     dv = meta["derived"]
     grains = rundir / "grains.bin"

@@ -14,7 +14,7 @@ from pathlib import Path
 from .errors import AnalysisError
 from .fits import f0_columns
 from .outputs import check_outputs
-from .tables import check_summary, load_meta, write_rows
+from .tables import check_summary, engine_cost, load_meta, write_rows
 
 SCENE_COLUMNS = {
     "dimension": ("dimension",), "N": ("N",), "I_imposed": ("loading", "I"),
@@ -64,6 +64,13 @@ def run_row(rundir: str | Path) -> dict:
     row = {"run": s["run"]}
     for col, p in SCENE_COLUMNS.items():
         row[col] = _get(meta["scene"], p)
+    # geometry and engine (runs recorded before walls existed: Lees-Edwards in LAMMPS), and where
+    # the observables were measured: a walls run's in its core (analysis/walls.py), under the same names
+    row["geometry"] = meta.get("geometry", "lees-edwards")
+    row["engine"] = meta.get("engine", "lammps")
+    row["inertia"] = meta.get("inertia") or s.get("inertia") or {2: "disk", 3: "sphere"}.get(row["dimension"])
+    row["region"] = s.get("region", "whole box")
+    row["core_margin"] = (s.get("walls") or {}).get("core_margin")
     for k, v in s["observables"].items():
         row[k] = v["value"]
         row[k + "_se"] = v.get("se")
@@ -80,6 +87,8 @@ def run_row(rundir: str | Path) -> dict:
     row["sampled_strain"] = s["window"].get("sampled_strain")
     row["source"] = s.get("source", "run")
     row["run_cpu_seconds"] = meta["cpu_seconds"]
+    row["us_per_atom_step"] = (engine_cost(rundir)["us_per_atom_step"] if meta.get("source") != "dumps"
+                               else None)
     row["analysis_cpu_seconds"] = s["cost"]["analysis_cpu_seconds"]
     row["engine_version"] = meta["engine_version"]
     row["deck_sha256"] = meta["deck_sha256"]

@@ -81,8 +81,25 @@ def write_rows(rows: list[dict], path: str | Path) -> Path:
     return path
 
 
-#: the data files of a run that an analysis reads
-RUN_INPUTS = ("timeseries.txt", "grains.bin", "contacts.txt")
+#: the data files of a run that an analysis reads (grains.txt: LIGGGHTS walls runs)
+RUN_INPUTS = ("timeseries.txt", "grains.bin", "grains.txt", "contacts.txt")
+
+
+def engine_cost(rundir: str | Path) -> dict:
+    """The engine's cost per atom-step of a run folder (either engine): the sum of its log's
+    "Loop time of T on n procs for S steps with N atoms" lines (every run command of every
+    session: all stages, dumps and guards included) over the sum of S N (wall grains count).
+    Microseconds of loop (wall-clock) time, as the engine measures it; None without a log."""
+    import re
+    log = Path(rundir) / "log.lammps"
+    if not log.exists():
+        return {"loop_seconds": None, "atom_steps": None, "us_per_atom_step": None, "run_commands": 0}
+    lines = re.findall(r"Loop time of (\S+) on \d+ procs for (\d+) steps with (\d+) atoms",
+                       log.read_text(errors="replace"))
+    t = sum(float(a) for a, _, _ in lines)
+    work = sum(int(s) * int(n) for _, s, n in lines)
+    return {"loop_seconds": t, "atom_steps": work, "us_per_atom_step": 1e6 * t / work if work else None,
+            "run_commands": len(lines)}
 
 
 def run_provenance(rundir: str | Path, meta: dict) -> dict:

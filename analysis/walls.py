@@ -35,7 +35,6 @@ from .observables import contacts as contacts_of, grain_volumes, grains_from_fra
 from .profiles import core_from_phi, frame_profiles, linear_rate, slab_shares
 from .readers import DumpReader, FramePairs
 from .stats import blocking
-from ..outputs import record_own_files
 
 #: column mapping of LIGGGHTS's contact dump (compute pair/gran/local id force_normal force_tangential):
 #: id1 id2 periodic-flag fn (on id1) ft (on id1); no dx: branch vectors come from the grain frame
@@ -128,6 +127,11 @@ def analyse_walls(rundir: str | Path, core_margin: float | str | None = "scene")
     """Profiles and core observables of a complete walls run (mean, standard error per quantity).
     ``core_margin``: "scene" (the scene's walls.core_margin, else found from the phi profile),
     None (found from the phi profile) or a distance in d."""
+    return _measure(rundir, core_margin)[0]
+
+
+def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> tuple[dict, list[dict], np.ndarray]:
+    """(:func:`analyse_walls`'s result, each sampled frame's core values, their timesteps)."""
     rundir = Path(rundir)
     meta = json.loads((rundir / "meta.json").read_text())
     if meta.get("geometry") != "walls" or meta.get("status") != "ok":
@@ -185,28 +189,102 @@ def analyse_walls(rundir: str | Path, core_margin: float | str | None = "scene")
                               "I": (gd * frames[0]["d_mean"] / np.sqrt(np.where(P_prof > 0, P_prof, np.nan))).tolist(),
                               "core": core.tolist()}
     result["cpu_seconds"] = meta.get("cpu_seconds")
-    return result
+    return result, per, np.array([f["step"] for f in frames], dtype=np.int64)
+
+
+#: walls.json's core quantities that are the Lees-Edwards summary's observables of the same name
+#: (PHYSICS.md definitions), measured in the core: the sweep table's columns for walls runs
+CORE_OBSERVABLES = ("mu", "I", "phi", "Z", "C", "P", "P_yy", "tau", "gamma_dot")
+#: per-frame core series whose drift over the window makes a walls run not steady
+STEADY_SERIES = ("mu", "P_yy", "phi", "gap")
+#: what the walls analysis measures (the scene's other observables are reported as not computed)
+MEASURED = {"rheology", "structure"}
+
+
+def walls_analysis(rundir: str | Path):
+    """A walls run's analysis in the form of every run's (:class:`.driver.AnalysisResult`: the
+    summary.json the sweep table reads, frames.parquet, and walls.json with the profiles).
+
+    The summary's observables are the core's (:func:`analyse_walls`) under the Lees-Edwards
+    names; ``region`` and ``observables_from`` say they come from the core. Steady state: a
+    drift (:func:`.stats.drift`, as Lees-Edwards runs) of the core's mu, P_yy, phi or of the gap
+    over the scene's sampling window (no transient detection: the window is the scene's).
+    """
+    import time
+    from .driver import AnalysisResult, _jsonable
+    from .stats import drift
+    from .tables import engine_cost, load_meta, run_provenance
+    t0 = time.process_time()
+    rundir = Path(rundir)
+    meta = load_meta(rundir)
+    res, per, steps = _measure(rundir)
+    dv = meta["derived"]
+    strain = (steps - dv["steps_compress"]) * dv["dt"] * dv["gamma_dot"]
+    spacing = float(np.median(np.diff(strain))) if len(strain) > 1 else 0.0
+    obs = {}
+    for k in CORE_OBSERVABLES:
+        if k in res:
+            v = res[k]
+            obs[k] = {"value": v["mean"], "se": v["se"], "plateau": v.get("plateau")}
+            if v.get("plateau") is False:
+                obs[k]["note"] = "no reblocking plateau: the error may be a lower bound"
+    table = {"step": steps, "strain": strain}
+    for k in per[0]:
+        if k != "moments":
+            table[k] = np.array([p[k] for p in per], dtype=float)
+    if "moments" in per[0]:
+        table["C"] = np.array([pearson(p["moments"]) for p in per])
+    drifts = {}
+    for k in STEADY_SERIES:
+        if k in table:
+            d = drift(strain, table[k])
+            drifts[k] = {"change_over_window": d.change, "se_of_mean": d.se_mean, "drifting": d.drifting}
+    bad = [k for k, d in drifts.items() if d["drifting"]]
+    lo, hi = float(strain[0]), float(strain[-1])
+    region = (f"core ({res['core_margin']:.3g} d from each wall, {res['core_margin_from']}; "
+              f"{res['core_bins']} of {res['n_bins']} bins)")
+    wanted = set(meta["scene"].get("observables", []))
+    cost = engine_cost(rundir)
+    summary = {
+        "run": meta["name"], "scene": meta["scene"], "source": "run", "geometry": "walls",
+        "engine": res["engine"], "engine_version": meta["engine_version"], "inertia": res["inertia"],
+        "deck_sha256": meta["deck_sha256"], "region": region, "observables_from": "core",
+        "walls": {k: res[k] for k in ("core_margin", "core_margin_from", "core_bins", "n_bins")},
+        "frames": {"read": len(per), "dropped": 0},
+        "window": {"strain_first": lo, "strain_last": hi, "sampled_strain": hi - lo + spacing},
+        "observables": obs, "assumed": {},
+        "not_computed": {k: "the walls analysis measures mu, I, phi, Z, C, P, P_yy, tau, gamma_dot in the core only"
+                         for k in sorted(wanted - MEASURED)},
+        "steady_state": {"verdict": "steady" if not bad else "no steady state: drift in " + ", ".join(bad),
+                         "steady": not bad, "window_start_strain": lo, "scene_window_start_strain": lo,
+                         "detected_transient_end_strain": None, "window_end_strain": hi, "drift": drifts},
+        "run_setups": {"setup_steps": [], "matters": False},
+        "cost": {"analysis_cpu_seconds": time.process_time() - t0, "run_cpu_seconds": meta["cpu_seconds"],
+                 **cost},
+        "provenance": run_provenance(rundir, meta),
+    }
+    text = json.dumps(_jsonable(res), indent=2) + "\n"
+    return AnalysisResult(summary, table, texts={"walls.json": text})
 
 
 def main(argv=None) -> int:
-    """``python -m shearcell.analysis.walls RUN [RUN ...]``: write RUN/walls.json (temp name, then
-    renamed) and print the core's observables; an expected failure prints one line, no traceback."""
+    """``python -m shearcell.analysis.walls RUN [RUN ...]``: the run's analysis (as ``shearcell analyse
+    RUN``: walls.json, summary.json, frames.parquet, each under a temp name, then renamed, the
+    manifest last) and print the core's observables; an expected failure prints one line, no traceback."""
     import argparse
     import sys
     ap = argparse.ArgumentParser(prog="python -m shearcell.analysis.walls", description=__doc__.split("\n")[0])
     ap.add_argument("runs", nargs="+")
     args = ap.parse_args(argv)
     for run in args.runs:
+        from .tables import RunNotUsable
         try:
-            res = analyse_walls(run)
-        except (AnalysisError, OSError, ValueError) as exc:
+            walls_analysis(run).write(run)      # walls.json with summary.json, frames.parquet, manifest
+        except (AnalysisError, RunNotUsable, OSError, ValueError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 1
         out = Path(run) / "walls.json"
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(json.dumps(res, indent=2, default=float) + "\n")
-        tmp.replace(out)
-        record_own_files(Path(run), [out.name])      # a later run in this folder may replace it
+        res = json.loads(out.read_text())
         core = ", ".join(f"{k} = {res[k]['mean']:.4g} +- {res[k]['se']:.2g}" for k in ("mu", "phi", "Z", "C", "I")
                          if k in res)
         print(f"{out}: {res['engine']} ({res['inertia']} inertia), core {res['core_margin']:.3g} d from each wall "

@@ -29,10 +29,17 @@ GROUPS = {}
 for _name in RUNS:
     GROUPS.setdefault(tuple(DECKS[_name].outputs), []).append(_name)
 
+_RULE_NAMES = {}
+for _outputs in GROUPS:
+    _rule_name = "simulate_" + "_".join(o.split(".")[0] for o in _outputs)
+    if _rule_name in _RULE_NAMES.values():     # e.g. grains.bin (LAMMPS) and grains.txt (LIGGGHTS)
+        _rule_name = "simulate_" + "_".join(o.replace(".", "_") for o in _outputs)
+    _RULE_NAMES[_outputs] = _rule_name
+
 for _outputs, _names in GROUPS.items():
     rule:
         name:
-            "simulate_" + "_".join(o.split(".")[0] for o in _outputs)
+            _RULE_NAMES[_outputs]
         input:
             f"{RES}/runs/{{run}}/scene.yaml",
         output:
