@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import math
-import re
 import sys
 from pathlib import Path
 
@@ -26,30 +24,13 @@ sys.path.insert(0, str(HERE))
 from common import OUT, record  # noqa: E402
 
 from shearcell.analysis.driver import analyse_rundir  # noqa: E402
+from shearcell.analysis.tables import engine_cost  # noqa: E402
 from shearcell.analysis.walls import analyse_walls  # noqa: E402
+from shearcell.report import agreement  # noqa: E402
 from shearcell.run import run_scene  # noqa: E402
 from shearcell.scene import Scene  # noqa: E402
 
 KEYS = ("mu", "phi", "Z", "C", "I", "P_yy")
-
-
-def cost(log_text: str) -> dict:
-    lines = re.findall(r"Loop time of (\S+) on \d+ procs for (\d+) steps with (\d+) atoms", log_text)
-    t = sum(float(a) for a, _, _ in lines)
-    work = sum(int(s) * int(n) for _, s, n in lines)
-    return {"loop_seconds": t, "atom_steps": work, "us_per_atom_step": 1e6 * t / work if work else None,
-            "run_commands": len(lines)}
-
-
-def agreement(a: dict, b: dict) -> dict:
-    out = {}
-    for k in ("mu", "phi", "Z", "C"):
-        if k in a and k in b:
-            se = math.hypot(a[k]["se"], b[k]["se"])
-            diff = a[k]["mean"] - b[k]["mean"]
-            out[k] = {"difference": diff, "combined_se": se, "sigmas": abs(diff) / se if se else None,
-                      "within_3_se": abs(diff) < 3 * se}
-    return out
 
 
 def main() -> None:
@@ -83,7 +64,7 @@ def main() -> None:
                       "core_margin": res["core_margin"], "core_bins": res["core_bins"], "gap": res["gap"],
                       "engine_version": meta["engine_version"], "inertia": meta["inertia"],
                       "cpu_seconds": meta["cpu_seconds"],
-                      "cost": cost((folder / "log.lammps").read_text(errors="replace"))}
+                      "cost": engine_cost(folder)}
     # Lees-Edwards at the core's I of the LAMMPS walls run
     I_core = runs["lammps_disk"]["core"]["I"]["mean"]
     le = {k: v for k, v in base.items() if k not in ("geometry", "walls")}
@@ -99,7 +80,7 @@ def main() -> None:
     le_core["I"] = {"mean": le["loading"]["I"], "se": 0.0}
     runs["lammps_lees_edwards"] = {"scene": le, "core": le_core, "engine_version": meta["engine_version"],
                                    "inertia": "disk", "cpu_seconds": meta["cpu_seconds"],
-                                   "cost": cost((folder / "log.lammps").read_text(errors="replace"))}
+                                   "cost": engine_cost(folder)}
     doc = {
         "runs": runs,
         "agreement": {

@@ -382,7 +382,7 @@ FIGURES = [f.__name__ for f in FIGURE_FUNCTIONS]
 # ---------------------------------------------------------------- tables
 
 def table_runs(sw: Sweep) -> list[dict]:
-    return [{k: r.get(k) for k in ["run", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s",
+    return [{k: r.get(k) for k in ["run", "geometry", "engine", "region", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s",
                                    "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "xi_range", "steady_verdict",
                                    "lower_bound_errors"]} for r in sw.rows]
 
@@ -511,7 +511,7 @@ def _img(sw: Sweep, name: str, caption: str) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
-def _page(sw: Sweep, captions: dict, tables: dict) -> str:
+def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "") -> str:
     f0 = sw.f0()
     f0_line = (f"f_0 = {_num(f0['f0']):.4g} ± {_num(f0['f0_se']):.2g} (slope {_num(f0['f0_slope']):.3g}), "
                f"{f0['f0_status']}{': ' + str(f0['f0_reason']) if f0['f0_reason'] else ''}")
@@ -553,6 +553,7 @@ every figure.</p>
 integrated autocorrelation time (SE = sqrt(2 tau_int var delta / strain)); CPU = the shear stage before the window
 plus the measured cost per strain; the compression is a fixed cost apart.</p>
 {_tab(tables["run_length_for_target"], list(tables["run_length_for_target"][0]) if tables["run_length_for_target"] else [])}
+{extra}
 <h2>Provenance</h2>{_tab(tables["provenance"], list(tables["provenance"][0]) if tables["provenance"] else [])}
 </body></html>"""
 
@@ -586,11 +587,14 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
     tables = {name: fn(sw) for name, fn in TABLE_FUNCTIONS.items()}
     for name, t in tables.items():
         write_rows(t, outdir / f"{name}.csv")
+    engines = engines_of_sweep(sw)
+    if engines is not None:         # a walls run or another engine in the sweep: its runs side by side
+        write_rows(table_engines(engines), outdir / "engines.csv")
     tmp = outdir / "fits.json.tmp"
     tmp.write_text(json.dumps(_finite(sw.fits), indent=2) + "\n")
     tmp.replace(outdir / "fits.json")
     tmp = outdir / "index.html.tmp"
-    tmp.write_text(_page(sw, captions, tables))
+    tmp.write_text(_page(sw, captions, tables, engines_section(engines) if engines is not None else ""))
     tmp.replace(outdir / "index.html")
     return outdir / "index.html"
 
@@ -606,8 +610,8 @@ def table_engines(walls: dict) -> list[dict]:
     rows = []
     for name, r in walls["runs"].items():
         row = {"run": name, "engine": r.get("engine_version"), "inertia": r.get("inertia"),
-               "region": (f"core ({r['core_margin']:g} d from each wall)" if r.get("core_margin") is not None
-                          else "whole box (Lees-Edwards)"),
+               "region": r.get("region") or (f"core ({r['core_margin']:g} d from each wall)"
+                                             if r.get("core_margin") is not None else "whole box (Lees-Edwards)"),
                "us_per_atom_step": (r.get("cost") or {}).get("us_per_atom_step")}
         for k in ENGINE_COLUMNS:
             v = r["core"].get(k)
@@ -635,3 +639,52 @@ def engines_section(walls: dict) -> str:
             f"Cost: the engine's own loop time per atom-step, all stages and dumps included.</p>"
             f"{_tab(rows, cols)}{_tab(comp, ['comparison', 'quantity', 'difference', 'combined_se', 'sigmas', 'verdict'])}"
             + (f"<p>{html.escape(walls['notes'])}</p>" if walls.get("notes") else ""))
+
+
+AGREEMENT_KEYS = ("mu", "phi", "Z", "C")
+
+
+def agreement(a: dict, b: dict, keys=AGREEMENT_KEYS) -> dict:
+    """Difference of two runs' values ({key: {"mean", "se"}}) per key, in combined standard errors."""
+    out = {}
+    for k in keys:
+        if k in a and k in b:
+            se = math.hypot(a[k]["se"], b[k]["se"])
+            diff = a[k]["mean"] - b[k]["mean"]
+            out[k] = {"difference": diff, "combined_se": se, "sigmas": abs(diff) / se if se else None,
+                      "within_3_se": bool(abs(diff) < 3 * se)}
+    return out
+
+
+def engines_of_sweep(sw: Sweep) -> dict | None:
+    """The sweep's own runs in :func:`engines_section`'s form (the numbers are the sweep table's;
+    a run's scene only decides which runs are "the same scene"), or None when every run is
+    Lees-Edwards in LAMMPS. Runs whose scenes differ only in ``engine`` are compared
+    (:func:`agreement`), with the ratio of their costs per atom-step (the table's
+    ``us_per_atom_step``, from each run's log: :func:`shearcell.analysis.tables.engine_cost`)."""
+    if not any(r.get("geometry") == "walls" or (r.get("engine") or "lammps") != "lammps" for r in sw.rows):
+        return None
+    import itertools
+    runs, groups = {}, {}
+    for r in sw.rows:
+        name = r["run"]
+        core = {k: {"mean": _num(r.get(k)), "se": _num(r.get(k + "_se"))} for k in ENGINE_COLUMNS
+                if math.isfinite(_num(r.get(k)))}
+        runs[name] = {"engine_version": r.get("engine_version"), "inertia": r.get("inertia"),
+                      "region": r.get("region") or "whole box", "core": core,
+                      "cost": {"us_per_atom_step": _num(r.get("us_per_atom_step"))}}
+        scene = {k: v for k, v in sw.runs[name].meta["scene"].items() if k not in ("name", "engine")}
+        groups.setdefault(json.dumps(scene, sort_keys=True, default=str), []).append(
+            (str(r.get("engine") or "lammps"), name))
+    comparisons, notes = {}, []
+    for members in groups.values():
+        for (ea, a), (eb, b) in itertools.combinations(sorted(members), 2):
+            if ea == eb:
+                continue
+            comparisons[f"{a} vs {b}"] = agreement(runs[a]["core"], runs[b]["core"])
+            ca, cb = runs[a]["cost"]["us_per_atom_step"], runs[b]["cost"]["us_per_atom_step"]
+            if math.isfinite(ca) and math.isfinite(cb) and ca > 0:
+                notes.append(f"{b} ({eb}) costs {cb / ca:.3g} times {a} ({ea}) per atom-step")
+    if not comparisons:
+        notes.append("no scene of this sweep ran on more than one engine: nothing to compare side by side")
+    return {"runs": runs, "agreement": comparisons, "notes": "; ".join(notes) + "."}

@@ -227,15 +227,23 @@ def test_check_warns_about_what_a_walls_scene_cannot_do():
     assert any("runs serially" in r for r in check_scene(short, ranks=2).refusals)
 
 
-def test_walls_runs_are_analysed_by_the_walls_analysis_only(walls_runs, capsys):
+def test_walls_runs_are_analysed_in_their_core_under_the_lees_edwards_names(walls_runs, capsys):
+    import json
     from shearcell.analysis.driver import analyse_rundir
-    from shearcell.analysis.errors import AnalysisError
-    from shearcell.analysis.walls import main
+    from shearcell.analysis.walls import CORE_OBSERVABLES, main
     folder = walls_runs["liggghts"][1]
-    with pytest.raises(AnalysisError, match="a walls run: analyse it with python -m shearcell.analysis.walls"):
-        analyse_rundir(folder)
+    res = walls_runs["liggghts"][2]
+    # the run folder's analysis (shearcell analyse, the pipeline's rule) is the walls analysis of its core
+    s = analyse_rundir(folder).summary
+    assert s["geometry"] == "walls" and s["observables_from"] == "core" and s["region"].startswith("core (3 d")
+    for k in CORE_OBSERVABLES:
+        assert s["observables"][k]["value"] == res[k]["mean"] and s["observables"][k]["se"] == res[k]["se"]
+    assert s["cost"]["us_per_atom_step"] > 0 and s["frames"]["read"] == res["frames"]
     assert main([str(folder)]) == 0
-    assert (folder / "walls.json").exists() and "disk inertia" in capsys.readouterr().out
+    assert "disk inertia" in capsys.readouterr().out
+    written = json.loads((folder / "walls.json").read_text())
+    summary = json.loads((folder / "summary.json").read_text())
+    assert all(summary["observables"][k]["value"] == written[k]["mean"] for k in CORE_OBSERVABLES)
     # the core found from the phi profile: the layered bins at the walls are out, a core remains
     auto = analyse_walls(folder, core_margin=None)
     assert auto["core_margin_from"] == "phi profile"
