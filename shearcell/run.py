@@ -450,7 +450,10 @@ class Run:
         meta["sessions"].append(session)
         meta["status"] = "running"
         _write_json(w / "meta.json", meta)
-        out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=lambda: prune_checkpoints(w))
+        # LIGGGHTS's deck cannot see a stop request (no fix halt) and has no checkpoint to write:
+        # it is killed at once rather than after the grace time
+        grace = {"grace": 0.0} if self.scene.engine == "liggghts" else {}
+        out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=lambda: prune_checkpoints(w), **grace)
         log_text = (w / log_name).read_text(errors="replace") if (w / log_name).exists() else ""
         session.update(returncode=out.returncode, cpu_seconds=out.cpu_seconds,
                        wall_seconds=out.wall_seconds, engine_version=engine_version(log_text),
@@ -486,12 +489,15 @@ class Run:
             why = "stopped before the wall-time limit"
         if out.killed:
             why += " (the engine did not stop in time and was killed)"
-        where_ckpt = (f"checkpoint at step {ckpt}" if ckpt else "no checkpoint yet (it restarts from the beginning)")
+        where_ckpt = (f"checkpoint at step {ckpt}" if ckpt else
+                      "no checkpoint (walls runs write none): it restarts from the beginning"
+                      if self.scene.geometry == "walls" else "no checkpoint yet (it restarts from the beginning)")
         session["outcome"] = "interrupted"
         meta.update(status="interrupted", interruption=why, checkpoint_step=ckpt)
         _write_json(w / "meta.json", meta)
+        again = "to resume" if ckpt or self.scene.geometry != "walls" else "to run it again"
         raise RunInterrupted(f"run {where} interrupted: {why}; {where_ckpt}; run the same command again "
-                             "to resume", out.stop_signal)
+                             f"{again}", out.stop_signal)
 
     # -- completion: finalise in the work folder, then swap into the run folder --
     def _finalise(self, meta: dict) -> dict:

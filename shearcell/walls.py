@@ -237,6 +237,8 @@ def walls_warnings(scene, where: str) -> list[str]:
         out.append(f"{where}: field 'strain.compression' = {scene.data['strain']['compression']:g} t_i: the top "
                    f"wall settles from the start lattice in about {COMPRESSION_MIN:g} t_i (measured, 2D, N = 300); "
                    "a shorter compression leaves the gap still closing during the shear")
+    out.append(f"{where}: geometry walls: no checkpoints: a run interrupted (signal, wall-time limit, kill) "
+               "starts again from the beginning; keep it within one job's time limit (shearcell plan prices it)")
     if scene.engine == "liggghts":
         out.append(f"{where}: engine liggghts: guards are checked every "
                    f"{LIGGGHTS_GUARD_CHUNK * int(scene.data['guards']['every'])} steps (between run chunks, no "

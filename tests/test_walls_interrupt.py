@@ -1,0 +1,84 @@
+"""A walls run (either engine) stopped by SIGTERM: the engine is dead, incomplete/meta.json says
+interrupted (no checkpoint: walls decks write none), and running it again starts from the beginning."""
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from shearcell.scene import Scene
+
+from conftest import scene_dict
+
+LONG = dict(geometry="walls", N=200, seed=11, loading={"protocol": "pressure", "I": 0.1},
+            strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 200},
+            output={"timeseries_every": 0.02, "grains_every": 0.1, "contacts_every": 0.1},
+            observables=["rheology"], walls={"core_margin": 3.0})
+
+
+def engines_in(folder) -> list[int]:
+    """Pids of live processes whose working directory is ``folder`` (the engine runs there)."""
+    out = []
+    for p in os.listdir("/proc"):
+        if p.isdigit():
+            try:
+                if os.readlink(f"/proc/{p}/cwd") == str(folder) and alive(int(p)):
+                    out.append(int(p))
+            except OSError:
+                continue
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def start_and_stop(scene_file, folder):
+    """Start ``shearcell run``, wait until the engine has logged its first thermo line, SIGTERM it."""
+    proc = subprocess.Popen(["shearcell", "run", str(scene_file), "-o", str(folder)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    work = folder / "incomplete"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        logs = list(work.glob("log.*.lammps")) if work.exists() else []
+        if logs and "Step" in logs[0].read_text(errors="replace") and engines_in(work.resolve()):
+            break
+        time.sleep(0.1)
+    engines = engines_in(work.resolve())
+    assert engines, "the engine never started"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    return proc.returncode, err, engines
+
+
+@pytest.mark.parametrize("engine", ["lammps", "liggghts"])
+def test_sigterm_leaves_an_interrupted_walls_run_and_no_engine(engine, tmp_path):
+    scene = Scene.from_dict(scene_dict(**LONG, engine=engine), "long.yaml")
+    (tmp_path / "long.yaml").write_text(scene.to_yaml())
+    folder = tmp_path / "run"
+    rc, err, engines = start_and_stop(tmp_path / "long.yaml", folder)
+    assert rc == 128 + signal.SIGTERM, err     # the signal's exit status
+    assert "restarts from the beginning" in err
+    assert not any(alive(p) for p in engines)
+    meta = json.loads((folder / "incomplete" / "meta.json").read_text())
+    assert meta["status"] == "interrupted" and meta["interruption"].startswith("stopped by SIGTERM")
+    assert meta["checkpoint_step"] is None and meta["sessions"][-1]["outcome"] == "interrupted"
+    assert not (folder / "meta.json").exists()
+    log = next((folder / "incomplete").glob("log.*.lammps")).read_text(errors="replace")
+    if engine == "lammps":      # it saw the stop file (fix halt) and stopped by itself
+        assert "SHEARCELL-STOPPED" in log and "killed" not in meta["interruption"]
+    else:                       # LIGGGHTS cannot: killed at once
+        assert "killed" in meta["interruption"]
+    # again: a fresh start (nothing of the first session is kept), interrupted again
+    first = meta["sessions"][0]["started"]
+    rc, err, engines = start_and_stop(tmp_path / "long.yaml", folder)
+    assert rc == 128 + signal.SIGTERM and not any(alive(p) for p in engines)
+    meta = json.loads((folder / "incomplete" / "meta.json").read_text())
+    assert len(meta["sessions"]) == 1 and meta["sessions"][0]["resumed_from_step"] is None
+    assert meta["sessions"][0]["started"] >= first
