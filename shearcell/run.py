@@ -490,12 +490,12 @@ class Run:
         if out.killed:
             why += " (the engine did not stop in time and was killed)"
         where_ckpt = (f"checkpoint at step {ckpt}" if ckpt else
-                      "no checkpoint (walls runs write none): it restarts from the beginning"
-                      if self.scene.geometry == "walls" else "no checkpoint yet (it restarts from the beginning)")
+                      "no checkpoint (LIGGGHTS runs write none): it restarts from the beginning"
+                      if self.scene.engine == "liggghts" else "no checkpoint yet (it restarts from the beginning)")
         session["outcome"] = "interrupted"
         meta.update(status="interrupted", interruption=why, checkpoint_step=ckpt)
         _write_json(w / "meta.json", meta)
-        again = "to resume" if ckpt or self.scene.geometry != "walls" else "to run it again"
+        again = "to run it again" if self.scene.engine == "liggghts" else "to resume"
         raise RunInterrupted(f"run {where} interrupted: {why}; {where_ckpt}; run the same command again "
                              f"{again}", out.stop_signal)
 

@@ -237,13 +237,12 @@ def walls_warnings(scene, where: str) -> list[str]:
         out.append(f"{where}: field 'strain.compression' = {scene.data['strain']['compression']:g} t_i: the top "
                    f"wall settles from the start lattice in about {COMPRESSION_MIN:g} t_i (measured, 2D, N = 300); "
                    "a shorter compression leaves the gap still closing during the shear")
-    out.append(f"{where}: geometry walls: no checkpoints: a run interrupted (signal, wall-time limit, kill) "
-               "starts again from the beginning; keep it within one job's time limit (shearcell plan prices it)")
     if scene.engine == "liggghts":
         out.append(f"{where}: engine liggghts: guards are checked every "
                    f"{LIGGGHTS_GUARD_CHUNK * int(scene.data['guards']['every'])} steps (between run chunks, no "
-                   "fix halt); stop requests and wall-time limits are not seen (the workflow kills the engine, "
-                   "and the next session starts again from the beginning); serial only")
+                   "fix halt); stop requests and wall-time limits are not seen (the workflow kills the engine); no "
+                   "checkpoints: a run interrupted (signal, wall-time limit, kill) starts again from the beginning, "
+                   "so keep it within one job's time limit (shearcell plan prices it); serial only")
     if scene.protocol == "volume":
         out.append(f"{where}: field 'loading.nu' = {scene.data['loading']['nu']:g} is the mean packing of the "
                    "gap between the walls' inner surfaces; the layered grains next to the walls are looser, so "

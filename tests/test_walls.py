@@ -224,8 +224,8 @@ def test_check_warns_about_what_a_walls_scene_cannot_do():
     text = "\n".join(report.warnings)
     assert "field 'strain.compression' = 10" in text and "engine liggghts: guards are checked every 1000 steps" in text
     assert not any("liggghts" in w for w in check_scene(walls_scene()).warnings)
-    assert any("no checkpoints: a run interrupted" in w and "starts again from the beginning" in w
-               for w in check_scene(walls_scene()).warnings)
+    assert "no checkpoints: a run interrupted" in text and "starts again from the beginning" in text
+    assert not any("checkpoints" in w for w in check_scene(walls_scene()).warnings)   # LAMMPS resumes
     assert any("runs serially" in r for r in check_scene(short, ranks=2).refusals)
 
 

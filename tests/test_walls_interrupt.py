@@ -1,6 +1,9 @@
-"""A walls run (either engine) stopped by SIGTERM: the engine is dead, incomplete/meta.json says
-interrupted (no checkpoint: walls decks write none), and running it again starts from the beginning."""
+"""A walls run stopped by SIGTERM: the engine is dead and incomplete/meta.json says interrupted.
+LAMMPS: stopped in the shear, it checkpoints and a second run resumes there, giving the frames of an
+uninterrupted run; LIGGGHTS (no checkpoints) or a stop during compression: the second run starts
+from the beginning."""
 import json
+import math
 import os
 import signal
 import subprocess
@@ -39,15 +42,18 @@ def alive(pid: int) -> bool:
         return False
 
 
-def start_and_stop(scene_file, folder):
-    """Start ``shearcell run``, wait until the engine has logged its first thermo line, SIGTERM it."""
+def start_and_stop(scene_file, folder, when="log"):
+    """Start ``shearcell run``, wait until the engine has logged its first thermo line (``when`` =
+    "log") or written contacts (when = "sampling"), SIGTERM it."""
     proc = subprocess.Popen(["shearcell", "run", str(scene_file), "-o", str(folder)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     work = folder / "incomplete"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         logs = list(work.glob("log.*.lammps")) if work.exists() else []
-        if logs and "Step" in logs[0].read_text(errors="replace") and engines_in(work.resolve()):
+        ready = (logs and "Step" in logs[0].read_text(errors="replace") if when == "log"
+                 else (work / "contacts.txt").exists() and (work / "contacts.txt").stat().st_size > 0)
+        if ready and engines_in(work.resolve()):
             break
         time.sleep(0.1)
     engines = engines_in(work.resolve())
@@ -58,7 +64,7 @@ def start_and_stop(scene_file, folder):
 
 
 @pytest.mark.parametrize("engine", ["lammps", "liggghts"])
-def test_sigterm_leaves_an_interrupted_walls_run_and_no_engine(engine, tmp_path):
+def test_sigterm_early_leaves_an_interrupted_walls_run_and_no_engine(engine, tmp_path):
     scene = Scene.from_dict(scene_dict(**LONG, engine=engine), "long.yaml")
     (tmp_path / "long.yaml").write_text(scene.to_yaml())
     folder = tmp_path / "run"
@@ -71,8 +77,8 @@ def test_sigterm_leaves_an_interrupted_walls_run_and_no_engine(engine, tmp_path)
     assert meta["checkpoint_step"] is None and meta["sessions"][-1]["outcome"] == "interrupted"
     assert not (folder / "meta.json").exists()
     log = next((folder / "incomplete").glob("log.*.lammps")).read_text(errors="replace")
-    if engine == "lammps":      # it saw the stop file (fix halt) and stopped by itself
-        assert "SHEARCELL-STOPPED" in log and "killed" not in meta["interruption"]
+    if engine == "lammps":      # it saw the stop file (fix halt) and stopped by itself, in the compression
+        assert "SHEARCELL-STOPPED" in log and "during compression" in log and "killed" not in meta["interruption"]
     else:                       # LIGGGHTS cannot: killed at once
         assert "killed" in meta["interruption"]
     # again: a fresh start (nothing of the first session is kept), interrupted again
@@ -82,3 +88,35 @@ def test_sigterm_leaves_an_interrupted_walls_run_and_no_engine(engine, tmp_path)
     meta = json.loads((folder / "incomplete" / "meta.json").read_text())
     assert len(meta["sessions"]) == 1 and meta["sessions"][0]["resumed_from_step"] is None
     assert meta["sessions"][0]["started"] >= first
+
+
+SHORT = dict(LONG, N=300, strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 4})
+
+
+def test_lammps_walls_run_stopped_in_the_shear_resumes_from_its_checkpoint(tmp_path):
+    from shearcell.analysis.walls import walls_analysis
+    from shearcell.run import run_scene
+    scene = Scene.from_dict(scene_dict(**SHORT), "short.yaml")
+    (tmp_path / "short.yaml").write_text(scene.to_yaml())
+    folder = tmp_path / "run"
+    rc, err, engines = start_and_stop(tmp_path / "short.yaml", folder, when="sampling")
+    assert rc == 128 + signal.SIGTERM, err
+    assert not any(alive(p) for p in engines)
+    meta = json.loads((folder / "incomplete" / "meta.json").read_text())
+    assert meta["status"] == "interrupted" and "killed" not in meta["interruption"]
+    ckpt = meta["checkpoint_step"]
+    assert ckpt > meta["derived"]["step_sample0"] and f"checkpoint at step {ckpt}" in err
+    resumed = run_scene(scene, folder)
+    assert resumed["status"] == "ok" and resumed["restarts"] == [ckpt] and len(resumed["sessions"]) == 2
+    # the same run uninterrupted: the same frames and time series lines, once each
+    ref_folder = tmp_path / "ref"
+    assert run_scene(scene, ref_folder)["restarts"] == []
+    a, b = walls_analysis(folder), walls_analysis(ref_folder)
+    assert list(a.table["step"]) == list(b.table["step"])
+    ts = [[int(line.split()[0]) for line in (f / "timeseries.txt").read_text().splitlines() if not line.startswith("#")]
+          for f in (folder, ref_folder)]
+    assert ts[0] == ts[1]
+    # and the same core within errors (the trajectories need not be identical)
+    for k in ("mu", "phi", "Z", "C"):
+        x, y = a.summary["observables"][k], b.summary["observables"][k]
+        assert abs(x["value"] - y["value"]) < 3 * math.hypot(x["se"], y["se"]), (k, x, y)
