@@ -307,15 +307,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     elif correlation is not None:
         missing["correlations"] = "needs contact frames"
     if hist is not None and hist.n:
-        r = hist.result()
-        obs["PF_tail_decay"] = {"value": r["tail_decay"], "se": r["tail_decay_se"],
-                                "plateau": r["tail_decay_plateau"], "note": r["tail_decay_note"]}
-        summary["force_distribution"] = {"has_peak": r["has_peak"], "peak_F_over_mean": r["peak"],
-                                         "tail_decay": r["tail_decay"], "tail_decay_se": r["tail_decay_se"],
-                                         "contacts": r["n"]}
-        curves["force_distribution"] = {"scale": np.array(["linear"] * len(r["linear"]["x"]) + ["log"] * len(r["log"]["x"])),
-                                        "F_over_mean": np.concatenate([r["linear"]["x"], r["log"]["x"]]),
-                                        "P": np.concatenate([r["linear"]["P"], r["log"]["P"]])}
+        obs["PF_tail_decay"], summary["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
     summary["provenance"] = provenance(
         [*(gr.paths if gr else []), *(cr.paths if cr else [])], columns or {},
         {"dimension": {"value": D, "source": "--dimension" if dimension else "the dump columns"},
@@ -332,6 +324,19 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if extra:
         summary.update(extra)
     return AnalysisResult(summary, table, curves)
+
+
+def histogram_outputs(hist: ForceHistogram) -> tuple[dict, dict, dict]:
+    """P(F)'s observable (the tail constant), summary entry and curve table, for any analysis."""
+    r = hist.result()
+    obs = {"value": r["tail_decay"], "se": r["tail_decay_se"], "plateau": r["tail_decay_plateau"],
+           "note": r["tail_decay_note"]}
+    entry = {"has_peak": r["has_peak"], "peak_F_over_mean": r["peak"], "tail_decay": r["tail_decay"],
+             "tail_decay_se": r["tail_decay_se"], "contacts": r["n"]}
+    curve = {"scale": np.array(["linear"] * len(r["linear"]["x"]) + ["log"] * len(r["log"]["x"])),
+             "F_over_mean": np.concatenate([r["linear"]["x"], r["log"]["x"]]),
+             "P": np.concatenate([r["linear"]["P"], r["log"]["P"]])}
+    return obs, entry, curve
 
 
 def _check_unmatched(pairs: FramePairs, gr, cr, in_window, allow: bool, name: str) -> None:

@@ -16,11 +16,15 @@ The core is the set of bins farther than a margin from both surfaces: ``walls.co
 scene, else found from the time-averaged phi profile (:func:`profiles.core_from_phi`, tolerance
 max(PHI_TOLERANCE, 3 standard errors of each bin), at least 2 d). In the core (PHYSICS.md definitions): phi, sigma, P, tau, mu, Z (contacts
 on core grains over core grains), C (Pearson of F_y and l_x over the contacts on core grains), the
-local shear rate gdot (mass-weighted linear fit of the core's v_x profile) and I = gdot d sqrt(rho/P).
+local shear rate gdot (mass-weighted linear fit of the core's v_x profile) and I = gdot d sqrt(rho/P);
+when the scene asks for them (opt-in, as every observable), f and beta ('decomposition': F_y and l_x
+pooled over the core's contacts, :func:`pooled_core`), A ('accelerations': |a| = |F|/m of the grains
+centred in the core) and P(F/<F>) ('force_distribution': the normal forces of the pairs whose contact
+point lies in the core, :class:`.correlations.ForceHistogram`, the Lees-Edwards analysis's).
 Errors: the larger of the reblocking error (analysis/stats.py) and the spread of N_BLOCKS_C
 contiguous block means (short walls runs correlate over a good part of their window: the gap and
 the wall breathe, and reblocking alone came out too small in repeated runs); C (a ratio of pooled
-sums) from N_BLOCKS_C contiguous blocks of frames.
+sums) and f, beta, A from N_BLOCKS_C contiguous blocks of frames; P(F)'s tail as the Lees-Edwards one.
 """
 from __future__ import annotations
 
@@ -33,6 +37,7 @@ import numpy as np
 from .errors import AnalysisError
 from .observables import contacts as contacts_of, grain_volumes, grains_from_frame, interactions_from_frame
 from .profiles import core_from_phi, frame_profiles, linear_rate, slab_shares
+from .correlations import ForceHistogram
 from .readers import DumpReader, FramePairs
 from .stats import blocking
 
@@ -55,8 +60,9 @@ def contact_reader(path, engine: str) -> DumpReader:
     return DumpReader(path, kind="entries", required=required, columns=CONTACT_COLUMNS[engine])
 
 
-def walls_frame(gf, cf, walls: dict, n_bins: int, D: int) -> dict:
-    """Per-bin extensive sums of one frame (see the module docstring)."""
+def walls_frame(gf, cf, walls: dict, n_bins: int, D: int, force_distribution: bool = False) -> dict:
+    """Per-bin extensive sums of one frame (see the module docstring); with ``force_distribution``
+    also each pair's normal force magnitude and the bin of its contact point."""
     g = grains_from_frame(gf)
     it = interactions_from_frame(cf, gf.box, g) if cf is not None else None
     n, nb, nr = walls["n_flow"], walls["n_bottom"], walls["n_row"]
@@ -79,6 +85,15 @@ def walls_frame(gf, cf, walls: dict, n_bins: int, D: int) -> dict:
         Fy, lx = c.F[on_flow][ok, 1], c.l[on_flow][ok, 0]
         rec["moments"] = np.stack([np.bincount(kc[ok], weights=w, minlength=n_bins)
                                    for w in (Fy, Fy * Fy, lx, lx * lx, Fy * lx)], axis=1)
+        if force_distribution:
+            rec["pair_F"] = np.linalg.norm(it.Fn, axis=1)
+            rec["pair_bin"] = np.searchsorted(edges, c.point[:, 1], side="right") - 1
+    if g.f is not None:         # |a| of flowing grains, binned by centre
+        a = np.linalg.norm(g.f[flow] / g.mass[flow][:, None], axis=1)
+        ka = np.searchsorted(edges, y[flow], side="right") - 1
+        ok = (ka >= 0) & (ka < n_bins)
+        rec["acc"] = np.stack([np.bincount(ka[ok], weights=w, minlength=n_bins)
+                               for w in (np.ones(ok.sum()), a[ok], a[ok] ** 2)], axis=1)
     p = frame_profiles(y[flow], g.radius[flow], g.mass[flow], g.v[flow] if g.v is not None else None,
                        edges, walls["area"], D, cy, Fl)
     shares = slab_shares(y[flow], g.radius[flow], edges, D)
@@ -106,7 +121,33 @@ def core_values(rec: dict, core: np.ndarray, D: int) -> dict:
            "gap": rec["y_top"] - rec["y_bottom"]}
     if "n_contacts" in rec:
         out["Z"] = rec["n_contacts"][core].sum() / max(1, rec["n_grains"][core].sum())
+        out["n_c"] = rec["n_contacts"][core].sum() / V
         out["moments"] = np.concatenate([[rec["n_contacts"][core].sum()], rec["moments"][core].sum(axis=0)])
+    if "acc" in rec:
+        out["acc"] = rec["acc"][core].sum(axis=0)
+    out["d"], out["rho"] = rec["d_mean"], rec["rho"]
+    return out
+
+
+def pooled_core(per: list[dict], D: int) -> dict:
+    """f, beta and A of a run of frames' core values (PHYSICS.md, as analysis/summary.py):
+    f = dF_y / (P d^(D-1)), beta = (dl_x / d) n_c d^D C, A = delta_a / (P / (rho d)), with dF_y,
+    dl_x, C pooled over the core's contacts and delta_a over its grains' |a| (all frames), P, n_c,
+    d, rho the frames' means."""
+    P = float(np.mean([p["P"] for p in per]))
+    d = float(np.mean([p["d"] for p in per]))
+    out = {}
+    if "moments" in per[0]:
+        n, sa, saa, sb, sbb, _ = np.sum([p["moments"] for p in per], axis=0)
+        dF = math.sqrt(max(saa / n - (sa / n) ** 2, 0.0))
+        dl = math.sqrt(max(sbb / n - (sb / n) ** 2, 0.0))
+        C = pearson(np.sum([p["moments"] for p in per], axis=0))
+        out["f"] = dF / (P * d ** (D - 1))
+        out["beta"] = (dl / d) * float(np.mean([p["n_c"] for p in per])) * d ** D * C
+    if "acc" in per[0]:
+        n, s1, s2 = np.sum([p["acc"] for p in per], axis=0)
+        delta_a = math.sqrt(max(s2 / n - (s1 / n) ** 2, 0.0))
+        out["A"] = delta_a / (P / (float(np.mean([p["rho"] for p in per])) * d))
     return out
 
 
@@ -130,8 +171,8 @@ def analyse_walls(rundir: str | Path, core_margin: float | str | None = "scene")
     return _measure(rundir, core_margin)[0]
 
 
-def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> tuple[dict, list[dict], np.ndarray]:
-    """(:func:`analyse_walls`'s result, each sampled frame's core values, their timesteps)."""
+def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> tuple[dict, list[dict], np.ndarray, dict]:
+    """(:func:`analyse_walls`'s result, each sampled frame's core values, their timesteps, curve tables)."""
     rundir = Path(rundir)
     meta = json.loads((rundir / "meta.json").read_text())
     if meta.get("geometry") != "walls" or meta.get("status") != "ok":
@@ -145,7 +186,9 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
     gr = DumpReader(grain_file, kind="atoms", required=("id", "x", "y", "radius", "mass", "vx", "vy"))
     cr = contact_reader(rundir / "contacts.txt", engine) if (rundir / "contacts.txt").exists() else None
     step0 = meta["derived"]["step_sample0"] - 1
-    frames = [walls_frame(g, c, walls, n_bins, D) for g, c in FramePairs(gr, cr) if g is not None
+    wanted = set(scene.get("observables", []))
+    pf = "force_distribution" in wanted and cr is not None
+    frames = [walls_frame(g, c, walls, n_bins, D, pf) for g, c in FramePairs(gr, cr) if g is not None
               and g.step >= step0]
     if len(frames) < 4:
         raise AnalysisError(f"{rundir}: {len(frames)} sampled frames; at least 4 are needed")
@@ -179,6 +222,26 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
         cb = [pearson(b.sum(axis=0)) for b in blocks if len(b)]
         result["C"] = {"mean": pearson(mom.sum(axis=0)), "se": float(np.std(cb, ddof=1) / math.sqrt(len(cb))),
                        "plateau": None}
+    # opt-in (the scene's observables): f, beta ('decomposition'), A ('accelerations'), each with
+    # the spread of N_BLOCKS_C contiguous blocks of frames as its error
+    keys = ({"f", "beta"} if "decomposition" in wanted else set()) | ({"A"} if "accelerations" in wanted else set())
+    curves = {}
+    if keys:
+        whole = pooled_core(per, D)
+        blocks = [pooled_core(b, D) for b in np.array_split(np.array(per, dtype=object), N_BLOCKS_C) if len(b)]
+        for k in sorted(keys & set(whole)):
+            vals = [b[k] for b in blocks]
+            result[k] = {"mean": whole[k], "se": float(np.std(vals, ddof=1) / math.sqrt(len(vals))), "plateau": None}
+    if pf:          # P(F/<F>) of the pairs whose contact point lies in the core (analysis/correlations.py)
+        hist = ForceHistogram()
+        for f in frames:
+            inside = (f["pair_bin"] >= 0) & (f["pair_bin"] < n_bins)
+            hist.add(f["pair_F"][inside][core[f["pair_bin"][inside]]])
+        if hist.n:
+            from .driver import histogram_outputs
+            tail, result["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
+            result["PF_tail_decay"] = {"mean": tail["value"], "se": tail["se"], "plateau": tail["plateau"],
+                                       "note": tail["note"]}
     sig = np.mean([f["sigV"] / f["V"][:, None, None] for f in frames], axis=0)
     P_prof = -(sig[:, 0, 0] + sig[:, 1, 1]) / 2
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -189,16 +252,16 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
                               "I": (gd * frames[0]["d_mean"] / np.sqrt(np.where(P_prof > 0, P_prof, np.nan))).tolist(),
                               "core": core.tolist()}
     result["cpu_seconds"] = meta.get("cpu_seconds")
-    return result, per, np.array([f["step"] for f in frames], dtype=np.int64)
+    return result, per, np.array([f["step"] for f in frames], dtype=np.int64), curves
 
 
 #: walls.json's core quantities that are the Lees-Edwards summary's observables of the same name
 #: (PHYSICS.md definitions), measured in the core: the sweep table's columns for walls runs
-CORE_OBSERVABLES = ("mu", "I", "phi", "Z", "C", "P", "P_yy", "tau", "gamma_dot")
+CORE_OBSERVABLES = ("mu", "I", "phi", "Z", "C", "P", "P_yy", "tau", "gamma_dot", "f", "beta", "A", "PF_tail_decay")
 #: per-frame core series whose drift over the window makes a walls run not steady
 STEADY_SERIES = ("mu", "P_yy", "phi", "gap")
 #: what the walls analysis measures (the scene's other observables are reported as not computed)
-MEASURED = {"rheology", "structure"}
+MEASURED = {"rheology", "structure", "decomposition", "accelerations", "force_distribution"}
 
 
 def walls_analysis(rundir: str | Path):
@@ -217,7 +280,7 @@ def walls_analysis(rundir: str | Path):
     t0 = time.process_time()
     rundir = Path(rundir)
     meta = load_meta(rundir)
-    res, per, steps = _measure(rundir)
+    res, per, steps, curves = _measure(rundir)
     dv = meta["derived"]
     strain = (steps - dv["steps_compress"]) * dv["dt"] * dv["gamma_dot"]
     spacing = float(np.median(np.diff(strain))) if len(strain) > 1 else 0.0
@@ -226,11 +289,13 @@ def walls_analysis(rundir: str | Path):
         if k in res:
             v = res[k]
             obs[k] = {"value": v["mean"], "se": v["se"], "plateau": v.get("plateau")}
-            if v.get("plateau") is False:
+            if v.get("note"):
+                obs[k]["note"] = v["note"]
+            elif v.get("plateau") is False:
                 obs[k]["note"] = "no reblocking plateau: the error may be a lower bound"
     table = {"step": steps, "strain": strain}
     for k in per[0]:
-        if k != "moments":
+        if k not in ("moments", "acc"):
             table[k] = np.array([p[k] for p in per], dtype=float)
     if "moments" in per[0]:
         table["C"] = np.array([pearson(p["moments"]) for p in per])
@@ -253,8 +318,8 @@ def walls_analysis(rundir: str | Path):
         "frames": {"read": len(per), "dropped": 0},
         "window": {"strain_first": lo, "strain_last": hi, "sampled_strain": hi - lo + spacing},
         "observables": obs, "assumed": {},
-        "not_computed": {k: "the walls analysis measures mu, I, phi, Z, C, P, P_yy, tau, gamma_dot in the core only"
-                         for k in sorted(wanted - MEASURED)},
+        "not_computed": {k: ("the walls analysis measures mu, I, phi, Z, C, P, P_yy, tau, gamma_dot, f, beta, A "
+                             "and P(F) in the core only") for k in sorted(wanted - MEASURED)},
         "steady_state": {"verdict": "steady" if not bad else "no steady state: drift in " + ", ".join(bad),
                          "steady": not bad, "window_start_strain": lo, "scene_window_start_strain": lo,
                          "detected_transient_end_strain": None, "window_end_strain": hi, "drift": drifts},
@@ -263,8 +328,10 @@ def walls_analysis(rundir: str | Path):
                  **cost},
         "provenance": run_provenance(rundir, meta),
     }
+    if "force_distribution" in res:
+        summary["force_distribution"] = res["force_distribution"]
     text = json.dumps(_jsonable(res), indent=2) + "\n"
-    return AnalysisResult(summary, table, texts={"walls.json": text})
+    return AnalysisResult(summary, table, curves, texts={"walls.json": text})
 
 
 def main(argv=None) -> int:

@@ -20,7 +20,8 @@ from conftest import scene_dict
 WALLS = dict(geometry="walls", N=300, seed=11, loading={"protocol": "pressure", "I": 0.1},
              strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 4},
              output={"timeseries_every": 0.02, "grains_every": 0.1, "contacts_every": 0.1},
-             observables=["rheology"], walls={"core_margin": 3.0})
+             observables=["rheology", "decomposition", "accelerations", "force_distribution"],
+             walls={"core_margin": 3.0})
 
 
 def walls_scene(**over) -> Scene:
@@ -163,6 +164,20 @@ def walls_runs(tmp_path_factory):
 
 
 @pytest.mark.parametrize("engine", ["lammps", "liggghts"])
+def test_core_decomposition_closes_mu(walls_runs, engine):
+    # PHYSICS.md: mu = beta f + n_c <F_y><l_x>/P + kinetic part; in a dense core the mean term
+    # vanishes by symmetry and the kinetic part is a few per cent at I ~ 0.1
+    res = walls_runs[engine][2]
+    bf = res["beta"]["mean"] * res["f"]["mean"]
+    se = bf * math.hypot(res["beta"]["se"] / res["beta"]["mean"], res["f"]["se"] / res["f"]["mean"])
+    assert abs(bf - res["mu"]["mean"]) < 3 * math.hypot(se, res["mu"]["se"]) + 0.1 * res["mu"]["mean"]
+    assert 0 < res["A"]["mean"] and res["A"]["se"] > 0
+    # P(F) of the core's pairs: normalised, exponential tail of order <F>
+    fd = res["force_distribution"]
+    assert fd["contacts"] > 1000 and 0.3 < res["PF_tail_decay"]["mean"] < 3
+
+
+@pytest.mark.parametrize("engine", ["lammps", "liggghts"])
 def test_short_walls_run_reaches_a_steady_core(walls_runs, engine):
     meta, folder, res = walls_runs[engine]
     assert meta["status"] == "ok" and meta["engine"] == engine and meta["inertia"] == "disk"
@@ -193,7 +208,7 @@ def test_short_walls_run_reaches_a_steady_core(walls_runs, engine):
 
 def test_the_two_engines_agree_in_the_core(walls_runs):
     a, b = walls_runs["lammps"][2], walls_runs["liggghts"][2]
-    for key in ("mu", "phi", "Z", "C"):
+    for key in ("mu", "phi", "Z", "C", "f", "beta", "A", "PF_tail_decay"):
         sa, sb = a[key], b[key]
         combined = math.hypot(sa["se"], sb["se"])
         assert abs(sa["mean"] - sb["mean"]) < 3 * combined, (key, sa, sb)

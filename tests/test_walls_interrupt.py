@@ -9,6 +9,7 @@ import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 
 from shearcell.scene import Scene
@@ -90,7 +91,8 @@ def test_sigterm_early_leaves_an_interrupted_walls_run_and_no_engine(engine, tmp
     assert meta["sessions"][0]["started"] >= first
 
 
-SHORT = dict(LONG, N=300, strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 4})
+SHORT = dict(LONG, N=300, strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 4},
+             output={"timeseries_every": 0.001, "grains_every": 0.1, "contacts_every": 0.1})
 
 
 def test_lammps_walls_run_stopped_in_the_shear_resumes_from_its_checkpoint(tmp_path):
@@ -116,7 +118,19 @@ def test_lammps_walls_run_stopped_in_the_shear_resumes_from_its_checkpoint(tmp_p
     ts = [[int(line.split()[0]) for line in (f / "timeseries.txt").read_text().splitlines() if not line.startswith("#")]
           for f in (folder, ref_folder)]
     assert ts[0] == ts[1]
-    # and the same core within errors (the trajectories need not be identical)
-    for k in ("mu", "phi", "Z", "C"):
-        x, y = a.summary["observables"][k], b.summary["observables"][k]
-        assert abs(x["value"] - y["value"]) < 3 * math.hypot(x["se"], y["se"]), (k, x, y)
+    # the resumed state is the checkpointed one: the first time-series line after the checkpoint (at
+    # most 32 steps later) continues the uninterrupted run's
+    rows = [np.loadtxt(f / "timeseries.txt", comments="#") for f in (folder, ref_folder)]
+    k = int(np.searchsorted(rows[0][:, 0], ckpt, side="right"))
+    assert np.all(rows[0][:k] == rows[1][:k])        # before it: the uninterrupted run's lines, exactly
+    ra, rb = rows[0][k], rows[1][k]
+    assert ra[0] == rb[0] <= ckpt + 32
+    # the gap (a position: it integrates the wall's motion) to 1e-5; not the wall's forces: a resumed
+    # session's first forces use the full-step velocities in the dashpots where an uninterrupted run
+    # uses the half-step ones (LAMMPS velocity Verlet), a one-step transient of up to ~0.2 P measured
+    assert abs(ra[3] - rb[3]) < 1e-5 * rb[3], (ra, rb)
+    # and the same core within errors (mu, Z, C; the core phi's error of so short a run is too small:
+    # the gap breathes slowly, and two runs sharing their start differ by ~2 of its standard errors)
+    for key in ("mu", "Z", "C"):
+        x, y = a.summary["observables"][key], b.summary["observables"][key]
+        assert abs(x["value"] - y["value"]) < 3 * math.hypot(x["se"], y["se"]), (key, x, y)

@@ -58,6 +58,9 @@ def test_walls_runs_of_both_engines_go_through_the_pipeline(tmp_path):
         assert row["region"].startswith("core (3 d from each wall") and float(row["core_margin"]) == 3.0
         # the table's numbers are the walls analysis's, under the Lees-Edwards names
         for k in CORE_OBSERVABLES:
+            if k in ("f", "beta", "A", "PF_tail_decay"):    # opt-in: the scene asked for rheology only
+                assert k not in walls and k not in row
+                continue
             assert float(row[k]) == walls[k]["mean"] and float(row[k + "_se"]) == walls[k]["se"], k
             assert par[name][k] == walls[k]["mean"]
         assert float(row["us_per_atom_step"]) == engine_cost(out / "runs" / name)["us_per_atom_step"] > 0
