@@ -87,8 +87,9 @@ def run_row(rundir: str | Path) -> dict:
     row["sampled_strain"] = s["window"].get("sampled_strain")
     row["source"] = s.get("source", "run")
     row["run_cpu_seconds"] = meta["cpu_seconds"]
-    row["us_per_atom_step"] = (engine_cost(rundir)["us_per_atom_step"] if meta.get("source") != "dumps"
-                               else None)
+    cost = engine_cost(rundir) if meta.get("source") != "dumps" else {}
+    row["us_per_atom_step"] = cost.get("us_per_atom_step")
+    row["cpu_us_per_atom_step"] = cost.get("cpu_us_per_atom_step")
     row["analysis_cpu_seconds"] = s["cost"]["analysis_cpu_seconds"]
     row["engine_version"] = meta["engine_version"]
     row["deck_sha256"] = meta["deck_sha256"]

@@ -89,17 +89,26 @@ def engine_cost(rundir: str | Path) -> dict:
     """The engine's cost per atom-step of a run folder (either engine): the sum of its log's
     "Loop time of T on n procs for S steps with N atoms" lines (every run command of every
     session: all stages, dumps and guards included) over the sum of S N (wall grains count).
-    Microseconds of loop (wall-clock) time, as the engine measures it; None without a log."""
+    ``us_per_atom_step``: microseconds of loop time (wall clock, as the engine measures it: it
+    grows with the machine's load); ``cpu_us_per_atom_step``: the run's CPU seconds (meta.json,
+    start-up included) over the same atom-steps (what a shared machine does not inflate).
+    None without a log."""
     import re
-    log = Path(rundir) / "log.lammps"
+    rundir = Path(rundir)
+    log = rundir / "log.lammps"
     if not log.exists():
-        return {"loop_seconds": None, "atom_steps": None, "us_per_atom_step": None, "run_commands": 0}
+        return {"loop_seconds": None, "atom_steps": None, "us_per_atom_step": None,
+                "cpu_us_per_atom_step": None, "run_commands": 0}
     lines = re.findall(r"Loop time of (\S+) on \d+ procs for (\d+) steps with (\d+) atoms",
                        log.read_text(errors="replace"))
     t = sum(float(a) for a, _, _ in lines)
     work = sum(int(s) * int(n) for _, s, n in lines)
+    try:
+        cpu = json.loads((rundir / "meta.json").read_text()).get("cpu_seconds")
+    except (OSError, ValueError):
+        cpu = None
     return {"loop_seconds": t, "atom_steps": work, "us_per_atom_step": 1e6 * t / work if work else None,
-            "run_commands": len(lines)}
+            "cpu_us_per_atom_step": 1e6 * cpu / work if work and cpu else None, "run_commands": len(lines)}
 
 
 def run_provenance(rundir: str | Path, meta: dict) -> dict:

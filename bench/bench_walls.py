@@ -8,8 +8,9 @@ Runs (2D, kappa = 1e4, e = 0.5, mu_p = 0.5, nominal I = 0.1 at the wall speed U 
 tests/test_liggghts.py); 3. walls, LAMMPS, sphere inertia (what inertia changes); 4. Lees-Edwards,
 LAMMPS, disk inertia, at I = the core I measured in run 1. Observables of the walls runs in the
 core (analysis/walls.py), of the Lees-Edwards run in the whole box (analysis/driver.py).
-Cost: sum of the engine's own "Loop time" lines over the whole run (all stages, dumps included)
-divided by sum of steps x atoms (wall grains included). Results: bench/results/walls.json.
+Cost (shearcell.analysis.tables.engine_cost): sum of the engine's own "Loop time" lines over the whole
+run (all stages, dumps included; wall clock) and the run's CPU seconds, each divided by the sum of
+steps x atoms (wall grains included). Results: bench/results/walls.json.
 """
 from __future__ import annotations
 
@@ -89,8 +90,11 @@ def main() -> None:
             "lammps_walls_core_vs_lees_edwards": agreement(runs["lammps_disk"]["core"],
                                                            runs["lammps_lees_edwards"]["core"]),
         },
+        # loop (wall-clock) time grows with the load of the shared machine; CPU time does not
         "cost_ratio_liggghts_over_lammps": (runs["liggghts_disk"]["cost"]["us_per_atom_step"]
                                             / runs["lammps_disk"]["cost"]["us_per_atom_step"]),
+        "cpu_cost_ratio_liggghts_over_lammps": (runs["liggghts_disk"]["cost"]["cpu_us_per_atom_step"]
+                                                / runs["lammps_disk"]["cost"]["cpu_us_per_atom_step"]),
         "notes": "inertia: both engines' walls runs use disk inertia (LIGGGHTS 3.8's only 2D choice); the "
                  "sphere-inertia LAMMPS run shows what the choice changes. Core observables exclude the wall "
                  "layers (a named core: 4 d from each wall surface); the Lees-Edwards run is imposed at the "

@@ -612,7 +612,8 @@ def table_engines(walls: dict) -> list[dict]:
         row = {"run": name, "engine": r.get("engine_version"), "inertia": r.get("inertia"),
                "region": r.get("region") or (f"core ({r['core_margin']:g} d from each wall)"
                                              if r.get("core_margin") is not None else "whole box (Lees-Edwards)"),
-               "us_per_atom_step": (r.get("cost") or {}).get("us_per_atom_step")}
+               "us_per_atom_step": (r.get("cost") or {}).get("us_per_atom_step"),
+               "cpu_us_per_atom_step": (r.get("cost") or {}).get("cpu_us_per_atom_step")}
         for k in ENGINE_COLUMNS:
             v = r["core"].get(k)
             row[k], row[k + "_se"] = (v["mean"], v["se"]) if v else (None, None)
@@ -625,7 +626,7 @@ def engines_section(walls: dict) -> str:
     and each comparison's difference in combined standard errors."""
     rows = table_engines(walls)
     cols = ["run", "engine", "inertia", "region", *[c for k in ENGINE_COLUMNS for c in (k, k + "_se")],
-            "us_per_atom_step"]
+            "us_per_atom_step", "cpu_us_per_atom_step"]
     comp = []
     for pair, obs in walls.get("agreement", {}).items():
         for k, a in obs.items():
@@ -636,7 +637,8 @@ def engines_section(walls: dict) -> str:
     return (f"<h2>Geometries and engines</h2><p>Moment of inertia used: {html.escape(', '.join(inertias))} "
             "(per run below; LIGGGHTS 3.8 gives 2D grains disk inertia, m r²/2, and has no other choice in 2D). "
             "Walls runs are measured in their core, the wall layers excluded; the Lees-Edwards run in its whole box. "
-            f"Cost: the engine's own loop time per atom-step, all stages and dumps included.</p>"
+            f"Cost: the engine's own loop time (wall clock: it grows with the machine's load) and the run's CPU "
+            f"time per atom-step, all stages and dumps included.</p>"
             f"{_tab(rows, cols)}{_tab(comp, ['comparison', 'quantity', 'difference', 'combined_se', 'sigmas', 'verdict'])}"
             + (f"<p>{html.escape(walls['notes'])}</p>" if walls.get("notes") else ""))
 
@@ -672,7 +674,8 @@ def engines_of_sweep(sw: Sweep) -> dict | None:
                 if math.isfinite(_num(r.get(k)))}
         runs[name] = {"engine_version": r.get("engine_version"), "inertia": r.get("inertia"),
                       "region": r.get("region") or "whole box", "core": core,
-                      "cost": {"us_per_atom_step": _num(r.get("us_per_atom_step"))}}
+                      "cost": {"us_per_atom_step": _num(r.get("us_per_atom_step")),
+                               "cpu_us_per_atom_step": _num(r.get("cpu_us_per_atom_step"))}}
         scene = {k: v for k, v in sw.runs[name].meta["scene"].items() if k not in ("name", "engine")}
         groups.setdefault(json.dumps(scene, sort_keys=True, default=str), []).append(
             (str(r.get("engine") or "lammps"), name))
@@ -682,9 +685,13 @@ def engines_of_sweep(sw: Sweep) -> dict | None:
             if ea == eb:
                 continue
             comparisons[f"{a} vs {b}"] = agreement(runs[a]["core"], runs[b]["core"])
-            ca, cb = runs[a]["cost"]["us_per_atom_step"], runs[b]["cost"]["us_per_atom_step"]
-            if math.isfinite(ca) and math.isfinite(cb) and ca > 0:
-                notes.append(f"{b} ({eb}) costs {cb / ca:.3g} times {a} ({ea}) per atom-step")
+            ratios = []
+            for key, what in (("us_per_atom_step", "loop time"), ("cpu_us_per_atom_step", "CPU time")):
+                ca, cb = runs[a]["cost"][key], runs[b]["cost"][key]
+                if math.isfinite(ca) and math.isfinite(cb) and ca > 0:
+                    ratios.append(f"{cb / ca:.3g} times in {what}")
+            if ratios:
+                notes.append(f"{b} ({eb}) costs {' and '.join(ratios)} what {a} ({ea}) costs per atom-step")
     if not comparisons:
         notes.append("no scene of this sweep ran on more than one engine: nothing to compare side by side")
     return {"runs": runs, "agreement": comparisons, "notes": "; ".join(notes) + "."}

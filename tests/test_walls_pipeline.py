@@ -63,7 +63,9 @@ def test_walls_runs_of_both_engines_go_through_the_pipeline(tmp_path):
                 continue
             assert float(row[k]) == walls[k]["mean"] and float(row[k + "_se"]) == walls[k]["se"], k
             assert par[name][k] == walls[k]["mean"]
-        assert float(row["us_per_atom_step"]) == engine_cost(out / "runs" / name)["us_per_atom_step"] > 0
+        cost = engine_cost(out / "runs" / name)
+        assert float(row["us_per_atom_step"]) == cost["us_per_atom_step"] > 0
+        assert float(row["cpu_us_per_atom_step"]) == cost["cpu_us_per_atom_step"] > 0
         assert row["steady_verdict"] in ("steady",) or row["steady_verdict"].startswith("no steady state: drift in")
     le = rows["le"]
     assert (le["geometry"], le["engine"], le["region"]) == ("lees-edwards", "lammps", "whole box")
@@ -79,8 +81,10 @@ def test_walls_runs_of_both_engines_go_through_the_pipeline(tmp_path):
         for k in ("mu", "phi", "Z", "C", "I", "P_yy"):
             assert float(eng[name][k]) == walls[k]["mean"]
     assert eng["w-engineliggghts"]["engine"].startswith("LIGGGHTS (") and eng["le"]["region"] == "whole box"
-    ratio = (float(rows["w-engineliggghts"]["us_per_atom_step"]) / float(rows["w-enginelammps"]["us_per_atom_step"]))
-    assert f"w-engineliggghts (liggghts) costs {ratio:.3g} times w-enginelammps (lammps) per atom-step" in page
+    ratio = [float(rows["w-engineliggghts"][k]) / float(rows["w-enginelammps"][k])
+             for k in ("us_per_atom_step", "cpu_us_per_atom_step")]
+    assert (f"w-engineliggghts (liggghts) costs {ratio[0]:.3g} times in loop time and {ratio[1]:.3g} times in CPU "
+            "time what w-enginelammps (lammps) costs per atom-step") in page
     # the comparison's difference in combined errors is the two rows'
     a, b = rows["w-enginelammps"], rows["w-engineliggghts"]
     sig = abs(float(a["mu"]) - float(b["mu"])) / math.hypot(float(a["mu_se"]), float(b["mu_se"]))
