@@ -32,7 +32,8 @@ def _cmd_analyse(args) -> int:
     s = res.summary
     obs = s["observables"]
     show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "a0") if k in obs]
-    print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)")
+    print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)"
+          + (f"; observables of the {s['region']}" if s.get("observables_from") == "core" else ""))
     if (s.get("stability") or {}).get("verdict") == "degraded":
         print(f"  DEGRADED, accepted on request: {s['stability']['reason']}")
     for k in show:

@@ -47,6 +47,7 @@ class AnalysisResult:
     summary: dict
     table: dict = field(repr=False)
     curves: dict = field(default_factory=dict, repr=False)   # name -> columns, one Parquet each
+    texts: dict = field(default_factory=dict, repr=False)    # name -> text of a further file (walls.json)
 
     def write(self, outdir: str | Path) -> tuple[Path, Path]:
         """Write summary.json, frames.parquet and the curve tables, all or none
@@ -60,6 +61,7 @@ class AnalysisResult:
 
         files = {"frames.parquet": parquet(self.table)}
         files.update({f"{name}.parquet": parquet(cols) for name, cols in self.curves.items()})
+        files.update({name: (lambda t: lambda path: path.write_text(t))(text) for name, text in self.texts.items()})
         text = json.dumps(_jsonable(self.summary), indent=2) + "\n"
         files["summary.json"] = lambda path: path.write_text(text)
         write_outputs(outdir, files)
@@ -308,15 +310,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     ev, summary["error_prediction"] = error_vs_time(table, ctx, corr if xi_ok else None)
     curves = {"error_vs_strain": ev, **xi_curves}
     if hist is not None and hist.n:
-        r = hist.result()
-        obs["PF_tail_decay"] = {"value": r["tail_decay"], "se": r["tail_decay_se"],
-                                "plateau": r["tail_decay_plateau"], "note": r["tail_decay_note"]}
-        summary["force_distribution"] = {"has_peak": r["has_peak"], "peak_F_over_mean": r["peak"],
-                                         "tail_decay": r["tail_decay"], "tail_decay_se": r["tail_decay_se"],
-                                         "contacts": r["n"]}
-        curves["force_distribution"] = {"scale": np.array(["linear"] * len(r["linear"]["x"]) + ["log"] * len(r["log"]["x"])),
-                                        "F_over_mean": np.concatenate([r["linear"]["x"], r["log"]["x"]]),
-                                        "P": np.concatenate([r["linear"]["P"], r["log"]["P"]])}
+        obs["PF_tail_decay"], summary["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
     summary["provenance"] = provenance(
         [*(gr.paths if gr else []), *(cr.paths if cr else [])], columns or {},
         {"dimension": {"value": D, "source": "--dimension" if dimension else "the dump columns"},
@@ -333,6 +327,19 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if extra:
         summary.update(extra)
     return AnalysisResult(summary, table, curves)
+
+
+def histogram_outputs(hist: ForceHistogram) -> tuple[dict, dict, dict]:
+    """P(F)'s observable (the tail constant), summary entry and curve table, for any analysis."""
+    r = hist.result()
+    obs = {"value": r["tail_decay"], "se": r["tail_decay_se"], "plateau": r["tail_decay_plateau"],
+           "note": r["tail_decay_note"]}
+    entry = {"has_peak": r["has_peak"], "peak_F_over_mean": r["peak"], "tail_decay": r["tail_decay"],
+             "tail_decay_se": r["tail_decay_se"], "contacts": r["n"]}
+    curve = {"scale": np.array(["linear"] * len(r["linear"]["x"]) + ["log"] * len(r["log"]["x"])),
+             "F_over_mean": np.concatenate([r["linear"]["x"], r["log"]["x"]]),
+             "P": np.concatenate([r["linear"]["P"], r["log"]["P"]])}
+    return obs, entry, curve
 
 
 def _check_unmatched(pairs: FramePairs, gr, cr, in_window, allow: bool, name: str) -> None:
@@ -421,6 +428,9 @@ def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> Analysi
     ``stability`` says so)."""
     rundir = Path(rundir)
     meta = load_meta(rundir, accept_degraded)
+    if meta.get("geometry") == "walls":     # the whole box holds walls: only the core is measured
+        from .walls import walls_analysis
+        return walls_analysis(rundir)
     run_prov = run_provenance(rundir, meta)
     dv = meta["derived"]
     grains = rundir / "grains.bin"

@@ -203,6 +203,12 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
                 f"{I_MAX_REFUSE * b:.3g}, or study the dilute flow at fixed packing: protocol 'volume' with "
                 "loading.nu and loading.gamma_dot")
     report.warnings += _warnings(scene, numbers)
+    if scene.geometry == "walls":
+        from .walls import walls_warnings
+        report.warnings += walls_warnings(scene, report.scene)
+        if scene.engine == "liggghts" and ranks > 1:
+            report.refusals.append(f"{report.scene}: field 'engine' = 'liggghts' runs serially here ({ranks} "
+                                   "ranks asked): its MPI is OpenMPI, not the workflow's launchers; use --np 1")
     return report
 
 

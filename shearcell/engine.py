@@ -12,7 +12,8 @@ The engine never outlives the workflow:
 
 Under SLURM (``SLURM_JOB_ID`` set and ``srun`` found) MPI ranks are started with
 ``srun --mpi=pmi2`` (Slurm's default ``--mpi=none`` would start independent one-rank copies);
-elsewhere with the ``mpirun`` of the lammps wheel.
+elsewhere with the ``mpirun`` of the lammps wheel. LIGGGHTS (geometry 'walls' only) is Debian's
+``liggghts`` binary, run serially (:func:`liggghts_binary`).
 """
 from __future__ import annotations
 
@@ -74,6 +75,20 @@ def engine_binary() -> tuple[str, dict]:
                 pass
             return str(binary), env
     return find_executable("lmp"), env
+
+
+#: the LIGGGHTS executable (Debian's liggghts package, scripts/install-liggghts.sh)
+LIGGGHTS = "liggghts"
+
+
+def liggghts_binary() -> tuple[str, dict]:
+    """Debian's ``liggghts`` (built with OpenMPI) and its environment. Serial only here: its MPI
+    launcher would be OpenMPI's mpirun, not the MPICH one of the lammps wheel."""
+    found = shutil.which(LIGGGHTS)
+    if not found:
+        raise EngineError("cannot find 'liggghts': install Debian's liggghts package "
+                          "(scripts/install-liggghts.sh, as root)")
+    return found, dict(os.environ, OMP_NUM_THREADS="1")
 
 
 def choose_launcher(np: int, launcher: str = "auto") -> str:

@@ -393,7 +393,7 @@ FIGURES = [f.__name__ for f in FIGURE_FUNCTIONS]
 # ---------------------------------------------------------------- tables
 
 def table_runs(sw: Sweep) -> list[dict]:
-    return [{k: r.get(k) for k in ["run", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s",
+    return [{k: r.get(k) for k in ["run", "geometry", "engine", "region", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s",
                                    "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "xi_range", "xi_status", "steady_verdict",
                                    "lower_bound_errors"]} for r in sw.rows]
 
@@ -535,7 +535,7 @@ def _img(sw: Sweep, name: str, caption: str) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
-def _page(sw: Sweep, captions: dict, tables: dict) -> str:
+def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "") -> str:
     f0 = sw.f0()
     f0_line = (f"f_0 = {_num(f0['f0']):.4g} ± {_num(f0['f0_se']):.2g} (slope {_num(f0['f0_slope']):.3g}), "
                f"{f0['f0_status']}{': ' + str(f0['f0_reason']) if f0['f0_reason'] else ''}")
@@ -578,6 +578,7 @@ every figure.</p>
 integrated autocorrelation time (SE = sqrt(2 tau_int var delta / strain)); CPU = the shear stage before the window
 plus the measured cost per strain; the compression is a fixed cost apart.</p>
 {_tab(tables["run_length_for_target"], list(tables["run_length_for_target"][0]) if tables["run_length_for_target"] else [])}
+{extra}
 <h2>Provenance</h2>{_tab(tables["provenance"], list(tables["provenance"][0]) if tables["provenance"] else [])}
 </body></html>"""
 
@@ -632,10 +633,13 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
     tables = {name: fn(sw) for name, fn in TABLE_FUNCTIONS.items()}
     for name, t in tables.items():
         write_rows(t, outdir / f"{name}.csv")
+    engines = engines_of_sweep(sw)
+    if engines is not None:         # a walls run or another engine in the sweep: its runs side by side
+        write_rows(table_engines(engines), outdir / "engines.csv")
     tmp = outdir / "fits.json.tmp"
     tmp.write_text(json.dumps(_finite(sw.fits), indent=2) + "\n")
     tmp.replace(outdir / "fits.json")
-    page = _page(sw, captions, tables)
+    page = _page(sw, captions, tables, engines_section(engines) if engines is not None else "")
     lois = lois_section(sw, plt)
     if lois:
         page = page.replace("<h2>Error against run time</h2>", lois + "\n<h2>Error against run time</h2>", 1)
@@ -822,3 +826,101 @@ def _const_text(fit: dict, k: str) -> str:
         return f"{k}: {fit.get('status', 'not determined')} ({fit.get('reason', '')})"
     det = "" if fit.get("ok") else f" [not determined: {fit.get('reason', '')}]"
     return f"{k} = {p['value']:.4g} [{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}]{det}"
+
+
+# --- engines and geometries side by side (walls geometry, bench/bench_walls.py) ----------------------
+ENGINE_COLUMNS = ("mu", "phi", "Z", "C", "I", "P_yy")
+
+
+def table_engines(walls: dict) -> list[dict]:
+    """One row per run of a walls cross-validation (bench/results/walls.json: ``runs`` name ->
+    core values, engine version, inertia, cost): value and standard error of each observable, the
+    engine, the moment of inertia used, the region measured and the cost per atom-step."""
+    rows = []
+    for name, r in walls["runs"].items():
+        row = {"run": name, "engine": r.get("engine_version"), "inertia": r.get("inertia"),
+               "region": r.get("region") or (f"core ({r['core_margin']:g} d from each wall)"
+                                             if r.get("core_margin") is not None else "whole box (Lees-Edwards)"),
+               "us_per_atom_step": (r.get("cost") or {}).get("us_per_atom_step"),
+               "cpu_us_per_atom_step": (r.get("cost") or {}).get("cpu_us_per_atom_step")}
+        for k in ENGINE_COLUMNS:
+            v = r["core"].get(k)
+            row[k], row[k + "_se"] = (v["mean"], v["se"]) if v else (None, None)
+        rows.append(row)
+    return rows
+
+
+def engines_section(walls: dict) -> str:
+    """HTML section: the runs of a walls cross-validation side by side, with the inertia each used
+    and each comparison's difference in combined standard errors."""
+    rows = table_engines(walls)
+    cols = ["run", "engine", "inertia", "region", *[c for k in ENGINE_COLUMNS for c in (k, k + "_se")],
+            "us_per_atom_step", "cpu_us_per_atom_step"]
+    comp = []
+    for pair, obs in walls.get("agreement", {}).items():
+        for k, a in obs.items():
+            comp.append({"comparison": pair, "quantity": k, "difference": a["difference"],
+                         "combined_se": a["combined_se"], "sigmas": a["sigmas"],
+                         "verdict": "agree (< 3 se)" if a["within_3_se"] else "DIFFER (>= 3 se)"})
+    inertias = sorted({str(r["inertia"]) for r in rows})
+    return (f"<h2>Geometries and engines</h2><p>Moment of inertia used: {html.escape(', '.join(inertias))} "
+            "(per run below; LIGGGHTS 3.8 gives 2D grains disk inertia, m r²/2, and has no other choice in 2D). "
+            "Walls runs are measured in their core, the wall layers excluded; the Lees-Edwards run in its whole box. "
+            f"Cost: the engine's own loop time (wall clock: it grows with the machine's load) and the run's CPU "
+            f"time per atom-step, all stages and dumps included.</p>"
+            f"{_tab(rows, cols)}{_tab(comp, ['comparison', 'quantity', 'difference', 'combined_se', 'sigmas', 'verdict'])}"
+            + (f"<p>{html.escape(walls['notes'])}</p>" if walls.get("notes") else ""))
+
+
+AGREEMENT_KEYS = ("mu", "phi", "Z", "C")
+
+
+def agreement(a: dict, b: dict, keys=AGREEMENT_KEYS) -> dict:
+    """Difference of two runs' values ({key: {"mean", "se"}}) per key, in combined standard errors."""
+    out = {}
+    for k in keys:
+        if k in a and k in b:
+            se = math.hypot(a[k]["se"], b[k]["se"])
+            diff = a[k]["mean"] - b[k]["mean"]
+            out[k] = {"difference": diff, "combined_se": se, "sigmas": abs(diff) / se if se else None,
+                      "within_3_se": bool(abs(diff) < 3 * se)}
+    return out
+
+
+def engines_of_sweep(sw: Sweep) -> dict | None:
+    """The sweep's own runs in :func:`engines_section`'s form (the numbers are the sweep table's;
+    a run's scene only decides which runs are "the same scene"), or None when every run is
+    Lees-Edwards in LAMMPS. Runs whose scenes differ only in ``engine`` are compared
+    (:func:`agreement`), with the ratio of their costs per atom-step (the table's
+    ``us_per_atom_step``, from each run's log: :func:`shearcell.analysis.tables.engine_cost`)."""
+    if not any(r.get("geometry") == "walls" or (r.get("engine") or "lammps") != "lammps" for r in sw.rows):
+        return None
+    import itertools
+    runs, groups = {}, {}
+    for r in sw.rows:
+        name = r["run"]
+        core = {k: {"mean": _num(r.get(k)), "se": _num(r.get(k + "_se"))} for k in ENGINE_COLUMNS
+                if math.isfinite(_num(r.get(k)))}
+        runs[name] = {"engine_version": r.get("engine_version"), "inertia": r.get("inertia"),
+                      "region": r.get("region") or "whole box", "core": core,
+                      "cost": {"us_per_atom_step": _num(r.get("us_per_atom_step")),
+                               "cpu_us_per_atom_step": _num(r.get("cpu_us_per_atom_step"))}}
+        scene = {k: v for k, v in sw.runs[name].meta["scene"].items() if k not in ("name", "engine")}
+        groups.setdefault(json.dumps(scene, sort_keys=True, default=str), []).append(
+            (str(r.get("engine") or "lammps"), name))
+    comparisons, notes = {}, []
+    for members in groups.values():
+        for (ea, a), (eb, b) in itertools.combinations(sorted(members), 2):
+            if ea == eb:
+                continue
+            comparisons[f"{a} vs {b}"] = agreement(runs[a]["core"], runs[b]["core"])
+            ratios = []
+            for key, what in (("us_per_atom_step", "loop time"), ("cpu_us_per_atom_step", "CPU time")):
+                ca, cb = runs[a]["cost"][key], runs[b]["cost"][key]
+                if math.isfinite(ca) and math.isfinite(cb) and ca > 0:
+                    ratios.append(f"{cb / ca:.3g} times in {what}")
+            if ratios:
+                notes.append(f"{b} ({eb}) costs {' and '.join(ratios)} what {a} ({ea}) costs per atom-step")
+    if not comparisons:
+        notes.append("no scene of this sweep ran on more than one engine: nothing to compare side by side")
+    return {"runs": runs, "agreement": comparisons, "notes": "; ".join(notes) + "."}
