@@ -163,6 +163,34 @@ def _num(v):
         return math.nan
 
 
+#: the family the sweep's laws are fitted over when a sweep mixes geometries or engines
+PREFERRED_FAMILY = ("lees-edwards", "lammps")
+
+
+def _family_of(row: dict) -> tuple[str, str]:
+    g, e = row.get("geometry"), row.get("engine")
+    return (g if isinstance(g, str) and g else "lees-edwards", e if isinstance(e, str) and e else "lammps")
+
+
+def fit_family(rows: list[dict]) -> tuple[list[int], str, list[str]]:
+    """(indices of the rows the sweep's laws are fitted over, which family that is, runs left out).
+
+    A law such as mu(I) is a property of one flow in one engine: walls runs measure the core of a
+    different geometry, and the same scene run on two engines would count twice. So the laws are
+    fitted over one (geometry, engine) family: Lees-Edwards in LAMMPS when the sweep has it (the
+    paper's geometry), otherwise the family with the most runs; the other runs are listed as left
+    out (the engines section compares them).
+    """
+    fams: dict[tuple[str, str], list[int]] = {}
+    for i, r in enumerate(rows):
+        fams.setdefault(_family_of(r), []).append(i)
+    if not fams:
+        return [], "no runs", []
+    key = PREFERRED_FAMILY if PREFERRED_FAMILY in fams else max(sorted(fams), key=lambda k: len(fams[k]))
+    left = [str(rows[i].get("run")) for k, idx in fams.items() if k != key for i in idx]
+    return fams[key], f"geometry {key[0]}, engine {key[1]}", left
+
+
 def f0_fit(rows: list[dict]) -> dict:
     """f = f_0 + s A over the steady runs (the one definition of f_0; module docstring).
 
@@ -172,7 +200,8 @@ def f0_fit(rows: list[dict]) -> dict:
     which carry a run's beta-f and beta-A covariances into cov(beta, f_0).
     """
     names = ("f_0", "f_slope")
-    use = [i for i, r in enumerate(rows) if r.get("steady", True) in (True, "True", "true", 1)]
+    family, _, _ = fit_family(rows)
+    use = [i for i in family if rows[i].get("steady", True) in (True, "True", "true", 1)]
     f, A = _col(rows, "f")[use], _col(rows, "A")[use]
     sf, sA = _col(rows, "f_se")[use], _col(rows, "A_se")[use]
     cfa = np.nan_to_num(_col(rows, "cov_f_A")[use])
@@ -262,12 +291,14 @@ def f0_record(row: dict) -> dict:
 
 
 def sweep_fits(rows: list[dict]) -> dict:
-    """All laws over the steady runs of a sweep (rows as in the sweep table).
+    """All laws over the steady runs of one family of a sweep (rows as in the sweep table;
+    :func:`fit_family`: one geometry and engine).
 
     f(A) is read from the rows' f0 columns when they are there (the gathered table), otherwise
     fitted by :func:`f0_fit`: the same definition either way.
     """
-    steady = [r for r in rows if r.get("steady", True) in (True, "True", "true", 1)]
+    family, family_name, left_out = fit_family(rows)
+    steady = [rows[i] for i in family if rows[i].get("steady", True) in (True, "True", "true", 1)]
 
     def col(k):
         return _col(steady, k)
@@ -281,6 +312,7 @@ def sweep_fits(rows: list[dict]) -> dict:
         if steady and xk in steady[0]:
             out[name] = fit_law(col(xk), col(yk), col(yk + "_se"), fn, names, p0, *bounds)
             out[name]["runs_with_lower_bound_errors"] = lower_bounds(yk)
+            out[name]["family"], out[name]["runs_left_out"] = family_name, left_out
         else:
             out[name] = {"ok": False, "status": "not determined", "reason": f"no {xk} in the runs", "n": 0}
     if rows and "f0" in rows[0]:

@@ -544,6 +544,10 @@ def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "") -> str:
                or "<li>none</li>")
     und = [f"{k}: {v.get('reason')}" for k, v in sw.fits.items() if not v.get("ok")]
     und_text = "".join(f"<li>{html.escape(u)}</li>" for u in und) or "<li>none</li>"
+    fam = next((v for v in sw.fits.values() if v.get("runs_left_out")), None)
+    family_text = ("" if fam is None else
+                   f" The laws are fitted over one family, {html.escape(fam['family'])}; left out (see the engines "
+                   f"section): {html.escape(', '.join(fam['runs_left_out']))}.")
     return f"""<!doctype html><html><head><meta charset="utf-8"><title>shearcell report</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:auto}}table{{border-collapse:collapse;font-size:12px}}
 td,th{{border:1px solid #ccc;padding:2px 6px}}figure{{display:inline-block;margin:8px}}img{{max-width:100%}}</style>
@@ -551,7 +555,7 @@ td,th{{border:1px solid #ccc;padding:2px 6px}}figure{{display:inline-block;margi
 <p>{len(sw.rows)} runs, read from the gathered sweep table. Every value carries a standard error from blocks sized
 by reblocking; fits are weighted by those errors with 95 % intervals from the fit covariance; runs without a
 steady state are shown but not fitted. The sweep's {html.escape(f0_line)}: the one f_0 of the table, the fits and
-every figure.</p>
+every figure.{family_text}</p>
 <p>Errors that are lower bounds (no reblocking plateau):</p><ul>{lb_text}</ul>
 <h2>Runs</h2>{_tab(tables["runs"], list(tables["runs"][0]) if tables["runs"] else [])}
 {_systematic_html(sw, tables["systematic"])}

@@ -65,6 +65,27 @@ def test_unsteady_runs_are_left_out_of_fits():
     assert abs(fits["mu(I)"]["params"]["mu_0"]["value"] - 0.26) < 0.02
 
 
+def test_laws_are_fitted_over_one_geometry_and_engine():
+    """Walls cores and a second engine's copy of the same scene stay out of the sweep's laws (and
+    out of f_0): a blown walls value would move mu(I) if they were pooled."""
+    rng = np.random.default_rng(2)
+    lees = synthetic_rows(rng)
+    walls = []
+    for r in synthetic_rows(rng)[:4]:
+        for engine in ("lammps", "liggghts"):
+            walls.append({**r, "run": f"w-{engine}-{r['run']}", "geometry": "walls", "engine": engine,
+                          "mu": 5.0, "f": 50.0})
+    fits = sweep_fits(lees + walls)
+    assert fits["mu(I)"]["n"] == len(lees)
+    assert abs(fits["mu(I)"]["params"]["mu_0"]["value"] - 0.26) < 0.02
+    assert fits["mu(I)"]["family"] == "geometry lees-edwards, engine lammps"
+    assert sorted(fits["mu(I)"]["runs_left_out"]) == sorted(w["run"] for w in walls)
+    assert abs(f0_fit(lees + walls)["params"]["f_0"]["value"] - 1.1) < 0.1
+    # a sweep of walls runs only: the family with the most runs
+    only = walls + [{**walls[0], "run": "extra", "engine": "liggghts"}]
+    assert sweep_fits(only)["mu(I)"]["family"] == "geometry walls, engine liggghts"
+
+
 def test_a_fit_with_too_few_runs_says_so():
     res = fit_law([0.1, 0.2], [0.3, 0.4], [0.01, 0.01], mu_law, ("mu_0", "mu_2", "I_0"), (0.2, 0.8, 0.3))
     assert not res["ok"] and "2 usable runs for 3 parameters" in res["reason"]
