@@ -32,6 +32,7 @@ import os
 import re
 import shutil
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -282,8 +283,12 @@ def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | No
 def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,
              timeout: float | None = None, **kw) -> dict:
     """Run an already rendered deck (see :func:`run_scene`)."""
-    return Run(scene, deck, RunFolder(outdir), np, kw.pop("launcher", "auto"),
-               kw.pop("force", False)).execute(timeout, kw.pop("walltime", None))
+    run = Run(scene, deck, RunFolder(outdir), np, kw.pop("launcher", "auto"), kw.pop("force", False))
+    # insitu=True: the engine is shearcell.insitu (contact sums in memory, insitu.jsonl; serial)
+    run.insitu = bool(kw.pop("insitu", False))
+    if run.insitu and np != 1:
+        raise RunRefused("in-situ reductions run on one MPI rank only (np = 1)")
+    return run.execute(timeout, kw.pop("walltime", None))
 
 
 class Run:
@@ -291,6 +296,7 @@ class Run:
         self.scene, self.deck, self.folder, self.np, self.force = scene, deck, folder, np, force
         self.launcher = choose_launcher(np, launcher)
         self.scene_text = scene.to_yaml()
+        self.insitu = False
 
     # -- deciding what to do with the folder --
     def _check_folder(self) -> str:
@@ -405,6 +411,9 @@ class Run:
             truncate_binary_dump(part, s)
         for name in ("timeseries.txt", "virial.txt"):
             strictly_increasing(w / name, upto=s)
+        if self.insitu:
+            from .insitu import truncate
+            truncate(w / "insitu.jsonl", s)
         return s
 
     def _session(self, meta: dict, timeout: float | None, walltime: float | None) -> dict:
@@ -429,7 +438,10 @@ class Run:
         if self.launcher == "serial":
             # inside a SLURM step (srun --mpi=pmi2) a serial engine must not try to join its PMI
             env = {k: v for k, v in env.items() if not k.startswith(("PMI_", "PMIX_", "PMI2_"))}
-        cmd = [*launch_prefix(self.np, self.launcher), lmp, "-in", "in.shear", "-log", log_name,
+        if self.insitu:
+            lmp = [sys.executable, "-m", "shearcell.insitu"]
+        cmd = [*launch_prefix(self.np, self.launcher), *([lmp] if isinstance(lmp, str) else lmp),
+               "-in", "in.shear", "-log", log_name,
                "-screen", "none", "-nocite"]
         for k, v in var.items():
             cmd += ["-var", k, repr(v) if isinstance(v, float) else str(v)]
@@ -494,7 +506,8 @@ class Run:
         join_files(logs, w / "log.lammps")
         sessions = meta["sessions"]
         log_text = (w / "log.lammps").read_text(errors="replace")
-        names = [*self.deck.outputs, "in.shear", "grains.data", "scene.yaml"]
+        names = [*self.deck.outputs, "in.shear", "grains.data", "scene.yaml",
+                 *(["insitu.jsonl"] if self.insitu else [])]
         missing = [n for n in names if not (w / n).exists()]
         if missing:
             meta.update(status="failed", failure=f"the engine finished without writing {', '.join(missing)}")

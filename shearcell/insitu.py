@@ -1,0 +1,199 @@
+"""In-situ contact reductions: the per-frame contact sums computed inside the LAMMPS run.
+
+A drop-in for the engine binary: ``python -m shearcell.insitu -in in.shear [lmp options]`` takes
+the same command line as ``lmp`` (``-log``, ``-screen``, ``-var``, ...), runs the rendered deck
+through LAMMPS's Python module in this process and, at every contact-dump step of the shear
+segments, hands numpy views of a ``compute pair/local`` (dx dy [dz] fx fy [fz] p1 p2 [p3]), a
+``compute property/local patom1 patom2`` and the per-atom id, radius and rmass arrays to
+:func:`shearcell.analysis.observables.frame_record` - the same function the dump path feeds from
+the readers (one definition per quantity). One JSON line per frame goes to ``insitu.jsonl``
+(``step`` plus the record; floats round-trip exactly). No text is formatted or parsed per contact.
+
+How it hooks into the single ``run`` of each segment (no extra ``run`` commands: each run's setup
+would recompute forces without the ghosts' Lees-Edwards velocity): the deck is split before its
+shear-segment loop; after the first part, ``fix shearcell_insitu all external pf/callback E 1``
+(E = the contact dump interval; its external force, zeroed, is applied only then) is defined and a ctypes callback registered; then the second part
+runs. LAMMPS calls it in ``post_force`` of every step that is a multiple of E (and at each run's
+setup: a step already reduced is skipped), so other steps cost nothing. At post_force the
+positions, pair forces and the box (volume) are those the dump and the virial see at the end of
+that step (measured: the box volume equals the dump's bit for bit; the box change of ``fix
+deform`` at a step comes before its force computation).
+
+Conventions and limits (this round):
+- contact quantities only: the grain record has no velocities or forces, so the kinetic stress,
+  T, accelerations are not in the in-situ record (they come from the grain dump, which is cheap
+  binary), and the record's P, P_yy, tau, mu are the contact stress's (``stress_has_kinetic``
+  false). Everything else of ``frame_record`` that needs contacts is there: sigc_ab, n_pairs,
+  N_c, n_c, F_mean, Z, Z_nr, rattler_fraction, the raw moments s_Fyl*/s_Fxl* (delta F, delta l,
+  C, beta pool from these), V, phi, d_mean, rho.
+- the pair forces are re-evaluated at post_force, with the half-step velocities the force
+  computation itself used, so with damping the in-situ contact stress equals LAMMPS's virial
+  exactly while the dump's (end-of-step velocities, ENGINES.md) is off by ~0.1 %; without damping
+  both agree to round-off.
+- serial only (one MPI rank): the reduction across ranks would need mpi4py.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+SPLIT = "# ---- Shear: checkpoints during the run"
+FIX_ID = "shearcell_insitu"
+OUTPUT = "insitu.jsonl"
+
+
+def split_deck(text: str) -> tuple[str, str]:
+    """(head, tail) of a rendered deck: tail starts at the shear-segment loop."""
+    k = text.find(SPLIT)
+    if k < 0:
+        raise ValueError(f"deck has no line '{SPLIT}': not a shearcell shear deck")
+    return text[:k], text[k:]
+
+
+class Reducer:
+    """Holds the LAMMPS handle; fix external calls it at the contact-dump steps."""
+
+    def __init__(self, lmp, every: int, first: int, out: Path):
+        from lammps import LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
+        self.lmp, self.every, self.first, self.out = lmp, every, first, out
+        self.local = (LMP_STYLE_LOCAL, LMP_TYPE_ARRAY)
+        self.D = int(lmp.extract_setting("dimension"))
+        self.done: set[int] = set()
+        self.error: BaseException | None = None
+        self.seconds = 0.0           # process time spent in the reductions
+        self.fh = open(out, "a")
+        cols = "dx dy dz fx fy fz p1 p2 p3" if self.D == 3 else "dx dy fx fy p1 p2"
+        lmp.command(f"compute {FIX_ID}_pair all pair/local {cols} cutoff radius")
+        lmp.command(f"compute {FIX_ID}_ids all property/local patom1 patom2 cutoff radius")
+        lmp.command(f"fix {FIX_ID} all external pf/callback {every} {every}")
+        self._cfunc = lmp.FIX_EXTERNAL_CALLBACK_FUNC(self._callback)
+        lmp.lib.lammps_set_fix_external_callback(lmp.lmp, FIX_ID.encode(), self._cfunc, None)
+
+    # the C callback: exceptions must not escape into ctypes (they would be printed and ignored)
+    def _callback(self, caller, step, nlocal, tag, x, f):
+        if self.error is not None:
+            return
+        try:
+            ctypes.memset(f[0], 0, 3 * nlocal * 8)   # no external force (grown rows are not zeroed)
+            if step >= self.first and step % self.every == 0 and step not in self.done:
+                t0 = time.process_time()
+                rec = {"step": int(step), **record(self._grab(), self._box(), self.D)}
+                self.fh.write(json.dumps(rec) + "\n")
+                self.fh.flush()
+                self.done.add(int(step))
+                self.seconds += time.process_time() - t0
+        except BaseException as exc:      # noqa: BLE001 - re-raised after the run
+            self.error = exc
+
+    def _grab(self) -> dict:
+        lmp, D = self.lmp, self.D
+        n = lmp.extract_global("nlocal")
+        rows = lmp.numpy.extract_compute(f"{FIX_ID}_pair", *self.local)
+        ids = lmp.numpy.extract_compute(f"{FIX_ID}_ids", *self.local)
+        rows = np.zeros((0, 3 * D)) if rows is None else np.array(rows, dtype=float).reshape(-1, 3 * D)
+        ids = np.zeros((0, 2)) if ids is None else np.array(ids, dtype=float).reshape(-1, 2)
+        return {"id": np.array(lmp.numpy.extract_atom("id")[:n], dtype=np.int64),
+                "x": np.array(lmp.numpy.extract_atom("x")[:n, :D]),
+                "radius": np.array(lmp.numpy.extract_atom("radius")[:n]),
+                "mass": np.array(lmp.numpy.extract_atom("rmass")[:n]),
+                "rows": rows, "pair_ids": ids.astype(np.int64)}
+
+    def _box(self):
+        from .analysis.box import Box
+        lo, hi, xy, yz, xz, _, _ = self.lmp.extract_box()
+        l = [h - a for a, h in zip(lo, hi)]
+        return Box(l[0], l[1], l[2], xy, xz, yz, lo[0], lo[1], lo[2], dimension=self.D)
+
+    def close(self) -> None:
+        self.fh.close()
+        if self.error is not None:
+            raise RuntimeError(f"in-situ reduction failed: {self.error!r}") from self.error
+
+
+def record(a: dict, box, D: int) -> dict:
+    """The contact frame record of :func:`frame_record` from in-memory arrays (see module doc)."""
+    from .analysis.observables import Grains, Interactions, frame_record
+    ids = a["id"]
+    order = np.argsort(ids)
+    ids = ids[order]
+    row = np.full(int(ids.max()) + 1 if len(ids) else 1, -1, dtype=np.int64)
+    row[ids] = np.arange(len(ids))
+    g = Grains(ids, box, a["x"][order], a["radius"][order], a["mass"][order], None, None, row)
+    r = a["rows"]
+    dx, fn, ft = r[:, :D], r[:, D:2 * D], r[:, 2 * D:3 * D]
+    it = Interactions(a["pair_ids"][:, 0], a["pair_ids"][:, 1], dx, fn + ft, fn, box)
+    rec = frame_record(g, it)
+    return {k: (bool(v) if isinstance(v, (bool, np.bool_)) else
+                int(v) if isinstance(v, (int, np.integer)) else float(v)) for k, v in rec.items()}
+
+
+def read_records(path: str | Path) -> dict[str, np.ndarray]:
+    """insitu.jsonl as a per-frame table (columns like the dump path's frame table), step order,
+    one row per step (a repeated step keeps its last line)."""
+    recs: dict[int, dict] = {}
+    for k, line in enumerate(Path(path).read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            r = json.loads(line)
+        except json.JSONDecodeError:
+            raise ValueError(f"{path}: line {k}: not a JSON record (a run cut short?)") from None
+        recs[int(r["step"])] = r
+    rows = [recs[s] for s in sorted(recs)]
+    return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {})}
+
+
+def truncate(path: Path, upto: int) -> None:
+    """Keep the records of steps <= upto (a resumed session redoes the rest); temp name + rename."""
+    if not path.exists():
+        return
+    keep = [ln for ln in path.read_text().splitlines(keepends=True)
+            if ln.strip() and ln.endswith("\n") and json.loads(ln)["step"] <= upto]
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(keep))
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``lmp``'s command line: -in DECK plus the options handed to LAMMPS unchanged."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "-in" not in argv:
+        print("usage: python -m shearcell.insitu -in DECK [lmp options]", file=sys.stderr)
+        return 2
+    k = argv.index("-in")
+    deck = Path(argv[k + 1])
+    args = argv[:k] + argv[k + 2:]
+    head, tail = split_deck(deck.read_text())
+    parts = deck.with_name(deck.name + ".head"), deck.with_name(deck.name + ".tail")
+    parts[0].write_text(head)
+    parts[1].write_text(tail)
+    import lammps
+    lmp = lammps.lammps(cmdargs=args)
+    try:
+        if lmp.extract_setting("world_size") != 1:
+            raise RuntimeError("in-situ reductions run on one MPI rank only")
+        lmp.file(str(parts[0]))
+        every = int(lmp.extract_variable("every_contacts"))
+        first = int(float(lmp.extract_variable("dump_first")))
+        red = Reducer(lmp, every, first, Path(OUTPUT))
+        try:
+            lmp.file(str(parts[1]))
+        finally:
+            red.close()
+        lmp.command(f'print "SHEARCELL-INSITU seconds {red.seconds:.6g} frames {len(red.done)}"')
+    except Exception as exc:                  # the engine's error is in the log too
+        print(f"shearcell.insitu: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        lmp.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
