@@ -149,6 +149,20 @@ def read_records(path: str | Path) -> dict[str, np.ndarray]:
     return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {})}
 
 
+def summarise_records(path: str | Path) -> tuple[dict, dict]:
+    """(window observables, not computed) of :func:`analysis.summary.summarise` on the in-situ
+    table: the contact-based pooled quantities (Z, Z_nr, n_c, C, C_xy, dF, dl, beta, phi, and
+    the contact stress's P, P_yy, tau, mu). Mean diameter and grain density from the records;
+    the shear rate is not in them (no velocities), so I, A, f_0 ... are left out."""
+    from .analysis.summary import Context, summarise
+    t = read_records(path)
+    if not t:
+        raise ValueError(f"{path}: no in-situ frames")
+    D = 3 if "sigc_zz" in t else 2
+    ctx = Context(D=D, d=float(np.mean(t["d_mean"])), rho=None, shear_rate=None)
+    return summarise(t, ctx)
+
+
 def truncate(path: Path, upto: int) -> None:
     """Keep the records of steps <= upto (a resumed session redoes the rest); temp name + rename."""
     if not path.exists():
