@@ -36,7 +36,7 @@ def _cmd_run(args) -> int:
     try:
         meta = run_scene(scene, args.output, np=args.np, timeout=args.timeout or None,
                          allow_unsafe_dt=args.unsafe_dt, walltime=args.walltime or None,
-                         launcher=args.launcher, force=args.force)
+                         launcher=args.launcher, force=args.force, insitu=args.insitu)
     except RunInterrupted as exc:
         print(f"shearcell: {exc}", file=sys.stderr)
         return exc.exit_code
@@ -158,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true",
                    help="run in a folder holding other files or another scene's run (nothing shearcell "
                         "did not write is deleted; a previous run is replaced only on success)")
+    r.add_argument("--insitu", action="store_true",
+                   help="also compute the contact sums inside the run (shearcell.insitu, one rank): "
+                        "insitu.jsonl in the run directory")
     r.add_argument("--unsafe-dt", action="store_true", help=argparse.SUPPRESS)
     r.set_defaults(func=_cmd_run)
 

@@ -264,8 +264,11 @@ class RunFolder:
 # --- the run --------------------------------------------------------------------------------------
 def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | None = None,
               allow_unsafe_dt: bool = False, walltime: float | None = None, launcher: str = "auto",
-              force: bool = False) -> dict:
+              force: bool = False, insitu: bool = False) -> dict:
     """Run (or resume, or find complete) one scene in ``outdir``; return the run's metadata.
+
+    ``insitu``: the engine is :mod:`shearcell.insitu` (serial): the contact sums are also
+    computed in memory at the contact-dump steps and written to ``insitu.jsonl``.
 
     ``walltime``: seconds this job may still run (default: what SLURM says is left, else none);
     the engine checkpoints and stops ``WALLTIME_MARGIN`` before it. ``timeout``: a hard limit
@@ -277,7 +280,8 @@ def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | No
         from .check import check_scene
         check_scene(scene, np).raise_if_refused()
     deck = render(scene, allow_unsafe_dt=allow_unsafe_dt)
-    return Run(scene, deck, RunFolder(outdir), np, launcher, force).execute(timeout, walltime)
+    return run_deck(deck, scene, outdir, np, timeout, launcher=launcher, force=force, walltime=walltime,
+                    insitu=insitu)
 
 
 def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,

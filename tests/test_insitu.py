@@ -110,3 +110,23 @@ def test_insitu_refuses_several_ranks(tmp_path):
     s = scene(2, 1.0)
     with pytest.raises(RunRefused, match="one MPI rank"):
         run_deck(render(s), s, tmp_path / "r", np=2, insitu=True)
+
+
+def test_cli_run_insitu_writes_the_records_of_every_contact_frame(tmp_path):
+    """`shearcell run --insitu`: the run lifecycle with the in-situ engine; the records land in
+    the run folder, listed in meta.json, one per frame of the same run's contact dump."""
+    import json
+    import subprocess
+    import yaml
+    from shearcell.analysis.readers import DumpReader
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(scene(2, 0.5).data))
+    r = subprocess.run(["shearcell", "run", str(path), "-o", str(tmp_path / "r"), "--insitu"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "r"
+    meta = json.loads((out / "meta.json").read_text())
+    assert "insitu.jsonl" in meta["files"]
+    assert "shearcell.insitu" in meta["command"]
+    steps = [f.step for f in DumpReader(out / "contacts.txt", "entries", dimension=2)]
+    assert list(read_records(out / "insitu.jsonl")["step"]) == steps
