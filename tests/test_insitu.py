@@ -130,3 +130,38 @@ def test_cli_run_insitu_writes_the_records_of_every_contact_frame(tmp_path):
     assert "shearcell.insitu" in meta["command"]
     steps = [f.step for f in DumpReader(out / "contacts.txt", "entries", dimension=2)]
     assert list(read_records(out / "insitu.jsonl")["step"]) == steps
+
+
+def test_sigterm_and_resume_lose_and_double_no_insitu_frame(tmp_path):
+    """A session stopped by SIGTERM (checkpoint, `quit 0`, which ends the Python engine at once:
+    the records are flushed frame by frame) and resumed: the records past the checkpoint are cut
+    and redone, so there is exactly one per contact frame, and the per-frame geometry still
+    equals the dump's."""
+    import signal
+    import subprocess
+    import yaml
+    from test_lifecycle import checkpoint_after, wait_for
+    life = scene_dict(N=200, strain={"compression": 5, "preparation": 0.2, "transient": 0.1, "sampling": 1.0},
+                      output={"timeseries_every": 0.01, "grains_every": 0.05, "contacts_every": 0.05,
+                              "checkpoint_every": 0.2}, observables=["rheology", "structure"])
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(life))
+    rundir, cmd = tmp_path / "run", ["shearcell", "run", str(path), "-o", str(tmp_path / "run"), "--insitu"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    shear0 = render(Scene.from_dict(life)).params["steps_compress"]
+    wait_for(checkpoint_after(rundir / "incomplete", shear0), 120, "a checkpoint inside the shear stage")
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    import json
+    meta = json.loads((rundir / "meta.json").read_text())
+    assert len(meta["sessions"]) == 2 and meta["restarts"]
+    ins = read_records(rundir / "insitu.jsonl")
+    lines = [ln for ln in (rundir / "insitu.jsonl").read_text().splitlines() if ln.strip()]
+    assert len(lines) == len(ins["step"])                    # no step twice
+    dump = analyse(rundir / "grains.bin", rundir / "contacts.txt").table
+    assert np.array_equal(ins["step"], dump["step"])
+    for k in ("n_pairs", "Z", "V", "phi"):
+        np.testing.assert_allclose(ins[k], dump[k], rtol=1e-12, atol=0, err_msg=k)
