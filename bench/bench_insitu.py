@@ -17,7 +17,11 @@ same rendered deck:
 Engine figures are LAMMPS's own loop time of the shear stage (the last ``run`` of the log) and
 its Output/Modify sections (the dump is in Output, the in-situ callback in Modify); analysis
 figures are the process time of the analysis calls in this process. Variants run interleaved
-(dump, insitu, no_contacts, dump, ...); the smaller figure of the repeats is kept.
+(dump, insitu, no_contacts, dump, ...); the smaller figure of the repeats is kept. The loop-time
+differences between variants are within the noise of a shared machine (+-10 %), so the contact
+cost is also measured directly (``contact_cost``): for the dump path, its Output section above the
+floor's plus the contact part of its analysis (analyse(grains, contacts) - analyse(grains)); for
+the in-situ path, the callback's own process time plus ``summarise_records``.
 """
 from __future__ import annotations
 
@@ -79,19 +83,25 @@ def run_engine(name: str, text: str, scene: Scene, folder: Path, insitu: bool) -
 
 
 def analysis_cost(name: str, folder: Path) -> dict:
-    t0 = time.process_time()
-    if name == "dump":
-        res = analyse(folder / "grains.1.bin", folder / "contacts.txt")
-        frames = len(res.table["step"])
-        extra = {"contacts_txt_bytes": (folder / "contacts.txt").stat().st_size}
-    elif name == "insitu":
-        res = analyse(folder / "grains.1.bin")
-        obs, _ = summarise_records(folder / "insitu.jsonl")
-        frames = len(res.table["step"])
-        extra = {"insitu_jsonl_bytes": (folder / "insitu.jsonl").stat().st_size}
-    else:
+    """Process seconds of the analysis calls; the grain-only analysis timed apart in both paths,
+    so that the contact part of the dump path's analysis is their difference."""
+    def timed(fn):
+        t0 = time.process_time()
+        value = fn()
+        return time.process_time() - t0, value
+    if name == "no_contacts":
         return {}
-    return {"analysis_cpu_seconds": time.process_time() - t0, "analysed_frames": frames, **extra}
+    t_grains, res = timed(lambda: analyse(folder / "grains.1.bin"))
+    out = {"analysis_grains_cpu_seconds": t_grains, "analysed_frames": len(res.table["step"])}
+    if name == "dump":
+        t, _ = timed(lambda: analyse(folder / "grains.1.bin", folder / "contacts.txt"))
+        out.update(analysis_cpu_seconds=t, contacts_txt_bytes=(folder / "contacts.txt").stat().st_size)
+        out["analysis_contact_cpu_seconds"] = t - t_grains
+    else:
+        t, _ = timed(lambda: summarise_records(folder / "insitu.jsonl"))
+        out.update(analysis_cpu_seconds=t_grains + t, analysis_contact_cpu_seconds=t,
+                   insitu_jsonl_bytes=(folder / "insitu.jsonl").stat().st_size)
+    return out
 
 
 def main() -> None:
@@ -120,7 +130,8 @@ def main() -> None:
                 b["loop_seconds_repeats"].append(res["loop_seconds"])
                 if "analysis_cpu_seconds" in res:
                     b["analysis_cpu_seconds_repeats"].append(res["analysis_cpu_seconds"])
-                for k in ("loop_seconds", "analysis_cpu_seconds", "insitu_callback_cpu_seconds"):
+                for k in ("loop_seconds", "analysis_cpu_seconds", "insitu_callback_cpu_seconds",
+                          "analysis_grains_cpu_seconds", "analysis_contact_cpu_seconds"):
                     if k in res and res[k] < b[k]:
                         b[k] = res[k]
         steps = {b["steps"] for b in best.values()}
@@ -133,14 +144,32 @@ def main() -> None:
             b["engine_extra_seconds"] = b["loop_seconds"] - floor
             b["total_seconds"] = b["loop_seconds"] + b.get("analysis_cpu_seconds", 0.0)
         d, i = best["dump"], best["insitu"]
+        frames = i["frames"]
+        # the contact work measured directly (the loop-time differences are within the noise of a
+        # shared machine): the dump's Output section (pair/local evaluated by the dump, formatted,
+        # written) above the floor's, and the in-situ callback's own process time
+        dump_engine = d["sections"]["Output"] - best["no_contacts"]["sections"]["Output"]
+        insitu_engine = i["insitu_callback_cpu_seconds"]
         out[f"rate_{rate:g}x"] = {
             "contacts_every_strain": DEFAULT_EVERY / rate,
             "every_contacts_steps": deck.params["every_contacts"],
             "shear_steps": steps.pop(),
+            "frames": frames,
             "variants": best,
-            "dump_path_contact_cost_seconds": d["engine_extra_seconds"] + d["analysis_cpu_seconds"],
-            "insitu_contact_cost_seconds": i["engine_extra_seconds"] + i["analysis_cpu_seconds"],
-            "total_dump_over_insitu": d["total_seconds"] / i["total_seconds"],
+            "contact_cost": {
+                "dump_engine_seconds": dump_engine,
+                "dump_analysis_seconds": d["analysis_contact_cpu_seconds"],
+                "dump_total_seconds": dump_engine + d["analysis_contact_cpu_seconds"],
+                "insitu_engine_seconds": insitu_engine,
+                "insitu_analysis_seconds": i["analysis_contact_cpu_seconds"],
+                "insitu_total_seconds": insitu_engine + i["analysis_contact_cpu_seconds"],
+                "dump_ms_per_frame": 1e3 * (dump_engine + d["analysis_contact_cpu_seconds"]) / frames,
+                "insitu_ms_per_frame": 1e3 * (insitu_engine + i["analysis_contact_cpu_seconds"]) / frames,
+                "floor_loop_seconds": floor,
+                "dump_total_over_floor_loop": (dump_engine + d["analysis_contact_cpu_seconds"]) / floor,
+                "insitu_total_over_floor_loop": (insitu_engine + i["analysis_contact_cpu_seconds"]) / floor,
+                "contacts_txt_bytes": d["contacts_txt_bytes"], "insitu_jsonl_bytes": i["insitu_jsonl_bytes"],
+            },
         }
     record(args.name, {
         "scene": {"dimension": 2, "N": args.N, "I": 0.05, "kappa": 1e4, "e": 0.5, "mu_p": 0.5,

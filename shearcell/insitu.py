@@ -31,6 +31,13 @@ Conventions and limits (this round):
   exactly while the dump's (end-of-step velocities, ENGINES.md) is off by ~0.1 %; without damping
   both agree to round-off.
 - serial only (one MPI rank): the reduction across ranks would need mpi4py.
+- the wheel has no PYTHON package (no ``fix python/invoke``), hence ``fix external``.
+- a session stopped by the workflow (stop file, wall time) ends with ``quit 0``, which in library
+  mode ends this process at once (exit status 0, nothing after it runs): the records are flushed
+  frame by frame, and a resumed session cuts them back to its checkpoint (``run.py``).
+- the run lifecycle: ``shearcell run --insitu`` / ``run_scene(..., insitu=True)`` starts this
+  module instead of the binary (same arguments); the deck (and its sha256) is unchanged, so a
+  folder completed without ``--insitu`` counts as complete and is not rerun for the records.
 """
 from __future__ import annotations
 
@@ -61,6 +68,7 @@ class Reducer:
 
     def __init__(self, lmp, every: int, first: int, out: Path):
         from lammps import LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
+        from .analysis import observables  # noqa: F401 - imported before the run, not in a callback
         self.lmp, self.every, self.first, self.out = lmp, every, first, out
         self.local = (LMP_STYLE_LOCAL, LMP_TYPE_ARRAY)
         self.D = int(lmp.extract_setting("dimension"))
