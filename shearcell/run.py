@@ -292,6 +292,11 @@ def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,
     run.insitu = bool(kw.pop("insitu", False))
     if run.insitu and np != 1:
         raise RunRefused("in-situ reductions run on one MPI rank only (np = 1)")
+    if run.insitu:
+        from .insitu import SPLIT
+        if SPLIT not in deck.text or getattr(scene, "engine", "lammps") != "lammps":
+            raise RunRefused("in-situ reductions need the LAMMPS Lees-Edwards shear deck "
+                             "(engine lammps, the shear geometry)")
     return run.execute(timeout, kw.pop("walltime", None))
 
 
