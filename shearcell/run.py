@@ -32,6 +32,7 @@ import os
 import re
 import shutil
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -264,8 +265,11 @@ class RunFolder:
 # --- the run --------------------------------------------------------------------------------------
 def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | None = None,
               allow_unsafe_dt: bool = False, walltime: float | None = None, launcher: str = "auto",
-              force: bool = False) -> dict:
+              force: bool = False, insitu: bool = False) -> dict:
     """Run (or resume, or find complete) one scene in ``outdir``; return the run's metadata.
+
+    ``insitu``: the engine is :mod:`shearcell.insitu` (serial): the contact sums are also
+    computed in memory at the contact-dump steps and written to ``insitu.jsonl``.
 
     ``walltime``: seconds this job may still run (default: what SLURM says is left, else none);
     the engine checkpoints and stops ``WALLTIME_MARGIN`` before it. ``timeout``: a hard limit
@@ -277,14 +281,24 @@ def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | No
         from .check import check_scene
         check_scene(scene, np).raise_if_refused()
     deck = render(scene, allow_unsafe_dt=allow_unsafe_dt)
-    return Run(scene, deck, RunFolder(outdir), np, launcher, force).execute(timeout, walltime)
+    return run_deck(deck, scene, outdir, np, timeout, launcher=launcher, force=force, walltime=walltime,
+                    insitu=insitu)
 
 
 def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,
              timeout: float | None = None, **kw) -> dict:
     """Run an already rendered deck (see :func:`run_scene`)."""
-    return Run(scene, deck, RunFolder(outdir), np, kw.pop("launcher", "auto"),
-               kw.pop("force", False)).execute(timeout, kw.pop("walltime", None))
+    run = Run(scene, deck, RunFolder(outdir), np, kw.pop("launcher", "auto"), kw.pop("force", False))
+    # insitu=True: the engine is shearcell.insitu (contact sums in memory, insitu.jsonl; serial)
+    run.insitu = bool(kw.pop("insitu", False))
+    if run.insitu and np != 1:
+        raise RunRefused("in-situ reductions run on one MPI rank only (np = 1)")
+    if run.insitu:
+        from .insitu import SPLIT
+        if SPLIT not in deck.text or getattr(scene, "engine", "lammps") != "lammps":
+            raise RunRefused("in-situ reductions need the LAMMPS Lees-Edwards shear deck "
+                             "(engine lammps, the shear geometry)")
+    return run.execute(timeout, kw.pop("walltime", None))
 
 
 class Run:
@@ -292,6 +306,7 @@ class Run:
         self.scene, self.deck, self.folder, self.np, self.force = scene, deck, folder, np, force
         self.launcher = choose_launcher(np, launcher)
         self.scene_text = scene.to_yaml()
+        self.insitu = False
 
     # -- deciding what to do with the folder --
     def _check_folder(self) -> str:
@@ -414,6 +429,9 @@ class Run:
             truncate_binary_dump(part, s)
         for name in ("timeseries.txt", "virial.txt"):
             strictly_increasing(w / name, upto=s)
+        if self.insitu:
+            from .insitu import truncate
+            truncate(w / "insitu.jsonl", s)
         return s
 
     def _session(self, meta: dict, timeout: float | None, walltime: float | None) -> dict:
@@ -445,7 +463,10 @@ class Run:
         if self.launcher == "serial":
             # inside a SLURM step (srun --mpi=pmi2) a serial engine must not try to join its PMI
             env = {k: v for k, v in env.items() if not k.startswith(("PMI_", "PMIX_", "PMI2_"))}
-        cmd = [*launch_prefix(self.np, self.launcher), lmp, "-in", "in.shear", "-log", log_name,
+        if self.insitu:
+            lmp = [sys.executable, "-m", "shearcell.insitu"]
+        cmd = [*launch_prefix(self.np, self.launcher), *([lmp] if isinstance(lmp, str) else lmp),
+               "-in", "in.shear", "-log", log_name,
                "-screen", "none", "-nocite"]
         for k, v in var.items():
             cmd += ["-var", k, repr(v) if isinstance(v, float) else str(v)]
@@ -516,7 +537,8 @@ class Run:
         join_files(logs, w / "log.lammps")
         sessions = meta["sessions"]
         log_text = (w / "log.lammps").read_text(errors="replace")
-        names = [*self.deck.outputs, "in.shear", "grains.data", "scene.yaml"]
+        names = [*self.deck.outputs, "in.shear", "grains.data", "scene.yaml",
+                 *(["insitu.jsonl"] if self.insitu else [])]
         missing = [n for n in names if not (w / n).exists()]
         if missing:
             meta.update(status="failed", failure=f"the engine finished without writing {', '.join(missing)}")
