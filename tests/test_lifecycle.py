@@ -331,10 +331,12 @@ def test_ctrl_c_of_snakemake_stops_the_engine_and_the_rerun_resumes(tmp_path):
     work = tmp_path / "out" / "runs" / "life" / "incomplete"
     wait_for(lambda: work.exists() and checkpoint_after(work, 20000)(), 120, "a shear checkpoint")
     os.killpg(proc.pid, signal.SIGINT)
-    proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=120)
     wait_for(lambda: not engine_processes(tmp_path), 30, "no engine left after Ctrl-C")
+    listing = sorted(str(p.relative_to(tmp_path)) for p in (tmp_path / "out").rglob("*"))
+    assert (work / "meta.json").exists(), (listing, err[-3000:])
     m = json.loads((work / "meta.json").read_text())
-    assert m["status"] == "interrupted" and m["checkpoint_step"], m.get("status")
+    assert m["status"] == "interrupted" and m["checkpoint_step"], (m.get("status"), err[-3000:])
     r = subprocess.run(cmd, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
     meta = json.loads((tmp_path / "out" / "runs" / "life" / "meta.json").read_text())
