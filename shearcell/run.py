@@ -156,6 +156,28 @@ def scene_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return out
 
 
+def workflow_ancestor() -> str | None:
+    """'pid:start time' of the nearest Snakemake process above this one (Linux /proc), or None.
+
+    A run stopped by a user's signal records it; a retry of the same job inside the same Snakemake
+    invocation (Snakemake may retry a job that ended before it handled its own Ctrl-C) then sees
+    the same ancestor and does not resume the run the user stopped.
+    """
+    pid = os.getppid()
+    for _ in range(16):
+        if pid <= 1:
+            return None
+        try:
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            after = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            return None
+        if any(Path(a.decode(errors="replace")).name.startswith("snakemake") for a in argv[:2]):
+            return f"{pid}:{after[19]}"          # field 22 of stat: the start time
+        pid = int(after[1])                     # field 4: the parent
+    return None
+
+
 def walltime_from_slurm() -> float | None:
     """Seconds left in this SLURM job (``squeue -o %L``), or None outside a job or when unknown."""
     job = os.environ.get("SLURM_JOB_ID")
@@ -438,6 +460,12 @@ class Run:
         w, p = self.folder.work, self.deck.params
         if (w / "final.restart").exists():          # finished, but not yet finalised
             return self._finalise(meta)
+        last = meta["sessions"][-1] if meta.get("sessions") else {}
+        here = workflow_ancestor()
+        if last.get("stop_signal") and here is not None and last.get("workflow") == here:
+            raise RunInterrupted(f"run {self.folder.path} was stopped by {last['stop_signal']} in this workflow "
+                                 "invocation; not resumed by its retry (run the workflow again to resume)",
+                                 getattr(signal, last["stop_signal"], None))
         resume = self._resume_point()
         n = len(meta["sessions"]) + 1
         var = {"resume": resume, "session": n, "walltime": 0,
@@ -472,7 +500,8 @@ class Run:
             cmd += ["-var", k, repr(v) if isinstance(v, float) else str(v)]
         session = {"session": n, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "pid": os.getpid(),
                    "host": os.uname().nodename, "launcher": self.launcher, "mpi_ranks": self.np,
-                   "resumed_from_step": resume or None, "command": cmd, "walltime_seconds": walltime}
+                   "resumed_from_step": resume or None, "command": cmd, "walltime_seconds": walltime,
+                   "workflow": here}
         meta["sessions"].append(session)
         meta["status"] = "running"
         _write_json(w / "meta.json", meta)
@@ -511,6 +540,7 @@ class Run:
         ckpt = session["checkpoint_step"]
         if out.stop_signal:
             why = f"stopped by {signal.Signals(out.stop_signal).name}"
+            session["stop_signal"] = signal.Signals(out.stop_signal).name
         else:
             why = "stopped before the wall-time limit"
         if out.killed:

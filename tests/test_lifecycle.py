@@ -343,6 +343,41 @@ def test_ctrl_c_of_snakemake_stops_the_engine_and_the_rerun_resumes(tmp_path):
     assert meta["restarts"] == [m["checkpoint_step"]]
 
 
+def test_a_run_stopped_by_a_signal_is_not_resumed_by_a_retry_of_its_job(tmp_path):
+    """Snakemake retries a failed job (the rule's retries: the attempts of a cluster run), also a
+    job that ended by a user's Ctrl-C before Snakemake handled its own interrupt (seen once: the
+    workflow then resumed and finished the run the user stopped). A retry inside the same
+    Snakemake invocation must not resume a run a signal stopped; the run's own process is stopped
+    here, so the workflow must end failed with the run interrupted after one session."""
+    import yaml
+    from conftest import REPO
+    cfg = {"results": "out", "scenes": [dict(LIFE, name="life")]}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
+    cmd = ["snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory", str(tmp_path),
+           "--configfile", str(tmp_path / "c.yaml"), "--cores", "2", "out/runs/life/meta.json"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    work = tmp_path / "out" / "runs" / "life" / "incomplete"
+    wait_for(lambda: work.exists() and checkpoint_after(work, 20000)(), 120, "a shear checkpoint")
+
+    def shearcell_run():
+        for pid in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if any(a.endswith(b"shearcell") for a in argv) and b"run" in argv:
+                return int(pid)
+    os.kill(wait_for(shearcell_run, 30, "the shearcell run process"), signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode != 0, err[-2000:]
+    if "Trying to restart" in err:
+        assert "not resumed by its retry" in err, err[-2000:]
+    m = json.loads((work / "meta.json").read_text())
+    assert m["status"] == "interrupted" and len(m["sessions"]) == 1, (m["status"], len(m["sessions"]))
+
+
 def stop_in_shear_and_resume(scene: dict, tmp_path: Path) -> tuple[Path, dict, int]:
     """Run ``scene``, SIGTERM it after its first checkpoint inside the shear, resume it."""
     scene_file = write_scene(tmp_path / "s.yaml", scene)
