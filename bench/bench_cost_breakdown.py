@@ -49,11 +49,10 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, record, timing_breakdown  # noqa: E402
+from common import OUT, deck_folder, record, timing_breakdown  # noqa: E402
 
 from shearcell.deck import render  # noqa: E402
 from shearcell.engine import engine_binary  # noqa: E402
-from shearcell.packing import make_packing  # noqa: E402
 from shearcell.scene import Scene  # noqa: E402
 
 def _drop(text: str, pattern: str) -> str:
@@ -205,12 +204,7 @@ def bare_rate(t_rate: str, D: int) -> str:
 
 
 def run_variant(name: str, text: str, scene: Scene, folder: Path) -> dict:
-    folder.mkdir(parents=True, exist_ok=True)
-    for p in folder.iterdir():
-        p.unlink()
-    (folder / "in.shear").write_text(text)
-    make_packing(scene.N, scene.dimension, scene.d_min, scene.d_max, scene.mean_grain_volume,
-                 int(scene.data["seed"])).write_data(folder / "grains.data")
+    deck_folder(folder, text, scene)
     lmp, env = engine_binary()
     cmd = [lmp, "-in", "in.shear", "-log", "log.lammps", "-screen", "none", "-nocite"]
     r = subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True)

@@ -33,13 +33,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_cost_breakdown import no_contact_dump  # noqa: E402
-from common import OUT, record, timing_breakdown  # noqa: E402
+from common import OUT, deck_folder, record, timing_breakdown  # noqa: E402
 
 from shearcell.analysis.driver import analyse  # noqa: E402
 from shearcell.deck import render  # noqa: E402
 from shearcell.engine import engine_binary  # noqa: E402
 from shearcell.insitu import summarise_records  # noqa: E402
-from shearcell.packing import make_packing  # noqa: E402
 from shearcell.scene import Scene  # noqa: E402
 
 DEFAULT_EVERY = 0.05
@@ -57,12 +56,7 @@ def scene_of(N: int, sampling: float, rate: float) -> Scene:
 
 
 def run_engine(name: str, text: str, scene: Scene, folder: Path, insitu: bool) -> dict:
-    folder.mkdir(parents=True, exist_ok=True)
-    for p in folder.iterdir():
-        p.unlink()
-    (folder / "in.shear").write_text(text)
-    make_packing(scene.N, scene.dimension, scene.d_min, scene.d_max, scene.mean_grain_volume,
-                 int(scene.data["seed"])).write_data(folder / "grains.data")
+    deck_folder(folder, text, scene)
     lmp, env = engine_binary()
     head = [sys.executable, "-m", "shearcell.insitu"] if insitu else [lmp]
     cmd = [*head, "-in", "in.shear", "-log", "log.lammps", "-screen", "none", "-nocite",

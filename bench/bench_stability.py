@@ -29,11 +29,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, RESULTS, loop_time, record  # noqa: E402
+from common import OUT, RESULTS, deck_folder, loop_time, record  # noqa: E402
 
 from shearcell.deck import Deck, _environment, deck_parameters, render  # noqa: E402
 from shearcell.engine import engine_binary  # noqa: E402
-from shearcell.packing import make_packing  # noqa: E402
 from shearcell.run import RunFailed, run_deck  # noqa: E402
 from shearcell.scene import Scene, load_yaml  # noqa: E402
 
@@ -230,11 +229,7 @@ def section_energy(cfg: dict, out: Path) -> dict:
         text = head + ENERGY_TAIL.format(
             T=c["temperature"], seed=7, every=max(1, steps // 200), steps=steps,
             zero_vz="velocity        all set NULL NULL 0.0" if sc.dimension == 2 else "")
-        d = out / f"energy-x{x:g}"
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "in.energy").write_text(text)
-        make_packing(sc.N, sc.dimension, sc.d_min, sc.d_max, sc.mean_grain_volume,
-                     int(sc.data["seed"])).write_data(d / "grains.data")
+        d = deck_folder(out / f"energy-x{x:g}", text, sc, "in.energy")
         import subprocess
         binary, env = engine_binary()
         done = subprocess.run([binary, "-in", "in.energy", "-log", "log.lammps"], cwd=d, env=env, capture_output=True)

@@ -57,3 +57,17 @@ def timing_breakdown(log_text: str) -> dict:
         m = re.search(rf"^{name}\s*\|[^|]*\|\s*(\S+)\s*\|", last, re.M)   # the avg column
         sections[name] = float(m.group(1)) if m else 0.0
     return {"loop_seconds": loop, "steps": steps, "atoms": atoms, "sections": sections}
+
+
+def deck_folder(folder: Path, text: str, scene, deck_name: str = "in.shear") -> Path:
+    """An emptied ``folder`` holding a deck text and the scene's grains (grains.data from its seed),
+    for benchmarks that run a variant of a rendered deck directly."""
+    from shearcell.packing import make_packing
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for p in folder.iterdir():
+        p.unlink()
+    (folder / deck_name).write_text(text)
+    make_packing(scene.N, scene.dimension, scene.d_min, scene.d_max, scene.mean_grain_volume,
+                 int(scene.data["seed"])).write_data(folder / "grains.data")
+    return folder

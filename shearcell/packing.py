@@ -42,21 +42,28 @@ class Packing:
 
     def write_data(self, path: str | Path) -> Path:
         """Write a LAMMPS data file (atom_style sphere: id type diameter density x y z), atomically."""
-        path = Path(path)
         D, L0, N = self.dimension, self.L0, len(self.diameters)
         zlo, zhi = (-0.5, 0.5) if D == 2 else (0.0, L0)
-        head = (f"shearcell initial grains ({D}D, {N} grains; generated from the scene's seed)\n\n"
-                f"{N} atoms\n1 atom types\n\n"
-                f"0 {L0!r} xlo xhi\n0 {L0!r} ylo yhi\n{zlo!r} {zhi!r} zlo zhi\n0 0 0 xy xz yz\n\n"
-                "Atoms # sphere\n\n")
-        table = np.column_stack([np.arange(1, N + 1), np.ones(N), self.diameters, np.ones(N),
-                                 self.positions])
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w") as fh:
-            fh.write(head)
-            np.savetxt(fh, table, fmt=["%d", "%d", "%.17g", "%d", "%.17g", "%.17g", "%.17g"])
-        os.replace(tmp, path)
-        return path
+        return write_sphere_data(path, f"shearcell initial grains ({D}D, {N} grains; generated from the scene's seed)",
+                                 f"0 {L0!r} xlo xhi\n0 {L0!r} ylo yhi\n{zlo!r} {zhi!r} zlo zhi\n0 0 0 xy xz yz",
+                                 self.diameters, self.positions, "Atoms # sphere")
+
+
+def write_sphere_data(path: str | Path, title: str, box: str, diameters: np.ndarray, positions: np.ndarray,
+                      section: str = "Atoms") -> Path:
+    """A data file of one atom type (atom_style sphere rows: id type diameter density x y z, ids
+    1..n, density 1, full precision), written to a temporary name and renamed. ``box``: the box
+    lines (``xlo xhi`` ...), which LAMMPS and LIGGGHTS read alike."""
+    path = Path(path)
+    n = len(diameters)
+    head = f"{title}\n\n{n} atoms\n1 atom types\n\n{box}\n\n{section}\n\n"
+    table = np.column_stack([np.arange(1, n + 1), np.ones(n), diameters, np.ones(n), positions])
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        fh.write(head)
+        np.savetxt(fh, table, fmt=["%d", "%d", "%.17g", "%d", "%.17g", "%.17g", "%.17g"])
+    os.replace(tmp, path)
+    return path
 
 
 def box_side(N: int, dimension: int, mean_grain_volume: float, d_max: float) -> float:

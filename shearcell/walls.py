@@ -68,23 +68,15 @@ class WallsPacking:
 
     def write_data(self, path: str | Path) -> Path:
         """LAMMPS/LIGGGHTS data file (atom_style sphere: id type diameter density x y z), atomically."""
-        path = Path(path)
-        D, n = self.dimension, len(self.diameters)
+        from .packing import write_sphere_data
+        D = self.dimension
         y = self.positions[:, 1]
         ylo, yhi = float(y.min()) - 2.0, float(y.max()) + 2.0
         zlo, zhi = (-0.5, 0.5) if D == 2 else (0.0, self.L_z)
-        head = (f"shearcell walls grains ({D}D: {self.n_flow} flowing, {self.n_bottom} bottom wall, "
-                f"{self.n_top} top wall; generated from the scene's seed)\n\n"
-                f"{n} atoms\n1 atom types\n\n"
-                f"0 {self.L_x!r} xlo xhi\n{ylo!r} {yhi!r} ylo yhi\n{zlo!r} {zhi!r} zlo zhi\n\n"
-                "Atoms\n\n")
-        table = np.column_stack([np.arange(1, n + 1), np.ones(n), self.diameters, np.ones(n), self.positions])
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w") as fh:
-            fh.write(head)
-            np.savetxt(fh, table, fmt=["%d", "%d", "%.17g", "%d", "%.17g", "%.17g", "%.17g"])
-        os.replace(tmp, path)
-        return path
+        return write_sphere_data(path, f"shearcell walls grains ({D}D: {self.n_flow} flowing, {self.n_bottom} bottom "
+                                 f"wall, {self.n_top} top wall; generated from the scene's seed)",
+                                 f"0 {self.L_x!r} xlo xhi\n{ylo!r} {yhi!r} ylo yhi\n{zlo!r} {zhi!r} zlo zhi",
+                                 self.diameters, self.positions)
 
 
 def box_length(N: int, dimension: int, mean_grain_volume: float, aspect: float, d_max: float) -> float:
