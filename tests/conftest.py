@@ -29,6 +29,21 @@ SMALL = {
 }
 
 
+def snakemake_command(workdir: Path, configfile: str, *extra: str) -> tuple[list[str], dict]:
+    """The project's Snakefile run in ``workdir`` on ``workdir/configfile`` with 2 local cores,
+    and its environment (a cache of its own)."""
+    env = dict(os.environ, XDG_CACHE_HOME=str(workdir / "cache"))
+    return (["snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory", str(workdir),
+             "--configfile", str(workdir / configfile), "--cores", "2", *extra], env)
+
+
+def run_snakemake(workdir: Path, configfile: str, *extra: str):
+    """:func:`snakemake_command`, run to its end (stopped by SIGINT after 600 s)."""
+    import subprocess
+    cmd, env = snakemake_command(workdir, configfile, *extra)
+    return subprocess.run(["timeout", "-s", "INT", "600", *cmd], capture_output=True, text=True, env=env)
+
+
 def scene_dict(**over) -> dict:
     """SMALL with nested overrides, e.g. scene_dict(contact={'mu_p': 0}, dimension=3).
 

@@ -319,12 +319,10 @@ def test_summary_knows_its_run_and_gather_refuses_another(uninterrupted, tmp_pat
 
 def test_ctrl_c_of_snakemake_stops_the_engine_and_the_rerun_resumes(tmp_path):
     import yaml
-    from conftest import REPO
+    from conftest import snakemake_command
     cfg = {"results": "out", "scenes": [dict(LIFE, name="life")]}
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
-    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
-    cmd = ["snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory", str(tmp_path),
-           "--configfile", str(tmp_path / "c.yaml"), "--cores", "2", f"{'out'}/runs/life/meta.json"]
+    cmd, env = snakemake_command(tmp_path, "c.yaml", "out/runs/life/meta.json")
     # its own process group, as a terminal's foreground job: Ctrl-C reaches the whole group
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -350,12 +348,10 @@ def test_a_run_stopped_by_a_signal_is_not_resumed_by_a_retry_of_its_job(tmp_path
     Snakemake invocation must not resume a run a signal stopped; the run's own process is stopped
     here, so the workflow must end failed with the run interrupted after one session."""
     import yaml
-    from conftest import REPO
+    from conftest import snakemake_command
     cfg = {"results": "out", "scenes": [dict(LIFE, name="life")]}
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
-    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
-    cmd = ["snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory", str(tmp_path),
-           "--configfile", str(tmp_path / "c.yaml"), "--cores", "2", "out/runs/life/meta.json"]
+    cmd, env = snakemake_command(tmp_path, "c.yaml", "out/runs/life/meta.json")
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     work = tmp_path / "out" / "runs" / "life" / "incomplete"

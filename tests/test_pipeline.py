@@ -1,11 +1,9 @@
 """The Snakemake pipeline runs end to end on a tiny sweep."""
 import csv
-import os
-import subprocess
 
 import yaml
 
-from conftest import REPO
+from conftest import run_snakemake
 
 TINY = {
     "results": "out",
@@ -20,12 +18,9 @@ TINY = {
 }
 
 
+
 def snakemake(workdir, *extra):
-    env = dict(os.environ, XDG_CACHE_HOME=str(workdir / "cache"))
-    return subprocess.run(
-        ["timeout", "-s", "INT", "600", "snakemake", "--snakefile", str(REPO / "Snakefile"),
-         "--directory", str(workdir), "--configfile", str(workdir / "tiny.yaml"), "--cores", "2",
-         *extra], capture_output=True, text=True, env=env)
+    return run_snakemake(workdir, "tiny.yaml", *extra)
 
 
 def test_pipeline_end_to_end(tmp_path):

@@ -4,13 +4,11 @@ sweep's own runs."""
 import csv
 import json
 import math
-import os
-import subprocess
 
 import pyarrow.parquet as pq
 import yaml
 
-from conftest import REPO
+from conftest import run_snakemake
 
 from shearcell.analysis.tables import engine_cost
 from shearcell.analysis.walls import CORE_OBSERVABLES
@@ -35,12 +33,9 @@ SWEEP = {
 WALLS = {"w-enginelammps": "lammps", "w-engineliggghts": "liggghts"}
 
 
+
 def snakemake(workdir, *extra):
-    env = dict(os.environ, XDG_CACHE_HOME=str(workdir / "cache"))
-    return subprocess.run(
-        ["timeout", "-s", "INT", "600", "snakemake", "--snakefile", str(REPO / "Snakefile"),
-         "--directory", str(workdir), "--configfile", str(workdir / "sweep.yaml"), "--cores", "2",
-         *extra], capture_output=True, text=True, env=env)
+    return run_snakemake(workdir, "sweep.yaml", *extra)
 
 
 def test_walls_runs_of_both_engines_go_through_the_pipeline(tmp_path):
