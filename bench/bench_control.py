@@ -31,7 +31,7 @@ def main() -> None:
     ap.add_argument("--N", type=int, default=2500)
     ap.add_argument("--I", type=float, default=0.05)
     ap.add_argument("--sampling", type=float, default=4.0)
-    ap.add_argument("--control", choices=["rate", "barostat"], default=None)
+    ap.add_argument("--control", choices=["barostat", "nph", "rate"], default=None)
     ap.add_argument("--name", default="control", help="result file bench/results/<name>.json")
     args = ap.parse_args()
     loading = {"protocol": "pressure", "I": args.I, **({"control": args.control} if args.control else {})}

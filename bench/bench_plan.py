@@ -110,7 +110,7 @@ def fit(rows: dict[str, dict], scenes: dict[str, Scene]) -> dict:
         r = {n: model.streaming_rate(scenes[n]) for n in names}
         floor = float(np.mean([rows[n]["floor"] for n in vol]))
         control = {}
-        for ctl in ("barostat", "rate"):
+        for ctl in ("barostat", "nph", "rate"):
             ps = [n for n in names if scenes[n].protocol == "pressure"
                   and scenes[n].data["loading"].get("control", "barostat") == ctl]
             if ps:

@@ -68,6 +68,9 @@ def deck_folder(folder: Path, text: str, scene, deck_name: str = "in.shear") -> 
     for p in folder.iterdir():
         p.unlink()
     (folder / deck_name).write_text(text)
+    if "plugin          load ./shearcell_pyy.so" in text:
+        from shearcell.plugin import install
+        install(folder)
     make_packing(scene.N, scene.dimension, scene.d_min, scene.d_max, scene.mean_grain_volume,
                  int(scene.data["seed"])).write_data(folder / "grains.data")
     return folder

@@ -29,6 +29,9 @@ PDAMP_MIN_TC = 20.0
 #: control 'rate': L_y changes by at most this fraction per unit shear strain (the start of shear
 #: from rest at high I spikes P_yy tenfold; an unbraked box overshoots and refills slowly)
 P_MAX_RATE_PER_STRAIN = 0.2
+#: control 'barostat', barostat_every 'auto': Omega N dt of the box's elastic oscillation at most this
+BAROSTAT_OMEGA_DT = 0.5
+BAROSTAT_EVERY_MAX = 1000
 #: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
 #: random sequential insertion: the box holds N grains of the largest size at most at this fraction
@@ -215,6 +218,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         control=scene.data["loading"].get("control", "barostat"),
         p_gain=float(scene.data["loading"].get("gain", 0.3)) / scene.t_i,
         p_max_rate=P_MAX_RATE_PER_STRAIN * scene.gamma_dot,
+        barostat_every=barostat_every(scene, T_scale),
         steps_compress=steps_compress, steps_prep=steps_prep, steps_transient=steps_transient,
         steps_sample=steps_sample, steps_shear=steps_shear,
         step_sample0=steps_compress + steps_prep + steps_transient + 1,
@@ -227,6 +231,8 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         skin=SKIN, grains=grains, grain_forces=scene.needs_grain_forces, contacts=contacts,
         virial="virial_check" in obs,
     )
+    # the project's LAMMPS plugin (fix pyy/barostat), copied into the run folder by the workflow
+    params["plugin"] = scene.protocol == "pressure" and params["control"] == "barostat"
     names = (["dx", "dy", "dz", "fnx", "fny", "fnz", "ftx", "fty", "ftz"] if D == 3
              else ["dx", "dy", "fnx", "fny", "ftx", "fty"])
     params.update(collision_windows(scene, params))
@@ -236,6 +242,28 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     params["grain_columns"] = " ".join(
         ["id", "radius", "mass", *xyz, *("v" + a for a in xyz), *(("f" + a for a in xyz) if scene.needs_grain_forces else ())])
     return params
+
+
+def barostat_every(scene: Scene, ptemp: float) -> int:
+    """Steps between two actions of the barostat (``loading.barostat_every``, control 'barostat').
+
+    'auto': the box variable of fix nph's equation (mass W = (N + 1) Ptemp Pdamp^2) oscillates
+    with the packing's elastic modulus B at Omega^2 = V B / W, far faster than 2 pi / Pdamp for
+    stiff grains; integrated with the outer step N dt it needs Omega N dt < 2. N is the largest
+    with Omega N dt <= BAROSTAT_OMEGA_DT for the upper bounds B = kappa P and V = N v_grain / 0.5
+    (measured, 2D, kappa = 1e4, N = 1000: auto gives 6; 5 and 10 hold P_yy as fix nph does,
+    50 lets it swing 3.5x wider, 200 blows up: bench/bench_control_scan.py).
+    """
+    if scene.protocol != "pressure" or scene.data["loading"].get("control", "barostat") != "barostat":
+        return 1
+    given = scene.data["loading"].get("barostat_every", "auto")
+    if given != "auto":
+        return int(given)
+    pdamp = max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * scene.contact.t_c_mean)
+    volume = scene.N * scene.mean_grain_volume / 0.5
+    W = (scene.N + 1) * ptemp * pdamp ** 2
+    omega = math.sqrt(volume * scene.contact.kappa * scene.pressure / W)
+    return int(max(1, min(BAROSTAT_EVERY_MAX, math.floor(BAROSTAT_OMEGA_DT / (omega * scene.dt)))))
 
 
 def collision_windows(scene: Scene, p: dict) -> dict:

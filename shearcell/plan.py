@@ -35,7 +35,10 @@ from .scene import Scene
 
 # fitted by bench/bench_plan.py (bench/results/plan.json, "fitted"); 3D 'rate' scaled from 2D
 C_FLOOR = {2: 0.0200, 3: 0.0300}
-C_CONTROL = {(2, "barostat"): 0.0274, (2, "rate"): 0.0069, (3, "barostat"): 0.0412, (3, "rate"): 0.0103}
+# "nph" is the every-step fix nph fitted as "barostat" before the every-N barostat (plugin) took that name;
+# "barostat" from bench/bench_control.py (its loop time over the fixed-volume baseline)
+C_CONTROL = {(2, "nph"): 0.0274, (2, "rate"): 0.0069, (3, "nph"): 0.0412, (3, "rate"): 0.0103,
+             (2, "barostat"): 0.0030, (3, "barostat"): 0.0045}
 C_PAIR_NB = {2: 0.0080, 3: 0.0149}
 C_PAIR_CONTACTS = {2: 0.0164, 3: 0.0318}
 C_NEIGH0 = {2: 0.0166, 3: 0.219}

@@ -493,6 +493,9 @@ class Run:
             env = {k: v for k, v in env.items() if not k.startswith(("PMI_", "PMIX_", "PMI2_"))}
         if self.insitu:
             lmp = [sys.executable, "-m", "shearcell.insitu"]
+        if p.get("plugin"):               # fix pyy/barostat (shearcell/plugin.py), loaded by the deck
+            from .plugin import install
+            install(w)
         cmd = [*launch_prefix(self.np, self.launcher), *([lmp] if isinstance(lmp, str) else lmp),
                "-in", "in.shear", "-log", log_name,
                "-screen", "none", "-nocite"]
@@ -568,7 +571,8 @@ class Run:
         sessions = meta["sessions"]
         log_text = (w / "log.lammps").read_text(errors="replace")
         names = [*self.deck.outputs, "in.shear", "grains.data", "scene.yaml",
-                 *(["insitu.jsonl"] if self.insitu else [])]
+                 *(["insitu.jsonl"] if self.insitu else []),
+                 *(["shearcell_pyy.so"] if self.deck.params.get("plugin") else [])]
         missing = [n for n in names if not (w / n).exists()]
         if missing:
             meta.update(status="failed", failure=f"the engine finished without writing {', '.join(missing)}")

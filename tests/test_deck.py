@@ -50,16 +50,23 @@ def test_deck_contains_what_the_scene_needs(D, protocol, frictional):
     # tangential history only with friction
     assert has(text, r"^pair_style gran/hooke/history ") == frictional
     assert has(text, r"^pair_style gran/hooke \$") == (not frictional)
-    # pressure controller only under the pressure protocol: by default the barostat; with
-    # control 'rate' the box rate, in the one fix deform that also drives the tilt, and the
-    # grains integrated as at fixed volume
+    # pressure controller only under the pressure protocol: by default the barostat acting every
+    # N steps (the project's plugin, loaded from the run folder) beside nve/sphere; with control
+    # 'nph' LAMMPS's fix nph every step, which integrates the grains itself; with control 'rate'
+    # the box rate, in the one fix deform that also drives the tilt
     pressure = protocol == "pressure"
-    assert has(text, r"^fix barostat all nph/sphere y .* mtk no$") == pressure
+    assert has(text, r"^fix barostat all pyy/barostat [1-9]\d* \$\{P\} \$\{Pdamp\} \$\{Ptemp\}$") == pressure
+    assert has(text, r"^plugin load \./shearcell_pyy\.so$") == pressure
+    assert not has(text, r"^fix barostat all nph/sphere")
     assert has(text, r"^fix shear all deform 1 xy variable v_xy_displacement v_xy_rate remap v flip yes$") == pressure
-    assert has(text, r"^fix integrate all nve/sphere( disc)?$") == (not pressure)
+    assert has(text, r"^fix integrate all nve/sphere( disc)?$")
     assert not has(text, r"deform/pressure")
     if pressure:
         s = variant(D, protocol, frictional)
+        s.data["loading"]["control"] = "nph"
+        nph = render(s).text
+        assert has(nph, r"^fix barostat all nph/sphere y \$\{P\} \$\{P\} \$\{Pdamp\}( disc)? ptemp \$\{Ptemp\} mtk no$")
+        assert not has(nph, r"^fix integrate all nve/sphere") and not has(nph, r"^plugin ")
         s.data["loading"]["control"] = "rate"
         rate = render(s).text
         assert has(rate, r"^fix shear all deform/pressure 1 xy variable v_xy_displacement v_xy_rate "

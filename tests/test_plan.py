@@ -40,13 +40,16 @@ def test_cost_grows_with_the_packing_fraction_and_the_dimension():
     assert plan.shear_cost(_vol(0.5, 3)) > plan.shear_cost(_vol(0.5, 2))
 
 
-def test_rate_control_is_priced_below_the_barostat():
-    bar = Scene.from_dict(scene_dict(N=1000, loading={"protocol": "pressure", "I": 0.05}))
-    rate = Scene.from_dict(scene_dict(N=1000, loading={"protocol": "pressure", "I": 0.05, "control": "rate"}))
+def test_each_controller_is_priced_by_its_own_measured_addition():
+    def at(control):
+        return Scene.from_dict(scene_dict(N=1000, loading={"protocol": "pressure", "I": 0.05, "control": control}))
+    bar, nph, rate = at("barostat"), at("nph"), at("rate")
     vol = Scene.from_dict(scene_dict(N=1000, loading={"protocol": "volume", "nu": plan.PHI_REF[2], "gamma_dot": bar.gamma_dot}))
-    assert plan.shear_cost(bar) - plan.shear_cost(rate) == pytest.approx(
-        plan.C_CONTROL[(2, "barostat")] - plan.C_CONTROL[(2, "rate")])
-    assert plan.shear_cost(vol) < plan.shear_cost(rate) < plan.shear_cost(bar)
+    for a, b in ((nph, rate), (rate, bar)):
+        assert plan.shear_cost(a) - plan.shear_cost(b) == pytest.approx(
+            plan.C_CONTROL[(2, a.data["loading"]["control"])] - plan.C_CONTROL[(2, b.data["loading"]["control"])])
+    # the every-N barostat (the default) costs least of the three; fixed volume nothing
+    assert plan.shear_cost(vol) < plan.shear_cost(bar) < plan.shear_cost(rate) < plan.shear_cost(nph)
 
 
 @pytest.mark.parametrize("over", [
