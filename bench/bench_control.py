@@ -22,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import OUT, record, timing_breakdown  # noqa: E402
 
 from shearcell.analysis.timeseries import read_timeseries  # noqa: E402
+from shearcell.deck import render  # noqa: E402
 from shearcell.run import run_scene  # noqa: E402
 from shearcell.scene import Scene  # noqa: E402
 
@@ -59,7 +60,8 @@ def main() -> None:
     record(args.name, {
         "scene": {"N": args.N, "I": args.I, "kappa": 1e4, "e": 0.5, "mu_p": 0.5, "sampling_strain": args.sampling,
                   "control": prod.data["loading"]["control"], "gain_per_t_i": prod.data["loading"]["gain"],
-                  "pdamp_t_i": prod.data["loading"]["pdamp"]},
+                  "pdamp_t_i": prod.data["loading"]["pdamp"],
+                  "barostat_every": render(prod).params["barostat_every"]},
         "targets": {"mean_P_yy": "within 1 % of P", "std_P_yy": "under 5 % of P",
                     "true_shear_rate": "mean within 0.1 % of imposed"},
         "P_yy_mean_rel_error": float(np.mean(ts["Pyy"]) / P - 1),

@@ -6,7 +6,10 @@ Renders the production deck of one 2D scene (P_yy control, the default observabl
 structure, decomposition, accelerations) and runs it, and variants of the same text with one
 component taken out, on the same grains (the data file from the seed) for the same steps:
 
-- ``production``: the deck as rendered (P_yy held by the barostat, ``fix nph/sphere y``, the default);
+- ``production``: the deck as rendered (P_yy held by the default control 'barostat': fix nph's
+  barostat equation acting every N steps, the plugin ``fix pyy/barostat``);
+- ``production_nph``: the same scene with ``loading.control: nph`` (LAMMPS's ``fix nph/sphere y``
+  every step, the default before the plugin);
 - ``control_rate``: the same scene with ``loading.control: rate`` (``fix deform/pressure``);
 - ``no_controller``: no P_yy control (fixed volume, the same tilt drive);
 - ``no_guards``: no temperature, box-height and stop-file ``fix halt``;
@@ -21,13 +24,15 @@ component taken out, on the same grains (the data file from the seed) for the sa
   ``fix ave/time``): the floor of any P_yy controller that acts every step;
 - ``bare_temperature_every_step`` / ``bare_pressure_every_step``: ``bare`` plus a ``compute temp``
   (one O(N) pass over the velocities) / a ``compute pressure`` with it, evaluated every step;
-- ``bare_barostat``: ``bare`` with the barostat instead of ``nve/sphere`` (the controller alone);
-- ``bare_barostat_no_temperature``: the same, its temperature (and so the kinetic part of its
-  pressure) taken from an empty group: what the barostat's own temperature passes cost (it
+- ``bare_barostat``: ``bare`` plus the default every-N barostat (the controller alone);
+  ``bare_barostat_every_step``: the same acting every step (N = 1);
+- ``bare_nph``: ``bare`` with fix nph instead of ``nve/sphere``;
+- ``bare_nph_no_temperature``: the same, its temperature (and so the kinetic part of its
+  pressure) taken from an empty group: what fix nph's own temperature passes cost (it
   computes the temperature four times a step, twice as a tensor);
-- ``bare_barostat_virial_pressure``: the barostat reading a virial-only pressure (it still
+- ``bare_nph_virial_pressure``: fix nph reading a virial-only pressure (it still
   computes its temperature);
-- ``bare_barostat_pchain0``: no thermostat chain on the barostat variable (O(1) work);
+- ``bare_nph_pchain0``: no thermostat chain on the barostat variable (O(1) work);
 - ``bare_rate``: ``bare`` with the ``control: rate`` controller (``fix deform/pressure``).
 
 The figures come from LAMMPS's own "MPI task timing breakdown" of the shear stage (the last
@@ -77,6 +82,8 @@ def _sub(text: str, pattern: str, repl: str, count_min: int = 1) -> str:
 
 
 def no_controller(t: str, D: int) -> str:
+    if re.search(r"^fix\s+barostat all pyy/barostat ", t, re.M):
+        return _drop(_drop(t, r"^plugin\s+load "), r"^fix\s+barostat all pyy/barostat ")
     if re.search(r"^fix\s+barostat all nph/sphere ", t, re.M):
         disc = " disc" if D == 2 else ""
         return _sub(t, r"^fix\s+barostat all nph/sphere .*$", f"fix             integrate all nve/sphere{disc}")
@@ -135,11 +142,17 @@ def bare_virial_every_step(t: str, D: int) -> str:
                 "fix             p_sample all ave/time 1 1 1 c_p_every_step[2]")
 
 
-def _with_barostat(t: str, D: int) -> str:
+def _with_nph(t: str, D: int) -> str:
     disc = " disc" if D == 2 else ""
     t = _sub(t, rf"^fix\s+integrate all nve/sphere{disc}\n", "")
     return _sub(t, r"^(fix\s+shear all deform 1 xy variable .*)$",
                 f"\\1\nfix             barostat all nph/sphere y ${{P}} ${{P}} ${{Pdamp}}{disc} ptemp ${{Ptemp}} mtk no")
+
+
+def _with_every_n(t: str, every: int) -> str:
+    return _sub(t, r"^(fix\s+shear all deform 1 xy variable .*)$",
+                f"\\1\nplugin          load ./shearcell_pyy.so\n"
+                f"fix             barostat all pyy/barostat {every} ${{P}} ${{Pdamp}} ${{Ptemp}}")
 
 
 def _after_deform(t: str, extra: str) -> str:
@@ -156,26 +169,37 @@ def bare_pressure_every_step(t: str, D: int) -> str:
 
 
 def bare_barostat(t: str, D: int) -> str:
-    return _with_barostat(bare(t, D), D)
+    """The bare engine with the default controller: the every-N barostat (fix pyy/barostat)."""
+    every = int(re.search(r"^fix\s+barostat all pyy/barostat (\d+) ", t, re.M).group(1))
+    return _with_every_n(bare(t, D), every)
 
 
-def bare_barostat_no_temperature(t: str, D: int) -> str:
-    t = _sub(bare_barostat(t, D), r"^(fix\s+barostat all nph/sphere .*)$",
+def bare_barostat_every_step(t: str, D: int) -> str:
+    return _with_every_n(bare(t, D), 1)
+
+
+def bare_nph(t: str, D: int) -> str:
+    return _with_nph(bare(t, D), D)
+
+
+def bare_nph_no_temperature(t: str, D: int) -> str:
+    t = _sub(bare_nph(t, D), r"^(fix\s+barostat all nph/sphere .*)$",
              "group           nobody empty\ncompute         T_none nobody temp\n\\1\nfix_modify      barostat temp T_none")
     return t
 
 
-def bare_barostat_virial_pressure(t: str, D: int) -> str:
-    return _sub(bare_barostat(t, D), r"^(fix\s+barostat all nph/sphere .*)$",
+def bare_nph_virial_pressure(t: str, D: int) -> str:
+    return _sub(bare_nph(t, D), r"^(fix\s+barostat all nph/sphere .*)$",
                 "compute         p_virial all pressure NULL virial\n\\1\nfix_modify      barostat press p_virial")
 
 
-def bare_barostat_pchain0(t: str, D: int) -> str:
-    return _sub(bare_barostat(t, D), r"^(fix\s+barostat all nph/sphere .*)$", "\\1 pchain 0")
+def bare_nph_pchain0(t: str, D: int) -> str:
+    return _sub(bare_nph(t, D), r"^(fix\s+barostat all nph/sphere .*)$", "\\1 pchain 0")
 
 
 VARIANTS = {
     "production": lambda t, D: t,
+    "production_nph": None,               # rendered from the scene with control: nph
     "control_rate": None,                 # rendered from the scene with control: rate
     "no_controller": no_controller,
     "no_guards": no_guards,
@@ -189,9 +213,11 @@ VARIANTS = {
     "bare_temperature_every_step": bare_temperature_every_step,
     "bare_pressure_every_step": bare_pressure_every_step,
     "bare_barostat": bare_barostat,
-    "bare_barostat_no_temperature": bare_barostat_no_temperature,
-    "bare_barostat_virial_pressure": bare_barostat_virial_pressure,
-    "bare_barostat_pchain0": bare_barostat_pchain0,
+    "bare_barostat_every_step": bare_barostat_every_step,
+    "bare_nph": bare_nph,
+    "bare_nph_no_temperature": bare_nph_no_temperature,
+    "bare_nph_virial_pressure": bare_nph_virial_pressure,
+    "bare_nph_pchain0": bare_nph_pchain0,
     "bare_rate": None,                    # bare with the rate controller's fix deform/pressure
 }
 
@@ -239,7 +265,9 @@ def main() -> None:
     if "bare" not in names:
         names.append("bare")
     rate_text = render(production_scene("rate")).text
+    nph_text = render(production_scene("nph")).text
     texts = {n: rate_text if n == "control_rate" else bare_rate(rate_text, scene.dimension) if n == "bare_rate"
+             else nph_text if n == "production_nph"
              else VARIANTS[n](deck.text, scene.dimension) for n in names}
     best: dict[str, dict] = {}
     spread: dict[str, list] = {n: [] for n in names}
