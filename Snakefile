@@ -5,12 +5,14 @@
 #   snakemake --report report.html                       (Snakemake's own report of the figures)
 import re
 
+from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from shearcell.deck import render
 from shearcell.plan import job_resources
 from shearcell.report import FIGURES as REPORT_FIGURES
 from shearcell.resources import schema_path
+from shearcell.scene import insitu_rank_refusal
 from shearcell.sweep import expand_config
 
 # the default sweep only when the user gave none: --configfile replaces it, never merges with it
@@ -23,6 +25,11 @@ RES = config["results"]
 RANKS = config["mpi_ranks"]
 DECKS = {name: render(scene) for name, scene in RUNS.items()}
 RESOURCES = {name: job_resources(scene, RANKS, config["max_runtime"]) for name, scene in RUNS.items()}
+
+# output.insitu runs on one MPI rank only: refused before any job starts
+for _scene in RUNS.values():
+    if insitu_rank_refusal(_scene, RANKS):
+        raise WorkflowError(insitu_rank_refusal(_scene, RANKS))
 
 wildcard_constraints:
     run="|".join(re.escape(name) for name in RUNS),

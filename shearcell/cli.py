@@ -36,7 +36,7 @@ def _cmd_run(args) -> int:
     try:
         meta = run_scene(scene, args.output, np=args.np, timeout=args.timeout or None,
                          allow_unsafe_dt=args.unsafe_dt, walltime=args.walltime or None,
-                         launcher=args.launcher, force=args.force, insitu=args.insitu)
+                         launcher=args.launcher, force=args.force, insitu=True if args.insitu else None)
     except RunInterrupted as exc:
         print(f"shearcell: {exc}", file=sys.stderr)
         return exc.exit_code
@@ -160,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "did not write is deleted; a previous run is replaced only on success)")
     r.add_argument("--insitu", action="store_true",
                    help="also compute the contact sums inside the run (shearcell.insitu, one rank): "
-                        "insitu.jsonl in the run directory")
+                        "insitu.jsonl in the run directory (as the scene's output.insitu: true does)")
     r.add_argument("--unsafe-dt", action="store_true", help=argparse.SUPPRESS)
     r.set_defaults(func=_cmd_run)
 

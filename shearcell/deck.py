@@ -135,6 +135,8 @@ class Deck:
             out.append("virial.txt")
         if self.params["collisions"]:
             out += ["collisions.grains.txt", "collisions.contacts.txt"]
+        if self.params.get("insitu"):
+            out.append("insitu.jsonl")
         return out
 
     @property
@@ -226,6 +228,8 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         height_ratio_max=height_ratio_bound(scene), height_ratio_min=float(g["height_ratio_min"]),
         skin=SKIN, grains=grains, grain_forces=scene.needs_grain_forces, contacts=contacts,
         virial="virial_check" in obs,
+        # the deck is the same but for one header line, so its sha256 tells the two runs apart
+        insitu=scene.insitu,
     )
     names = (["dx", "dy", "dz", "fnx", "fny", "fnz", "ftx", "fty", "ftz"] if D == 3
              else ["dx", "dy", "fnx", "fny", "ftx", "fty"])
@@ -308,11 +312,12 @@ def refuse_above_jamming(scene: Scene) -> None:
         raise DeckError(problem)
 
 
-def render(scene: Scene, allow_unsafe_dt: bool = False) -> Deck:
+def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = None) -> Deck:
     """Render the LAMMPS deck of a scene.
 
     ``allow_unsafe_dt`` (only to test the guards) lets an unstable step or a packing beyond
-    jamming through.
+    jamming through. ``insitu`` overrides the scene's ``output.insitu`` (``shearcell run
+    --insitu``): the deck says so in its header, and lists ``insitu.jsonl`` among its outputs.
     """
     if scene.geometry == "walls":       # either engine (shearcell/walls.py)
         from .walls import walls_parameters
@@ -320,5 +325,7 @@ def render(scene: Scene, allow_unsafe_dt: bool = False) -> Deck:
         text = _environment(scene.engine).get_template("walls.lmp.j2").render(**params)
         return Deck(text, params)
     params = deck_parameters(scene, allow_unsafe_dt)
+    if insitu is not None:
+        params["insitu"] = bool(insitu)
     text = _environment().get_template("shear.lmp.j2").render(**params)
     return Deck(text, params)

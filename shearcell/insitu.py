@@ -35,9 +35,12 @@ Conventions and limits (this round):
 - a session stopped by the workflow (stop file, wall time) ends with ``quit 0``, which in library
   mode ends this process at once (exit status 0, nothing after it runs): the records are flushed
   frame by frame, and a resumed session cuts them back to its checkpoint (``run.py``).
-- the run lifecycle: ``shearcell run --insitu`` / ``run_scene(..., insitu=True)`` starts this
-  module instead of the binary (same arguments); the deck (and its sha256) is unchanged, so a
-  folder completed without ``--insitu`` counts as complete and is not rerun for the records.
+- the run lifecycle: the scene's ``output: {insitu: true}`` (or ``shearcell run --insitu`` /
+  ``run_scene(..., insitu=True)`` as an override) starts this module instead of the binary (same
+  arguments), in ``shearcell run``, the Snakemake rules and so the SLURM jobs. The deck differs by
+  one header line (so does its sha256): a folder completed without in-situ is not complete for
+  an in-situ run, and is rerun. The contact dump is still written (re-analysis, and the fallback
+  of the analysis, which otherwise reads ``insitu.jsonl``: ``analysis.driver.analyse_rundir``).
 """
 from __future__ import annotations
 

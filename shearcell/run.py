@@ -156,6 +156,12 @@ def scene_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return out
 
 
+def _other_scene(old: dict, new: dict) -> list[str]:
+    """scene_differences, but for output.insitu (the same run, its contact sums computed another
+    way: the deck's sha256 tells the two apart)."""
+    return [d for d in scene_differences(old, new) if not d.startswith("output.insitu:")]
+
+
 def workflow_ancestor() -> str | None:
     """'pid:start time' of the nearest Snakemake process above this one (Linux /proc), or None.
 
@@ -287,11 +293,14 @@ class RunFolder:
 # --- the run --------------------------------------------------------------------------------------
 def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | None = None,
               allow_unsafe_dt: bool = False, walltime: float | None = None, launcher: str = "auto",
-              force: bool = False, insitu: bool = False) -> dict:
+              force: bool = False, insitu: bool | None = None) -> dict:
     """Run (or resume, or find complete) one scene in ``outdir``; return the run's metadata.
 
-    ``insitu``: the engine is :mod:`shearcell.insitu` (serial): the contact sums are also
-    computed in memory at the contact-dump steps and written to ``insitu.jsonl``.
+    ``insitu`` (None: the scene's ``output.insitu``; True: on whatever the scene says, ``shearcell
+    run --insitu``): the engine is :mod:`shearcell.insitu` (serial): the contact sums are also
+    computed in memory at the contact-dump steps and written to ``insitu.jsonl``. The deck says
+    so in its header, so its sha256 differs: a folder completed the other way is not complete for
+    this run (it is rerun; the previous run stays until the new one has succeeded).
 
     ``walltime``: seconds this job may still run (default: what SLURM says is left, else none);
     the engine checkpoints and stops ``WALLTIME_MARGIN`` before it. ``timeout``: a hard limit
@@ -302,24 +311,30 @@ def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | No
     if not allow_unsafe_dt:
         from .check import check_scene
         check_scene(scene, np).raise_if_refused()
-    deck = render(scene, allow_unsafe_dt=allow_unsafe_dt)
+    deck = render(scene, allow_unsafe_dt=allow_unsafe_dt, insitu=insitu)
     return run_deck(deck, scene, outdir, np, timeout, launcher=launcher, force=force, walltime=walltime,
-                    insitu=insitu)
+                    insitu=bool(deck.params.get("insitu")))
 
 
 def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,
              timeout: float | None = None, **kw) -> dict:
     """Run an already rendered deck (see :func:`run_scene`)."""
     run = Run(scene, deck, RunFolder(outdir), np, kw.pop("launcher", "auto"), kw.pop("force", False))
-    # insitu=True: the engine is shearcell.insitu (contact sums in memory, insitu.jsonl; serial)
-    run.insitu = bool(kw.pop("insitu", False))
+    # insitu=True, or a deck rendered with it (output.insitu): the engine is shearcell.insitu
+    # (contact sums in memory, insitu.jsonl; serial)
+    run.insitu = bool(kw.pop("insitu", False)) or bool(deck.params.get("insitu"))
     if run.insitu and np != 1:
-        raise RunRefused("in-situ reductions run on one MPI rank only (np = 1)")
+        from .scene import insitu_rank_refusal
+        raise RunRefused(insitu_rank_refusal(scene, np) if scene.insitu else
+                         f"--insitu: in-situ reductions run on one MPI rank only (np = 1), not {np}")
     if run.insitu:
         from .insitu import SPLIT
         if SPLIT not in deck.text or getattr(scene, "engine", "lammps") != "lammps":
             raise RunRefused("in-situ reductions need the LAMMPS Lees-Edwards shear deck "
                              "(engine lammps, the shear geometry)")
+        if not deck.params.get("contacts"):
+            raise RunRefused(f"{scene.source}: in-situ reductions need a contact dump to reduce, and no "
+                             "observable of the scene needs contacts")
     return run.execute(timeout, kw.pop("walltime", None))
 
 
@@ -336,7 +351,9 @@ class Run:
         f = self.folder
         old = f.meta()
         if old is not None:
-            diff = scene_differences(old.get("scene", {}), self.scene.data)
+            # output.insitu changes how the contact sums are computed, not the run: such a folder
+            # is rerun (its deck differs), not refused as another scene's
+            diff = _other_scene(old.get("scene", {}), self.scene.data)
             if diff and not self.force:
                 raise RunRefused(f"{f.path} holds a run of another scene ({'; '.join(diff[:8])}); "
                                  "choose another folder, or give --force to replace it once the new "
@@ -351,10 +368,15 @@ class Run:
                              "--force to run there (files shearcell did not write are never deleted)")
         work = f.work_meta()
         if work is not None:
-            diff = scene_differences(work.get("scene", {}), self.scene.data)
+            diff = _other_scene(work.get("scene", {}), self.scene.data)
             reason = None
             if diff:
                 reason = f"an unfinished run of another scene ({'; '.join(diff[:8])})"
+            elif bool(work.get("insitu", False)) != self.insitu:
+                reason = (f"an unfinished run {'with' if work.get('insitu') else 'without'} in-situ "
+                          f"reductions (output.insitu, --insitu), and this run is "
+                          f"{'with' if self.insitu else 'without'}: resumed, its insitu.jsonl would "
+                          "miss the frames before the checkpoint")
             elif work.get("deck_sha256") != self.deck.sha256:
                 reason = "an unfinished run whose deck differs (another shearcell version rendered it)"
             elif work.get("status") == "failed":
@@ -415,6 +437,7 @@ class Run:
         _write_json(w / "meta.json", {
             "shearcell_version": __version__, "name": s.name, "status": "new", "scene": s.data,
             "deck_sha256": self.deck.sha256, "engine": s.engine, "geometry": s.geometry,
+            "insitu": self.insitu,
             "inertia": s.inertia,
             "derived": {k: p[k] for k in ("kn", "kt", "gamma_n", "gamma_t", "dt", "t_c", "dt_over_tc",
                                           "e_small", "e_large", "gamma_dot", "steps_compress",
@@ -568,7 +591,7 @@ class Run:
         sessions = meta["sessions"]
         log_text = (w / "log.lammps").read_text(errors="replace")
         names = [*self.deck.outputs, "in.shear", "grains.data", "scene.yaml",
-                 *(["insitu.jsonl"] if self.insitu else [])]
+                 *(["insitu.jsonl"] if self.insitu and "insitu.jsonl" not in self.deck.outputs else [])]
         missing = [n for n in names if not (w / n).exists()]
         if missing:
             meta.update(status="failed", failure=f"the engine finished without writing {', '.join(missing)}")

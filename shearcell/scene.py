@@ -266,6 +266,29 @@ def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
                          "set walls.inertia: disk, or engine: lammps")
 
 
+def _check_insitu(data: dict, source: str) -> None:
+    """output.insitu needs the Lees-Edwards LAMMPS deck and a contact dump to reduce."""
+    if not data["output"].get("insitu"):
+        return
+    if data["engine"] != "lammps" or data.get("geometry", "lees-edwards") != "lees-edwards":
+        raise SceneError(f"{source}: field 'output.insitu' is true with engine {data['engine']!r} and geometry "
+                         f"{data.get('geometry', 'lees-edwards')!r}: in-situ reductions need the LAMMPS "
+                         "Lees-Edwards deck; remove output.insitu")
+    if not set(data["observables"]) & CONTACT_OBSERVABLES:
+        raise SceneError(f"{source}: field 'output.insitu' is true but no observable of the scene needs "
+                         f"contacts (observables: {', '.join(sorted(data['observables'])) or 'none'}): nothing to reduce; remove "
+                         "output.insitu")
+
+
+def insitu_rank_refusal(scene: "Scene", ranks: int) -> str | None:
+    """Why a scene with output.insitu cannot run on ``ranks`` MPI ranks (None if it can)."""
+    if not scene.insitu or ranks == 1:
+        return None
+    return (f"{scene.source}: field 'output.insitu' is true, and in-situ reductions run on one MPI rank "
+            f"only (the sums across ranks would need mpi4py), but the run asks for {ranks} ranks "
+            "(--np, or the config's mpi_ranks); run it on one rank, or remove output.insitu")
+
+
 @dataclass(frozen=True)
 class Scene:
     """A validated scene with every default filled (``data``) and its derived parameters."""
@@ -283,6 +306,7 @@ class Scene:
         data = validate(data, source)
         _check_loading(data["loading"], source)
         _check_geometry(data, given_walls, source)
+        _check_insitu(data, source)
         return cls(data, source)
 
     @classmethod
@@ -334,6 +358,12 @@ class Scene:
     @property
     def observables(self) -> set[str]:
         return set(self.data["observables"])
+
+    @property
+    def insitu(self) -> bool:
+        """output.insitu: the contact sums are computed inside the run (absent: false; left out
+        of the record when not given, so older run folders keep their scene)."""
+        return bool(self.data["output"].get("insitu", False))
 
     # --- derived ------------------------------------------------------------------------------
     @property
