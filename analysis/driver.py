@@ -21,7 +21,7 @@ from .errors import AnalysisError
 from .collisions import attach_collisions, collision_results
 from .correlations import ForceCorrelation, ForceHistogram, correlation_results, max_range
 from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convention_defect, frame_record,
-                          grains_from_frame, interactions_from_frame)
+                          grains_from_frame, interactions_from_frame, with_contact_record)
 from .outputs import write_outputs
 from .provenance import provenance
 from .readers import BadFrameWarning, DumpReader, FramePairs, PairingRestart, TruncatedDumpWarning
@@ -40,6 +40,11 @@ CONTACT_USED = CONTACT_REQUIRED + CONTACT_3D
 
 class GeometryWarning(UserWarning):
     """Contact geometry rebuilt from grain positions."""
+
+
+class InsituUnusable(AnalysisError):
+    """An insitu.jsonl that cannot stand for the contact dump (cut short, frames missing, another
+    run's); the message says why. analyse_rundir then reads contacts.txt instead."""
 
 
 @dataclass
@@ -95,7 +100,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
             strain_of_step=None, name: str = "dumps", extra: dict | None = None,
             correlation: dict | None = None, force_distribution: bool = False,
             keep_step=None, skip_bad_frames: bool = False, allow_unmatched: bool = False,
-            window: dict | None = None, dt: float | None = None, log: str | Path | None = None) -> AnalysisResult:
+            window: dict | None = None, dt: float | None = None, log: str | Path | None = None,
+            insitu: str | Path | None = None, insitu_steps=None) -> AnalysisResult:
     """Analyse grain and/or contact dumps (paths, lists or globs); see the module docstring.
 
     ``density`` overrides the grain density found from masses and radii; ``shear_rate`` is the
@@ -112,9 +118,34 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     their order, and a frame without a partner is an error unless ``allow_unmatched`` (a partner
     dropped as truncated or defective does not count). The contact columns' sign convention is
     checked (:func:`observables.convention_defect`).
+
+    ``insitu``: an ``insitu.jsonl`` of the same run (:mod:`shearcell.insitu`) in place of the
+    contact dumps: each grain frame's contact quantities come from the record of its step
+    (:func:`observables.with_contact_record`); a grain frame without one, or a record without
+    its grain frame, counts as a frame without a partner. ``insitu_steps``: the timesteps whose
+    records must be there (the run's contact-dump steps in the window). Correlations and P(F)
+    need every contact, which the records do not hold: refused. A file cut short, a record
+    missing or not of the grain frame of its step: :class:`InsituUnusable`.
     """
     if grains is None and contacts is None:
         raise AnalysisError("nothing to analyse: give grain dumps, contact dumps, or both")
+    records = None
+    if insitu is not None:
+        if contacts is not None or grains is None:
+            raise AnalysisError("in-situ records replace the contact dumps and need the grain dumps")
+        if correlation is not None or force_distribution:
+            raise AnalysisError(f"{insitu}: the in-situ records hold per-frame sums, not every contact: "
+                                "correlations and P(F) need the contact dump")
+        from ..insitu import load_records
+        try:
+            records = load_records(insitu)
+        except (OSError, ValueError) as exc:
+            raise InsituUnusable(str(exc)) from None
+        absent = [s for s in (insitu_steps or ()) if s not in records]
+        if absent:
+            raise InsituUnusable(
+                f"{insitu}: no record of {len(absent)} of the {len(list(insitu_steps))} contact frames of the "
+                f"window (timesteps {', '.join(map(str, absent[:5]))}{', ...' if len(absent) > 5 else ''})")
     t0 = time.process_time()
     window = {k: v for k, v in (window or {}).items() if v is not None}
     unknown = set(window) - {"from_step", "to_step", "from_strain", "to_strain"}
@@ -136,6 +167,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     by_strain = "from_strain" in window or "to_strain" in window
 
     forms: set = set()       # the forms positions were read in
+    seen: set = set()        # grain steps in the window (in-situ records: to find unmatched ones)
     wrapped = [0]            # grains brought back into the box, over all frames
 
     def read(evict: bool):
@@ -148,6 +180,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         hist_in: list = []                # per row, when a strain window decides later
         forms.clear()
         wrapped[0] = 0
+        seen.clear()
         checked = False
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -179,6 +212,16 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                     checked = it.n >= CONVENTION_MIN_PAIRS
                 rec = {"step": step}
                 c = None
+                if records is not None:
+                    seen.add(step)
+                    if step not in records:
+                        continue
+                    try:
+                        rec.update(with_contact_record(frame_record(g, None), records[step], g.D))
+                    except AnalysisError as exc:
+                        raise InsituUnusable(f"{insitu}: timestep {step}: {exc}") from None
+                    rows.append(rec)
+                    continue
                 if (corr is not None or hist is not None) and it is not None:
                     if hist is not None:
                         F = it.Fn if (corr is None or corr.force == "normal") else it.F
@@ -221,6 +264,17 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
             print(f"shearcell: warning: {w.message}", file=sys.stderr)
     dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
     _check_unmatched(pairs, gr, cr, in_step_window, allow_unmatched, name)
+    if records is not None:
+        lost = {d.step for d in gr.dropped}
+        alone = {"grain": sorted(seen - set(records)),
+                 "in-situ": sorted(s for s in records if in_step_window(s) and s not in seen and s not in lost)}
+        # counted as the dump path counts grain and contact frames without a partner
+        pairs.unmatched.update(grains=len(alone["grain"]), contacts=len(alone["in-situ"]))
+        if not allow_unmatched and any(alone.values()):
+            raise AnalysisError(f"{name}: " + "; ".join(
+                f"{len(v)} {k} frame(s) without a {'record' if k == 'grain' else 'grain frame'} of the same "
+                f"timestep (timesteps {', '.join(map(str, v[:5]))}{', ...' if len(v) > 5 else ''})"
+                for k, v in alone.items() if v) + "; give --allow-unmatched to analyse only the timesteps both have")
 
     # time order (frames may come in any order), then the strain of every frame
     order = sorted(range(len(rows)), key=lambda i: rows[i]["step"])
@@ -280,7 +334,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "run": name,
         "source": "dumps",
         "inputs": {"grains": [str(p) for p in gr.paths] if gr else [],
-                   "contacts": [str(p) for p in cr.paths] if cr else []},
+                   "contacts": [str(p) for p in cr.paths] if cr else [],
+                   **({"insitu": [str(insitu)]} if records is not None else {})},
         "dimension": D, "d": d, "rho": rho, "shear_rate": shear_rate,
         "assumed": assumed,
         "frames": {"read": len(rows), "dropped": len(dropped),
@@ -292,7 +347,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "not_computed": missing,
         "blocks": blocks,
         "cost": {"analysis_cpu_seconds": time.process_time() - t0,
-                 "bytes_read": (gr.bytes_read if gr else 0) + (cr.bytes_read if cr else 0)},
+                 "bytes_read": (gr.bytes_read if gr else 0) + (cr.bytes_read if cr else 0)
+                 + (Path(insitu).stat().st_size if records is not None else 0)},
     }
     if "strain" in table:
         s = table["strain"]
@@ -312,7 +368,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if hist is not None and hist.n:
         obs["PF_tail_decay"], summary["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
     summary["provenance"] = provenance(
-        [*(gr.paths if gr else []), *(cr.paths if cr else [])], columns or {},
+        [*(gr.paths if gr else []), *(cr.paths if cr else []), *([insitu] if records is not None else [])],
+        columns or {},
         {"dimension": {"value": D, "source": "--dimension" if dimension else "the dump columns"},
          "shear_rate": {"value": shear_rate, "source": rate_source or "velocity profile of each frame"},
          "density": {"value": rho, "source": "--density" if density is not None else "masses and radii"},
@@ -465,25 +522,78 @@ def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> Analysi
         attach_collisions(res, windows)
         return res
     step0, dt, gdot = dv["steps_compress"], dv["dt"], dv["gamma_dot"]
-    res = analyse(g, c, shear_rate=rate, dimension=meta["scene"]["dimension"],
+    keep = lambda s: (s - step0) * dt * gdot >= lo - 1e-9   # noqa: E731
+    common = dict(shear_rate=rate, dimension=meta["scene"]["dimension"],
                   strain_of_step=lambda s: (s - step0) * dt * gdot, name=meta["name"],
                   correlation=dict(meta["scene"].get("correlation", {})) if "correlations" in wanted else None,
-                  force_distribution="force_distribution" in wanted,
-                  keep_step=lambda s: (s - step0) * dt * gdot >= lo - 1e-9, allow_unmatched=True,
+                  force_distribution="force_distribution" in wanted, keep_step=keep, allow_unmatched=True,
                   extra={"source": "run", "scene": meta["scene"], "engine_version": meta["engine_version"],
                          "deck_sha256": meta["deck_sha256"]})
+    # the contact sums: from the in-situ records when the run wrote them and they cover the
+    # window's contact frames, else (and for re-analysis) from contacts.txt
+    res, source, note = None, "dump", None
+    if (rundir / "insitu.jsonl").exists() and g is not None:
+        why = _insitu_unusable(rundir, meta, wanted)
+        if why is None:
+            try:
+                res = analyse(g, None, insitu=rundir / "insitu.jsonl", insitu_steps=contact_steps(dv, keep), **common)
+                source = "insitu"
+            except InsituUnusable as exc:
+                why = str(exc)
+        if why is not None:
+            if c is None:
+                raise AnalysisError(f"{why}; and the run folder has no contacts.txt to read instead")
+            note = f"insitu.jsonl not used: {why}; contacts.txt read instead"
+            print(f"shearcell: warning: {rundir}: {note}", file=sys.stderr)
+    if res is None:
+        res = analyse(g, c, **common)
+    else:
+        run_prov = run_provenance(rundir, meta, names=INSITU_INPUTS)
+    res.summary["contact_source"] = source
+    if note:
+        res.summary["contact_source_note"] = note
     _cost_columns(res, meta, lo, rundir)
     attach_collisions(res, windows)
     res.summary["shear_rate_source"] = "true rate from the tilt history (time series)"
     res.summary["steady_state"] = steady
     res.summary["stability"] = meta.get("stability")
     res.summary["run_setups"] = setups
-    res.summary.setdefault("provenance", {}).update(run_prov)
+    res.summary.setdefault("provenance", {}).update(run_prov, contact_source=source)
     res.summary["timeseries"] = ts_means
     res.summary["cost"]["run_cpu_seconds"] = meta["cpu_seconds"]
     res.summary["cost"]["analysis_fraction_of_run"] = (
         res.summary["cost"]["analysis_cpu_seconds"] / meta["cpu_seconds"] if meta["cpu_seconds"] else None)
     return res
+
+
+#: the run files an analysis from the in-situ records reads (no contacts.txt)
+INSITU_INPUTS = ("timeseries.txt", "grains.bin", "insitu.jsonl")
+
+
+def contact_steps(derived: dict, keep=None) -> list[int]:
+    """Timesteps of the run's contact frames (the contact dump's and the in-situ records'): the
+    multiples of every_contacts from the first sampling step to the last, those ``keep`` allows."""
+    e = int(derived["every_contacts"])
+    first = -(-int(derived["step_sample0"]) // e) * e
+    return [s for s in range(first, int(derived["step_end"]) + 1, e) if keep is None or keep(s)]
+
+
+def _insitu_unusable(rundir: Path, meta: dict, wanted: set) -> str | None:
+    """Why the run folder's insitu.jsonl cannot stand for its contact dump (None if it can, as
+    far as the file goes: its records are checked as they are read)."""
+    path = rundir / "insitu.jsonl"
+    need = sorted(wanted & {"correlations", "force_distribution"})
+    if need:
+        return f"the scene's {' and '.join(need)} need every contact, which the in-situ records do not hold"
+    rec = meta.get("files", {}).get("insitu.jsonl")
+    if rec is None:
+        return f"{path}: not recorded in meta.json"
+    from ..outputs import file_record
+    now = file_record(path)
+    if now != rec:
+        return (f"{path}: changed after the run ({now['bytes']} bytes, sha256 {now['sha256'][:12]}...; the run "
+                f"wrote {rec['bytes']} bytes, sha256 {rec['sha256'][:12]}...)")
+    return None
 
 
 def _stage_cpu(meta: dict, rundir: Path) -> tuple[float, float, str]:

@@ -267,11 +267,7 @@ def frame_record(g: Grains | None, it: Interactions | None, c: Contacts | None =
     have_kin = "sigk_xx" in rec
     if it is not None:
         rec["stress_has_kinetic"] = have_kin
-        rec["P"] = float(-(sig[0, 0] + sig[1, 1]) / 2)
-        rec["P_yy"] = float(-sig[1, 1])
-        rec["tau"] = float((sig[0, 1] + sig[1, 0]) / 2)
-        rec["sigma_yx"] = float(sig[1, 0])
-        rec["mu"] = rec["tau"] / rec["P"]
+        _total_stress(rec, sig)
     if g is not None and it is not None and g.radius is not None:
         c = c if c is not None else contacts(g, it)
         _moments("Fyl", c.F[:, 1], c.l[:, 0], rec)   # a = F_y, b = l_x
@@ -282,6 +278,52 @@ def frame_record(g: Grains | None, it: Interactions | None, c: Contacts | None =
         z, rattler = rattlers(g.N, i_row, j_row, D)
         rec["rattler_fraction"] = float(rattler.mean())
         rec["Z_nr"] = float(z[~rattler].mean()) if (~rattler).any() else 0.0
+    return rec
+
+
+def _total_stress(rec: dict, sig: np.ndarray) -> None:
+    """P, P_yy, tau, sigma_yx, mu of the frame's stress (contact + kinetic when known)."""
+    rec["P"] = float(-(sig[0, 0] + sig[1, 1]) / 2)
+    rec["P_yy"] = float(-sig[1, 1])
+    rec["tau"] = float((sig[0, 1] + sig[1, 0]) / 2)
+    rec["sigma_yx"] = float(sig[1, 0])
+    rec["mu"] = rec["tau"] / rec["P"]
+
+
+def contact_keys(D: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The keys of :func:`frame_record` that the contact frame alone gives (with the grains'
+    radii for the moments): (counts, stress and mean force; moments and coordination)."""
+    head = ("n_pairs", "N_c", "n_c", *(f"sigc_{a}{b}" for a in AXES[:D] for b in AXES[:D]), "F_mean")
+    tail = (*(f"s_{p}{m}" for p in ("Fyl", "Fxl") for m in ("a", "a2", "b", "b2", "ab")),
+            "n_m", "Z", "rattler_fraction", "Z_nr")
+    return head, tail
+
+
+def with_contact_record(grain_rec: dict, contact_rec: dict, D: int) -> dict:
+    """frame_record(g, it) from frame_record(g, None) and a contact record of the same frame
+    computed elsewhere (the in-situ one, :mod:`shearcell.insitu`, from the same frame_record):
+    the contact keys taken from it, the total stress (P, P_yy, tau, mu) rebuilt from its contact
+    stress and the grain frame's kinetic stress, as frame_record does. Same keys, same order.
+    The two must be the same frame: their volumes agree to round-off, else an AnalysisError."""
+    head, tail = contact_keys(D)
+    missing = [k for k in ("V", *head, *tail) if k not in contact_rec]
+    if missing:
+        raise AnalysisError(f"the contact record lacks {', '.join(missing)}")
+    V = grain_rec["V"]
+    if abs(contact_rec["V"] - V) > 1e-12 * abs(V):
+        raise AnalysisError(f"the contact record's volume {contact_rec['V']!r} is not the grain frame's "
+                            f"{V!r}: not the same frame (another run's records?)")
+    rec = {"V": V, **{k: contact_rec[k] for k in head}}
+    rec.update((k, v) for k, v in grain_rec.items() if k != "V")
+    sig = np.array([[contact_rec[f"sigc_{a}{b}"] for b in AXES[:D]] for a in AXES[:D]], dtype=float)
+    have_kin = "sigk_xx" in grain_rec
+    if have_kin:
+        sig_k = np.array([[grain_rec[f"sigk_{AXES[min(a, b)]}{AXES[max(a, b)]}"] for b in range(D)]
+                          for a in range(D)])
+        sig = sig + sig_k
+    rec["stress_has_kinetic"] = have_kin
+    _total_stress(rec, sig)
+    rec.update((k, contact_rec[k]) for k in tail)
     return rec
 
 

@@ -117,15 +117,15 @@ def engine_cost(rundir: str | Path) -> dict:
             "cpu_us_per_atom_step": 1e6 * cpu / work if work and cpu else None, "run_commands": len(lines)}
 
 
-def run_provenance(rundir: str | Path, meta: dict) -> dict:
+def run_provenance(rundir: str | Path, meta: dict, names=RUN_INPUTS) -> dict:
     """What a run folder's analysis is computed from: meta.json's sha256, the scene and deck
-    hashes, and each input file with its recorded size and sha256 (the sizes are checked now;
-    a file that changed since the run is refused, naming it)."""
+    hashes, and each input file (of ``names`` present) with its recorded size and sha256 (the
+    sizes are checked now; a file that changed since the run is refused, naming it)."""
     from ..outputs import sha256
     rundir = Path(rundir)
     files = meta.get("files", {})
     inputs = []
-    for name in RUN_INPUTS:
+    for name in names:
         path = rundir / name
         if not path.exists():
             continue

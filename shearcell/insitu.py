@@ -144,18 +144,32 @@ def record(a: dict, box, D: int) -> dict:
                 int(v) if isinstance(v, (int, np.integer)) else float(v)) for k, v in rec.items()}
 
 
-def read_records(path: str | Path) -> dict[str, np.ndarray]:
-    """insitu.jsonl as a per-frame table (columns like the dump path's frame table), step order,
-    one row per step (a repeated step keeps its last line)."""
+def load_records(path: str | Path) -> dict[int, dict]:
+    """insitu.jsonl as {step: record}, strictly: every line a whole JSON record with an integer
+    ``step``, ended by a newline (a last line without one was cut short); a repeated step keeps
+    its last line (a resumed session's). ValueError naming the file and line otherwise."""
+    text = Path(path).read_text()
     recs: dict[int, dict] = {}
-    for k, line in enumerate(Path(path).read_text().splitlines(), 1):
+    lines = text.split("\n")
+    for k, line in enumerate(lines, 1):
         if not line.strip():
             continue
+        if k == len(lines):
+            raise ValueError(f"{path}: line {k}: cut short (no end of line: a run stopped while writing it?)")
         try:
             r = json.loads(line)
         except json.JSONDecodeError:
             raise ValueError(f"{path}: line {k}: not a JSON record (a run cut short?)") from None
-        recs[int(r["step"])] = r
+        if not isinstance(r, dict) or not isinstance(r.get("step"), int):
+            raise ValueError(f"{path}: line {k}: not an in-situ record (no integer 'step')")
+        recs[r["step"]] = r
+    return recs
+
+
+def read_records(path: str | Path) -> dict[str, np.ndarray]:
+    """insitu.jsonl as a per-frame table (columns like the dump path's frame table), step order,
+    one row per step (:func:`load_records`)."""
+    recs = load_records(path)
     rows = [recs[s] for s in sorted(recs)]
     return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {})}
 
