@@ -28,6 +28,7 @@ kernel, scipy's dual-tree ``count_neighbors`` gives the same sums.
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -74,6 +75,16 @@ def max_range(box: Box) -> float:
     """The largest l_max allowed: half the smallest distance between opposite faces of the
     (tilt-reduced) cell."""
     return 0.5 * min(box.lattice_reduced().heights)
+
+
+def clipped_l_max(l_max: float, dl: float, box: Box) -> float | None:
+    """None if ``l_max`` fits this frame's box; else the range used from this frame on: for the
+    worst tilt a flip allows (|xy| = lx/2), with a 5 % margin for a breathing box, in whole
+    shells, so that every later frame keeps it (the dump path and the in-situ one alike)."""
+    if l_max <= max_range(box):
+        return None
+    worst = dataclasses.replace(box, xy=0.5 * box.lx)
+    return dl * math.floor(0.95 * max_range(worst) / dl)
 
 
 def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray):

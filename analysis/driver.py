@@ -5,7 +5,6 @@ statistics (:mod:`.summary`). Works on this project's run directories and on any
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import re
@@ -19,7 +18,7 @@ import numpy as np
 
 from .errors import AnalysisError
 from .collisions import attach_collisions, collision_results
-from .correlations import ForceCorrelation, ForceHistogram, correlation_results, max_range
+from .correlations import ForceCorrelation, ForceHistogram, clipped_l_max, correlation_results, max_range
 from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convention_defect, frame_record,
                           grains_from_frame, interactions_from_frame, with_contact_record)
 from .outputs import write_outputs
@@ -123,9 +122,11 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     contact dumps: each grain frame's contact quantities come from the record of its step
     (:func:`observables.with_contact_record`); a grain frame without one, or a record without
     its grain frame, counts as a frame without a partner. ``insitu_steps``: the timesteps whose
-    records must be there (the run's contact-dump steps in the window). Correlations and P(F)
-    need every contact, which the records do not hold: refused. A file cut short, a record
-    missing or not of the grain frame of its step: :class:`InsituUnusable`.
+    records must be there (the run's contact-dump steps in the window). Correlations come from
+    the records' shell sums (made in the run by the same ForceCorrelation.frame), used only if
+    made with this analysis's settings and range. P(F) needs every contact, which the records do
+    not hold: refused. A file cut short, a record missing, not of the grain frame of its step or
+    without the shell sums asked for: :class:`InsituUnusable`.
     """
     if grains is None and contacts is None:
         raise AnalysisError("nothing to analyse: give grain dumps, contact dumps, or both")
@@ -133,9 +134,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if insitu is not None:
         if contacts is not None or grains is None:
             raise AnalysisError("in-situ records replace the contact dumps and need the grain dumps")
-        if correlation is not None or force_distribution:
+        if force_distribution:
             raise AnalysisError(f"{insitu}: the in-situ records hold per-frame sums, not every contact: "
-                                "correlations and P(F) need the contact dump")
+                                "P(F) needs the contact dump")
         from ..insitu import load_records
         try:
             records = load_records(insitu)
@@ -169,6 +170,34 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     forms: set = set()       # the forms positions were read in
     seen: set = set()        # grain steps in the window (in-situ records: to find unmatched ones)
     wrapped = [0]            # grains brought back into the box, over all frames
+
+    def fit_range(corr, box, step: int, assumed: dict) -> None:
+        """The correlation range this frame allows: clipped at the first frame if it must be."""
+        clipped = clipped_l_max(corr.l_max, corr.dl, box)
+        if clipped is None:
+            return
+        if corr.frames:
+            raise AnalysisError(
+                f"step {step}: the box's smallest half height {max_range(box):g} "
+                f"fell below the correlation l_max {corr.l_max:g} used so far; "
+                "give a smaller l_max")
+        assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
+                            f"(half the smallest box height is {max_range(box):g})")
+        corr.l_max = clipped
+
+    def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
+        """A frame's correlation shell sums from its in-situ record, if they were made with the
+        settings and the range this analysis uses (else an AnalysisError saying what differs)."""
+        cs = record.get("corr")
+        if cs is None or "error" in cs:
+            raise AnalysisError("no correlation shell sums in the record"
+                                + (f" ({cs['error']})" if cs else " (the run did not compute them)"))
+        fit_range(corr, box, step, assumed)
+        want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode")}
+        have = {k: cs.get(k) for k in want}
+        if have != want:
+            raise AnalysisError(f"correlation sums made with {have}, this analysis uses {want}")
+        return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
 
     def read(evict: bool):
         pairs = FramePairs(gr, cr, evict=evict)
@@ -218,6 +247,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                         continue
                     try:
                         rec.update(with_contact_record(frame_record(g, None), records[step], g.D))
+                        if corr is not None:
+                            corr.frames.append(_shell_sums(corr, records[step], box, step, assumed))
                     except AnalysisError as exc:
                         raise InsituUnusable(f"{insitu}: timestep {step}: {exc}") from None
                     rows.append(rec)
@@ -233,19 +264,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                         if g is None or g.radius is None:
                             raise AnalysisError("force correlations need contact points: grain dumps with radii")
                         c = contacts_of(g, it)
-                        if corr.l_max > max_range(box):
-                            if corr.frames:
-                                raise AnalysisError(
-                                    f"step {step}: the box's smallest half height {max_range(box):g} "
-                                    f"fell below the correlation l_max {corr.l_max:g} used so far; "
-                                    "give a smaller l_max")
-                            # the worst tilt a flip allows (|xy| = lx/2) and a margin for a breathing
-                            # box, so that every later frame keeps the same range
-                            worst = dataclasses.replace(box, xy=0.5 * box.lx)
-                            clipped = corr.dl * math.floor(0.95 * max_range(worst) / corr.dl)
-                            assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
-                                                f"(half the smallest box height is {max_range(box):g})")
-                            corr.l_max = clipped
+                        fit_range(corr, box, step, assumed)
                         corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
                 try:
                     rec.update(frame_record(g, it, c))
@@ -582,9 +601,8 @@ def _insitu_unusable(rundir: Path, meta: dict, wanted: set) -> str | None:
     """Why the run folder's insitu.jsonl cannot stand for its contact dump (None if it can, as
     far as the file goes: its records are checked as they are read)."""
     path = rundir / "insitu.jsonl"
-    need = sorted(wanted & {"correlations", "force_distribution"})
-    if need:
-        return f"the scene's {' and '.join(need)} need every contact, which the in-situ records do not hold"
+    if "force_distribution" in wanted:
+        return "the scene's force_distribution (P(F)) needs every contact, which the in-situ records do not hold"
     rec = meta.get("files", {}).get("insitu.jsonl")
     if rec is None:
         return f"{path}: not recorded in meta.json"

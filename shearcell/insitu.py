@@ -25,7 +25,15 @@ Conventions and limits (this round):
   binary), and the record's P, P_yy, tau, mu are the contact stress's (``stress_has_kinetic``
   false). Everything else of ``frame_record`` that needs contacts is there: sigc_ab, n_pairs,
   N_c, n_c, F_mean, Z, Z_nr, rattler_fraction, the raw moments s_Fyl*/s_Fxl* (delta F, delta l,
-  C, beta pool from these), V, phi, d_mean, rho.
+  C, beta pool from these), V, phi, d_mean, rho. The analysis of a run folder
+  (``analysis.driver.analyse_rundir``) joins them to the grain dump's frames
+  (``observables.with_contact_record``: the total stress rebuilt with the kinetic part).
+- the correlation shells: when the run's scene (``scene.yaml`` in the run folder) asks for the
+  observable 'correlations', each record also holds that frame's shell sums (``corr``: the dump
+  path's ``ForceCorrelation.frame`` on the same contact points and forces, with the settings and
+  range they were made with), which the analysis pools; P(F) needs every contact and is left to
+  the dump. The tilt is the one fix deform sets at the end of the step (the dump's: it comes
+  after post_force), so the shells equal the dump path's exactly (tests/test_insitu_scene.py).
 - the pair forces are re-evaluated at post_force, with the half-step velocities the force
   computation itself used, so with damping the in-situ contact stress equals LAMMPS's virial
   exactly while the dump's (end-of-step velocities, ENGINES.md) is off by ~0.1 %; without damping
@@ -79,6 +87,10 @@ class Reducer:
         self.error: BaseException | None = None
         self.seconds = 0.0           # process time spent in the reductions
         self.fh = open(out, "a")
+        self.corr = correlation_settings(Path("scene.yaml"))
+        self.corr_frames = 0
+        # the tilt the box will have at the end of a step (see correlation_sums)
+        self.dxy_per_ly = float(lmp.extract_variable("gamma_dot")) * float(lmp.extract_variable("dt"))
         cols = "dx dy dz fx fy fz p1 p2 p3" if self.D == 3 else "dx dy fx fy p1 p2"
         lmp.command(f"compute {FIX_ID}_pair all pair/local {cols} cutoff radius")
         lmp.command(f"compute {FIX_ID}_ids all property/local patom1 patom2 cutoff radius")
@@ -97,7 +109,7 @@ class Reducer:
             ctypes.memset(f[0], 0, 3 * nlocal * 8)   # no external force (grown rows are not zeroed)
             if step >= self.first and step % self.every == 0 and step not in self.done:
                 t0 = time.process_time()
-                rec = {"step": int(step), **record(self._grab(), self._box(), self.D)}
+                rec = {"step": int(step), **record(self._grab(), self._box(), self.D, self)}
                 self.fh.write(json.dumps(rec) + "\n")
                 self.fh.flush()
                 self.done.add(int(step))
@@ -130,9 +142,51 @@ class Reducer:
             raise RuntimeError(f"in-situ reduction failed: {self.error!r}") from self.error
 
 
-def record(a: dict, box, D: int) -> dict:
-    """The contact frame record of :func:`frame_record` from in-memory arrays (see module doc)."""
-    from .analysis.observables import Grains, Interactions, frame_record
+def correlation_settings(scene_file: Path):
+    """A ForceCorrelation of the run's scene (its ``correlation`` settings) when the scene asks for
+    the observable 'correlations', else None. The run folder holds the scene (run.py); a deck run
+    elsewhere (the benches) has none."""
+    if not scene_file.exists():
+        return None
+    from .analysis.correlations import ForceCorrelation
+    from .scene import Scene
+    scene = Scene.from_file(scene_file)
+    if "correlations" not in scene.observables:
+        return None
+    return ForceCorrelation(**dict(scene.data["correlation"]))
+
+
+def correlation_sums(red, c, it, box) -> dict:
+    """One frame's shell sums (ForceCorrelation.frame: the dump path's function, on the same
+    contact points and forces) with the settings they were made with. The range is clipped at the
+    first frame as the dump path clips it (:func:`correlations.clipped_l_max`); a later frame whose
+    box no longer holds it gets an error entry instead (the analysis then reads the dump)."""
+    import dataclasses
+    from .analysis.correlations import clipped_l_max, max_range
+    corr = red.corr
+    # fix deform sets the step's tilt in end_of_step, after post_force: the dump's box (and so the
+    # dump path's minimum images between contact points) is the step's own, this one the step
+    # before's; both decks shear by d(xy) = gamma_dot L_y dt per step (measured: the two tilts
+    # differ by that, positions and L_y not at all)
+    box = dataclasses.replace(box, xy=box.xy + red.dxy_per_ly * box.ly)
+    clipped = clipped_l_max(corr.l_max, corr.dl, box)
+    if clipped is not None:
+        if red.corr_frames:
+            return {"error": f"the box's smallest half height {max_range(box):g} fell below the correlation "
+                             f"l_max {corr.l_max:g} used so far"}
+        corr.l_max = clipped
+    corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
+    sums = corr.frames.pop()
+    red.corr_frames += 1
+    return {"l_max": corr.l_max, "dl": corr.dl, "sectors": corr.sectors, "force": corr.force,
+            "unnormalised": corr.unnormalised, "mode": corr.mode,
+            **{k: np.asarray(v).tolist() for k, v in sums.items()}}
+
+
+def record(a: dict, box, D: int, red=None) -> dict:
+    """The contact frame record of :func:`frame_record` from in-memory arrays (see module doc),
+    with the correlation shell sums (``corr``) when the reducer ``red`` has correlation settings."""
+    from .analysis.observables import Grains, Interactions, contacts, frame_record
     ids = a["id"]
     order = np.argsort(ids)
     ids = ids[order]
@@ -142,9 +196,14 @@ def record(a: dict, box, D: int) -> dict:
     r = a["rows"]
     dx, fn, ft = r[:, :D], r[:, D:2 * D], r[:, 2 * D:3 * D]
     it = Interactions(a["pair_ids"][:, 0], a["pair_ids"][:, 1], dx, fn + ft, fn, box)
-    rec = frame_record(g, it)
-    return {k: (bool(v) if isinstance(v, (bool, np.bool_)) else
-                int(v) if isinstance(v, (int, np.integer)) else float(v)) for k, v in rec.items()}
+    corr = red.corr if red is not None else None
+    c = contacts(g, it) if corr is not None else None
+    rec = frame_record(g, it, c)
+    out = {k: (bool(v) if isinstance(v, (bool, np.bool_)) else
+               int(v) if isinstance(v, (int, np.integer)) else float(v)) for k, v in rec.items()}
+    if corr is not None:
+        out["corr"] = correlation_sums(red, c, it, box)
+    return out
 
 
 def load_records(path: str | Path) -> dict[int, dict]:
@@ -174,7 +233,7 @@ def read_records(path: str | Path) -> dict[str, np.ndarray]:
     one row per step (:func:`load_records`)."""
     recs = load_records(path)
     rows = [recs[s] for s in sorted(recs)]
-    return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {})}
+    return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {}) if key != "corr"}
 
 
 def summarise_records(path: str | Path) -> tuple[dict, dict]:

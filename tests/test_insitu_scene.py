@@ -205,7 +205,7 @@ def test_analyse_with_records_refuses_what_they_cannot_give(run, tmp_path):
     steps = contact_steps(json.loads((run / "meta.json").read_text())["derived"])
     with pytest.raises(InsituUnusable, match=r"no record of 1 of the"):
         analyse(run / "grains.bin", insitu=run / "insitu.jsonl", insitu_steps=steps + [steps[-1] + 1])
-    with pytest.raises(AnalysisError, match="correlations and P\\(F\\) need the contact dump"):
+    with pytest.raises(AnalysisError, match="P\\(F\\) needs the contact dump"):
         analyse(run / "grains.bin", insitu=run / "insitu.jsonl", force_distribution=True)
     # another run's records: the volumes are not the grain frames'
     other = tmp_path / "other.jsonl"
@@ -217,3 +217,42 @@ def test_analyse_with_records_refuses_what_they_cannot_give(run, tmp_path):
     with pytest.raises(AnalysisError, match="1 grain frame\\(s\\) without a record"):
         analyse(run / "grains.bin", insitu=damaged(run, tmp_path / "m", drop_middle) / "insitu.jsonl",
                 keep_step=lambda s: s in set(steps))
+
+
+# --- the correlation shells in-situ ---------------------------------------------------------------
+@pytest.fixture(scope="module")
+def corr_run(tmp_path_factory):
+    """Dense (fixed packing, many contacts), undamped, with the observable 'correlations'."""
+    d = data(loading={"protocol": "volume", "nu": 0.82, "gamma_dot": 0.05},
+             correlation={"l_max": 3, "dl": 0.25, "sectors": 4})
+    d["observables"] = ["rheology", "correlations"]
+    out = tmp_path_factory.mktemp("insitu_corr") / "r"
+    assert run_scene(Scene.from_dict(d), out)["insitu"] is True
+    return out
+
+
+def test_correlation_shells_from_insitu_equal_the_dump_paths(corr_run, tmp_path):
+    recs = [json.loads(ln) for ln in (corr_run / "insitu.jsonl").read_text().splitlines()]
+    assert all(r["corr"]["l_max"] == 3 and len(r["corr"]["s"]) == 12 and len(r["corr"]["ss"]) == 4 for r in recs)
+    ins = analyse_rundir(corr_run)
+    dump = analyse_rundir(dump_copy(corr_run, tmp_path / "d"))
+    assert ins.summary["contact_source"] == "insitu" and dump.summary["contact_source"] == "dump"
+    assert ins.summary["correlation"] == dump.summary["correlation"]
+    assert dump.curves["correlation"]["pairs"].sum() > 10_000       # the shells are not empty
+    for name in ("correlation", "xi_theta"):
+        for k, col in dump.curves[name].items():
+            np.testing.assert_allclose(ins.curves[name][k], col, rtol=1e-12, atol=0, err_msg=f"{name}.{k}")
+    for k in ("xi", "xi_fit", "a0", "theta0"):
+        a, b = ins.summary["observables"][k], dump.summary["observables"][k]
+        assert close(a["value"], b["value"], 1e-12) and a.get("status") == b.get("status"), k
+
+
+def test_records_without_the_shell_sums_fall_back_to_the_dump(corr_run, tmp_path):
+    def strip(text):
+        lines = text.splitlines()
+        r = json.loads(lines[2])
+        r.pop("corr")
+        return "\n".join(lines[:2] + [json.dumps(r)] + lines[3:]) + "\n"
+    res = analyse_rundir(damaged(corr_run, tmp_path / "bad", strip))
+    assert res.summary["contact_source"] == "dump"
+    assert "no correlation shell sums" in res.summary["contact_source_note"]
