@@ -256,3 +256,21 @@ def test_records_without_the_shell_sums_fall_back_to_the_dump(corr_run, tmp_path
     res = analyse_rundir(damaged(corr_run, tmp_path / "bad", strip))
     assert res.summary["contact_source"] == "dump"
     assert "no correlation shell sums" in res.summary["contact_source_note"]
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_the_workflow_declares_the_records_and_refuses_several_ranks(tmp_path, ranks):
+    """Snakemake (dry run): an in-situ scene's run declares insitu.jsonl; on 2 ranks the workflow
+    stops before any job, naming output.insitu."""
+    from conftest import run_snakemake
+    cfg = {"results": "results", "mpi_ranks": ranks, "timeout": 600,
+           "defaults": {**data(), "loading": {"protocol": "pressure", "P": 1.0}},
+           "sweeps": [{"name": "ins", "product": {"loading.I": [0.1]}}]}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    r = run_snakemake(tmp_path, "c.yaml", "-n")
+    if ranks == 1:
+        assert r.returncode == 0, r.stderr
+        assert "results/runs/ins-I0.1/insitu.jsonl" in r.stdout + r.stderr
+    else:
+        assert r.returncode != 0
+        assert "output.insitu" in r.stdout + r.stderr and "one MPI rank" in r.stdout + r.stderr
