@@ -95,8 +95,10 @@ class Reducer:
         lmp.command(f"compute {FIX_ID}_pair all pair/local {cols} cutoff radius")
         lmp.command(f"compute {FIX_ID}_ids all property/local patom1 patom2 cutoff radius")
         lmp.command(f"fix {FIX_ID} all external pf/callback {every} {every}")
-        # no part in the pressure or energy: the barostat must see the run without this fix (its
-        # virial is otherwise tallied in compute pressure, and is not set on every step)
+        # no part in the pressure or energy: LAMMPS's fix external counts its virial in every
+        # compute pressure (thermo_virial = 1) and, on each step it applies its forces, copies it
+        # from a user_virial that nothing initialises (fix_external.cpp): uninitialised memory in
+        # the barostat's pressure (seen: "Non-numeric pressure" at the shear run's setup)
         lmp.command(f"fix_modify {FIX_ID} virial no energy no")
         self._cfunc = lmp.FIX_EXTERNAL_CALLBACK_FUNC(self._callback)
         lmp.lib.lammps_set_fix_external_callback(lmp.lmp, FIX_ID.encode(), self._cfunc, None)
