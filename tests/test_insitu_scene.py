@@ -106,6 +106,9 @@ def test_a_folder_completed_the_other_way_is_rerun(run, tmp_path):
     plain = run_scene(Scene.from_dict(data(None)), folder)
     assert not plain.get("already_complete") and plain["insitu"] is False
     assert not (folder / "insitu.jsonl").exists() and "insitu.jsonl" not in plain["files"]
+    # the in-situ engine does not change the run: the same trajectory, byte for byte
+    for name in ("timeseries.txt", "grains.bin", "contacts.txt"):
+        assert (folder / name).read_bytes() == (run / name).read_bytes(), name
     assert analyse_rundir(folder).summary["contact_source"] == "dump"
     again = run_scene(Scene.from_dict(data(True)), folder)
     assert not again.get("already_complete") and again["insitu"] is True
