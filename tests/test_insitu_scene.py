@@ -125,9 +125,19 @@ def close(a, b, rtol):
     return a == b
 
 
-def test_summary_from_insitu_equals_the_dump_paths(run, tmp_path):
+@pytest.fixture(scope="module")
+def run3d(tmp_path_factory):
+    out = tmp_path_factory.mktemp("insitu_scene3d") / "r"
+    assert run_scene(Scene.from_dict(data(dimension=3)), out)["insitu"] is True
+    return out
+
+
+@pytest.mark.parametrize("D", [2, 3])
+def test_summary_from_insitu_equals_the_dump_paths(run, run3d, tmp_path, D):
+    run = run if D == 2 else run3d
     ins = analyse_rundir(run)
     dump = analyse_rundir(dump_copy(run, tmp_path / "d"))
+    assert ins.summary["dimension"] == D
     assert ins.summary["contact_source"] == "insitu" and dump.summary["contact_source"] == "dump"
     assert "contact_source_note" not in ins.summary
     a, b = ins.summary["observables"], dump.summary["observables"]
