@@ -197,6 +197,17 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         have = {k: cs.get(k) for k in want}
         if have != want:
             raise AnalysisError(f"correlation sums made with {have}, this analysis uses {want}")
+        # the box of their minimum images must be the frame's (the tilt up to whole flips)
+        lx, ly, lz, xy, xz, yz = cs.get("box") or (math.nan,) * 6
+        dxy = xy - box.xy
+        dxy -= box.lx * round(dxy / box.lx) if math.isfinite(dxy) else 0.0
+        scale = max(box.lx, box.ly, box.lz if box.dimension == 3 else 0.0)
+        off = max(abs(lx - box.lx), abs(ly - box.ly), abs(dxy),
+                  *((abs(lz - box.lz), abs(xz - box.xz), abs(yz - box.yz)) if box.dimension == 3 else ()))
+        if not off <= 1e-12 * scale:
+            raise AnalysisError(f"correlation sums made in a box {cs.get('box')} that is not the frame's "
+                                f"({box.lx!r}, {box.ly!r}, xy {box.xy!r}): the box changed after the force "
+                                "computation (control 'rate')")
         return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
 
     def read(evict: bool):

@@ -304,18 +304,28 @@ def with_contact_record(grain_rec: dict, contact_rec: dict, D: int) -> dict:
     computed elsewhere (the in-situ one, :mod:`shearcell.insitu`, from the same frame_record):
     the contact keys taken from it, the total stress (P, P_yy, tau, mu) rebuilt from its contact
     stress and the grain frame's kinetic stress, as frame_record does. Same keys, same order.
-    The two must be the same frame: their volumes agree to round-off, else an AnalysisError."""
+
+    The volume is the grain frame's: a record made during the force computation can see the box
+    one step's change behind the dump (fix deform(/pressure) changes it at the end of the step:
+    with control 'rate' L_y, measured 6e-6 relative; with the barostat nothing), so its contact
+    stress and n_c (sums over the contacts divided by V) are rescaled to the grain frame's V
+    (exactly themselves when the two volumes are equal). The two must be the same frame: the
+    same grains (count and total volume to round-off) and volumes within 1e-3, else an
+    AnalysisError."""
     head, tail = contact_keys(D)
-    missing = [k for k in ("V", *head, *tail) if k not in contact_rec]
+    missing = [k for k in ("V", "N", "phi", *head, *tail) if k not in contact_rec]
     if missing:
         raise AnalysisError(f"the contact record lacks {', '.join(missing)}")
-    V = grain_rec["V"]
-    if abs(contact_rec["V"] - V) > 1e-12 * abs(V):
-        raise AnalysisError(f"the contact record's volume {contact_rec['V']!r} is not the grain frame's "
-                            f"{V!r}: not the same frame (another run's records?)")
-    rec = {"V": V, **{k: contact_rec[k] for k in head}}
+    V, Vc = grain_rec["V"], contact_rec["V"]
+    same_grains = contact_rec["N"] == grain_rec["N"] and (
+        "phi" not in grain_rec or abs(contact_rec["phi"] * Vc - grain_rec["phi"] * V) <= 1e-12 * grain_rec["phi"] * V)
+    if not same_grains or abs(Vc - V) > 1e-3 * abs(V):
+        raise AnalysisError(f"the contact record (N = {contact_rec['N']}, V = {Vc!r}) is not of the grain frame "
+                            f"(N = {grain_rec['N']}, V = {V!r}): another run's records?")
+    scale = {k: Vc / V for k in head if k == "n_c" or k.startswith("sigc_")}
+    rec = {"V": V, **{k: contact_rec[k] * scale.get(k, 1.0) for k in head}}
     rec.update((k, v) for k, v in grain_rec.items() if k != "V")
-    sig = np.array([[contact_rec[f"sigc_{a}{b}"] for b in AXES[:D]] for a in AXES[:D]], dtype=float)
+    sig = np.array([[rec[f"sigc_{a}{b}"] for b in AXES[:D]] for a in AXES[:D]], dtype=float)
     have_kin = "sigk_xx" in grain_rec
     if have_kin:
         sig_k = np.array([[grain_rec[f"sigk_{AXES[min(a, b)]}{AXES[max(a, b)]}"] for b in range(D)]

@@ -15,9 +15,13 @@ shear-segment loop; after the first part, ``fix shearcell_insitu all external pf
 (E = the contact dump interval; its external force, zeroed, is applied only then) is defined and a ctypes callback registered; then the second part
 runs. LAMMPS calls it in ``post_force`` of every step that is a multiple of E (and at each run's
 setup: a step already reduced is skipped), so other steps cost nothing. At post_force the
-positions, pair forces and the box (volume) are those the dump and the virial see at the end of
-that step (measured: the box volume equals the dump's bit for bit; the box change of ``fix
-deform`` at a step comes before its force computation).
+positions and pair forces are those the dump and the virial see at the end of that step; the box
+is not quite: ``fix deform`` sets the step's tilt (and, with control 'rate', ``fix
+deform/pressure`` its L_y) in end_of_step, after post_force, so the record's box is one step's
+change behind the dump's (measured: the tilt by gamma_dot L_y dt; the volume equal bit for bit
+with the barostat, 6e-6 relative with control 'rate'). The analysis rescales the record's
+volume-normalised sums to the grain frame's volume (``observables.with_contact_record``); the
+correlation shells use the step's own tilt (below).
 
 Conventions and limits (this round):
 - contact quantities only: the grain record has no velocities or forces, so the kinetic stress,
@@ -168,8 +172,9 @@ def correlation_sums(red, c, it, box) -> dict:
     corr = red.corr
     # fix deform sets the step's tilt in end_of_step, after post_force: the dump's box (and so the
     # dump path's minimum images between contact points) is the step's own, this one the step
-    # before's; both decks shear by d(xy) = gamma_dot L_y dt per step (measured: the two tilts
-    # differ by that, positions and L_y not at all)
+    # before's; the decks shear by d(xy) = gamma_dot L_y dt per step (measured: the two tilts
+    # differ by that, positions not at all). The box used is recorded: the analysis takes the
+    # sums only if it is the grain frame's (not with control 'rate', whose L_y also changes then)
     box = dataclasses.replace(box, xy=box.xy + red.dxy_per_ly * box.ly)
     clipped = clipped_l_max(corr.l_max, corr.dl, box)
     if clipped is not None:
@@ -182,6 +187,7 @@ def correlation_sums(red, c, it, box) -> dict:
     red.corr_frames += 1
     return {"l_max": corr.l_max, "dl": corr.dl, "sectors": corr.sectors, "force": corr.force,
             "unnormalised": corr.unnormalised, "mode": corr.mode,
+            "box": [box.lx, box.ly, box.lz, box.xy, box.xz, box.yz],
             **{k: np.asarray(v).tolist() for k, v in sums.items()}}
 
 

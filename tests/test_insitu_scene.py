@@ -224,7 +224,7 @@ def test_analyse_with_records_refuses_what_they_cannot_give(run, tmp_path):
     other = tmp_path / "other.jsonl"
     other.write_text("".join(json.dumps({**json.loads(ln), "V": json.loads(ln)["V"] * 1.01}) + "\n"
                              for ln in (run / "insitu.jsonl").read_text().splitlines()))
-    with pytest.raises(InsituUnusable, match="not the same frame"):
+    with pytest.raises(InsituUnusable, match="is not of the grain frame"):
         analyse(run / "grains.bin", insitu=other)
     # a grain frame without its record is a frame without a partner, as in the dump path
     with pytest.raises(AnalysisError, match="1 grain frame\\(s\\) without a record"):
@@ -287,3 +287,25 @@ def test_the_workflow_declares_the_records_and_refuses_several_ranks(tmp_path, r
     else:
         assert r.returncode != 0
         assert "output.insitu" in r.stdout + r.stderr and "one MPI rank" in r.stdout + r.stderr
+
+
+def test_control_rate_box_change_after_the_force_computation(tmp_path):
+    """Control 'rate' (fix deform/pressure) changes L_y at the end of the step, after the in-situ
+    reduction: the records' volume is one step behind the dump's. The contact stress and n_c are
+    rescaled to the grain frame's volume (then equal to the dump path's to round-off); the shell
+    sums, whose box cannot be rescaled, are not used: the dump is read, saying why."""
+    d = data(loading={"protocol": "pressure", "I": 0.1, "control": "rate"})
+    d["observables"] = ["rheology", "correlations"]
+    d["correlation"] = {"l_max": 3, "dl": 0.25, "sectors": 0}
+    out = tmp_path / "r"
+    run_scene(Scene.from_dict(d), out)
+    recs = {json.loads(ln)["step"]: json.loads(ln) for ln in (out / "insitu.jsonl").read_text().splitlines()}
+    dump = analyse(out / "grains.bin", out / "contacts.txt")
+    V = dict(zip(dump.table["step"].tolist(), dump.table["V"]))
+    assert max(abs(r["V"] / V[s] - 1) for s, r in recs.items()) > 1e-9        # the box did lag
+    ins = analyse(out / "grains.bin", insitu=out / "insitu.jsonl")
+    for k in ("n_c", "sigc_xy", "sigc_yx", "sigc_yy", "P", "P_yy", "tau", "mu", "Z", "s_Fylab"):
+        np.testing.assert_allclose(ins.table[k], dump.table[k], rtol=1e-12, atol=0, err_msg=k)
+    res = analyse_rundir(out)
+    assert res.summary["contact_source"] == "dump"
+    assert "not the frame's" in res.summary["contact_source_note"]
