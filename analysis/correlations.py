@@ -458,17 +458,30 @@ class ForceHistogram:
         self.frames: list = []      # (linear counts, contacts) per frame, for the tail's error
 
     def add(self, F: np.ndarray) -> None:
+        counts = self.counts(F)
+        if counts is not None:
+            self.add_counts(*counts)
+
+    def counts(self, F: np.ndarray) -> tuple | None:
+        """One frame's (linear counts, log counts, contacts) of F/<F>, or None (no force)."""
         mag = np.asarray(F, dtype=float)
         if mag.ndim == 2:
             mag = np.linalg.norm(mag, axis=1)
         if len(mag) == 0 or mag.mean() <= 0:
-            return
+            return None
         x = mag / mag.mean()
-        lin = np.histogram(x, self.lin_edges)[0]
+        return np.histogram(x, self.lin_edges)[0], np.histogram(x, self.log_edges)[0], len(x)
+
+    def add_counts(self, lin: np.ndarray, log: np.ndarray, n: int) -> None:
+        """Pool one frame's counts (:meth:`counts`, here or in the run: shearcell.insitu)."""
         self.lin += lin
-        self.log += np.histogram(x, self.log_edges)[0]
-        self.n += len(x)
-        self.frames.append((lin, len(x)))
+        self.log += log
+        self.n += n
+        self.frames.append((lin, n))
+
+    @property
+    def settings(self) -> dict:
+        return {k: getattr(self, k) for k in ("x_max", "linear_bins", "log_bins", "log_min", "log_max")}
 
     def _tail(self, counts, n) -> float:
         return _tail_of(self.lin_edges, counts, n)

@@ -122,11 +122,11 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     contact dumps: each grain frame's contact quantities come from the record of its step
     (:func:`observables.with_contact_record`); a grain frame without one, or a record without
     its grain frame, counts as a frame without a partner. ``insitu_steps``: the timesteps whose
-    records must be there (the run's contact-dump steps in the window). Correlations come from
-    the records' shell sums (made in the run by the same ForceCorrelation.frame), used only if
-    made with this analysis's settings and range. P(F) needs every contact, which the records do
-    not hold: refused. A file cut short, a record missing, not of the grain frame of its step or
-    without the shell sums asked for: :class:`InsituUnusable`.
+    records must be there (the run's contact-dump steps in the window). Correlations and P(F) come
+    from the records' shell sums and force counts (made in the run by the same
+    ForceCorrelation.frame and ForceHistogram.counts), used only if made with this analysis's
+    settings, range and box. A file cut short, a record missing, not of the grain frame of its
+    step or without the sums asked for: :class:`InsituUnusable`.
     """
     if grains is None and contacts is None:
         raise AnalysisError("nothing to analyse: give grain dumps, contact dumps, or both")
@@ -134,9 +134,6 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if insitu is not None:
         if contacts is not None or grains is None:
             raise AnalysisError("in-situ records replace the contact dumps and need the grain dumps")
-        if force_distribution:
-            raise AnalysisError(f"{insitu}: the in-situ records hold per-frame sums, not every contact: "
-                                "P(F) needs the contact dump")
         from ..insitu import load_records
         try:
             records = load_records(insitu)
@@ -210,6 +207,17 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                                 "computation (control 'rate')")
         return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
 
+    def _force_counts(hist, record: dict, corr) -> tuple | None:
+        """A frame's P(F) counts from its in-situ record, if binned as this analysis bins them."""
+        pf = record.get("pf")
+        if pf is None:
+            raise AnalysisError("no P(F) counts in the record (the run did not compute them)")
+        want = {**hist.settings, "force": corr.force if corr is not None else "normal"}
+        have = {k: pf.get(k) for k in want}
+        if have != want:
+            raise AnalysisError(f"P(F) counts made with {have}, this analysis uses {want}")
+        return (np.asarray(pf["lin"]), np.asarray(pf["log"]), int(pf["n"])) if pf["n"] else None
+
     def read(evict: bool):
         pairs = FramePairs(gr, cr, evict=evict)
         rows: list[dict] = []
@@ -260,6 +268,12 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                         rec.update(with_contact_record(frame_record(g, None), records[step], g.D))
                         if corr is not None:
                             corr.frames.append(_shell_sums(corr, records[step], box, step, assumed))
+                        if hist is not None:
+                            counts = _force_counts(hist, records[step], corr)
+                            if by_strain:
+                                hist_in.append(counts)
+                            elif counts is not None:
+                                hist.add_counts(*counts)
                     except AnalysisError as exc:
                         raise InsituUnusable(f"{insitu}: timestep {step}: {exc}") from None
                     rows.append(rec)
@@ -324,8 +338,11 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         hist_in = [hist_in[i] for i in keep] if hist_in else hist_in
     elif by_strain:
         raise AnalysisError(f"{name}: --from-strain/--to-strain need the strain of each frame: {strain_note}")
-    for F in hist_in:
-        hist.add(F)
+    for F in hist_in:        # forces of a frame, or its counts from an in-situ record
+        if isinstance(F, tuple):
+            hist.add_counts(*F)
+        elif F is not None:
+            hist.add(F)
     if not rows:
         raise AnalysisError(f"{name}: no frames to analyse"
                             + (" (no grain and contact frames share a timestep)" if gr and cr and not window
@@ -563,7 +580,7 @@ def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> Analysi
     # window's contact frames, else (and for re-analysis) from contacts.txt
     res, source, note = None, "dump", None
     if (rundir / "insitu.jsonl").exists() and g is not None:
-        why = _insitu_unusable(rundir, meta, wanted)
+        why = _insitu_unusable(rundir, meta)
         if why is None:
             try:
                 res = analyse(g, None, insitu=rundir / "insitu.jsonl", insitu_steps=contact_steps(dv, keep), **common)
@@ -608,12 +625,10 @@ def contact_steps(derived: dict, keep=None) -> list[int]:
     return [s for s in range(first, int(derived["step_end"]) + 1, e) if keep is None or keep(s)]
 
 
-def _insitu_unusable(rundir: Path, meta: dict, wanted: set) -> str | None:
+def _insitu_unusable(rundir: Path, meta: dict) -> str | None:
     """Why the run folder's insitu.jsonl cannot stand for its contact dump (None if it can, as
     far as the file goes: its records are checked as they are read)."""
     path = rundir / "insitu.jsonl"
-    if "force_distribution" in wanted:
-        return "the scene's force_distribution (P(F)) needs every contact, which the in-situ records do not hold"
     rec = meta.get("files", {}).get("insitu.jsonl")
     if rec is None:
         return f"{path}: not recorded in meta.json"

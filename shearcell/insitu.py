@@ -35,9 +35,10 @@ Conventions and limits (this round):
 - the correlation shells: when the run's scene (``scene.yaml`` in the run folder) asks for the
   observable 'correlations', each record also holds that frame's shell sums (``corr``: the dump
   path's ``ForceCorrelation.frame`` on the same contact points and forces, with the settings and
-  range they were made with), which the analysis pools; P(F) needs every contact and is left to
-  the dump. The tilt is the one fix deform sets at the end of the step (the dump's: it comes
-  after post_force), so the shells equal the dump path's exactly (tests/test_insitu_scene.py).
+  range they were made with), which the analysis pools; with 'force_distribution', the frame's
+  P(F) counts (``pf``: ``ForceHistogram.counts``, the dump path's binning). The tilt is the one
+  fix deform sets at the end of the step (the dump's: it comes after post_force), so the shells
+  and counts equal the dump path's exactly (tests/test_insitu_scene.py).
 - the pair forces are re-evaluated at post_force, with the half-step velocities the force
   computation itself used, so with damping the in-situ contact stress equals LAMMPS's virial
   exactly while the dump's (end-of-step velocities, ENGINES.md) is off by ~0.1 %; without damping
@@ -91,7 +92,7 @@ class Reducer:
         self.error: BaseException | None = None
         self.seconds = 0.0           # process time spent in the reductions
         self.fh = open(out, "a")
-        self.corr = correlation_settings(Path("scene.yaml"))
+        self.corr, self.hist, self.hist_force = correlation_settings(Path("scene.yaml"))
         self.corr_frames = 0
         # the tilt the box will have at the end of a step (see correlation_sums)
         self.dxy_per_ly = float(lmp.extract_variable("gamma_dot")) * float(lmp.extract_variable("dt"))
@@ -149,17 +150,19 @@ class Reducer:
 
 
 def correlation_settings(scene_file: Path):
-    """A ForceCorrelation of the run's scene (its ``correlation`` settings) when the scene asks for
-    the observable 'correlations', else None. The run folder holds the scene (run.py); a deck run
-    elsewhere (the benches) has none."""
+    """(ForceCorrelation or None, ForceHistogram or None, the force P(F) bins: 'normal'|'total')
+    for the run's scene: a ForceCorrelation of its ``correlation`` settings when it asks for the
+    observable 'correlations', a ForceHistogram when it asks for 'force_distribution' (of the
+    force the dump path bins: the correlations' when they are asked for, else the normal one).
+    The run folder holds the scene (run.py); a deck run elsewhere (the benches) has none."""
     if not scene_file.exists():
-        return None
-    from .analysis.correlations import ForceCorrelation
+        return None, None, "normal"
+    from .analysis.correlations import ForceCorrelation, ForceHistogram
     from .scene import Scene
     scene = Scene.from_file(scene_file)
-    if "correlations" not in scene.observables:
-        return None
-    return ForceCorrelation(**dict(scene.data["correlation"]))
+    corr = ForceCorrelation(**dict(scene.data["correlation"])) if "correlations" in scene.observables else None
+    hist = ForceHistogram() if "force_distribution" in scene.observables else None
+    return corr, hist, corr.force if corr is not None else "normal"
 
 
 def correlation_sums(red, c, it, box) -> dict:
@@ -211,6 +214,11 @@ def record(a: dict, box, D: int, red=None) -> dict:
                int(v) if isinstance(v, (int, np.integer)) else float(v)) for k, v in rec.items()}
     if corr is not None:
         out["corr"] = correlation_sums(red, c, it, box)
+    if red is not None and red.hist is not None:
+        counts = red.hist.counts(it.Fn if red.hist_force == "normal" else it.F)
+        out["pf"] = {**red.hist.settings, "force": red.hist_force,
+                     **({"lin": counts[0].tolist(), "log": counts[1].tolist(), "n": counts[2]}
+                        if counts is not None else {"n": 0})}
     return out
 
 
@@ -241,7 +249,7 @@ def read_records(path: str | Path) -> dict[str, np.ndarray]:
     one row per step (:func:`load_records`)."""
     recs = load_records(path)
     rows = [recs[s] for s in sorted(recs)]
-    return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {}) if key != "corr"}
+    return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {}) if key not in ("corr", "pf")}
 
 
 def summarise_records(path: str | Path) -> tuple[dict, dict]:

@@ -218,7 +218,7 @@ def test_analyse_with_records_refuses_what_they_cannot_give(run, tmp_path):
     steps = contact_steps(json.loads((run / "meta.json").read_text())["derived"])
     with pytest.raises(InsituUnusable, match=r"no record of 1 of the"):
         analyse(run / "grains.bin", insitu=run / "insitu.jsonl", insitu_steps=steps + [steps[-1] + 1])
-    with pytest.raises(AnalysisError, match="P\\(F\\) needs the contact dump"):
+    with pytest.raises(InsituUnusable, match="no P\\(F\\) counts in the record"):    # the scene did not ask
         analyse(run / "grains.bin", insitu=run / "insitu.jsonl", force_distribution=True)
     # another run's records: the volumes are not the grain frames'
     other = tmp_path / "other.jsonl"
@@ -235,16 +235,16 @@ def test_analyse_with_records_refuses_what_they_cannot_give(run, tmp_path):
 # --- the correlation shells in-situ ---------------------------------------------------------------
 @pytest.fixture(scope="module")
 def corr_run(tmp_path_factory):
-    """Dense (fixed packing, many contacts), undamped, with the observable 'correlations'."""
+    """Dense (fixed packing, many contacts), undamped, with 'correlations' and 'force_distribution'."""
     d = data(loading={"protocol": "volume", "nu": 0.82, "gamma_dot": 0.05},
              correlation={"l_max": 3, "dl": 0.25, "sectors": 4})
-    d["observables"] = ["rheology", "correlations"]
+    d["observables"] = ["rheology", "correlations", "force_distribution"]
     out = tmp_path_factory.mktemp("insitu_corr") / "r"
     assert run_scene(Scene.from_dict(d), out)["insitu"] is True
     return out
 
 
-def test_correlation_shells_from_insitu_equal_the_dump_paths(corr_run, tmp_path):
+def test_correlation_shells_and_force_distribution_from_insitu_equal_the_dump_paths(corr_run, tmp_path):
     recs = [json.loads(ln) for ln in (corr_run / "insitu.jsonl").read_text().splitlines()]
     assert all(r["corr"]["l_max"] == 3 and len(r["corr"]["s"]) == 12 and len(r["corr"]["ss"]) == 4 for r in recs)
     ins = analyse_rundir(corr_run)
@@ -252,9 +252,15 @@ def test_correlation_shells_from_insitu_equal_the_dump_paths(corr_run, tmp_path)
     assert ins.summary["contact_source"] == "insitu" and dump.summary["contact_source"] == "dump"
     assert ins.summary["correlation"] == dump.summary["correlation"]
     assert dump.curves["correlation"]["pairs"].sum() > 10_000       # the shells are not empty
-    for name in ("correlation", "xi_theta"):
+    assert ins.summary["force_distribution"] == dump.summary["force_distribution"]
+    assert dump.summary["force_distribution"]["contacts"] > 1000
+    assert close(ins.summary["observables"]["PF_tail_decay"]["value"], dump.summary["observables"]["PF_tail_decay"]["value"], 0)
+    for name in ("correlation", "xi_theta", "force_distribution"):
         for k, col in dump.curves[name].items():
-            np.testing.assert_allclose(ins.curves[name][k], col, rtol=1e-12, atol=0, err_msg=f"{name}.{k}")
+            if np.asarray(col).dtype.kind in "US":         # the P(F) table's 'scale' column
+                assert list(ins.curves[name][k]) == list(col)
+            else:
+                np.testing.assert_allclose(ins.curves[name][k], col, rtol=1e-12, atol=0, err_msg=f"{name}.{k}")
     for k in ("xi", "xi_fit", "a0", "theta0"):
         a, b = ins.summary["observables"][k], dump.summary["observables"][k]
         assert close(a["value"], b["value"], 1e-12) and a.get("status") == b.get("status"), k
