@@ -12,9 +12,10 @@ parsed). Figures: process time of each call (the smaller of the repeats), their 
 each read, and how far apart their observables are (this scene is damped, e = 0.5: the dumped pair
 forces are re-evaluated with end-of-step velocities, ~0.1 %, ENGINES.md; the in-situ ones are the
 force computation's, so a relative difference of that order is expected in the force moments).
-``--correlations`` adds the observable 'correlations' (default settings): the in-situ run then
-also computes the shell sums (the callback's own process time, from the log, is reported beside
-the analysis times: that work moved from the analysis into the run).
+``--correlations`` adds the observables 'correlations' and 'force_distribution' (default
+settings): the in-situ run then also computes the shell sums and P(F) counts (the callback's own
+process time, from the log, is reported beside the analysis times: that work moved from the
+analysis into the run).
 """
 from __future__ import annotations
 
@@ -44,7 +45,8 @@ def scene_of(N: int, sampling: float, rate: float, correlations: bool = False) -
         "loading": {"protocol": "pressure", "I": 0.05},
         "strain": {"compression": 20, "preparation": 0.1, "transient": 0.1, "sampling": sampling},
         "output": {"grains_every": every, "contacts_every": every, "insitu": True},
-        "observables": ["rheology", "structure", "decomposition", *(["correlations"] if correlations else [])]})
+        "observables": ["rheology", "structure", "decomposition",
+                        *(["correlations", "force_distribution"] if correlations else [])]})
 
 
 def main() -> None:
@@ -79,7 +81,7 @@ def main() -> None:
         if ins["contact_source"] != "insitu" or dmp["contact_source"] != "dump":
             raise RuntimeError(f"contact sources {ins['contact_source']!r}, {dmp['contact_source']!r}")
         diff = {}
-        for k in CONTACT_OBSERVABLES + (("xi", "xi_fit") if args.correlations else ()):
+        for k in CONTACT_OBSERVABLES + (("xi", "xi_fit", "PF_tail_decay") if args.correlations else ()):
             a, b = ins["observables"][k]["value"], dmp["observables"][k]["value"]
             diff[k] = abs(a - b) / abs(b) if b and math.isfinite(a) and math.isfinite(b) else None
         best = {k: min(v) for k, v in times.items()}
@@ -98,7 +100,8 @@ def main() -> None:
     record(args.name, {
         "scene": {"dimension": 2, "N": args.N, "I": 0.05, "kappa": 1e4, "e": 0.5, "mu_p": 0.5,
                   "sampling_strain": args.sampling,
-                  "observables": ["rheology", "structure", "decomposition", *(["correlations"] if args.correlations else [])],
+                  "observables": ["rheology", "structure", "decomposition",
+                                  *(["correlations", "force_distribution"] if args.correlations else [])],
                   "output": {"insitu": True}},
         "method": ("analyse_rundir process time on the in-situ run folder (insitu.jsonl + grains.bin) and on a "
                    f"copy without insitu.jsonl (contacts.txt + grains.bin); interleaved, best of {args.repeat}"),
