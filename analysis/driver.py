@@ -168,56 +168,6 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     seen: set = set()        # grain steps in the window (in-situ records: to find unmatched ones)
     wrapped = [0]            # grains brought back into the box, over all frames
 
-    def fit_range(corr, box, step: int, assumed: dict) -> None:
-        """The correlation range this frame allows: clipped at the first frame if it must be."""
-        clipped = clipped_l_max(corr.l_max, corr.dl, box)
-        if clipped is None:
-            return
-        if corr.frames:
-            raise AnalysisError(
-                f"step {step}: the box's smallest half height {max_range(box):g} "
-                f"fell below the correlation l_max {corr.l_max:g} used so far; "
-                "give a smaller l_max")
-        assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
-                            f"(half the smallest box height is {max_range(box):g})")
-        corr.l_max = clipped
-
-    def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
-        """A frame's correlation shell sums from its in-situ record, if they were made with the
-        settings and the range this analysis uses (else an AnalysisError saying what differs)."""
-        cs = record.get("corr")
-        if cs is None or "error" in cs:
-            raise AnalysisError("no correlation shell sums in the record"
-                                + (f" ({cs['error']})" if cs else " (the run did not compute them)"))
-        fit_range(corr, box, step, assumed)
-        want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode")}
-        have = {k: cs.get(k) for k in want}
-        if have != want:
-            raise AnalysisError(f"correlation sums made with {have}, this analysis uses {want}")
-        # the box of their minimum images must be the frame's (the tilt up to whole flips)
-        lx, ly, lz, xy, xz, yz = cs.get("box") or (math.nan,) * 6
-        dxy = xy - box.xy
-        dxy -= box.lx * round(dxy / box.lx) if math.isfinite(dxy) else 0.0
-        scale = max(box.lx, box.ly, box.lz if box.dimension == 3 else 0.0)
-        off = max(abs(lx - box.lx), abs(ly - box.ly), abs(dxy),
-                  *((abs(lz - box.lz), abs(xz - box.xz), abs(yz - box.yz)) if box.dimension == 3 else ()))
-        if not off <= 1e-12 * scale:
-            raise AnalysisError(f"correlation sums made in a box {cs.get('box')} that is not the frame's "
-                                f"({box.lx!r}, {box.ly!r}, xy {box.xy!r}): the box changed after the force "
-                                "computation (control 'rate')")
-        return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
-
-    def _force_counts(hist, record: dict, corr) -> tuple | None:
-        """A frame's P(F) counts from its in-situ record, if binned as this analysis bins them."""
-        pf = record.get("pf")
-        if pf is None:
-            raise AnalysisError("no P(F) counts in the record (the run did not compute them)")
-        want = {**hist.settings, "force": corr.force if corr is not None else "normal"}
-        have = {k: pf.get(k) for k in want}
-        if have != want:
-            raise AnalysisError(f"P(F) counts made with {have}, this analysis uses {want}")
-        return (np.asarray(pf["lin"]), np.asarray(pf["log"]), int(pf["n"])) if pf["n"] else None
-
     def read(evict: bool):
         pairs = FramePairs(gr, cr, evict=evict)
         rows: list[dict] = []
@@ -289,7 +239,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                         if g is None or g.radius is None:
                             raise AnalysisError("force correlations need contact points: grain dumps with radii")
                         c = contacts_of(g, it)
-                        fit_range(corr, box, step, assumed)
+                        _fit_range(corr, box, step, assumed)
                         corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
                 try:
                     rec.update(frame_record(g, it, c))
@@ -431,6 +381,57 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if extra:
         summary.update(extra)
     return AnalysisResult(summary, table, curves)
+
+
+def _fit_range(corr, box, step: int, assumed: dict) -> None:
+    """The correlation range this frame allows: clipped at the first frame if it must be."""
+    clipped = clipped_l_max(corr.l_max, corr.dl, box)
+    if clipped is None:
+        return
+    if corr.frames:
+        raise AnalysisError(
+            f"step {step}: the box's smallest half height {max_range(box):g} "
+            f"fell below the correlation l_max {corr.l_max:g} used so far; "
+            "give a smaller l_max")
+    assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
+                        f"(half the smallest box height is {max_range(box):g})")
+    corr.l_max = clipped
+
+def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
+    """A frame's correlation shell sums from its in-situ record, if they were made with the
+    settings and the range this analysis uses (else an AnalysisError saying what differs)."""
+    cs = record.get("corr")
+    if cs is None or "error" in cs:
+        raise AnalysisError("no correlation shell sums in the record"
+                            + (f" ({cs['error']})" if cs else " (the run did not compute them)"))
+    _fit_range(corr, box, step, assumed)
+    want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode")}
+    have = {k: cs.get(k) for k in want}
+    if have != want:
+        raise AnalysisError(f"correlation sums made with {have}, this analysis uses {want}")
+    # the box of their minimum images must be the frame's (the tilt up to whole flips)
+    lx, ly, lz, xy, xz, yz = cs.get("box") or (math.nan,) * 6
+    dxy = xy - box.xy
+    dxy -= box.lx * round(dxy / box.lx) if math.isfinite(dxy) else 0.0
+    scale = max(box.lx, box.ly, box.lz if box.dimension == 3 else 0.0)
+    off = max(abs(lx - box.lx), abs(ly - box.ly), abs(dxy),
+              *((abs(lz - box.lz), abs(xz - box.xz), abs(yz - box.yz)) if box.dimension == 3 else ()))
+    if not off <= 1e-12 * scale:
+        raise AnalysisError(f"correlation sums made in a box {cs.get('box')} that is not the frame's "
+                            f"({box.lx!r}, {box.ly!r}, xy {box.xy!r}): the box changed after the force "
+                            "computation (control 'rate')")
+    return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
+
+def _force_counts(hist, record: dict, corr) -> tuple | None:
+    """A frame's P(F) counts from its in-situ record, if binned as this analysis bins them."""
+    pf = record.get("pf")
+    if pf is None:
+        raise AnalysisError("no P(F) counts in the record (the run did not compute them)")
+    want = {**hist.settings, "force": corr.force if corr is not None else "normal"}
+    have = {k: pf.get(k) for k in want}
+    if have != want:
+        raise AnalysisError(f"P(F) counts made with {have}, this analysis uses {want}")
+    return (np.asarray(pf["lin"]), np.asarray(pf["log"]), int(pf["n"])) if pf["n"] else None
 
 
 def histogram_outputs(hist: ForceHistogram) -> tuple[dict, dict, dict]:
