@@ -397,6 +397,7 @@ def _fit_range(corr, box, step: int, assumed: dict) -> None:
                         f"(half the smallest box height is {max_range(box):g})")
     corr.l_max = clipped
 
+
 def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
     """A frame's correlation shell sums from its in-situ record, if they were made with the
     settings and the range this analysis uses (else an AnalysisError saying what differs)."""
@@ -421,6 +422,7 @@ def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
                             f"({box.lx!r}, {box.ly!r}, xy {box.xy!r}): the box changed after the force "
                             "computation (control 'rate')")
     return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
+
 
 def _force_counts(hist, record: dict, corr) -> tuple | None:
     """A frame's P(F) counts from its in-situ record, if binned as this analysis bins them."""
