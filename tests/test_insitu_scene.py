@@ -1,9 +1,10 @@
 """The scene option output.insitu and the analysis that reads insitu.jsonl.
 
-One real run (2D, N = 200, undamped e = 1 so that the in-situ and dumped pair forces are the same
-numbers) made by `shearcell run` with the scene option and no flag. Its summary from
-insitu.jsonl must equal the dump path's (the same folder without insitu.jsonl) on every
-observable; a damaged insitu.jsonl must be refused or replaced by the dump, saying so.
+Real runs (N = 200, undamped e = 1 so that the in-situ and dumped pair forces are the same
+numbers) made with the scene option and no flag. Their summary from insitu.jsonl must equal the
+dump path's (the same folder without insitu.jsonl) on every observable, the correlation shells
+and P(F) included; a damaged insitu.jsonl must be refused or replaced by the dump, saying so; a
+folder completed the other way is rerun; several MPI ranks are refused naming the field.
 """
 import json
 import math
@@ -68,6 +69,7 @@ def test_the_insitu_deck_differs_by_its_header_and_lists_the_records():
 @pytest.mark.parametrize("over, field", [
     ({"output": {"insitu": "yes"}}, "output.insitu"),
     ({"observables": ["accelerations"]}, "output.insitu"),
+    ({"geometry": "walls"}, "output.insitu"),
 ])
 def test_bad_insitu_scenes_are_refused_naming_the_field(over, field):
     d = data()
