@@ -28,6 +28,7 @@ kernel, scipy's dual-tree ``count_neighbors`` gives the same sums.
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -74,6 +75,16 @@ def max_range(box: Box) -> float:
     """The largest l_max allowed: half the smallest distance between opposite faces of the
     (tilt-reduced) cell."""
     return 0.5 * min(box.lattice_reduced().heights)
+
+
+def clipped_l_max(l_max: float, dl: float, box: Box) -> float | None:
+    """None if ``l_max`` fits this frame's box; else the range used from this frame on: for the
+    worst tilt a flip allows (|xy| = lx/2), with a 5 % margin for a breathing box, in whole
+    shells, so that every later frame keeps it (the dump path and the in-situ one alike)."""
+    if l_max <= max_range(box):
+        return None
+    worst = dataclasses.replace(box, xy=0.5 * box.lx)
+    return dl * math.floor(0.95 * max_range(worst) / dl)
 
 
 def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray):
@@ -447,17 +458,30 @@ class ForceHistogram:
         self.frames: list = []      # (linear counts, contacts) per frame, for the tail's error
 
     def add(self, F: np.ndarray) -> None:
+        counts = self.counts(F)
+        if counts is not None:
+            self.add_counts(*counts)
+
+    def counts(self, F: np.ndarray) -> tuple | None:
+        """One frame's (linear counts, log counts, contacts) of F/<F>, or None (no force)."""
         mag = np.asarray(F, dtype=float)
         if mag.ndim == 2:
             mag = np.linalg.norm(mag, axis=1)
         if len(mag) == 0 or mag.mean() <= 0:
-            return
+            return None
         x = mag / mag.mean()
-        lin = np.histogram(x, self.lin_edges)[0]
+        return np.histogram(x, self.lin_edges)[0], np.histogram(x, self.log_edges)[0], len(x)
+
+    def add_counts(self, lin: np.ndarray, log: np.ndarray, n: int) -> None:
+        """Pool one frame's counts (:meth:`counts`, here or in the run: shearcell.insitu)."""
         self.lin += lin
-        self.log += np.histogram(x, self.log_edges)[0]
-        self.n += len(x)
-        self.frames.append((lin, len(x)))
+        self.log += log
+        self.n += n
+        self.frames.append((lin, n))
+
+    @property
+    def settings(self) -> dict:
+        return {k: getattr(self, k) for k in ("x_max", "linear_bins", "log_bins", "log_min", "log_max")}
 
     def _tail(self, counts, n) -> float:
         return _tail_of(self.lin_edges, counts, n)

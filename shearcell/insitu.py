@@ -15,9 +15,13 @@ shear-segment loop; after the first part, ``fix shearcell_insitu all external pf
 (E = the contact dump interval; its external force, zeroed, is applied only then) is defined and a ctypes callback registered; then the second part
 runs. LAMMPS calls it in ``post_force`` of every step that is a multiple of E (and at each run's
 setup: a step already reduced is skipped), so other steps cost nothing. At post_force the
-positions, pair forces and the box (volume) are those the dump and the virial see at the end of
-that step (measured: the box volume equals the dump's bit for bit; the box change of ``fix
-deform`` at a step comes before its force computation).
+positions and pair forces are those the dump and the virial see at the end of that step; the box
+is not quite: ``fix deform`` sets the step's tilt (and, with control 'rate', ``fix
+deform/pressure`` its L_y) in end_of_step, after post_force, so the record's box is one step's
+change behind the dump's (measured: the tilt by gamma_dot L_y dt; the volume equal bit for bit
+with the barostat, 6e-6 relative with control 'rate'). The analysis rescales the record's
+volume-normalised sums to the grain frame's volume (``observables.with_contact_record``); the
+correlation shells use the step's own tilt (below).
 
 Conventions and limits (this round):
 - contact quantities only: the grain record has no velocities or forces, so the kinetic stress,
@@ -25,7 +29,16 @@ Conventions and limits (this round):
   binary), and the record's P, P_yy, tau, mu are the contact stress's (``stress_has_kinetic``
   false). Everything else of ``frame_record`` that needs contacts is there: sigc_ab, n_pairs,
   N_c, n_c, F_mean, Z, Z_nr, rattler_fraction, the raw moments s_Fyl*/s_Fxl* (delta F, delta l,
-  C, beta pool from these), V, phi, d_mean, rho.
+  C, beta pool from these), V, phi, d_mean, rho. The analysis of a run folder
+  (``analysis.driver.analyse_rundir``) joins them to the grain dump's frames
+  (``observables.with_contact_record``: the total stress rebuilt with the kinetic part).
+- the correlation shells: when the run's scene (``scene.yaml`` in the run folder) asks for the
+  observable 'correlations', each record also holds that frame's shell sums (``corr``: the dump
+  path's ``ForceCorrelation.frame`` on the same contact points and forces, with the settings and
+  range they were made with), which the analysis pools; with 'force_distribution', the frame's
+  P(F) counts (``pf``: ``ForceHistogram.counts``, the dump path's binning). The tilt is the one
+  fix deform sets at the end of the step (the dump's: it comes after post_force), so the shells
+  and counts equal the dump path's exactly (tests/test_insitu_scene.py).
 - the pair forces are re-evaluated at post_force, with the half-step velocities the force
   computation itself used, so with damping the in-situ contact stress equals LAMMPS's virial
   exactly while the dump's (end-of-step velocities, ENGINES.md) is off by ~0.1 %; without damping
@@ -35,9 +48,12 @@ Conventions and limits (this round):
 - a session stopped by the workflow (stop file, wall time) ends with ``quit 0``, which in library
   mode ends this process at once (exit status 0, nothing after it runs): the records are flushed
   frame by frame, and a resumed session cuts them back to its checkpoint (``run.py``).
-- the run lifecycle: ``shearcell run --insitu`` / ``run_scene(..., insitu=True)`` starts this
-  module instead of the binary (same arguments); the deck (and its sha256) is unchanged, so a
-  folder completed without ``--insitu`` counts as complete and is not rerun for the records.
+- the run lifecycle: the scene's ``output: {insitu: true}`` (or ``shearcell run --insitu`` /
+  ``run_scene(..., insitu=True)`` as an override) starts this module instead of the binary (same
+  arguments), in ``shearcell run``, the Snakemake rules and so the SLURM jobs. The deck differs by
+  one header line (so does its sha256): a folder completed without in-situ is not complete for
+  an in-situ run, and is rerun. The contact dump is still written (re-analysis, and the fallback
+  of the analysis, which otherwise reads ``insitu.jsonl``: ``analysis.driver.analyse_rundir``).
 """
 from __future__ import annotations
 
@@ -76,10 +92,19 @@ class Reducer:
         self.error: BaseException | None = None
         self.seconds = 0.0           # process time spent in the reductions
         self.fh = open(out, "a")
+        self.corr, self.hist, self.hist_force = correlation_settings(Path("scene.yaml"))
+        self.corr_frames = 0
+        # the tilt the box will have at the end of a step (see correlation_sums)
+        self.dxy_per_ly = float(lmp.extract_variable("gamma_dot")) * float(lmp.extract_variable("dt"))
         cols = "dx dy dz fx fy fz p1 p2 p3" if self.D == 3 else "dx dy fx fy p1 p2"
         lmp.command(f"compute {FIX_ID}_pair all pair/local {cols} cutoff radius")
         lmp.command(f"compute {FIX_ID}_ids all property/local patom1 patom2 cutoff radius")
         lmp.command(f"fix {FIX_ID} all external pf/callback {every} {every}")
+        # no part in the pressure or energy: LAMMPS's fix external counts its virial in every
+        # compute pressure (thermo_virial = 1) and, on each step it applies its forces, copies it
+        # from a user_virial that nothing initialises (fix_external.cpp): uninitialised memory in
+        # the barostat's pressure (seen: "Non-numeric pressure" at the shear run's setup)
+        lmp.command(f"fix_modify {FIX_ID} virial no energy no")
         self._cfunc = lmp.FIX_EXTERNAL_CALLBACK_FUNC(self._callback)
         lmp.lib.lammps_set_fix_external_callback(lmp.lmp, FIX_ID.encode(), self._cfunc, None)
 
@@ -91,7 +116,7 @@ class Reducer:
             ctypes.memset(f[0], 0, 3 * nlocal * 8)   # no external force (grown rows are not zeroed)
             if step >= self.first and step % self.every == 0 and step not in self.done:
                 t0 = time.process_time()
-                rec = {"step": int(step), **record(self._grab(), self._box(), self.D)}
+                rec = {"step": int(step), **record(self._grab(), self._box(), self.D, self)}
                 self.fh.write(json.dumps(rec) + "\n")
                 self.fh.flush()
                 self.done.add(int(step))
@@ -124,9 +149,55 @@ class Reducer:
             raise RuntimeError(f"in-situ reduction failed: {self.error!r}") from self.error
 
 
-def record(a: dict, box, D: int) -> dict:
-    """The contact frame record of :func:`frame_record` from in-memory arrays (see module doc)."""
-    from .analysis.observables import Grains, Interactions, frame_record
+def correlation_settings(scene_file: Path):
+    """(ForceCorrelation or None, ForceHistogram or None, the force P(F) bins: 'normal'|'total')
+    for the run's scene: a ForceCorrelation of its ``correlation`` settings when it asks for the
+    observable 'correlations', a ForceHistogram when it asks for 'force_distribution' (of the
+    force the dump path bins: the correlations' when they are asked for, else the normal one).
+    The run folder holds the scene (run.py); a deck run elsewhere (the benches) has none."""
+    if not scene_file.exists():
+        return None, None, "normal"
+    from .analysis.correlations import ForceCorrelation, ForceHistogram
+    from .scene import Scene
+    scene = Scene.from_file(scene_file)
+    corr = ForceCorrelation(**dict(scene.data["correlation"])) if "correlations" in scene.observables else None
+    hist = ForceHistogram() if "force_distribution" in scene.observables else None
+    return corr, hist, corr.force if corr is not None else "normal"
+
+
+def correlation_sums(red, c, it, box) -> dict:
+    """One frame's shell sums (ForceCorrelation.frame: the dump path's function, on the same
+    contact points and forces) with the settings they were made with. The range is clipped at the
+    first frame as the dump path clips it (:func:`correlations.clipped_l_max`); a later frame whose
+    box no longer holds it gets an error entry instead (the analysis then reads the dump)."""
+    import dataclasses
+    from .analysis.correlations import clipped_l_max, max_range
+    corr = red.corr
+    # fix deform sets the step's tilt in end_of_step, after post_force: the dump's box (and so the
+    # dump path's minimum images between contact points) is the step's own, this one the step
+    # before's; the decks shear by d(xy) = gamma_dot L_y dt per step (measured: the two tilts
+    # differ by that, positions not at all). The box used is recorded: the analysis takes the
+    # sums only if it is the grain frame's (not with control 'rate', whose L_y also changes then)
+    box = dataclasses.replace(box, xy=box.xy + red.dxy_per_ly * box.ly)
+    clipped = clipped_l_max(corr.l_max, corr.dl, box)
+    if clipped is not None:
+        if red.corr_frames:
+            return {"error": f"the box's smallest half height {max_range(box):g} fell below the correlation "
+                             f"l_max {corr.l_max:g} used so far"}
+        corr.l_max = clipped
+    corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
+    sums = corr.frames.pop()
+    red.corr_frames += 1
+    return {"l_max": corr.l_max, "dl": corr.dl, "sectors": corr.sectors, "force": corr.force,
+            "unnormalised": corr.unnormalised, "mode": corr.mode,
+            "box": [box.lx, box.ly, box.lz, box.xy, box.xz, box.yz],
+            **{k: np.asarray(v).tolist() for k, v in sums.items()}}
+
+
+def record(a: dict, box, D: int, red=None) -> dict:
+    """The contact frame record of :func:`frame_record` from in-memory arrays (see module doc),
+    with the correlation shell sums (``corr``) when the reducer ``red`` has correlation settings."""
+    from .analysis.observables import Grains, Interactions, contacts, frame_record
     ids = a["id"]
     order = np.argsort(ids)
     ids = ids[order]
@@ -136,25 +207,49 @@ def record(a: dict, box, D: int) -> dict:
     r = a["rows"]
     dx, fn, ft = r[:, :D], r[:, D:2 * D], r[:, 2 * D:3 * D]
     it = Interactions(a["pair_ids"][:, 0], a["pair_ids"][:, 1], dx, fn + ft, fn, box)
-    rec = frame_record(g, it)
-    return {k: (bool(v) if isinstance(v, (bool, np.bool_)) else
-                int(v) if isinstance(v, (int, np.integer)) else float(v)) for k, v in rec.items()}
+    corr = red.corr if red is not None else None
+    c = contacts(g, it) if corr is not None else None
+    rec = frame_record(g, it, c)
+    out = {k: (bool(v) if isinstance(v, (bool, np.bool_)) else
+               int(v) if isinstance(v, (int, np.integer)) else float(v)) for k, v in rec.items()}
+    if corr is not None:
+        out["corr"] = correlation_sums(red, c, it, box)
+    if red is not None and red.hist is not None:
+        counts = red.hist.counts(it.Fn if red.hist_force == "normal" else it.F)
+        out["pf"] = {**red.hist.settings, "force": red.hist_force,
+                     **({"lin": counts[0].tolist(), "log": counts[1].tolist(), "n": counts[2]}
+                        if counts is not None else {"n": 0})}
+    return out
 
 
-def read_records(path: str | Path) -> dict[str, np.ndarray]:
-    """insitu.jsonl as a per-frame table (columns like the dump path's frame table), step order,
-    one row per step (a repeated step keeps its last line)."""
+def load_records(path: str | Path) -> dict[int, dict]:
+    """insitu.jsonl as {step: record}, strictly: every line a whole JSON record with an integer
+    ``step``, ended by a newline (a last line without one was cut short); a repeated step keeps
+    its last line (a resumed session's). ValueError naming the file and line otherwise."""
+    text = Path(path).read_text()
     recs: dict[int, dict] = {}
-    for k, line in enumerate(Path(path).read_text().splitlines(), 1):
+    lines = text.split("\n")
+    for k, line in enumerate(lines, 1):
         if not line.strip():
             continue
+        if k == len(lines):
+            raise ValueError(f"{path}: line {k}: cut short (no end of line: a run stopped while writing it?)")
         try:
             r = json.loads(line)
         except json.JSONDecodeError:
             raise ValueError(f"{path}: line {k}: not a JSON record (a run cut short?)") from None
-        recs[int(r["step"])] = r
+        if not isinstance(r, dict) or not isinstance(r.get("step"), int):
+            raise ValueError(f"{path}: line {k}: not an in-situ record (no integer 'step')")
+        recs[r["step"]] = r
+    return recs
+
+
+def read_records(path: str | Path) -> dict[str, np.ndarray]:
+    """insitu.jsonl as a per-frame table (columns like the dump path's frame table), step order,
+    one row per step (:func:`load_records`)."""
+    recs = load_records(path)
     rows = [recs[s] for s in sorted(recs)]
-    return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {})}
+    return {key: np.array([r[key] for r in rows]) for key in (rows[0] if rows else {}) if key not in ("corr", "pf")}
 
 
 def summarise_records(path: str | Path) -> tuple[dict, dict]:
