@@ -72,15 +72,17 @@ def _boxes(folder):
     return rows[:, 0].astype(int), rows[:, 1], rows[:, 2], rows[:, 3]
 
 
-def _expected(n_atoms: int, lx: float, ly0: float, k: int, eps0: float = 0.0):
-    """The fix's recurrence with P_yy = 0: eps' += Dt (0 - P) V / W, L_y *= exp(eps' Dt)."""
+def _expected(n_atoms: int, lx: float, ly0: float, k: int):
+    """The fix's equations with P_yy = 0, as printed at the end of each acting step k N: the box
+    before that step's dilation (it comes at the next step, before the forces) and eps' after
+    eps' += Dt (0 - P) V / W."""
     W = (n_atoms + 1) * PTEMP * PDAMP ** 2
     Dt = N_EVERY * 0.002
-    eps, ly, out = eps0, ly0, []
+    eps, ly, out = 0.0, ly0, []
     for _ in range(k):
         eps += Dt * (0.0 - P) * lx * ly / W
-        ly *= math.exp(eps * Dt)
         out.append((ly, eps))
+        ly *= math.exp(eps * Dt)
     return np.array(out)
 
 

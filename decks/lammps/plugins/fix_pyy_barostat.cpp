@@ -8,17 +8,21 @@
    Pdamp  barostat period (time units), as in fix nph
    Ptemp  temperature that sets the barostat mass, as fix nph's 'ptemp'
 
-   Every N steps, at the end of the step (after the final velocity update, as fix deform):
+   Every N steps, at the end of the step (forces, velocities and box of that step, as fix nh reads
+   its pressure in final_integrate):
      P_yy  = the pressure tensor's yy component (kinetic + virial), from its own compute pressure
              whose virial LAMMPS tallies on these steps only;
      W     = (N_atoms + 1) k_B Ptemp Pdamp^2                  (fix nph's barostat mass)
      eps'  += N dt (P_yy - P) V / W                          (eps' = d ln L_y / dt, 1/time)
-     s     = exp(eps' N dt):  L_y -> s L_y about the box centre, y_i -> y_c + s (y_i - y_c),
-             v_y,i -> v_y,i / s                               (affine dilation; peculiar v_y scaled
-                                                               as fix nh does with mtk no)
-   x, z, the tilt factors and the other velocity components are untouched, so a fix deform that
-   drives xy (Lees-Edwards, remap v) runs beside it. eps' is written to restart files and read
-   back, so a resumed run continues the box motion. Global scalar: eps'.
+   and on the next step, after the positions are updated and before neighbour lists and forces
+   (post_integrate, as fix nh remaps in initial_integrate), with s = exp(eps' N dt):
+     L_y -> s L_y about the box centre, y_i -> y_c + s (y_i - y_c), v_y,i -> v_y,i / s
+   (affine dilation; the peculiar v_y scaled as fix nh does with mtk no). So the positions, the
+   box and the forces of every step belong together: a dump or the virial at any step sees one
+   configuration. x, z, the tilt factors and the other velocity components are untouched, so a
+   fix deform that drives xy (Lees-Edwards, remap v) runs beside it. eps' and a dilation still
+   pending are written to restart files and read back: a resumed run continues exactly.
+   Global scalar: eps'.
 
    Stability: the box oscillates with the packing's elastic stiffness B, at Omega^2 ~ V B / W
    (much faster than 2 pi / Pdamp for stiff grains); the outer step needs Omega N dt < 2, and
@@ -101,7 +105,7 @@ class FixPyyBarostat : public Fix {
     }
   }
 
-  int setmask() override { return FixConst::END_OF_STEP; }
+  int setmask() override { return FixConst::POST_INTEGRATE | FixConst::END_OF_STEP; }
 
   void init() override
   {
@@ -109,7 +113,7 @@ class FixPyyBarostat : public Fix {
     if (!pressure) error->all(FLERR, "fix pyy/barostat: compute {} is gone", id_press);
   }
 
-  // the virial is tallied only on the steps this fix acts on
+  // the virial is tallied only on the steps this fix reads it
   void setup(int) override { pressure->addstep((update->ntimestep / nevery + 1) * nevery); }
 
   void end_of_step() override
@@ -120,9 +124,17 @@ class FixPyyBarostat : public Fix {
     double volume = domain->xprd * domain->yprd;
     if (domain->dimension == 3) volume *= domain->zprd;
     const double W = (atom->natoms + 1) * force->boltz * ptemp * pdamp * pdamp;
-    const double Dt = nevery * update->dt;
-    eps_dot += Dt * (p_yy - p_target) * volume / (W * force->nktv2p);
-    const double s = std::exp(eps_dot * Dt);
+    eps_dot += nevery * update->dt * (p_yy - p_target) * volume / (W * force->nktv2p);
+    pending = 1;
+    modify->addstep_compute(update->ntimestep + nevery);
+    pressure->addstep(update->ntimestep + nevery);
+  }
+
+  void post_integrate() override
+  {
+    if (!pending) return;
+    pending = 0;
+    const double s = std::exp(eps_dot * nevery * update->dt);
     const double yc = 0.5 * (domain->boxlo[1] + domain->boxhi[1]);
     double **x = atom->x;
     double **v = atom->v;
@@ -138,8 +150,6 @@ class FixPyyBarostat : public Fix {
     domain->boxhi[1] = yc + half;
     domain->set_global_box();
     domain->set_local_box();
-    modify->addstep_compute(update->ntimestep + nevery);
-    pressure->addstep(update->ntimestep + nevery);
   }
 
   double compute_scalar() override { return eps_dot; }
@@ -147,17 +157,24 @@ class FixPyyBarostat : public Fix {
   void write_restart(FILE *fp) override
   {
     if (comm->me == 0) {
-      int size = sizeof(double);
+      double state[2] = {eps_dot, static_cast<double>(pending)};
+      int size = sizeof(state);
       fwrite(&size, sizeof(int), 1, fp);
-      fwrite(&eps_dot, sizeof(double), 1, fp);
+      fwrite(state, sizeof(double), 2, fp);
     }
   }
 
-  void restart(char *buf) override { eps_dot = reinterpret_cast<double *>(buf)[0]; }
+  void restart(char *buf) override
+  {
+    auto *state = reinterpret_cast<double *>(buf);
+    eps_dot = state[0];
+    pending = state[1] != 0.0;
+  }
 
  private:
   double p_target, pdamp, ptemp;
   double eps_dot = 0.0;
+  int pending = 0;    // a dilation to apply at the next post_integrate
   std::string id_temp, id_press;
   Compute *pressure = nullptr;
 };
