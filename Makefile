@@ -1,5 +1,6 @@
 # make demo : virtual environment with everything, then the default sweep (config/config.yaml)
-# make test : the same environment (and Debian's SLURM and LIGGGHTS for the cluster and walls tests), then the whole test suite
+# make test : the same environment (and Debian's SLURM and LIGGGHTS for the cluster and walls tests, g++ for the
+#             project's LAMMPS plugin), then the whole test suite
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -16,10 +17,12 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	bash scripts/install-compiler.sh
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/snakemake --cores 2 --snakefile Snakefile
 	@echo "report: $(abspath results)/report/index.html  (table: $(abspath results)/summary.csv, runs: $(abspath results)/runs/)"
 
 test: $(STAMP)
+	bash scripts/install-compiler.sh
 	bash scripts/install-slurm.sh
 	bash scripts/install-liggghts.sh
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/pytest -q -ra

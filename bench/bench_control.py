@@ -1,6 +1,6 @@
 """Pressure and shear-rate control, and the cost of outputs and control, in one run.
 
-    python bench/bench_control.py [--N 2500] [--I 0.05] [--sampling 4] [--control rate|barostat] [--name control]
+    python bench/bench_control.py [--N 2500] [--I 0.05] [--sampling 4] [--control barostat|nph|rate] [--repeat 1] [--name control]
 
 Runs the same 2D scene twice: (1) production: P_yy control (``loading.control``, default the
 scene's default) and the default observables
@@ -34,6 +34,7 @@ def main() -> None:
     ap.add_argument("--sampling", type=float, default=4.0)
     ap.add_argument("--control", choices=["barostat", "nph", "rate"], default=None)
     ap.add_argument("--name", default="control", help="result file bench/results/<name>.json")
+    ap.add_argument("--repeat", type=int, default=1, help="passes of both runs; the fastest of each counts")
     args = ap.parse_args()
     loading = {"protocol": "pressure", "I": args.I, **({"control": args.control} if args.control else {})}
     base = {"dimension": 2, "N": args.N, "seed": 11,
@@ -50,12 +51,22 @@ def main() -> None:
                             "observables": [], "output": {"timeseries_every": 10.0},
                             "guards": {"every": 1000000}})
     run_scene(bare, d / "baseline", force=True)
+    # --repeat K: K - 1 more passes of both (interleaved: production, baseline, ...); the cost of
+    # each is the pass with the smallest loop time (other work on the machine only slows a run)
+    for k in range(1, args.repeat):
+        run_scene(prod, d / f"production.{k}", force=True)
+        run_scene(bare, d / f"baseline.{k}", force=True)
     cost = {}
     for name in ("production", "baseline"):
-        b = timing_breakdown((d / name / "log.lammps").read_text())
+        passes = []
+        for k in range(args.repeat):
+            b = timing_breakdown((d / (name if k == 0 else f"{name}.{k}") / "log.lammps").read_text())
+            passes.append(b)
+        b = min(passes, key=lambda x: x["loop_seconds"])
         t, steps, atoms = b["loop_seconds"], b["steps"], b["atoms"]
         cost[name] = {"loop_seconds": t, "steps": steps, "atoms": atoms, "us_per_atom_step": 1e6 * t / (steps * atoms),
-                      "sections_seconds": b["sections"], "loop_over_pair": t / b["sections"]["Pair"]}
+                      "sections_seconds": b["sections"], "loop_over_pair": t / b["sections"]["Pair"],
+                      "loop_seconds_passes": [x["loop_seconds"] for x in passes]}
     P = prod.pressure
     record(args.name, {
         "scene": {"N": args.N, "I": args.I, "kappa": 1e4, "e": 0.5, "mu_p": 0.5, "sampling_strain": args.sampling,

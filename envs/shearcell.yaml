@@ -6,6 +6,7 @@ channels:
 dependencies:
   - python=3.11
   - pip
+  - cxx-compiler        # builds the project's LAMMPS plugin (fix pyy/barostat, shearcell/plugin.py)
   - pip:
       - lammps[mpi]==2025.7.22.4.0
       - snakemake==9.27.1

@@ -10,8 +10,8 @@ the wheel installs (``lammps/include/lammps``) and MPICH's ``mpi.h``:
   sha256 of the source, the headers' folder, the LAMMPS binary and the compiler; written under a
   temporary name and renamed, so concurrent runs never load a half-written library;
 - :func:`install` copies it into a run folder as ``shearcell_pyy.so``, the name the deck loads
-  (``plugin load shearcell_pyy.so``): the folder holds the library it ran with, and meta.json its
-  hash like every other file.
+  (``plugin load ./shearcell_pyy.so``): the folder holds the library it ran with (a resumed run
+  keeps the one it started with), and meta.json its hash like every other file.
 
 A LAMMPS built by hand: set ``SHEARCELL_LAMMPS_INCLUDE`` to its installed header folder(s) (``:``
 separated; ``cmake -D LAMMPS_INSTALL_HEADERS`` / ``make install``) and ``CXX`` to its compiler.
@@ -126,11 +126,15 @@ def build() -> Path:
 
 
 def install(folder: str | Path) -> Path:
-    """Copy the built plugin into ``folder`` as :data:`RUN_NAME` (temporary name, then rename)."""
-    lib = build()
+    """Copy the built plugin into ``folder`` as :data:`RUN_NAME` (temporary name, then rename).
+
+    A folder that has one keeps it: a resumed run goes on with the library that wrote its
+    checkpoints (whose restart state it reads), even if the source has changed since.
+    """
     dest = Path(folder) / RUN_NAME
-    if dest.is_file() and dest.read_bytes() == lib.read_bytes():
+    if dest.is_file():
         return dest
+    lib = build()
     tmp = dest.with_name(f".{RUN_NAME}.tmp")
     shutil.copyfile(lib, tmp)
     os.replace(tmp, dest)
