@@ -2,9 +2,10 @@
 
     python bench/bench_control_scan.py [--N 1000] [--I 0.05 0.1 0.3] [--sampling 4]
 
-For each I: the barostat (``loading.control: barostat``, the default), the rate controller
+For each I: fix nph every step (``loading.control: nph``; the default 'barostat', the same
+equation every N steps, is compared with it by bench_barostat.py), the rate controller
 (``control: rate``) at its default gain 0.3 and brake 0.2 L_y per unit strain, and, at each I, the
-same grains at fixed volume at the packing fraction the barostat reached (no controller: the
+same grains at fixed volume at the packing fraction fix nph reached (no controller: the
 fluctuations of P_yy of this finite system when the box cannot breathe at all). At the middle I
 (0.1 by default) also the rate controller at gains 0.1, 1 and brakes 1 (the brake is the module
 constant ``shearcell.deck.P_MAX_RATE_PER_STRAIN``, set here for the scan only).
@@ -56,7 +57,7 @@ def main() -> None:
             deck.P_MAX_RATE_PER_STRAIN = brake0
         ts = read_timeseries(d / "timeseries.txt").window(lo, hi * (1 + 1e-9))
         P = 1.0 if loading["protocol"] == "volume" else sc.pressure
-        row = {"I": I, "run": label, "control": loading.get("control", "barostat" if loading["protocol"] == "pressure" else "none"),
+        row = {"I": I, "run": label, "control": loading.get("control", "none"),
                "gain_per_t_i": loading.get("gain"), "brake_per_strain": brake if loading.get("control") == "rate" else None,
                "P_yy_mean_rel_error": float(np.mean(ts["Pyy"]) / P - 1), "P_yy_std_rel": float(np.std(ts["Pyy"]) / P),
                "true_shear_rate_rel_error": float(ts.true_shear_rate() / sc.gamma_dot - 1),
@@ -68,7 +69,7 @@ def main() -> None:
 
     mid = sorted(args.I)[len(args.I) // 2]
     for I in args.I:
-        bar = one("barostat", I, {"protocol": "pressure", "I": I, "control": "barostat"})
+        bar = one("barostat", I, {"protocol": "pressure", "I": I, "control": "nph"})
         one("rate", I, {"protocol": "pressure", "I": I, "control": "rate"})
         gamma_dot = I   # d = rho = P = 1: gamma_dot = I / t_i with t_i = 1
         one("fixed_volume", I, {"protocol": "volume", "nu": bar["phi_mean"], "gamma_dot": gamma_dot})

@@ -25,7 +25,9 @@ component taken out, on the same grains (the data file from the seed) for the sa
 - ``bare_temperature_every_step`` / ``bare_pressure_every_step``: ``bare`` plus a ``compute temp``
   (one O(N) pass over the velocities) / a ``compute pressure`` with it, evaluated every step;
 - ``bare_barostat``: ``bare`` plus the default every-N barostat (the controller alone);
-  ``bare_barostat_every_step``: the same acting every step (N = 1);
+  ``bare_barostat_every_step``: the same acting every step (N = 1); ``bare_barostat_still``: the
+  same with a box too heavy to move (Pdamp 1e12): the controller's own work on ``bare``'s packing
+  (the other pressure-controlled variants also shear a dilated packing, see the caveat below);
 - ``bare_nph``: ``bare`` with fix nph instead of ``nve/sphere``;
 - ``bare_nph_no_temperature``: the same, its temperature (and so the kinetic part of its
   pressure) taken from an empty group: what fix nph's own temperature passes cost (it
@@ -174,6 +176,12 @@ def bare_barostat(t: str, D: int) -> str:
     return _with_every_n(bare(t, D), every)
 
 
+def bare_barostat_still(t: str, D: int) -> str:
+    """``bare_barostat`` with a box too heavy to move (Pdamp 1e12): all the controller's work (its
+    pressure, temperature and dilation pass every N steps) on the packing of ``bare``."""
+    return _sub(bare_barostat(t, D), r"^(fix\s+barostat all pyy/barostat \d+ \$\{P\}) \$\{Pdamp\}", "\\1 1e12")
+
+
 def bare_barostat_every_step(t: str, D: int) -> str:
     return _with_every_n(bare(t, D), 1)
 
@@ -213,6 +221,7 @@ VARIANTS = {
     "bare_temperature_every_step": bare_temperature_every_step,
     "bare_pressure_every_step": bare_pressure_every_step,
     "bare_barostat": bare_barostat,
+    "bare_barostat_still": bare_barostat_still,
     "bare_barostat_every_step": bare_barostat_every_step,
     "bare_nph": bare_nph,
     "bare_nph_no_temperature": bare_nph_no_temperature,

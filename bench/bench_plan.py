@@ -58,6 +58,7 @@ FIT = {
     "2D-N1500-nu0.8-volume": _vol(2, 1500, 0.8, gdot=0.2),
     "2D-N600-I0.3-pressure": _pres(2, 600, 0.3, obs=("rheology", "decomposition", "accelerations")),
     "2D-N1000-I0.05-pressure": _pres(2, 1000, 0.05),
+    "2D-N1000-I0.05-nph": _pres(2, 1000, 0.05, control="nph"),
     "2D-N1000-I0.05-rate": _pres(2, 1000, 0.05, control="rate"),
     "3D-N800-nu0.1-volume": _vol(3, 800, 0.1, contact=ELASTIC),
     "3D-N800-nu0.6-volume": _vol(3, 800, 0.6),

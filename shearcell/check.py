@@ -108,6 +108,8 @@ class CheckReport:
             rows.append(("collision overlap ~ 5 I/sqrt(kappa) / d_min", f"{n['collision_overlap']:.2g}"))
         if n.get("I") is not None:
             rows.append(("loading.I, bound of I_max for this e", f"{n['I']:g}, {n['I_max_bound']:.3g}"))
+        if n.get("barostat_every") is not None:
+            rows.append(("barostat acts every (steps)", f"{n['barostat_every']}  (plugin fix pyy/barostat)"))
         if n.get("phi_J") is not None:
             rows.append(("nu, jamming packing phi_J", f"{n['nu']:g}, {n['phi_J']:.3f}"))
         lines += [f"  {k:42s} {v}" for k, v in rows]

@@ -255,8 +255,9 @@ def barostat_every(scene: Scene, ptemp: float) -> int:
     with the packing's elastic modulus B at Omega^2 = V B / W, far faster than 2 pi / Pdamp for
     stiff grains; integrated with the outer step N dt it needs Omega N dt < 2. N is the largest
     with Omega N dt <= BAROSTAT_OMEGA_DT for the upper bounds B = kappa P and V = N v_grain / 0.5
-    (measured, 2D, kappa = 1e4, N = 1000: auto gives 6; 5 and 10 hold P_yy as fix nph does,
-    50 lets it swing 3.5x wider, 200 blows up: bench/bench_control_scan.py).
+    (measured, 2D, kappa = 1e4, N = 1000, I = 0.1: auto gives 4, whose P_yy std is 4.9 % against
+    fix nph's 4.5 % and the same equation every step's 4.5 %; 8 and 16 steps give 5.0 and 5.3 %, 32
+    steps 8.8 %, and 120 steps are stopped by the height guard: bench/bench_barostat.py).
     """
     if scene.protocol != "pressure" or scene.data["loading"].get("control", "barostat") != "barostat":
         return 1
