@@ -12,7 +12,7 @@ them on runs it did not fit (target +-30 %):
 
 C_FLOOR is what every grain costs whatever its contacts (integration, communication, guards:
 Modify + Comm + Other), so that no scene, however dilute, is priced below it; C_CONTROL is the
-P_yy controller's addition (barostat or rate, 0 at fixed volume). The pair work has a part that
+P_yy controller's addition (barostat, nph or rate, 0 at fixed volume). The pair work has a part that
 grows with the neighbours per grain (phi) and one that comes with lasting contacts, which appear
 steeply near jamming (phi_ref = 0.8 in 2D, 0.58 in 3D: where pressure-controlled flows sit;
 w = 0.1 / 0.03); phi is nu at fixed volume, phi_ref under pressure. A neighbour-list build costs
@@ -33,21 +33,21 @@ from dataclasses import dataclass
 from .deck import SKIN, deck_parameters
 from .scene import Scene
 
-# fitted by bench/bench_plan.py (bench/results/plan.json, "fitted"); 3D 'rate' scaled from 2D
-C_FLOOR = {2: 0.0200, 3: 0.0300}
-# "nph" is the every-step fix nph fitted as "barostat" before the every-N barostat (plugin) took that name;
-# "barostat" from bench/bench_control.py (its loop time over the fixed-volume baseline)
-C_CONTROL = {(2, "nph"): 0.0274, (2, "rate"): 0.0069, (3, "nph"): 0.0412, (3, "rate"): 0.0103,
-             (2, "barostat"): 0.0030, (3, "barostat"): 0.0045}
-C_PAIR_NB = {2: 0.0080, 3: 0.0149}
-C_PAIR_CONTACTS = {2: 0.0164, 3: 0.0318}
-C_NEIGH0 = {2: 0.0166, 3: 0.219}
-C_NEIGH1 = {2: 0.192, 3: 0.778}
-BUILDS_PER_R = {2: 2.03, 3: 2.20}
+# fitted by bench/bench_plan.py (bench/results/plan.json, "fitted", 2026-12-16, the every-N barostat
+# as control 'barostat'); 3D 'nph' from the previous fit (fix nph was then the barostat), 3D 'rate'
+# scaled from 2D by the same 3D/2D ratio
+C_FLOOR = {2: 0.0220, 3: 0.0289}
+C_CONTROL = {(2, "barostat"): 0.0073, (2, "nph"): 0.0253, (2, "rate"): 0.0045,
+             (3, "barostat"): 0.0213, (3, "nph"): 0.0412, (3, "rate"): 0.0073}
+C_PAIR_NB = {2: 0.0088, 3: 0.0169}
+C_PAIR_CONTACTS = {2: 0.0195, 3: 0.0308}
+C_NEIGH0 = {2: 0.0331, 3: 0.153}
+C_NEIGH1 = {2: 0.177, 3: 0.864}
+BUILDS_PER_R = {2: 2.04, 3: 2.20}
 PHI_REF = {2: 0.8, 3: 0.58}
 CONTACT_WIDTH = {2: 0.1, 3: 0.03}
 N_EXPONENT = {2: 0.05, 3: 0.09}   # from bench/bench_scale.py (N = 10^3 to 10^5)
-C_COMPRESS = {(2, "pressure"): 0.0646, (3, "pressure"): 0.108, (2, "volume"): 0.0256, (3, "volume"): 0.0338}
+C_COMPRESS = {(2, "pressure"): 0.0680, (3, "pressure"): 0.121, (2, "volume"): 0.0297, (3, "volume"): 0.0349}
 PARALLEL_EFFICIENCY = 0.9
 
 

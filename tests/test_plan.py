@@ -48,8 +48,10 @@ def test_each_controller_is_priced_by_its_own_measured_addition():
     for a, b in ((nph, rate), (rate, bar)):
         assert plan.shear_cost(a) - plan.shear_cost(b) == pytest.approx(
             plan.C_CONTROL[(2, a.data["loading"]["control"])] - plan.C_CONTROL[(2, b.data["loading"]["control"])])
-    # the every-N barostat (the default) costs least of the three; fixed volume nothing
-    assert plan.shear_cost(vol) < plan.shear_cost(bar) < plan.shear_cost(rate) < plan.shear_cost(nph)
+    # fixed volume has no controller; fix nph every step costs most (measured: 3.5x the every-N
+    # barostat's addition); the every-N barostat and the rate controller are close
+    assert plan.shear_cost(vol) < min(plan.shear_cost(bar), plan.shear_cost(rate))
+    assert plan.shear_cost(nph) > max(plan.shear_cost(bar), plan.shear_cost(rate))
 
 
 @pytest.mark.parametrize("over", [
