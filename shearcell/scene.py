@@ -229,6 +229,10 @@ def validate(data: Any, source: str, schema_name: str = "scene") -> dict:
 def _check_loading(loading: dict, source: str) -> None:
     proto = loading["protocol"]
     given = {k for k in ("I", "gamma_dot", "nu") if k in loading}
+    if "barostat_every" in loading and (proto != "pressure" or loading.get("control", "barostat") != "barostat"):
+        raise SceneError(f"{source}: field 'loading.barostat_every' is for protocol 'pressure' with control "
+                         f"'barostat' (this scene: protocol '{proto}'"
+                         + (f", control '{loading.get('control')}'" if proto == "pressure" else "") + ")")
     if proto == "pressure":
         if "nu" in given:
             raise SceneError(f"{source}: field 'loading.nu' is for protocol 'volume'; "

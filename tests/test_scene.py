@@ -43,6 +43,12 @@ def test_yaml_exponent_without_dot_is_a_number(tmp_path):
     ({"loading": {"protocol": "shear"}}, "field 'loading.protocol'"),
     ({"observables": ["mu", "rheology"]}, "field 'observables.0'"),
     ({"engine": "liggghts"}, "field 'engine'"),
+    ({"loading": {"protocol": "pressure", "I": 0.1, "barostat_every": 0}}, "field 'loading.barostat_every'"),
+    ({"loading": {"protocol": "pressure", "I": 0.1, "barostat_every": "fast"}}, "an integer from 1 to 1000 or 'auto'"),
+    ({"loading": {"protocol": "pressure", "I": 0.1, "control": "nph", "barostat_every": 3}},
+     "'loading.barostat_every' is for protocol 'pressure' with control 'barostat'"),
+    ({"loading": {"protocol": "volume", "nu": 0.8, "gamma_dot": 0.1, "barostat_every": 3}},
+     "'loading.barostat_every' is for protocol 'pressure'"),
 ])
 def test_bad_scenes_are_rejected_with_the_field(over, expected):
     data = scene_dict(**over)
