@@ -31,6 +31,8 @@ PDAMP_MIN_TC = 20.0
 P_MAX_RATE_PER_STRAIN = 0.2
 #: control 'barostat', barostat_every 'auto': Omega N dt of the box's elastic oscillation at most this
 BAROSTAT_OMEGA_DT = 0.5
+#: ... and N dt at most this fraction of the contact time scale the step resolves
+BAROSTAT_STEP_FRACTION = 0.1
 BAROSTAT_EVERY_MAX = 1000
 #: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
@@ -254,7 +256,11 @@ def barostat_every(scene: Scene, ptemp: float) -> int:
     'auto': the box variable of fix nph's equation (mass W = (N + 1) Ptemp Pdamp^2) oscillates
     with the packing's elastic modulus B at Omega^2 = V B / W, far faster than 2 pi / Pdamp for
     stiff grains; integrated with the outer step N dt it needs Omega N dt < 2. N is the largest
-    with Omega N dt <= BAROSTAT_OMEGA_DT for the upper bounds B = kappa P and V = N v_grain / 0.5
+    with Omega N dt <= BAROSTAT_OMEGA_DT for the upper bounds B = kappa P and V = N v_grain / 0.5,
+    and with N dt at most BAROSTAT_STEP_FRACTION of the shortest contact time scale the step
+    resolves (dt / dt_over_tc: t_c, 2 pi/omega_0 or 2 pi/gamma_n), so that no dilation comes in
+    coarser than a tenth of a contact (at e = 1e-6, where gamma_n sets dt, the first bound alone
+    gave 15 steps and a P_yy std of 0.36 against 0.27-0.33 at 1 and 4 steps)
     (measured, 2D, kappa = 1e4, N = 1000, I = 0.1: auto gives 4, whose P_yy std is 4.9 % against
     fix nph's 4.5 % and the same equation every step's 4.5 %; 8 and 16 steps give 5.0 and 5.3 %, 32
     steps 8.8 %, and 120 steps are stopped by the height guard: bench/bench_barostat.py).
@@ -268,7 +274,12 @@ def barostat_every(scene: Scene, ptemp: float) -> int:
     volume = scene.N * scene.mean_grain_volume / 0.5
     W = (scene.N + 1) * ptemp * pdamp ** 2
     omega = math.sqrt(volume * scene.contact.kappa * scene.pressure / W)
-    return int(max(1, min(BAROSTAT_EVERY_MAX, math.floor(BAROSTAT_OMEGA_DT / (omega * scene.dt)))))
+    by_omega = math.floor(BAROSTAT_OMEGA_DT / (omega * scene.dt))
+    # and a dilation at most every BAROSTAT_STEP_FRACTION of the time the step resolves (the
+    # shortest of t_c, 2 pi/omega_0, 2 pi/gamma_n: dt / dt_over_tc)
+    x = float(scene.data["timestep"]["dt_over_tc"])
+    by_step = math.floor(BAROSTAT_STEP_FRACTION / x + 1e-9)
+    return int(max(1, min(BAROSTAT_EVERY_MAX, by_omega, by_step)))
 
 
 def collision_windows(scene: Scene, p: dict) -> dict:

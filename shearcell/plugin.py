@@ -1,6 +1,7 @@
 """The project's LAMMPS plugin: ``fix pyy/barostat`` (decks/lammps/plugins/fix_pyy_barostat.cpp).
 
-``loading.control: barostat`` holds P_yy with fix nph's barostat equation acting every N steps
+``loading.control: barostat`` holds P_yy with fix nph's barostat equation (``mtk no pchain 0``)
+acting every N steps
 (N chosen in :mod:`shearcell.deck`), which LAMMPS itself cannot do (fix nph acts every step and
 the one fix deform of a Lees-Edwards run must move the tilt every step). The fix is a LAMMPS
 plugin (PLUGIN package, in the lammps wheel), built here with the C++ compiler against the headers

@@ -223,11 +223,12 @@ def test_contacts_without_branch_geometry_are_rebuilt_from_positions(run, tmp_pa
     s = summary(run, run / "g.txt", tmp_path / "c.txt")
     plain = summary(run, run / "g.txt")
     # LAMMPS's dx comes from ghost images built before the step's last box deformation, so across
-    # the y boundary it differs from the dumped box's minimum image by gamma_dot L_y dt
+    # the y boundary it differs from the dumped box's minimum image by gamma_dot L_y dt (~6e-4 d here,
+    # for the tenth of the pairs that cross it: measured up to 1.0e-4 relative, in beta)
     assert set(s["observables"]) == set(plain["observables"])
     for k in ("mu", "P", "P_yy", "tau", "Z", "C", "beta", "f", "A", "dl_x", "alpha_l", "dF_y"):
         v = plain["observables"][k]["value"]
-        assert s["observables"][k]["value"] == pytest.approx(v, rel=1e-4), k
+        assert s["observables"][k]["value"] == pytest.approx(v, rel=3e-4), k
     assert s["observables"]["phi"]["value"] == plain["observables"]["phi"]["value"]
     assert "rebuilt from the grain positions" in s["assumed"]["geometry"]
     assert "no dx dy columns: contact branch vectors rebuilt" in capsys.readouterr().err

@@ -174,7 +174,8 @@ def test_extreme_scenes_run_to_a_steady_verdict(case, tmp_path):
 
 def test_a_fast_flow_at_I_5_under_pressure_is_refused_and_forced_is_stopped_naming_the_cause(tmp_path):
     # I(nu) at fixed volume peaks at I_max ~ 2.2 for e = 0.5 (bench/results/imax.json): under an imposed
-    # P a flow at I = 5 dilutes without limit (measured: L_y x9 within ~ 19 strain at kappa = 1e5)
+    # P a flow at I = 5 dilutes without limit (measured at kappa = 1e5: L_y x9 within ~ 3 strain with
+    # the every-N barostat, ~ 19 with fix nph, whose thermostat chain on the box variable brakes it)
     s = Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 5}, contact={"kappa": 1e5},
                                    strain={"compression": 10, "preparation": 60, "transient": 2, "sampling": 5}),
                         "fast.yaml")
@@ -193,7 +194,7 @@ def test_a_fast_flow_at_I_5_under_pressure_is_refused_and_forced_is_stopped_nami
         analyse_rundir(tmp_path)
     # a shorter forced run ends before the guard: its verdict names the dilution and the remedy
     short = Scene.from_dict(scene_dict(loading={"protocol": "pressure", "I": 5}, contact={"kappa": 1e5},
-                                       strain={"compression": 10, "preparation": 5, "transient": 2, "sampling": 5}))
+                                       strain={"compression": 10, "preparation": 1, "transient": 0.5, "sampling": 1}))
     run_scene(short, tmp_path / "short", allow_unsafe_dt=True)
     ts = read_timeseries(tmp_path / "short" / "timeseries.txt")
     assert 3 < ts["ly"].max() / ts["ly"][0] < 9

@@ -1,4 +1,4 @@
-/* fix pyy/barostat: the barostat of 'fix nph/sphere y ... mtk no', acting every N steps.
+/* fix pyy/barostat: the barostat of 'fix nph/sphere y ... mtk no pchain 0', acting every N steps.
 
    fix ID group pyy/barostat N P Pdamp Ptemp
 
