@@ -14,7 +14,8 @@
  * rounded once for k >= 0 (10^k exact), within 2 units of the last place for k < 0 (10^-k
  * rounded); the conversion to double is then correctly rounded unless the long double result
  * lies within that error of a double halfway point. Such tokens, and longer mantissas, larger
- * exponents, inf and nan, go to strtod.
+ * exponents, inf and nan, go to strtod; so do all tokens of the long double paths when the x87
+ * unit has lost its 64-bit significand (precision control set to 53 bits by something else).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -67,8 +68,18 @@ static inline const char *digits(const char *p, const char *end, uint64_t *m) {
 
 static inline int is_space(char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r'; }
 
-/* Parse one token starting at p (not whitespace). Returns pointer after it, or NULL if invalid. */
-static const char *parse_number(const char *p, const char *end, double *out) {
+/* 1 when long double arithmetic has its 64-bit significand here. Something in the process (a
+ * library setting the x87 precision control to 53 bits) can take it away; the long double paths
+ * below are then not correctly rounded, and strtod takes their tokens. Checked per table. */
+static int extended_precision(void) {
+    volatile long double one = 1.0L, tiny = 1.0L / 9223372036854775808.0L;   /* 2^-63 */
+    volatile long double sum = one + tiny;
+    return sum != one;
+}
+
+/* Parse one token starting at p (not whitespace). Returns pointer after it, or NULL if invalid.
+ * `extended`: whether the long double fast paths may be used (extended_precision()). */
+static const char *parse_number(const char *p, const char *end, double *out, int extended) {
     const char *start = p;
     int neg = 0;
     if (p < end && (*p == '-' || *p == '+')) { neg = (*p == '-'); p++; }
@@ -111,7 +122,9 @@ static const char *parse_number(const char *p, const char *end, double *out) {
             *out = neg ? -d : d;
             return p;
         }
-        if (dexp >= 0 && dexp <= 27) {
+        if (!extended) {
+            /* no 64-bit significand: strtod below */
+        } else if (dexp >= 0 && dexp <= 27) {
             long double v = (long double)m * POW10[dexp];          /* one rounding */
             if (!ambiguous(v, 1)) { double d = (double)v; *out = neg ? -d : d; return p; }
         } else if (dexp < 0 && dexp >= -27) {
@@ -143,6 +156,7 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
     Py_ssize_t row = 0, bad = -1, k = 0;
     const char *why = "";
     Py_BEGIN_ALLOW_THREADS
+    const int extended = extended_precision();
     while (p < end && row < max_rows) {
         /* one line */
         Py_ssize_t c = 0;
@@ -151,7 +165,7 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
             if (p >= end || *p == '\n') break;
             if (c >= ncols) { bad = row; why = "more numbers than columns"; goto done; }
             if (k >= cap) { bad = row; why = "more rows than expected"; goto done; }
-            const char *q = parse_number(p, end, &out[k]);
+            const char *q = parse_number(p, end, &out[k], extended);
             if (!q) { bad = row; why = "not a number"; goto done; }
             p = q; k++; c++;
         }

@@ -252,6 +252,51 @@ def test_contacts_only_and_grains_only_say_what_they_could_not(sheared_run, tmp_
     assert c_only["observables"]["P_yy"]["value"] == pytest.approx(full["observables"]["P_yy"]["value"], rel=0.05)
 
 
+def _x87_precision_control(tmp_path):
+    """set(bits) / restore() of the x87 precision control of this process (a 3-line C helper)."""
+    import ctypes
+    import shutil
+    src = tmp_path / "pc.c"
+    src.write_text("void set_pc(unsigned short pc) { unsigned short cw; __asm__ volatile (\"fnstcw %0\" : \"=m\"(cw));"
+                   " cw = (unsigned short)((cw & ~0x300u) | (pc << 8)); __asm__ volatile (\"fldcw %0\" : : \"m\"(cw)); }\n"
+                   "unsigned short get_cw(void) { unsigned short cw; __asm__ volatile (\"fnstcw %0\" : \"=m\"(cw)); return cw; }\n")
+    cc = shutil.which("cc") or shutil.which("gcc")
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", str(src), "-o", str(tmp_path / "pc.so")], check=True)
+    lib = ctypes.CDLL(str(tmp_path / "pc.so"))
+    lib.get_cw.restype = ctypes.c_ushort
+    return lib
+
+
+def _random_table(fmt: str):
+    import zlib
+    rng = np.random.default_rng(zlib.crc32(fmt.encode()))
+    a = rng.standard_normal(100000) * 10.0 ** rng.integers(-30, 30, 100000)
+    a[::5] = np.round(a[::5])
+    return ("\n".join(" ".join(fmt % x for x in a[i:i + 4]) for i in range(0, len(a), 4)) + "\n").encode(), len(a)
+
+
+@pytest.mark.parametrize("fmt", ["%.17g", "%.15g", "%.3e", "%.20f", "%.0f"])
+def test_native_parser_stays_exact_when_the_x87_unit_rounds_to_53_bits(fmt, tmp_path):
+    """A library that sets the x87 precision control to double (53 bits) takes the long double
+    fast paths' extra precision away: the parser notices and sends those tokens to strtod."""
+    from shearcell.analysis import readers
+    if readers._parse_table is None:
+        pytest.skip("C kernel not built; the NumPy fallback is exact by construction")
+    pc = _x87_precision_control(tmp_path)
+    text, n = _random_table(fmt)
+    ref = np.array([float(t) for t in text.split()])
+    saved = pc.get_cw()
+    pc.set_pc(2)                                      # 53-bit significand
+    try:
+        out = np.empty(n)
+        rows, used, bad, why = readers._parse_table(text, 4, out, n // 4)
+    finally:
+        pc.set_pc((saved >> 8) & 3)
+    assert pc.get_cw() == saved
+    assert (rows, bad) == (n // 4, -1), why
+    assert np.array_equal(out, ref) and np.array_equal(np.signbit(out), np.signbit(ref))
+
+
 @pytest.mark.parametrize("fmt", ["%.17g", "%.16g", "%.15g", "%.6g", "%.3e", "%.20f", "%.0f"])
 def test_native_parser_is_correctly_rounded(fmt):
     """Every token parses to exactly the double Python's float() gives (the C fast paths fall
@@ -259,7 +304,8 @@ def test_native_parser_is_correctly_rounded(fmt):
     from shearcell.analysis import readers
     if readers._parse_table is None:
         pytest.skip("C kernel not built; the NumPy fallback is exact by construction")
-    rng = np.random.default_rng(abs(hash(fmt)) % 2 ** 32)
+    import zlib
+    rng = np.random.default_rng(zlib.crc32(fmt.encode()))
     a = rng.standard_normal(100000) * 10.0 ** rng.integers(-30, 30, 100000)
     a[::5] = np.round(a[::5])
     text = ("\n".join(" ".join(fmt % x for x in a[i:i + 4]) for i in range(0, len(a), 4)) + "\n").encode()

@@ -120,7 +120,9 @@ LONG = {
         "dimension": 2, "N": 1500, "seed": 5,
         "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
         "loading": {"protocol": "pressure", "I": 0.1},
-        "strain": {"compression": 5, "preparation": 1.0, "transient": 1.0, "sampling": 14},
+        # long enough to outlast a one-minute job with the every-N barostat (16 strain fitted in
+        # one job once the barostat stopped acting every step)
+        "strain": {"compression": 5, "preparation": 1.0, "transient": 1.0, "sampling": 24},
         "output": {"timeseries_every": 0.02, "grains_every": 0.2, "contacts_every": 0.2,
                    "checkpoint_every": 2.0},
         "observables": ["rheology"],
