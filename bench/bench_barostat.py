@@ -17,14 +17,13 @@ within 1 %, std under 5 % (the std of a finite system is physical: compare at eq
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, record, timing_breakdown  # noqa: E402
+from common import OUT, cpu_share, record, timing_breakdown  # noqa: E402
 
 from shearcell.analysis.timeseries import read_timeseries  # noqa: E402
 from shearcell.deck import render  # noqa: E402
@@ -34,9 +33,7 @@ from shearcell.scene import Scene  # noqa: E402
 
 def cpu_per_atom_step(log: str) -> float:
     b = timing_breakdown(log)
-    m = re.findall(r"^(\S+)% CPU use with", log, re.M)
-    share = float(m[-1]) / 100 if m else 1.0
-    return 1e6 * b["loop_seconds"] * share / (b["steps"] * b["atoms"])
+    return 1e6 * b["loop_seconds"] * cpu_share(log) / (b["steps"] * b["atoms"])
 
 
 def main() -> None:

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import subprocess
 import sys
 import time
@@ -38,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, record, timing_breakdown  # noqa: E402
+from common import OUT, cpu_share, record, timing_breakdown  # noqa: E402
 
 from shearcell.analysis.readers import DumpReader  # noqa: E402
 from shearcell.run import run_scene  # noqa: E402
@@ -98,7 +97,7 @@ def run_and_analyse(D: int, N: int, reuse: bool) -> dict:
     meta = run_scene(scene, d, force=not reuse)
     log = (d / "log.lammps").read_text()
     b = timing_breakdown(log)
-    cpu_use = min(1.0, float(re.findall(r"([\d.]+)% CPU use", log)[-1]) / 100)
+    cpu_use = cpu_share(log)
     shear_strain = b["steps"] * scene.dt * scene.gamma_dot
     run_cpu_per_strain = cpu_use * b["loop_seconds"] / shear_strain
     a = _python(ANALYSE_RUNDIR, d)

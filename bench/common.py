@@ -59,6 +59,14 @@ def timing_breakdown(log_text: str) -> dict:
     return {"loop_seconds": loop, "steps": steps, "atoms": atoms, "sections": sections}
 
 
+def cpu_share(log_text: str) -> float:
+    """The last run's "% CPU use" of a LAMMPS log as a fraction, at most 1 (CPU, not wall, time on
+    a shared machine: loop time x this)."""
+    import re
+    m = re.findall(r"([\d.]+)% CPU use", log_text)
+    return min(1.0, float(m[-1]) / 100) if m else 1.0
+
+
 def deck_folder(folder: Path, text: str, scene, deck_name: str = "in.shear") -> Path:
     """An emptied ``folder`` holding a deck text and the scene's grains (grains.data from its seed),
     for benchmarks that run a variant of a rendered deck directly."""

@@ -201,6 +201,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     # temperature scale: m_mean * (P/rho) * max(1, I^2)   (stress unit P, d = 1)
     I_like = scene.gamma_dot * scene.t_i
     T_scale = scene.mean_grain_mass * scene.pressure * max(1.0, I_like ** 2)
+    pdamp = barostat_period(scene)
     size_ratio = scene.d_max / scene.d_min
     e_small, e_large = c.e_range
     params = dict(
@@ -217,12 +218,12 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         energy_error_max=float(g["energy_error_max"]),
         size_ratio=size_ratio, multi=size_ratio > MULTI_SIZE_RATIO,
         collections=size_collections(scene.d_min, scene.d_max),
-        P=scene.pressure, pdamp=max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * c.t_c_mean),
+        P=scene.pressure, pdamp=pdamp,
         ptemp=T_scale, nu=float(scene.data["loading"].get("nu", 0.0)),
         control=scene.data["loading"].get("control", "barostat"),
         p_gain=float(scene.data["loading"].get("gain", 0.3)) / scene.t_i,
         p_max_rate=P_MAX_RATE_PER_STRAIN * scene.gamma_dot,
-        barostat_every=barostat_every(scene, T_scale),
+        barostat_every=barostat_every(scene, T_scale, pdamp),
         steps_compress=steps_compress, steps_prep=steps_prep, steps_transient=steps_transient,
         steps_sample=steps_sample, steps_shear=steps_shear,
         step_sample0=steps_compress + steps_prep + steps_transient + 1,
@@ -250,7 +251,12 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     return params
 
 
-def barostat_every(scene: Scene, ptemp: float) -> int:
+def barostat_period(scene: Scene) -> float:
+    """Pdamp: the scene's loading.pdamp t_i, raised to at least PDAMP_MIN_TC mean contact times."""
+    return max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * scene.contact.t_c_mean)
+
+
+def barostat_every(scene: Scene, ptemp: float, pdamp: float) -> int:
     """Steps between two actions of the barostat (``loading.barostat_every``, control 'barostat').
 
     'auto': the box variable of fix nph's equation (mass W = (N + 1) Ptemp Pdamp^2) oscillates
@@ -270,7 +276,6 @@ def barostat_every(scene: Scene, ptemp: float) -> int:
     given = scene.data["loading"].get("barostat_every", "auto")
     if given != "auto":
         return int(given)
-    pdamp = max(float(scene.data["loading"]["pdamp"]) * scene.t_i, PDAMP_MIN_TC * scene.contact.t_c_mean)
     volume = scene.N * scene.mean_grain_volume / 0.5
     W = (scene.N + 1) * ptemp * pdamp ** 2
     omega = math.sqrt(volume * scene.contact.kappa * scene.pressure / W)

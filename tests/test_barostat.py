@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from shearcell.analysis.timeseries import read_timeseries
+from shearcell.analysis.readers import DumpReader
 from shearcell.engine import engine_binary, launch_prefix
 from shearcell.packing import make_packing
 from shearcell.plugin import install
@@ -44,14 +45,15 @@ def _deck(session: int, read: str) -> str:
     return HEAD.format(read=read, N=N_EVERY, P=P, Pdamp=PDAMP, Ptemp=PTEMP, session=session)
 
 
-def _lmp(folder, deck: str, np_: int = 1) -> str:
+def _lmp(folder, deck: str, np_: int = 1, ok: bool = True) -> str:
+    """Run ``deck`` in ``folder``; its log (``ok``: the run must succeed, else it must fail)."""
     (folder / "in.test").write_text(deck)
     lmp, env = engine_binary()
     r = subprocess.run([*launch_prefix(np_, "auto" if np_ > 1 else "serial"), lmp, "-in", "in.test",
                         "-log", "log.lammps", "-screen", "none", "-nocite"],
                        cwd=folder, env=env, capture_output=True, text=True, timeout=300)
     log = (folder / "log.lammps").read_text(errors="replace")
-    assert r.returncode == 0, log[-2000:] + r.stderr[-2000:]
+    assert (r.returncode == 0) == ok, log[-2000:] + r.stderr[-2000:]
     return log
 
 
@@ -87,16 +89,12 @@ def _expected(n_atoms: int, lx: float, ly0: float, k: int):
 
 
 def _frames(path):
-    """{step: (ids, x, y)} of a text dump."""
-    frames, lines = {}, path.read_text().splitlines()
-    i = 0
-    while i < len(lines):
-        step = int(lines[i + 1]); n = int(lines[i + 3])
-        rows = np.array([[float(v) for v in lines[i + 9 + j].split()] for j in range(n)])
-        lo_hi = [list(map(float, lines[i + 5 + a].split())) for a in range(2)]
-        frames[step] = (rows, lo_hi)
-        i += 9 + n
-    return frames
+    """{step: (x, y, (ylo, yhi))} of a text dump sorted by id (the project's reader)."""
+    out = {}
+    for f in DumpReader(path, "atoms"):
+        order = np.argsort(f.columns["id"])
+        out[f.step] = (f.columns["x"][order], f.columns["y"][order], (f.box.ylo, f.box.ylo + f.box.ly))
+    return out
 
 
 def test_the_box_follows_the_barostat_equation_and_the_grains_dilate_affinely(tmp_path):
@@ -112,11 +110,10 @@ def test_the_box_follows_the_barostat_equation_and_the_grains_dilate_affinely(tm
     assert ly[-1] < ly0 * (1 - 5e-4)                   # it moved measurably
     # x untouched; y dilated about the box centre: fractional y the same in every frame
     frames = _frames(tmp_path / "grains.1.txt")
-    first, (b0y) = frames[min(frames)][0], frames[min(frames)][1][1]
-    for step, (rows, (bx, by)) in frames.items():
-        assert np.array_equal(rows[:, 1], first[:, 1])
-        frac = (rows[:, 2] - by[0]) / (by[1] - by[0])
-        assert np.allclose(frac, (first[:, 2] - b0y[0]) / (b0y[1] - b0y[0]), rtol=0, atol=1e-12), step
+    x0, y0, (lo0, hi0) = frames[min(frames)]
+    for step, (x, y, (lo, hi)) in frames.items():
+        assert np.array_equal(x, x0)
+        assert np.allclose((y - lo) / (hi - lo), (y0 - lo0) / (hi0 - lo0), rtol=0, atol=1e-12), step
 
 
 def test_the_box_rate_survives_a_restart_and_two_ranks_give_the_serial_box(tmp_path):
@@ -141,13 +138,9 @@ def test_the_box_rate_survives_a_restart_and_two_ranks_give_the_serial_box(tmp_p
 
 def test_a_bad_barostat_command_is_a_clear_engine_error(tmp_path):
     _free_grains(tmp_path)
-    (tmp_path / "in.test").write_text(_deck(1, "read_data grains.data\nchange_box all triclinic")
-                                      .replace(f"pyy/barostat {N_EVERY}", "pyy/barostat 0") + "run 10\n")
-    lmp, env = engine_binary()
-    r = subprocess.run([lmp, "-in", "in.test", "-log", "log.lammps", "-screen", "none", "-nocite"],
-                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
-    assert r.returncode != 0
-    assert "fix pyy/barostat: N must be a positive integer" in (tmp_path / "log.lammps").read_text()
+    log = _lmp(tmp_path, _deck(1, "read_data grains.data\nchange_box all triclinic")
+               .replace(f"pyy/barostat {N_EVERY}", "pyy/barostat 0") + "run 10\n", ok=False)
+    assert "fix pyy/barostat: N must be a positive integer" in log
 
 
 @pytest.mark.slow
