@@ -317,17 +317,24 @@ def test_summary_knows_its_run_and_gather_refuses_another(uninterrupted, tmp_pat
         analyse_rundir(run)
 
 
-def test_ctrl_c_of_snakemake_stops_the_engine_and_the_rerun_resumes(tmp_path):
+def _workflow_at_a_shear_checkpoint(tmp_path):
+    """The project's Snakefile running LIFE in ``tmp_path``, in its own process group (as a
+    terminal's foreground job: Ctrl-C reaches the whole group), once the run has written a
+    checkpoint in the shear stage: (process, command, environment, the run's work folder)."""
     import yaml
     from conftest import snakemake_command
     cfg = {"results": "out", "scenes": [dict(LIFE, name="life")]}
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
     cmd, env = snakemake_command(tmp_path, "c.yaml", "out/runs/life/meta.json")
-    # its own process group, as a terminal's foreground job: Ctrl-C reaches the whole group
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     work = tmp_path / "out" / "runs" / "life" / "incomplete"
     wait_for(lambda: work.exists() and checkpoint_after(work, 20000)(), 120, "a shear checkpoint")
+    return proc, cmd, env, work
+
+
+def test_ctrl_c_of_snakemake_stops_the_engine_and_the_rerun_resumes(tmp_path):
+    proc, cmd, env, work = _workflow_at_a_shear_checkpoint(tmp_path)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     wait_for(lambda: not engine_processes(tmp_path), 30, "no engine left after Ctrl-C")
@@ -347,15 +354,7 @@ def test_a_run_stopped_by_a_signal_is_not_resumed_by_a_retry_of_its_job(tmp_path
     workflow then resumed and finished the run the user stopped). A retry inside the same
     Snakemake invocation must not resume a run a signal stopped; the run's own process is stopped
     here, so the workflow must end failed with the run interrupted after one session."""
-    import yaml
-    from conftest import snakemake_command
-    cfg = {"results": "out", "scenes": [dict(LIFE, name="life")]}
-    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
-    cmd, env = snakemake_command(tmp_path, "c.yaml", "out/runs/life/meta.json")
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    work = tmp_path / "out" / "runs" / "life" / "incomplete"
-    wait_for(lambda: work.exists() and checkpoint_after(work, 20000)(), 120, "a shear checkpoint")
+    proc, cmd, env, work = _workflow_at_a_shear_checkpoint(tmp_path)
 
     def shearcell_run():
         for pid in filter(str.isdigit, os.listdir("/proc")):
