@@ -61,6 +61,7 @@ from scipy import special, stats as sps
 
 from .observables import Grains, Interactions, contact_stress, fluctuating_velocity, grain_volumes
 from .stats import block_plan, blocking
+from shearcell.contact import grain_mass
 
 #: the dump files of the collision windows (the deck writes them; shearcell/deck.py lists them)
 GRAIN_FILE = "collisions.grains.txt"
@@ -450,7 +451,7 @@ def analyse_windows(grains, contacts, *, e_of_pair, dt_step: float, gamma_dot: f
     obs["g0"] = {k: g0[k] for k in ("value", "se", "plateau")}
     out["g0"] = g0
     nu, T, d, r = obs["phi_windows"]["value"], obs["T_windows"]["value"], float(np.mean(d_mean)), float(np.mean(rho))
-    e_mean = float(np.mean(e_of_pair(np.array([grain_mass_of(d, D, r) / 2]))))
+    e_mean = float(np.mean(e_of_pair(np.array([grain_mass(d, D, r) / 2]))))
     kin = {}
     for label, g0v in (("measured", g0["value"]), ("closed_form", float(g0_closed(nu, D)))):
         p = enskog_pressure(nu, T, e_mean, g0v, D, r)
@@ -470,10 +471,6 @@ def analyse_windows(grains, contacts, *, e_of_pair, dt_step: float, gamma_dot: f
                       "sources": "analysis/kinetic.py (Jenkins & Richman 1985, Lun et al. 1984, Gass 1971, "
                                  "Chapman & Cowling, Henderson 1975, Carnahan & Starling 1969)"}
     return out
-
-
-def grain_mass_of(d: float, D: int, rho: float) -> float:
-    return rho * (math.pi * d * d / 4 if D == 2 else math.pi * d ** 3 / 6)
 
 
 def collision_results(rundir, meta: dict, gamma_dot: float) -> dict:

@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from shearcell.contact import grain_mass  # the one definition (rho pi d^2/4, rho pi d^3/6)
+
 from .correlations import padded_images
 
 
@@ -53,10 +55,6 @@ def enskog_pressure(nu, T, e, g0, D: int, rho: float = 1.0) -> dict:
     kin = rho * np.asarray(nu, float) * np.asarray(T, float)
     col = kin * (1 + np.asarray(e, float)) * 2.0 ** (D - 2) * nu * np.asarray(g0, float)
     return {"p": kin + col, "p_kinetic": kin, "p_collisional": col}
-
-
-def grain_mass(d: float, D: int, rho: float = 1.0) -> float:
-    return rho * (math.pi * d * d / 4 if D == 2 else math.pi * d ** 3 / 6)
 
 
 def enskog_viscosity(nu, T, g0, D: int, d: float = 1.0, rho: float = 1.0):

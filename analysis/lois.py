@@ -28,20 +28,16 @@ import numpy as np
 from scipy import stats as sps
 from scipy.optimize import curve_fit
 
-from .fits import _result, fit_law
+from .fits import _num, _result, fit_family, fit_law
 
 LEVEL = 0.01
 
 
-def _num(v):
-    try:
-        return math.nan if v is None or v == "" else float(v)
-    except (TypeError, ValueError):
-        return math.nan
-
-
 def _steady(rows):
-    return [r for r in rows if r.get("steady", True) in (True, "True", "true", 1)]
+    """The steady runs of the one (geometry, engine) family the sweep's laws are fitted over
+    (:func:`fits.fit_family`: a walls core, or the same scene on another engine, is not pooled)."""
+    family, _, _ = fit_family(rows)
+    return [rows[i] for i in family if rows[i].get("steady", True) in (True, "True", "true", 1)]
 
 
 def pressure_model(G, r):

@@ -360,9 +360,11 @@ def test_a_run_stopped_by_a_signal_is_not_resumed_by_a_retry_of_its_job(tmp_path
         for pid in filter(str.isdigit, os.listdir("/proc")):
             try:
                 argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                session = os.getsid(int(pid))
             except OSError:
                 continue
-            if any(a.endswith(b"shearcell") for a in argv) and b"run" in argv:
+            # only the workflow's own: started in its session (another user's run is left alone)
+            if any(a.endswith(b"shearcell") for a in argv) and b"run" in argv and session == proc.pid:
                 return int(pid)
     os.kill(wait_for(shearcell_run, 30, "the shearcell run process"), signal.SIGTERM)
     _, err = proc.communicate(timeout=120)

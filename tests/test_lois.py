@@ -230,7 +230,6 @@ def test_stz_fit_recovers_parameters_and_says_not_determined_on_degenerate_data(
     for k, v in (("A", A), ("kappa", kappa), ("zeta", zeta)):
         p = fit["params"][k]
         assert abs(p["value"] - v) < 3.5 * p["se"], (k, p)
-        assert p["ci95"][0] < v < p["ci95"][1] or abs(p["value"] - v) < 3.5 * p["se"]
     # every run at the same mu: only one number is measured, three cannot be determined
     flat = stz_fit(np.full(6, 0.4), np.full(6, 1.0) + rng.normal(0, 0.01, 6), np.full(6, 0.01))
     assert flat["status"] == "not determined" and not flat["ok"] and flat["reason"]
