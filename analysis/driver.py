@@ -192,6 +192,10 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                     raise AnalysisError(
                         f"{gf.path} is {gf.box.dimension}D but {cf.path} is {cf.box.dimension}D "
                         f"(timestep {step}); give --dimension")
+                if records is not None:
+                    seen.add(step)
+                    if step not in records:     # a grain frame between contact frames: not converted
+                        continue
                 g = grains_from_frame(gf, density, shear_rate) if gf is not None else None
                 if gf is not None:
                     forms.add(gf.coordinates)
@@ -211,9 +215,6 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                 rec = {"step": step}
                 c = None
                 if records is not None:
-                    seen.add(step)
-                    if step not in records:
-                        continue
                     try:
                         rec.update(with_contact_record(frame_record(g, None), records[step], g.D))
                         if corr is not None:

@@ -270,8 +270,13 @@ def truncate(path: Path, upto: int) -> None:
     """Keep the records of steps <= upto (a resumed session redoes the rest); temp name + rename."""
     if not path.exists():
         return
+    def step_of(line: str):
+        try:
+            return int(json.loads(line)["step"])
+        except (ValueError, KeyError, TypeError):   # a damaged line: dropped (the analysis then
+            return None                             # finds that frame missing and says so)
     keep = [ln for ln in path.read_text().splitlines(keepends=True)
-            if ln.strip() and ln.endswith("\n") and json.loads(ln)["step"] <= upto]
+            if ln.strip() and ln.endswith("\n") and (st := step_of(ln)) is not None and st <= upto]
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text("".join(keep))
     os.replace(tmp, path)

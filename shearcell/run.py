@@ -312,17 +312,17 @@ def run_scene(scene: Scene, outdir: str | Path, np: int = 1, timeout: float | No
         from .check import check_scene
         check_scene(scene, np).raise_if_refused()
     deck = render(scene, allow_unsafe_dt=allow_unsafe_dt, insitu=insitu)
-    return run_deck(deck, scene, outdir, np, timeout, launcher=launcher, force=force, walltime=walltime,
-                    insitu=bool(deck.params.get("insitu")))
+    return run_deck(deck, scene, outdir, np, timeout, launcher=launcher, force=force, walltime=walltime)
 
 
 def run_deck(deck: Deck, scene: Scene, outdir: str | Path, np: int = 1,
              timeout: float | None = None, **kw) -> dict:
     """Run an already rendered deck (see :func:`run_scene`)."""
     run = Run(scene, deck, RunFolder(outdir), np, kw.pop("launcher", "auto"), kw.pop("force", False))
-    # insitu=True, or a deck rendered with it (output.insitu): the engine is shearcell.insitu
-    # (contact sums in memory, insitu.jsonl; serial)
-    run.insitu = bool(kw.pop("insitu", False)) or bool(deck.params.get("insitu"))
+    # a deck rendered with in-situ reductions (output.insitu, or render(..., insitu=True)): the
+    # engine is shearcell.insitu (contact sums in memory, insitu.jsonl; serial). Only the deck
+    # decides, so its sha256 tells such a run folder apart.
+    run.insitu = bool(deck.params.get("insitu"))
     if run.insitu and np != 1:
         from .scene import insitu_rank_refusal
         raise RunRefused(insitu_rank_refusal(scene, np) if scene.insitu else
@@ -594,7 +594,6 @@ class Run:
         sessions = meta["sessions"]
         log_text = (w / "log.lammps").read_text(errors="replace")
         names = [*self.deck.outputs, "in.shear", "grains.data", "scene.yaml",
-                 *(["insitu.jsonl"] if self.insitu and "insitu.jsonl" not in self.deck.outputs else []),
                  *(["shearcell_pyy.so"] if self.deck.params.get("plugin") else [])]
         missing = [n for n in names if not (w / n).exists()]
         if missing:

@@ -42,7 +42,7 @@ def run(request, tmp_path_factory):
     D, e = request.param
     out = tmp_path_factory.mktemp(f"insitu{D}d")
     s = scene(D, e)
-    meta = run_deck(render(s), s, out, insitu=True)
+    meta = run_deck(render(s, insitu=True), s, out)
     assert meta["status"] == "ok"
     return D, e, out
 
@@ -109,7 +109,7 @@ def test_pooled_contact_observables_equal_the_dump_paths(run):
 def test_insitu_refuses_several_ranks(tmp_path):
     s = scene(2, 1.0)
     with pytest.raises(RunRefused, match="one MPI rank"):
-        run_deck(render(s), s, tmp_path / "r", np=2, insitu=True)
+        run_deck(render(s, insitu=True), s, tmp_path / "r", np=2)
 
 
 def test_cli_run_insitu_writes_the_records_of_every_contact_frame(tmp_path):
