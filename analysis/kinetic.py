@@ -125,4 +125,5 @@ class ContactRDF:
         from .stats import blocking
         b = blocking(pf)
         return {"value": value, "se": b.se, "plateau": b.plateau, "g_of_s": g.tolist(), "s": mid.tolist(),
-                "method": "straight line through g(s) on s = r/(r_i + r_j) in [1, %g), at s = 1" % self.s_max}
+                "method": "straight line through g(s) on s = r/(r_i + r_j) in [1, %g) in bins of %g, at s = 1"
+                          % (self.s_max, self.ds)}

@@ -14,13 +14,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shutil
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, record  # noqa: E402
+from common import OUT, clear_run_folder, record  # noqa: E402
 
 from shearcell.analysis.driver import analyse_rundir  # noqa: E402
 from shearcell.run import run_scene  # noqa: E402
@@ -34,8 +33,7 @@ KEYS = ("mu", "phi", "Z", "C", "f", "A")
 
 
 def one(scene: Scene, outdir: Path) -> dict:
-    if outdir.exists():
-        shutil.rmtree(outdir)
+    clear_run_folder(outdir)
     t0 = time.monotonic()
     meta = run_scene(scene, outdir)
     s = analyse_rundir(outdir).summary

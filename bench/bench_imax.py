@@ -19,13 +19,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shutil
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, RESULTS, record  # noqa: E402
+from common import OUT, RESULTS, clear_run_folder, record  # noqa: E402
 
 from shearcell.analysis.driver import analyse_rundir  # noqa: E402
 from shearcell.run import RunFailed, run_scene  # noqa: E402
@@ -38,8 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def one(scene: Scene, outdir: Path) -> dict:
-    if outdir.exists():
-        shutil.rmtree(outdir)
+    clear_run_folder(outdir)
     t0 = time.monotonic()
     try:
         meta = run_scene(scene, outdir)

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, record  # noqa: E402
+from common import OUT, clear_run_folder, record  # noqa: E402
 
 from shearcell.analysis.driver import analyse_rundir  # noqa: E402
 from shearcell.run import run_scene  # noqa: E402
@@ -61,13 +61,12 @@ def main() -> None:
     out: dict = {}
     for rate in args.rates:
         base = OUT / args.name / f"rate{rate:g}"
-        if base.exists():
-            shutil.rmtree(base)
-        run = base / "run"
+        run, dump = base / "run", base / "dump"
+        clear_run_folder(run)
+        clear_run_folder(dump)
         meta = run_scene(scene_of(args.N, args.sampling, rate, args.correlations), run)
         callback = [ln.split() for ln in (run / "log.lammps").read_text().splitlines()
                     if ln.startswith("SHEARCELL-INSITU")][-1]
-        dump = base / "dump"
         shutil.copytree(run, dump, ignore=shutil.ignore_patterns("insitu.jsonl"))
         times: dict = {"insitu": [], "dump": []}
         results: dict = {}

@@ -21,7 +21,6 @@ import argparse
 import json
 import math
 import re
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -29,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, RESULTS, deck_folder, loop_time, record  # noqa: E402
+from common import OUT, RESULTS, clear_run_folder, deck_folder, loop_time, record  # noqa: E402
 
 from shearcell.deck import Deck, _environment, deck_parameters, render  # noqa: E402
 from shearcell.engine import engine_binary  # noqa: E402
@@ -61,8 +60,7 @@ def set_dotted(d: dict, key: str, value) -> dict:
 
 def run_case(scene: Scene, outdir: Path, unsafe: bool = True, timeout: float = 600) -> dict:
     """Run one scene; return status, reason, wall seconds and the time-series figures."""
-    if outdir.exists():
-        shutil.rmtree(outdir)
+    clear_run_folder(outdir)
     from shearcell.check import check_scene
     t0 = time.monotonic()
     refusals = check_scene(scene).refusals

@@ -67,14 +67,49 @@ def cpu_share(log_text: str) -> float:
     return min(1.0, float(m[-1]) / 100) if m else 1.0
 
 
+#: written into the folders deck_folder fills, so that only those are ever emptied again
+DECK_FOLDER_MARK = ".bench-deck-folder"
+
+
+def _refuse_foreign(folder: Path, what: str) -> None:
+    raise SystemExit(f"{folder}: holds files this benchmark did not write ({what}); "
+                     "remove it yourself or give another --name")
+
+
+def clear_run_folder(folder: Path) -> None:
+    """Remove a run folder a benchmark made before (a shearcell run record, finished or not), so
+    that its next run starts fresh; a folder holding anything else is refused, never deleted."""
+    import json
+    import shutil
+    folder = Path(folder)
+    if not folder.exists():
+        return
+    for meta in (folder / "meta.json", folder / "incomplete" / "meta.json"):
+        try:
+            if "shearcell_version" in json.loads(meta.read_text()):
+                shutil.rmtree(folder)
+                return
+        except (OSError, ValueError):
+            continue
+    if any(folder.iterdir()):
+        _refuse_foreign(folder, "no shearcell run record")
+    folder.rmdir()
+
+
 def deck_folder(folder: Path, text: str, scene, deck_name: str = "in.shear") -> Path:
     """An emptied ``folder`` holding a deck text and the scene's grains (grains.data from its seed),
-    for benchmarks that run a variant of a rendered deck directly."""
+    for benchmarks that run a variant of a rendered deck directly. Only a folder that is empty or
+    that this function filled before (its mark file) is emptied."""
+    import shutil
     from shearcell.packing import make_packing
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    for p in folder.iterdir():
-        p.unlink()
+    entries = list(folder.iterdir())
+    if entries and not (folder / DECK_FOLDER_MARK).is_file():
+        _refuse_foreign(folder, f"no {DECK_FOLDER_MARK}")
+    for p in entries:
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+    (folder / DECK_FOLDER_MARK).write_text("made by bench/common.py deck_folder\n")
     (folder / deck_name).write_text(text)
     if "plugin          load ./shearcell_pyy.so" in text:
         from shearcell.plugin import install

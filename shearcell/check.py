@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass, field
 
 from .deck import (DT_OVER_TC_LIMIT, MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters,
-                   jamming_packing, jamming_refusal, step_refusals)
+                   jamming_packing, jamming_refusal, step_excess, step_refusals)
 from .plan import PARALLEL_EFFICIENCY, box_height, compress_cost, shear_cost
 from .scene import Scene
 
@@ -136,9 +136,7 @@ def step_verdict(params: dict) -> dict:
     analysis unless explicitly accepted.
     """
     x, w, g = params["dt_over_tc"], params.get("omega0_dt", 0.0), params.get("gamma_n_dt", 0.0)
-    over = [f"{name} = {v:.3g} > {lim:.3g}" for name, v, lim in
-            (("dt/t_c", x, DT_OVER_TC_LIMIT), ("omega_0 dt", w, STEP_LIMIT), ("gamma_n dt", g, STEP_LIMIT))
-            if v > lim * (1 + 1e-12)]
+    over = [f"{name} = {v:.3g} > {lim:.3g}" for name, v, lim in step_excess(x, w, g)]
     out = {"verdict": "degraded" if over else "stable", "dt_over_tc": x, "omega0_dt": w, "gamma_n_dt": g,
            "dt_over_tc_limit": DT_OVER_TC_LIMIT, "step_limit": STEP_LIMIT}
     if over:

@@ -317,19 +317,27 @@ def collision_windows(scene: Scene, p: dict) -> dict:
                                           *("v" + a for a in "xyz"[:scene.dimension])])}
 
 
+def step_excess(dt_over_tc: float, omega0_dt: float, gamma_n_dt: float) -> list[tuple[str, float, float]]:
+    """(name, value, limit) of each of the step's numbers above the deck's limits (the one rule)."""
+    return [(name, v, lim) for name, v, lim in
+            (("dt/t_c", dt_over_tc, DT_OVER_TC_LIMIT), ("omega_0 dt", omega0_dt, STEP_LIMIT),
+             ("gamma_n dt", gamma_n_dt, STEP_LIMIT))
+            if v > lim * (1 + 1e-12)]
+
+
 def step_refusals(scene: Scene) -> list[str]:
     """Why the scene's step cannot be stable (empty if it can); each message names the field."""
     c = scene.contact
     ratio = scene.dt / c.t_c_min
-    omega0_dt, gamma_n_dt = c.omega_0_max * scene.dt, c.gamma_n * scene.dt
+    over = step_excess(ratio, c.omega_0_max * scene.dt, c.gamma_n * scene.dt)
     out = []
-    if ratio > DT_OVER_TC_LIMIT * (1 + 1e-12):
-        out.append(
-            f"{scene.source}: time step dt = {scene.dt:.6g} is {ratio:.3g} t_c of the smallest pair "
-            f"(t_c = {c.t_c_min:.6g}); decks are refused above dt = {DT_OVER_TC_LIMIT} t_c "
-            f"(set timestep.dt_over_tc <= {DT_OVER_TC_LIMIT})")
-    for name, value in (("omega_0 dt", omega0_dt), ("gamma_n dt", gamma_n_dt)):
-        if value > STEP_LIMIT * (1 + 1e-12):
+    for name, value, _ in over:
+        if name == "dt/t_c":
+            out.append(
+                f"{scene.source}: time step dt = {scene.dt:.6g} is {ratio:.3g} t_c of the smallest pair "
+                f"(t_c = {c.t_c_min:.6g}); decks are refused above dt = {DT_OVER_TC_LIMIT} t_c "
+                f"(set timestep.dt_over_tc <= {DT_OVER_TC_LIMIT})")
+        else:
             out.append(f"{scene.source}: time step dt = {scene.dt:.6g} gives {name} = {value:.3g} for the "
                        f"smallest pair; decks are refused above {STEP_LIMIT:.3g} "
                        f"(set timestep.dt_over_tc <= {DT_OVER_TC_LIMIT})")

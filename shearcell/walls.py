@@ -25,7 +25,6 @@ there (every force on it cancelled); loading.P is then only the compression load
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
