@@ -28,8 +28,9 @@ RESOURCES = {name: job_resources(scene, RANKS, config["max_runtime"]) for name, 
 
 # output.insitu runs on one MPI rank only: refused before any job starts
 for _scene in RUNS.values():
-    if insitu_rank_refusal(_scene, RANKS):
-        raise WorkflowError(insitu_rank_refusal(_scene, RANKS))
+    _refusal = insitu_rank_refusal(_scene, RANKS)
+    if _refusal:
+        raise WorkflowError(_refusal)
 
 wildcard_constraints:
     run="|".join(re.escape(name) for name in RUNS),
