@@ -90,14 +90,6 @@ def at_contact(r: np.ndarray, w: np.ndarray, sigma: np.ndarray, direction: int) 
     return rc / np.linalg.norm(rc, axis=1)[:, None]
 
 
-def z_of_frame(n_grains: int, i_row: np.ndarray, j_row: np.ndarray) -> tuple[int, int]:
-    """(contacts, grains with at least one contact) of one frame: z = first / second."""
-    if len(i_row) == 0:
-        return 0, 0
-    z = np.bincount(i_row, minlength=n_grains) + np.bincount(j_row, minlength=n_grains)
-    return int(z.sum()), int(np.count_nonzero(z))
-
-
 def image_velocity_shift(g: Grains, i_row, j_row, gamma_dot: float) -> tuple[np.ndarray, np.ndarray]:
     """(minimum-image separation x_i - x_j', velocity correction) for pairs of one grain frame.
 
@@ -166,8 +158,9 @@ class CollisionWindows:
             raise ValueError("collision frames need grain velocities, masses and radii")
         ri, rj = g.row_of_id[it.i_id], g.row_of_id[it.j_id]
         keys = pair_keys(it.i_id, it.j_id)
-        nc, ng = z_of_frame(g.N, ri, rj)
+        # contacts of each grain, once: the frame's z numbers and the binary test below
         counts = (np.bincount(ri, minlength=g.N) + np.bincount(rj, minlength=g.N)) if it.n else np.zeros(g.N, int)
+        nc, ng = int(counts.sum()), int(np.count_nonzero(counts))
         u, _, _ = fluctuating_velocity(g)
         self.T_frames.append(float((u * u).sum(axis=1).mean() / g.D))
         sig_c = contact_stress(it, g.box.volume)
@@ -175,10 +168,10 @@ class CollisionWindows:
             self.new_window()
         if self._prev is None:
             self.windows += 1
-            self._prev = (step, g, it, keys, counts)
+            self._prev = (step, g, keys)
             self._open = {int(k): {"step": step, "g": math.nan, "binary": False} for k in keys}
             return None
-        pstep, pg, _, pkeys, _ = self._prev
+        pstep, pg, pkeys = self._prev
         self._gap = step - pstep
         dt_s = self._gap * self.dt_step
         new = ~np.isin(keys, pkeys)
@@ -222,7 +215,7 @@ class CollisionWindows:
                 self._open[k] = {"step": step, "g": float(ons.g[onset_row[k]]), "binary": bool(binary[n])}
             elif k in self._open:
                 self._open[k]["binary"] &= bool(binary[n])
-        self._prev = (step, g, it, keys, counts)
+        self._prev = (step, g, keys)
         return ons
 
     def _onsets(self, it: Interactions, pg: Grains, new: np.ndarray) -> Onsets:
