@@ -30,6 +30,8 @@ def load_convergence(path: str | Path | None = None) -> dict | None:
         data = json.loads(p.read_text())
     except (OSError, ValueError):
         return None
+    if not isinstance(data, dict) or not data.get("dt_axis") or not data.get("kappa_axis"):
+        return None        # not a study with both axes: no statement rather than a traceback
     data["_path"] = str(p)
     return data
 
@@ -130,10 +132,9 @@ def systematic_rows(run: str, meta: dict, stats: dict, conv: dict | None, stabil
 def _statement(conv: dict, key: str, x: float, kappa: float, scene: dict) -> dict:
     f = study_flow(conv)
     dt_rows, k_rows = conv.get("dt_axis", []), conv.get("kappa_axis", [])
-    x_ref = min(float(r["dt_over_tc"]) for r in dt_rows)
-    k_ref = max(float(r["kappa"]) for r in k_rows)
     xs = sorted(float(r["dt_over_tc"]) for r in dt_rows)
     ks = sorted(float(r["kappa"]) for r in k_rows)
+    x_ref, k_ref = xs[0], ks[-1]
     out, parts, outside = {}, [], []
     d = _axis_shift(dt_rows, "dt_over_tc", x, key)
     if d is None:
