@@ -535,7 +535,7 @@ def _img(sw: Sweep, name: str, caption: str) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
-def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "") -> str:
+def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "", lois: str = "") -> str:
     f0 = sw.f0()
     f0_line = (f"f_0 = {_num(f0['f0']):.4g} ± {_num(f0['f0_se']):.2g} (slope {_num(f0['f0_slope']):.3g}), "
                f"{f0['f0_status']}{': ' + str(f0['f0_reason']) if f0['f0_reason'] else ''}")
@@ -574,6 +574,7 @@ every figure.{family_text}</p>
 {_img(sw, "correlation_length", captions["correlation_length"])}
 {_img(sw, "xi_theta", captions["xi_theta"])}
 {_img(sw, "force_distribution", captions["force_distribution"])}
+{lois}
 <h2>Error against run time</h2>
 {_img(sw, "error_vs_strain_all", captions["error_vs_strain_all"])}
 {_img(sw, "error_vs_cost", captions["error_vs_cost"])}
@@ -643,10 +644,8 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
     tmp = outdir / "fits.json.tmp"
     tmp.write_text(json.dumps(_finite(sw.fits), indent=2) + "\n")
     tmp.replace(outdir / "fits.json")
-    page = _page(sw, captions, tables, engines_section(engines) if engines is not None else "")
-    lois = lois_section(sw, plt)
-    if lois:
-        page = page.replace("<h2>Error against run time</h2>", lois + "\n<h2>Error against run time</h2>", 1)
+    page = _page(sw, captions, tables, engines_section(engines) if engines is not None else "",
+                 lois_section(sw, plt))
     tmp = outdir / "index.html.tmp"
     tmp.write_text(page)
     tmp.replace(outdir / "index.html")
