@@ -46,6 +46,12 @@ def pressure_model(G, r):
     return 2 * (G - np.power(G, r)) / (1 - G)
 
 
+def xi_el_not_determined(rows: list[dict]) -> str | None:
+    """"not determined: xi_el not determined (reference ...: reason)" when the sweep's xi_el is not."""
+    return next((str(r["xi_over_xi_el_status"]) for r in rows
+                 if "xi_el not determined" in str(r.get("xi_over_xi_el_status") or "")), None)
+
+
 def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
     """The pressure model against the runs (module docstring); per-run comparison and chi^2."""
     use = _steady(rows)
@@ -76,8 +82,7 @@ def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
             chi2 += resid ** 2
             n += 1
     out = {"runs": per, "n": n, "alpha": "1/D", "left_out": left_out}
-    el = next((str(r["xi_over_xi_el_status"]) for r in rows           # a sweep-wide fact
-               if "xi_el not determined" in str(r.get("xi_over_xi_el_status") or "")), None)
+    el = xi_el_not_determined(rows)                                   # a sweep-wide fact
     if el is not None:
         out.update(status="not tested", reason=el.removeprefix("not determined: "))
         return out

@@ -659,9 +659,8 @@ TALK_A0, TALK_THETA0_DEG = 0.21, 0.75
 
 
 def _xi_el_not_determined(sw: Sweep) -> str | None:
-    """"not determined: xi_el not determined (reference ...: reason)" when the sweep's xi_el is not."""
-    return next((str(r["xi_over_xi_el_status"]) for r in sw.rows
-                 if "xi_el not determined" in str(r.get("xi_over_xi_el_status") or "")), None)
+    from .analysis.lois import xi_el_not_determined
+    return xi_el_not_determined(sw.rows)
 
 
 def _has(sw: Sweep, key: str) -> bool:
