@@ -23,7 +23,7 @@ Definitions (stated choices where PHYSICS.md and the talk are silent):
   binary-collision impulse (1 + e) m_ij g spread over the interval in which the onset was seen,
   so that the sum over the onsets of an interval, divided by V, is the rate of momentum transfer
   by collisions (the talk's Sigma_bc ~ (1 + e)/dt sum R v_n). e_ij is the restitution of the pair
-  from the contact law (it varies with m_ij: shearcell/contact.py), or a given number.
+  from the contact law (it varies with m_ij: analysis/contact.py), or a given number.
 - Sigma_bc_ab = -(1/V) sum_onsets F^bc_a R_b with R = sigma_ij sigma_hat the centre-to-centre
   vector at contact (sigma_ij = r_i + r_j, the hard-sphere limit; the same sign convention as the
   contact stress: tension positive). p^bc = -(Sigma_bc_xx + Sigma_bc_yy)/2 and p^s the same of
@@ -54,14 +54,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
+from typing import Callable
 
 import numpy as np
 from scipy import special, stats as sps
 
 from .observables import Grains, Interactions, contact_stress, fluctuating_velocity, grain_volumes
 from .stats import block_plan, blocking
-from shearcell.contact import grain_mass
+from .contact import grain_mass
 
 #: the dump files of the collision windows (the deck writes them; shearcell/deck.py lists them)
 GRAIN_FILE = "collisions.grains.txt"
@@ -471,7 +471,7 @@ def collision_results(rundir, meta: dict, gamma_dot: float) -> dict:
     the contact law in meta.json (k_n, gamma_n: e = exp(-gamma_n t_c/2) at its m_ij; with
     limit_damping the engine's e is slightly larger, the contact ending when the force vanishes)."""
     from pathlib import Path
-    from shearcell.contact import restitution
+    from .contact import restitution
     rundir = Path(rundir)
     dv = meta["derived"]
     kn, gn = float(dv["kn"]), float(dv["gamma_n"])

@@ -5,13 +5,11 @@ statistics (:mod:`.summary`). Works on this project's run directories and on any
 """
 from __future__ import annotations
 
-import json
 import math
 import re
 import sys
 import time
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -21,14 +19,15 @@ from .collisions import attach_collisions, collision_results
 from .correlations import ForceCorrelation, ForceHistogram, clipped_l_max, correlation_results, max_range
 from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convention_defect, frame_record,
                           grains_from_frame, interactions_from_frame, with_contact_record)
-from .outputs import write_outputs
-from .provenance import provenance
+from .insitu_records import load_records
+from .integrity import file_record, provenance
+from .results import AnalysisResult, histogram_outputs
 from .readers import BadFrameWarning, DumpReader, FramePairs, PairingRestart, TruncatedDumpWarning
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, error_vs_time, per_frame_derived, summarise
-from ..outputs import record_own_files
 from .tables import load_meta, run_provenance, timeseries_means
 from .timeseries import TimeSeries, read_timeseries, restart_effect
+from .walls import walls_analysis
 
 GRAIN_REQUIRED = ("id", "x", "y")
 GRAIN_USED = ("id", "x", "y", "z", "radius", "mass", "vx", "vy", "vz", "fx", "fy", "fz")
@@ -44,47 +43,6 @@ class GeometryWarning(UserWarning):
 class InsituUnusable(AnalysisError):
     """An insitu.jsonl that cannot stand for the contact dump (cut short, frames missing, another
     run's); the message says why. analyse_rundir then reads contacts.txt instead."""
-
-
-@dataclass
-class AnalysisResult:
-    summary: dict
-    table: dict = field(repr=False)
-    curves: dict = field(default_factory=dict, repr=False)   # name -> columns, one Parquet each
-    texts: dict = field(default_factory=dict, repr=False)    # name -> text of a further file (walls.json)
-
-    def write(self, outdir: str | Path) -> tuple[Path, Path]:
-        """Write summary.json, frames.parquet and the curve tables, all or none
-        (:func:`.outputs.write_outputs`: each under a temporary name, then a manifest last)."""
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-        outdir = Path(outdir)
-
-        def parquet(cols):
-            return lambda path: pq.write_table(pa.table({k: np.asarray(v) for k, v in cols.items()}), path)
-
-        files = {"frames.parquet": parquet(self.table)}
-        files.update({f"{name}.parquet": parquet(cols) for name, cols in self.curves.items()})
-        files.update({name: (lambda t: lambda path: path.write_text(t))(text) for name, text in self.texts.items()})
-        text = json.dumps(_jsonable(self.summary), indent=2) + "\n"
-        files["summary.json"] = lambda path: path.write_text(text)
-        write_outputs(outdir, files)
-        record_own_files(outdir, [*files, "manifest.json"])
-        return outdir / "summary.json", outdir / "frames.parquet"
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return None if not math.isfinite(float(x)) else float(x)
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 def _progress(iterable, label: str):
@@ -134,7 +92,6 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if insitu is not None:
         if contacts is not None or grains is None:
             raise AnalysisError("in-situ records replace the contact dumps and need the grain dumps")
-        from ..insitu import load_records
         try:
             records = load_records(insitu)
         except (OSError, ValueError) as exc:
@@ -437,19 +394,6 @@ def _force_counts(hist, record: dict, corr) -> tuple | None:
     return (np.asarray(pf["lin"]), np.asarray(pf["log"]), int(pf["n"])) if pf["n"] else None
 
 
-def histogram_outputs(hist: ForceHistogram) -> tuple[dict, dict, dict]:
-    """P(F)'s observable (the tail constant), summary entry and curve table, for any analysis."""
-    r = hist.result()
-    obs = {"value": r["tail_decay"], "se": r["tail_decay_se"], "plateau": r["tail_decay_plateau"],
-           "note": r["tail_decay_note"]}
-    entry = {"has_peak": r["has_peak"], "peak_F_over_mean": r["peak"], "tail_decay": r["tail_decay"],
-             "tail_decay_se": r["tail_decay_se"], "contacts": r["n"]}
-    curve = {"scale": np.array(["linear"] * len(r["linear"]["x"]) + ["log"] * len(r["log"]["x"])),
-             "F_over_mean": np.concatenate([r["linear"]["x"], r["log"]["x"]]),
-             "P": np.concatenate([r["linear"]["P"], r["log"]["P"]])}
-    return obs, entry, curve
-
-
 def _check_unmatched(pairs: FramePairs, gr, cr, in_window, allow: bool, name: str) -> None:
     """Frames without a partner are an error unless allowed; a partner dropped does not count."""
     if gr is None or cr is None or allow:
@@ -537,7 +481,6 @@ def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> Analysi
     rundir = Path(rundir)
     meta = load_meta(rundir, accept_degraded)
     if meta.get("geometry") == "walls":     # the whole box holds walls: only the core is measured
-        from .walls import walls_analysis
         return walls_analysis(rundir)
     run_prov = run_provenance(rundir, meta)
     dv = meta["derived"]
@@ -636,7 +579,6 @@ def _insitu_unusable(rundir: Path, meta: dict) -> str | None:
     rec = meta.get("files", {}).get("insitu.jsonl")
     if rec is None:
         return f"{path}: not recorded in meta.json"
-    from ..outputs import file_record
     now = file_record(path)
     if now != rec:
         return (f"{path}: changed after the run ({now['bytes']} bytes, sha256 {now['sha256'][:12]}...; the run "

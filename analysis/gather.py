@@ -15,7 +15,7 @@ from pathlib import Path
 from .errors import AnalysisError
 from .collisions import table_columns as collision_columns
 from .fits import f0_columns
-from .outputs import check_outputs
+from .integrity import check_outputs
 from .tables import check_summary, engine_cost, load_meta, write_rows
 
 SCENE_COLUMNS = {

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from shearcell.contact import grain_mass  # the one definition (rho pi d^2/4, rho pi d^3/6)
+from .contact import grain_mass  # the one definition (rho pi d^2/4, rho pi d^3/6)
 
 from .correlations import padded_images
 

@@ -6,11 +6,13 @@ import json
 import math
 from pathlib import Path
 
+from .errors import ShearcellError
+from .integrity import sha256
 from .stats import block_mean
 from .timeseries import read_timeseries
 
 
-class RunNotUsable(ValueError):
+class RunNotUsable(ShearcellError, ValueError):
     """A run directory without a complete, successful run."""
 
 
@@ -121,7 +123,6 @@ def run_provenance(rundir: str | Path, meta: dict, names=RUN_INPUTS) -> dict:
     """What a run folder's analysis is computed from: meta.json's sha256, the scene and deck
     hashes, and each input file (of ``names`` present) with its recorded size and sha256 (the
     sizes are checked now; a file that changed since the run is refused, naming it)."""
-    from ..outputs import sha256
     rundir = Path(rundir)
     files = meta.get("files", {})
     inputs = []
@@ -143,7 +144,6 @@ def run_provenance(rundir: str | Path, meta: dict, names=RUN_INPUTS) -> dict:
 
 def check_summary(rundir: str | Path, summary: dict) -> None:
     """Refuse a run folder's summary.json that was not computed from the run now in the folder."""
-    from ..outputs import sha256
     rundir = Path(rundir)
     prov = summary.get("provenance") or {}
     if "run_meta_sha256" not in prov:

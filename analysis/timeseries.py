@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ShearcellError
 from .readers import _is_number
 
 
-class TimeSeriesError(ValueError):
+class TimeSeriesError(ShearcellError, ValueError):
     pass
 
 

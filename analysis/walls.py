@@ -39,6 +39,7 @@ from .observables import contacts as contacts_of, grain_volumes, grains_from_fra
 from .profiles import core_from_phi, frame_profiles, linear_rate, slab_shares
 from .correlations import ForceHistogram
 from .readers import DumpReader, FramePairs
+from .results import AnalysisResult, histogram_outputs, jsonable
 from .stats import blocking
 
 #: column mapping of LIGGGHTS's contact dump (compute pair/gran/local id force_normal force_tangential):
@@ -238,7 +239,6 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
             inside = (f["pair_bin"] >= 0) & (f["pair_bin"] < n_bins)
             hist.add(f["pair_F"][inside][core[f["pair_bin"][inside]]])
         if hist.n:
-            from .driver import histogram_outputs
             tail, result["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
             result["PF_tail_decay"] = {"mean": tail["value"], "se": tail["se"], "plateau": tail["plateau"],
                                        "note": tail["note"]}
@@ -274,7 +274,6 @@ def walls_analysis(rundir: str | Path):
     over the scene's sampling window (no transient detection: the window is the scene's).
     """
     import time
-    from .driver import AnalysisResult, _jsonable
     from .stats import drift
     from .tables import engine_cost, load_meta, run_provenance
     t0 = time.process_time()
@@ -330,7 +329,7 @@ def walls_analysis(rundir: str | Path):
     }
     if "force_distribution" in res:
         summary["force_distribution"] = res["force_distribution"]
-    text = json.dumps(_jsonable(res), indent=2) + "\n"
+    text = json.dumps(jsonable(res), indent=2) + "\n"
     return AnalysisResult(summary, table, curves, texts={"walls.json": text})
 
 

@@ -38,7 +38,7 @@ from common import OUT, deck_folder, record, timing_breakdown  # noqa: E402
 from shearcell.analysis.driver import analyse  # noqa: E402
 from shearcell.deck import render  # noqa: E402
 from shearcell.engine import engine_binary  # noqa: E402
-from shearcell.insitu import summarise_records  # noqa: E402
+from shearcell.analysis.insitu_records import summarise_records  # noqa: E402
 from shearcell.scene import Scene  # noqa: E402
 
 DEFAULT_EVERY = 0.05

@@ -9,6 +9,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .cli_analyse import add_analyse_parser
+
 
 def _cmd_validate(args) -> int:
     from .scene import Scene
@@ -189,34 +191,16 @@ def build_parser() -> argparse.ArgumentParser:
                     "(default: bench/results/convergence.json)")
     rp.set_defaults(func=_cmd_report)
 
-    try:
-        from .analysis.cli import add_analyse_parser
-    except ImportError:  # pragma: no cover
-        pass
-    else:
-        add_analyse_parser(sub)
+    add_analyse_parser(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .deck import DeckError
-    from .engine import EngineError
-    from .run import RunFailed, RunRefused
-    from .scene import SceneError
-    expected: tuple[type[BaseException], ...] = (SceneError, DeckError, RunFailed, RunRefused,
-                                                 EngineError, OSError)
-    try:
-        from .analysis.errors import AnalysisError
-        expected += (AnalysisError,)
-    except ImportError:  # pragma: no cover
-        pass
-    from .analysis.tables import RunNotUsable
-    from .analysis.timeseries import TimeSeriesError
-    expected += (RunNotUsable, TimeSeriesError)
+    from .analysis.errors import ShearcellError
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except expected as exc:
+    except (ShearcellError, OSError) as exc:
         print(f"shearcell: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -17,8 +17,9 @@ import numpy as np
 
 from . import __version__
 from .resources import deck_template_dir
-from .contact import grain_volume
+from .analysis.errors import ShearcellError
 from .scene import Scene
+from .walls import LIGGGHTS_GUARD_CHUNK, walls_packing
 
 #: largest dt / t_c (smallest pair) a deck may be rendered with
 DT_OVER_TC_LIMIT = 0.1
@@ -93,7 +94,7 @@ def size_collections(d_min: float, d_max: float) -> list[float]:
     return out
 
 
-class DeckError(ValueError):
+class DeckError(ShearcellError, ValueError):
     """A scene that validates but cannot be rendered safely (message names the numbers)."""
 
 
@@ -365,6 +366,60 @@ def refuse_above_jamming(scene: Scene) -> None:
         raise DeckError(problem)
 
 
+#: during compression the top wall is braked (``fix viscous``) to this terminal speed, in sqrt(P/rho):
+#: a heavy wall falling freely onto the grains overlaps them by ~0.2 d on impact (measured)
+V_BRAKE = 2.0
+#: fixed volume: time in t_i over which the top wall is moved from its loaded gap to h_nu
+T_MOVE = 10.0
+
+
+def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
+    """Every number of a walls deck (either engine): the Lees-Edwards deck's contact law, step and
+    stage lengths (:func:`deck_parameters`), plus the walls layout."""
+    p = deck_parameters(scene, allow_unsafe_dt)
+    pk = walls_packing(scene)
+    D = scene.dimension
+    n, nb, nt = pk.n_flow, pk.n_bottom, pk.n_top
+    n_row = nb // int(scene.data["walls"]["layers"])
+    for key in ("steps_compress", "steps_prep", "steps_transient", "steps_sample"):
+        if p[key] > MAX_RUN_STEPS:
+            raise DeckError(f"{scene.source}: stage {key[6:]} is {p[key]} steps, more than one run command "
+                            f"takes ({MAX_RUN_STEPS}); shorten it (walls decks run each stage in one command)")
+    load = scene.pressure * pk.area
+    V_flow = float(np.sum(np.pi * (pk.diameters[:n] / 2) ** 2) if D == 2
+                   else np.sum(4.0 / 3.0 * np.pi * (pk.diameters[:n] / 2) ** 3))
+    # fixed volume: after the compression under P the top wall moves at constant speed, in
+    # T_MOVE t_i, to the gap h_nu = V_flow / (nu A) between the inner surfaces, and is held there
+    steps_load = p["steps_compress"]
+    steps_move = int(round(T_MOVE * scene.t_i / scene.dt)) if scene.protocol == "volume" else 0
+    p["steps_compress"] = steps_load + steps_move
+    p["step_end"] = p["steps_compress"] + p["steps_shear"]
+    p.update(
+        geometry="walls", engine=scene.engine, inertia=scene.inertia,
+        n_flow=n, n_bottom=nb, n_top=nt, n_row=n_row,
+        bottom_first=n + 1, bottom_last=n + nb, top_first=n + nb + 1, top_last=n + nb + nt,
+        L_x=pk.L_x, area=pk.area, load=load, load_per_grain=-load / nt,
+        y_bottom_surface=pk.y_bottom_surface, y_top_surface=pk.y_top_surface,
+        cm_offsets=pk.top_cm_offset - pk.bottom_cm_offset,
+        V_flow=V_flow, steps_load=steps_load, steps_move=steps_move, t_move=steps_move * scene.dt,
+        h_nu=V_flow / (p["nu"] * pk.area) if scene.protocol == "volume" else None,
+        step_sample0=p["steps_compress"] + p["steps_prep"] + p["steps_transient"] + 1,
+        segment_steps=p["steps_shear"], n_segments=1,
+        grain_file="grains.bin" if scene.engine == "lammps" else "grains.txt",
+        guard_chunk=LIGGGHTS_GUARD_CHUNK * p["every_guard"],
+        brake=(load / nt) / (V_BRAKE * math.sqrt(scene.pressure)),
+        pdamp=None, ptemp=None, m_wall=scene.mean_grain_mass,
+    )
+    xyz = ("x", "y", "z")[:D]
+    cols = ["id", "radius", "mass", *xyz, *("v" + a for a in xyz)]
+    if scene.needs_grain_forces:
+        cols += ["f" + a for a in xyz]
+    p["grain_column_list"] = cols
+    p["contact_fields"] = " ".join(f"c_pair_gran[{k}]" for k in range(1, 10))
+    p["grain_format"] = " ".join(["%d"] + ["%.17g"] * (len(cols) - 1))
+    return p
+
+
 def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = None) -> Deck:
     """Render the LAMMPS deck of a scene.
 
@@ -373,7 +428,6 @@ def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = No
     --insitu``): the deck says so in its header, and lists ``insitu.jsonl`` among its outputs.
     """
     if scene.geometry == "walls":       # either engine (shearcell/walls.py)
-        from .walls import walls_parameters
         params = walls_parameters(scene, allow_unsafe_dt)
         text = _environment(scene.engine).get_template("walls.lmp.j2").render(**params)
         return Deck(text, params)

@@ -27,6 +27,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .analysis.errors import ShearcellError
+
 #: seconds between a stop request and killing the engine if it has not stopped by itself
 STOP_GRACE_SECONDS = 20.0
 #: name of the file whose existence asks the deck to checkpoint and stop
@@ -35,7 +37,7 @@ _PR_SET_PDEATHSIG = 1
 _STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
 
 
-class EngineError(RuntimeError):
+class EngineError(ShearcellError, RuntimeError):
     """The engine cannot be found or started."""
 
 

@@ -1,4 +1,4 @@
-"""A run's output files across engine sessions: truncation to a checkpoint, joining, hashing.
+"""A run's output files across engine sessions: truncation to a checkpoint, joining (hashes: ``analysis.integrity``).
 
 A run that is stopped and resumed writes its outputs over several engine sessions. Every record
 carries its timestep, so the rules are stated in steps:
@@ -15,27 +15,12 @@ carries its timestep, so the rules are stated in steps:
 """
 from __future__ import annotations
 
-import hashlib
 import mmap
 import os
 import struct
 from pathlib import Path
 
 TEXT_FRAME = b"ITEM: TIMESTEP\n"
-
-
-def sha256(path: str | Path, chunk: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(chunk):
-            h.update(block)
-    return h.hexdigest()
-
-
-def file_record(path: str | Path) -> dict:
-    """Size and sha256 of a file, as recorded in meta.json and summary.json."""
-    path = Path(path)
-    return {"bytes": path.stat().st_size, "sha256": sha256(path)}
 
 
 def _truncate(path: Path, size: int) -> None:
@@ -190,28 +175,3 @@ def join_files(parts: list[Path], target: Path) -> Path:
     for p in parts:
         p.unlink()
     return target
-
-
-#: names of the files that shearcell wrote into a folder (kept when a workflow manager deletes
-#: meta.json, so stale files can still be told from the user's own)
-MANIFEST = ".shearcell-files"
-
-
-def own_files(folder: str | Path) -> set[str]:
-    """Names recorded in the folder's manifest."""
-    import json
-    try:
-        names = json.loads((Path(folder) / MANIFEST).read_text())
-    except (OSError, ValueError):
-        return set()
-    return {n for n in names if isinstance(n, str) and "/" not in n} if isinstance(names, list) else set()
-
-
-def record_own_files(folder: str | Path, names) -> None:
-    """Add ``names`` to the folder's manifest (atomically), dropping names no longer present."""
-    import json
-    folder = Path(folder)
-    keep = {n for n in own_files(folder) | set(names) if (folder / n).exists()}
-    tmp = folder / (MANIFEST + ".tmp")
-    tmp.write_text(json.dumps(sorted(keep)) + "\n")
-    os.replace(tmp, folder / MANIFEST)

@@ -408,8 +408,8 @@ def table_pointwise(sw: Sweep) -> list[dict]:
 
 def table_systematic(sw: Sweep) -> list[dict]:
     """Each run's statistical error beside the systematic error of its dt/t_c and kappa, read
-    from the convergence study (shearcell.systematic); settings outside it are said to be."""
-    from .systematic import systematic_rows
+    from the convergence study (shearcell.analysis.systematic); settings outside it are said to be."""
+    from .analysis.systematic import systematic_rows
     by_run = {r.get("run"): r for r in sw.rows}
     out = []
     for name, rf in sw.runs.items():
@@ -611,8 +611,8 @@ def build_report(rundirs, outdir: str | Path, target: dict | None = None, refere
                  table: str | Path | None = None, convergence: str | Path | None = None) -> Path:
     """Write the report of a sweep; ``table`` is the gathered summary.csv / .parquet (without it the
     rows are gathered in memory, with ``reference`` naming the xi_el run); ``convergence`` the
-    convergence study (default: bench/results/convergence.json, :mod:`shearcell.systematic`)."""
-    from .systematic import load_convergence
+    convergence study (default: bench/results/convergence.json, :mod:`shearcell.analysis.systematic`)."""
+    from .analysis.systematic import load_convergence
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

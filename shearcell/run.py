@@ -40,8 +40,9 @@ from . import __version__
 from .deck import Deck, render
 from .engine import (Outcome, choose_launcher, engine_binary, find_executable, launch_prefix,  # noqa: F401
                      supervise)
-from .outputs import (MANIFEST, file_record, join_files, own_files, record_own_files, strictly_increasing,
-                      truncate_binary_dump, truncate_text_dump)
+from .analysis.errors import ShearcellError
+from .analysis.integrity import OWN_FILES, file_record, own_files, record_own_files
+from .outputs import join_files, strictly_increasing, truncate_binary_dump, truncate_text_dump
 from .packing import make_packing
 from .scene import Scene
 
@@ -82,11 +83,11 @@ _CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
 _PERIODIC = re.compile(r"^periodic\.(\d+)\.restart$")
 
 
-class RunFailed(RuntimeError):
+class RunFailed(ShearcellError, RuntimeError):
     """The engine did not finish cleanly; the message says why (ERROR line or guard)."""
 
 
-class RunInterrupted(RuntimeError):
+class RunInterrupted(ShearcellError, RuntimeError):
     """The run stopped with a checkpoint (signal or wall time); running it again resumes it."""
 
     def __init__(self, message: str, signum: int | None = None):
@@ -94,7 +95,7 @@ class RunInterrupted(RuntimeError):
         self.exit_code = 128 + signum if signum else EXIT_INTERRUPTED
 
 
-class RunRefused(RuntimeError):
+class RunRefused(ShearcellError, RuntimeError):
     """The run folder holds something this run must not touch; the message says what."""
 
 
@@ -271,7 +272,7 @@ class RunFolder:
 
     def own_files(self, meta: dict | None) -> set[str]:
         """Names in DIR that a previous shearcell run (or its analysis) wrote."""
-        names = own_files(self.path) | {MANIFEST}
+        names = own_files(self.path) | {OWN_FILES}
         if meta is not None:
             names |= set(RUN_FILES) | set(meta.get("files", {})) | set(meta.get("outputs", []))
         return names

@@ -21,7 +21,8 @@ from typing import Any
 import jsonschema
 import yaml
 
-from .contact import ContactLaw, grain_volume
+from .analysis.errors import ShearcellError
+from .analysis.contact import ContactLaw, grain_volume
 from .resources import schema
 
 # Observables that need the contact dump, and those that need the grain dump (with what columns).
@@ -31,7 +32,7 @@ GRAIN_OBSERVABLES = {"rheology", "decomposition", "accelerations"}
 FORCE_OBSERVABLES = {"accelerations"}
 
 
-class SceneError(ValueError):
+class SceneError(ShearcellError, ValueError):
     """A scene (or config) that cannot be used; the message says where and what was expected."""
 
 

@@ -143,7 +143,7 @@ def test_contact_law_numbers_in_deck():
     c = s.contact
     assert p["kn"] == pytest.approx(1e4)                    # kappa * P in 2D
     # restitution of two mean grains is the scene's e, and the spread is recorded
-    from shearcell.contact import restitution
+    from shearcell.analysis.contact import restitution
     assert restitution(c.k_n, c.gamma_n, c.m_eff(1, 1)) == pytest.approx(0.5, rel=1e-12)
     assert p["e_small"] > 0.5 > p["e_large"]
 

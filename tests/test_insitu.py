@@ -11,7 +11,7 @@ import pytest
 from shearcell.analysis.driver import analyse
 from shearcell.analysis.summary import Context, summarise
 from shearcell.deck import render
-from shearcell.insitu import read_records, summarise_records
+from shearcell.analysis.insitu_records import read_records, summarise_records
 from shearcell.run import RunRefused, run_deck
 from shearcell.scene import Scene
 

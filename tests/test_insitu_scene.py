@@ -19,7 +19,7 @@ from shearcell.analysis.driver import InsituUnusable, analyse, analyse_rundir, c
 from shearcell.analysis.errors import AnalysisError
 from shearcell.analysis.readers import DumpReader
 from shearcell.deck import render
-from shearcell.outputs import file_record
+from shearcell.analysis.integrity import file_record
 from shearcell.run import RunRefused, run_scene
 from shearcell.scene import Scene, SceneError, insitu_rank_refusal
 

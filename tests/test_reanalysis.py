@@ -11,7 +11,7 @@ import yaml
 
 from shearcell.analysis.errors import AnalysisError
 from shearcell.analysis.gather import gather, run_row
-from shearcell.analysis.outputs import write_outputs
+from shearcell.analysis.integrity import write_outputs
 from shearcell.analysis.readers import DumpReader
 from shearcell.run import run_scene
 from shearcell.scene import Scene

@@ -337,7 +337,7 @@ def test_step_verdict_names_each_bound_it_exceeds():
 def test_report_states_the_systematic_error_from_the_convergence_study(tmp_path):
     import csv
     from shearcell.report import build_report
-    from shearcell.systematic import CONVERGENCE_JSON, load_convergence, systematic_rows
+    from shearcell.analysis.systematic import CONVERGENCE_JSON, load_convergence, systematic_rows
     conv = load_convergence()
     assert conv is not None and conv["_path"] == str(CONVERGENCE_JSON)
     runs = {"default": scene_dict(**FORCED),                                       # the study's flow and step
@@ -389,7 +389,7 @@ def html_escaped(text: str) -> str:
 
 
 def test_systematic_error_between_and_outside_the_studied_settings():
-    from shearcell.systematic import load_convergence, systematic_rows
+    from shearcell.analysis.systematic import load_convergence, systematic_rows
     conv = load_convergence()
     meta = {"derived": {"dt_over_tc": 0.03}, "scene": scene_dict()}
     r = {x["observable"]: x for x in systematic_rows("r", meta, {}, conv)}

@@ -6,8 +6,8 @@ from pathlib import Path
 
 
 def _cmd_analyse(args) -> int:
-    from .driver import analyse, analyse_rundir, parse_columns
-    from .errors import AnalysisError
+    from .analysis.driver import analyse, analyse_rundir, parse_columns
+    from .analysis.errors import AnalysisError
     if args.rundir:
         if args.grains or args.contacts:
             raise AnalysisError("give a run directory, or --grains/--contacts, not both")
@@ -55,8 +55,8 @@ def _cmd_analyse(args) -> int:
 def _collision_windows(args, res) -> None:
     """--collision-grains/--collision-contacts: fine-resolution windows of existing dumps
     (:mod:`.collisions`), with the pairs' restitution, the MD timestep and the shear rate given."""
-    from .collisions import analyse_windows, attach_collisions
-    from .errors import AnalysisError
+    from .analysis.collisions import analyse_windows, attach_collisions
+    from .analysis.errors import AnalysisError
     if not (args.collision_grains or args.collision_contacts):
         return
     if not (args.collision_grains and args.collision_contacts):
@@ -77,7 +77,7 @@ def _collision_windows(args, res) -> None:
 
 
 def _cmd_gather(args) -> int:
-    from .gather import gather
+    from .analysis.gather import gather
     csv, pq = gather(args.rundirs, args.output, reference=args.reference)
     print(f"{csv} and {pq}")
     return 0
