@@ -59,6 +59,7 @@ from typing import Callable
 import numpy as np
 from scipy import special, stats as sps
 
+from .errors import AnalysisError
 from .observables import Grains, Interactions, contact_stress, fluctuating_velocity, grain_volumes
 from .stats import block_plan, blocking
 from .contact import grain_mass
@@ -402,6 +403,45 @@ def chaos_test(g, T: float, D: int = 2, gamma_dot: float = 0.0, sigma: float = 1
 
 # ---------------------------------------------------------------- reading a run's windows
 
+class _WindowFrames:
+    """Reduction of the frame loop: the collision windows' frames streamed, in time order, into
+    :class:`CollisionWindows` (which pairs consecutive frames, so a frame earlier than the one
+    before it is refused), the contact RDF (every ``rdf_every``-th frame) and the windows'
+    packing fraction, mean diameter and density. Only frames with both dumps count."""
+
+    def __init__(self, e_of_pair, dt_step, gamma_dot, k_n, density, rdf_every, rdf_class):
+        self.args = (e_of_pair, dt_step, gamma_dot)
+        self.k_n, self.density, self.rdf_every, self.rdf_class = k_n, density, rdf_every, rdf_class
+
+    def prepare(self) -> None:
+        self.cw = None
+        self.rdf = self.rdf_class()
+        self.phi, self.d_mean, self.rho = [], [], []
+        self.last = None
+
+    def frame(self, fr) -> None:
+        if fr.grain_frame is None or fr.contact_frame is None:
+            return
+        if self.last is not None and fr.step <= self.last:
+            raise AnalysisError(f"{fr.where}: timestep {fr.step} comes after timestep {self.last}: collision "
+                                "windows are read in time order (consecutive frames make a window)")
+        self.last = fr.step
+        g, it = fr.grains, fr.interactions
+        if self.cw is None:
+            self.D = g.box.dimension
+            self.cw = CollisionWindows(*self.args, self.D, self.k_n)
+        self.cw.frame(fr.step, g, it)
+        vol = grain_volumes(g.radius, self.D)
+        self.phi.append(float(vol.sum() / g.box.volume))
+        self.d_mean.append(float(2 * g.radius.mean()))
+        self.rho.append(float(g.mass.sum() / vol.sum()))
+        if (len(self.phi) - 1) % self.rdf_every == 0:
+            self.rdf.frame(g.x, g.radius, g.box)
+
+    def conclude(self, steps: list[int]) -> None:
+        pass
+
+
 def analyse_windows(grains, contacts, *, e_of_pair, dt_step: float, gamma_dot: float,
                     dimension: int | None = None, density: float | None = None, rdf_every: int = 10,
                     k_n: float | None = None) -> dict:
@@ -412,32 +452,22 @@ def analyse_windows(grains, contacts, *, e_of_pair, dt_step: float, gamma_dot: f
     the measured nu, T and g0 (and with the closed-form g0) for pressure and shear stress.
     """
     from .kinetic import ContactRDF, enskog_pressure, enskog_shear_stress, g0_closed
-    from .observables import grains_from_frame, interactions_from_frame
-    from .readers import DumpReader, FramePairs
+    from .frames import FrameLoop
+    from .readers import DumpReader
     gr = DumpReader(grains, "atoms", ("id", "x", "y", "vx", "vy", "radius", "mass"), required3d=("z",),
                     dimension=dimension)
     cr = DumpReader(contacts, "entries", ("id1", "id2", "dx", "dy", "fnx", "fny", "ftx", "fty"),
                     required3d=("dz", "fnz", "ftz"), dimension=dimension)
-    frames = [(gf.step, gf, cf) for gf, cf in FramePairs(gr, cr, evict=False) if gf is not None and cf is not None]
-    frames.sort(key=lambda t: t[0])
-    if not frames:
+    windows = _WindowFrames(e_of_pair, dt_step, gamma_dot, k_n, density, rdf_every, ContactRDF)
+    loop = FrameLoop(gr, cr, name=f"collision windows {gr.paths[0]}", allow_unmatched=True, density=density,
+                     shear_rate=gamma_dot)
+    report = loop.run([windows])
+    loop.conclude([windows], sorted(report.steps))
+    if windows.cw is None:
         return {"observables": {}, "facts": {"frames": 0, "note": "no collision-window frames"}}
-    D = frames[0][1].box.dimension
-    cw = CollisionWindows(e_of_pair, dt_step, gamma_dot, D, k_n)
-    rdf = ContactRDF()
-    phi, d_mean, rho = [], [], []
-    for n, (step, gf, cf) in enumerate(frames):
-        g = grains_from_frame(gf, density, gamma_dot)
-        it = interactions_from_frame(cf, g.box, g)
-        cw.frame(step, g, it)
-        vol = grain_volumes(g.radius, D)
-        phi.append(float(vol.sum() / g.box.volume))
-        d_mean.append(float(2 * g.radius.mean()))
-        rho.append(float(g.mass.sum() / vol.sum()))
-        if n % rdf_every == 0:
-            rdf.frame(g.x, g.radius, g.box)
+    cw, rdf, phi, d_mean, rho, D = windows.cw, windows.rdf, windows.phi, windows.d_mean, windows.rho, windows.D
     out = cw.result()
-    out["facts"]["frames"] = len(frames)
+    out["facts"]["frames"] = len(phi)
     obs = out["observables"]
     obs["phi_windows"] = _mean_se(phi)
     g0 = rdf.g0()

@@ -17,12 +17,13 @@ import numpy as np
 from .errors import AnalysisError
 from .collisions import attach_collisions, collision_results
 from .correlations import ForceCorrelation, ForceHistogram, clipped_l_max, correlation_results, max_range
-from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convention_defect, frame_record,
-                          grains_from_frame, interactions_from_frame, with_contact_record)
+from .observables import CONVENTION_MIN_PAIRS, convention_defect, frame_record, with_contact_record
+from . import lammps_log
 from .insitu_records import load_records
 from .integrity import file_record, provenance
 from .results import AnalysisResult, histogram_outputs
-from .readers import BadFrameWarning, DumpReader, FramePairs, PairingRestart, TruncatedDumpWarning
+from .readers import DumpReader
+from .frames import FrameLoop, GeometryWarning, PairedFrame, step_window
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, error_vs_time, per_frame_derived, summarise
 from .tables import load_meta, run_provenance, timeseries_means
@@ -36,20 +37,9 @@ CONTACT_3D = ("dz", "fnz", "ftz")
 CONTACT_USED = CONTACT_REQUIRED + CONTACT_3D
 
 
-class GeometryWarning(UserWarning):
-    """Contact geometry rebuilt from grain positions."""
-
-
 class InsituUnusable(AnalysisError):
     """An insitu.jsonl that cannot stand for the contact dump (cut short, frames missing, another
     run's); the message says why. analyse_rundir then reads contacts.txt instead."""
-
-
-def _progress(iterable, label: str):
-    if not sys.stderr.isatty():
-        return iterable
-    from tqdm import tqdm
-    return tqdm(iterable, desc=label, unit=" frames", leave=False)
 
 
 def analyse(grains=None, contacts=None, *, columns: dict | None = None, density: float | None = None,
@@ -113,144 +103,31 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     c_required = CONTACT_REQUIRED if grains is None else tuple(c for c in CONTACT_REQUIRED if c[0] != "d")
     cr = DumpReader(contacts, "entries", c_required, required3d=CONTACT_3D if grains is None else ("fnz", "ftz"),
                     finite=CONTACT_USED, **common) if contacts is not None else None
-
-    def in_step_window(step: int) -> bool:
-        return (window.get("from_step", -math.inf) <= step <= window.get("to_step", math.inf)
-                and (keep_step is None or keep_step(step)))
-
-    names = {k: (columns or {}).get(k, k) for k in CONTACT_USED}
+    loop = FrameLoop(gr, cr, name=name, records=records, in_window=step_window(window, keep_step),
+                     allow_unmatched=allow_unmatched, density=density, shear_rate=shear_rate)
     by_strain = "from_strain" in window or "to_strain" in window
+    assumed: dict = {}
+    corr_r = _Correlations(correlation, assumed, insitu) if correlation is not None else None
+    hist_r = _ForceDistribution(corr_r, insitu, keep_frames=by_strain) if force_distribution else None
+    frames = _FrameRecords({k: (columns or {}).get(k, k) for k in CONTACT_USED}, assumed, insitu)
+    reductions = [r for r in (corr_r, hist_r, frames) if r is not None]
+    report = loop.run(reductions)
+    boxes = report.boxes
 
-    forms: set = set()       # the forms positions were read in
-    seen: set = set()        # grain steps in the window (in-situ records: to find unmatched ones)
-    wrapped = [0]            # grains brought back into the box, over all frames
-
-    def read(evict: bool):
-        pairs = FramePairs(gr, cr, evict=evict)
-        rows: list[dict] = []
-        boxes: dict[int, tuple] = {}      # every frame's (xy, lx, ly), for the tilt strain
-        assumed: dict = {}
-        corr = ForceCorrelation(**dict(correlation)) if correlation is not None else None
-        hist = ForceHistogram() if force_distribution else None
-        hist_in: list = []                # per row, when a strain window decides later
-        forms.clear()
-        wrapped[0] = 0
-        seen.clear()
-        checked = False
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            for gf, cf in _progress(pairs, f"reading {name}"):
-                step = (gf or cf).step
-                fb = (gf or cf).box
-                boxes[step] = (fb.xy, fb.lx, fb.ly)
-                if not in_step_window(step):
-                    continue
-                if gf is not None and cf is not None and gf.box.dimension != cf.box.dimension:
-                    raise AnalysisError(
-                        f"{gf.path} is {gf.box.dimension}D but {cf.path} is {cf.box.dimension}D "
-                        f"(timestep {step}); give --dimension")
-                if records is not None:
-                    seen.add(step)
-                    if step not in records:     # a grain frame between contact frames: not converted
-                        continue
-                g = grains_from_frame(gf, density, shear_rate) if gf is not None else None
-                if gf is not None:
-                    forms.add(gf.coordinates)
-                    wrapped[0] += g.wrapped
-                box = g.box if g is not None else cf.box
-                it = interactions_from_frame(cf, box, g) if cf is not None else None
-                if cf is not None and "dx" not in cf and "geometry" not in assumed:
-                    assumed["geometry"] = ("contact branch vectors rebuilt from the grain positions by minimum "
-                                           "image (no dx dy dz columns): exact only to the dumped precision, and for pairs across "
-                                           "the y boundary to one timestep of box deformation")
-                    warnings.warn(f"{cf.path}: no dx dy columns: {assumed['geometry']}", GeometryWarning)
-                if it is not None and not checked and (it.n >= CONVENTION_MIN_PAIRS or g is not None and it.n):
-                    why = convention_defect(it, g, names)
-                    if why:
-                        raise AnalysisError(f"{cf.path}: timestep {step}: {why}")
-                    checked = it.n >= CONVENTION_MIN_PAIRS
-                rec = {"step": step}
-                c = None
-                if records is not None:
-                    try:
-                        rec.update(with_contact_record(frame_record(g, None), records[step], g.D))
-                        if corr is not None:
-                            corr.frames.append(_shell_sums(corr, records[step], box, step, assumed))
-                        if hist is not None:
-                            counts = _force_counts(hist, records[step], corr)
-                            if by_strain:
-                                hist_in.append(counts)
-                            elif counts is not None:
-                                hist.add_counts(*counts)
-                    except AnalysisError as exc:
-                        raise InsituUnusable(f"{insitu}: timestep {step}: {exc}") from None
-                    rows.append(rec)
-                    continue
-                if (corr is not None or hist is not None) and it is not None:
-                    if hist is not None:
-                        F = it.Fn if (corr is None or corr.force == "normal") else it.F
-                        if by_strain:
-                            hist_in.append(F)
-                        else:
-                            hist.add(F)
-                    if corr is not None:
-                        if g is None or g.radius is None:
-                            raise AnalysisError("force correlations need contact points: grain dumps with radii")
-                        c = contacts_of(g, it)
-                        _fit_range(corr, box, step, assumed)
-                        corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
-                try:
-                    rec.update(frame_record(g, it, c))
-                except AnalysisError as exc:   # name the files and the timestep
-                    where = " and ".join(f.path for f in (gf, cf) if f is not None)
-                    raise AnalysisError(f"{where}: timestep {step}: {exc}") from None
-                rows.append(rec)
-        return pairs, rows, boxes, assumed, corr, hist, hist_in, caught
-
-    try:
-        pairs, rows, boxes, assumed, corr, hist, hist_in, caught = read(evict=True)
-    except PairingRestart:   # frames in another order than assumed: read again, keeping them all
-        pairs, rows, boxes, assumed, corr, hist, hist_in, caught = read(evict=False)
-    for w in caught:   # the reader's warnings reach the user; numeric noise does not
-        if issubclass(w.category, (TruncatedDumpWarning, BadFrameWarning, GeometryWarning)):
-            print(f"shearcell: warning: {w.message}", file=sys.stderr)
-    dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
-    _check_unmatched(pairs, gr, cr, in_step_window, allow_unmatched, name)
-    if records is not None:
-        lost = {d.step for d in gr.dropped}
-        alone = {"grain": sorted(seen - set(records)),
-                 "in-situ": sorted(s for s in records if in_step_window(s) and s not in seen and s not in lost)}
-        # counted as the dump path counts grain and contact frames without a partner
-        pairs.unmatched.update(grains=len(alone["grain"]), contacts=len(alone["in-situ"]))
-        if not allow_unmatched and any(alone.values()):
-            raise AnalysisError(f"{name}: " + "; ".join(
-                f"{len(v)} {k} frame(s) without a {'record' if k == 'grain' else 'grain frame'} of the same "
-                f"timestep (timesteps {', '.join(map(str, v[:5]))}{', ...' if len(v) > 5 else ''})"
-                for k, v in alone.items() if v) + "; give --allow-unmatched to analyse only the timesteps both have")
-
-    # time order (frames may come in any order), then the strain of every frame
-    order = sorted(range(len(rows)), key=lambda i: rows[i]["step"])
-    rows = [rows[i] for i in order]
-    if corr is not None and len(corr.frames) == len(order):
-        corr.frames = [corr.frames[i] for i in order]
-    hist_in = [hist_in[i] for i in order] if hist_in else hist_in
+    # the strain of every frame, then the steps kept (time order)
+    steps = sorted(report.steps)
     strain_note = None
     if strain_of_step is None:
         strain_of_step, strain_note = _tilt_strain(boxes, name)
     if strain_of_step is not None and by_strain:
         s_lo, s_hi = window.get("from_strain", -math.inf), window.get("to_strain", math.inf)
-        keep = [i for i, r in enumerate(rows) if s_lo - 1e-9 <= strain_of_step(r["step"]) <= s_hi + 1e-9]
-        rows = [rows[i] for i in keep]
-        if corr is not None and len(corr.frames) == len(order):
-            corr.frames = [corr.frames[i] for i in keep]
-        hist_in = [hist_in[i] for i in keep] if hist_in else hist_in
+        steps = [s for s in steps if s_lo - 1e-9 <= strain_of_step(s) <= s_hi + 1e-9]
     elif by_strain:
         raise AnalysisError(f"{name}: --from-strain/--to-strain need the strain of each frame: {strain_note}")
-    for F in hist_in:        # forces of a frame, or its counts from an in-situ record
-        if isinstance(F, tuple):
-            hist.add_counts(*F)
-        elif F is not None:
-            hist.add(F)
+    loop.conclude(reductions, steps)
+    rows = frames.rows
+    corr = corr_r.corr if corr_r is not None else None
+    hist = hist_r.hist if hist_r is not None else None
     if not rows:
         raise AnalysisError(f"{name}: no frames to analyse"
                             + (" (no grain and contact frames share a timestep)" if gr and cr and not window
@@ -293,16 +170,16 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                    **({"insitu": [str(insitu)]} if records is not None else {})},
         "dimension": D, "d": d, "rho": rho, "shear_rate": shear_rate,
         "assumed": assumed,
-        "frames": {"read": len(rows), "dropped": len(dropped),
-                   "dropped_detail": [vars(x) for x in dropped], "unmatched": pairs.unmatched},
-        "coordinates": {"forms": sorted(f for f in forms if f), "grains_wrapped_into_the_box": wrapped[0]},
+        "frames": {**report.frames, "read": len(rows)},
+        "coordinates": {"forms": sorted(f for f in report.forms if f),
+                        "grains_wrapped_into_the_box": frames.wrapped},
         "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1]),
                    "selection": dict(window)},
         "observables": obs,
         "not_computed": missing,
         "blocks": blocks,
         "cost": {"analysis_cpu_seconds": time.process_time() - t0,
-                 "bytes_read": (gr.bytes_read if gr else 0) + (cr.bytes_read if cr else 0)
+                 "bytes_read": loop.bytes_read
                  + (Path(insitu).stat().st_size if records is not None else 0)},
     }
     if "strain" in table:
@@ -339,6 +216,129 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if extra:
         summary.update(extra)
     return AnalysisResult(summary, table, curves)
+
+
+class _FrameRecords:
+    """Reduction: every frame's :func:`observables.frame_record` (the frames table), from the
+    contact frame or from the step's in-situ record; the contact columns' sign convention checked
+    on the first frames that can show it."""
+
+    def __init__(self, names: dict, assumed: dict, insitu):
+        self.names, self.assumed, self.insitu = names, assumed, insitu
+
+    def prepare(self) -> None:
+        self._rows: list[dict] = []
+        self.checked = False
+        self.wrapped = 0                 # grains brought back into the box, over all frames
+
+    def frame(self, fr: PairedFrame) -> None:
+        g = fr.grains
+        if g is not None:
+            self.wrapped += g.wrapped
+        rec = {"step": fr.step}
+        if fr.record is not None:
+            try:
+                rec.update(with_contact_record(frame_record(g, None), fr.record, g.D))
+            except AnalysisError as exc:
+                raise InsituUnusable(f"{self.insitu}: timestep {fr.step}: {exc}") from None
+            self._rows.append(rec)
+            return
+        cf, it = fr.contact_frame, fr.interactions
+        if cf is not None and "dx" not in cf and "geometry" not in self.assumed:
+            self.assumed["geometry"] = (
+                "contact branch vectors rebuilt from the grain positions by minimum image (no dx dy dz "
+                "columns): exact only to the dumped precision, and for pairs across the y boundary to one "
+                "timestep of box deformation")
+            warnings.warn(f"{cf.path}: no dx dy columns: {self.assumed['geometry']}", GeometryWarning)
+        if it is not None and not self.checked and (it.n >= CONVENTION_MIN_PAIRS or g is not None and it.n):
+            why = convention_defect(it, g, self.names)
+            if why:
+                raise AnalysisError(f"{cf.path}: timestep {fr.step}: {why}")
+            self.checked = it.n >= CONVENTION_MIN_PAIRS
+        try:
+            c = fr.contacts if (g is not None and g.radius is not None and it is not None) else None
+            rec.update(frame_record(g, it, c))
+        except AnalysisError as exc:   # name the files and the timestep
+            raise AnalysisError(f"{fr.where}: timestep {fr.step}: {exc}") from None
+        self._rows.append(rec)
+
+    def conclude(self, steps: list[int]) -> None:
+        by_step = {r["step"]: r for r in self._rows}
+        self.rows = [by_step[s] for s in steps if s in by_step]
+
+
+class _Correlations:
+    """Reduction: the correlation shell sums of every frame (:class:`ForceCorrelation`), from
+    the contact points and forces or from the step's in-situ record."""
+
+    def __init__(self, settings: dict, assumed: dict, insitu):
+        self.settings, self.assumed, self.insitu = dict(settings), assumed, insitu
+
+    def prepare(self) -> None:
+        self.corr = ForceCorrelation(**self.settings)
+        self._steps: list[int] = []
+
+    def frame(self, fr: PairedFrame) -> None:
+        corr = self.corr
+        if fr.record is not None:
+            try:
+                corr.frames.append(_shell_sums(corr, fr.record, fr.box, fr.step, self.assumed))
+            except AnalysisError as exc:
+                raise InsituUnusable(f"{self.insitu}: timestep {fr.step}: {exc}") from None
+        elif fr.interactions is not None:
+            if fr.grains is None or fr.grains.radius is None:
+                raise AnalysisError("force correlations need contact points: grain dumps with radii")
+            it = fr.interactions
+            _fit_range(corr, fr.box, fr.step, self.assumed)
+            corr.frame(fr.contacts.point, it.Fn if corr.force == "normal" else it.F, fr.box)
+        else:
+            return
+        self._steps.append(fr.step)
+
+    def conclude(self, steps: list[int]) -> None:
+        by_step = dict(zip(self._steps, self.corr.frames))
+        self.corr.frames = [by_step[s] for s in steps if s in by_step]
+
+
+class _ForceDistribution:
+    """Reduction: P(F) (:class:`ForceHistogram`) of the contact forces, or of the in-situ
+    records' counts. Forces are binned as they come unless a strain window decides later
+    (``keep_frames``): then each frame's forces wait for :meth:`conclude`."""
+
+    def __init__(self, corr: _Correlations | None, insitu, keep_frames: bool):
+        self.corr_r, self.insitu, self.keep_frames = corr, insitu, keep_frames
+
+    def prepare(self) -> None:
+        self.hist = ForceHistogram()
+        self._kept: dict[int, object] = {}
+
+    def frame(self, fr: PairedFrame) -> None:
+        corr = self.corr_r.corr if self.corr_r is not None else None
+        if fr.record is not None:
+            try:
+                item = _force_counts(self.hist, fr.record, corr)
+            except AnalysisError as exc:
+                raise InsituUnusable(f"{self.insitu}: timestep {fr.step}: {exc}") from None
+        elif fr.interactions is not None:
+            it = fr.interactions
+            item = it.Fn if (corr is None or corr.force == "normal") else it.F
+        else:
+            return
+        if self.keep_frames:
+            self._kept[fr.step] = item
+        else:
+            self._add(item)
+
+    def _add(self, item) -> None:
+        if isinstance(item, tuple):         # counts from an in-situ record
+            self.hist.add_counts(*item)
+        elif item is not None:
+            self.hist.add(item)
+
+    def conclude(self, steps: list[int]) -> None:
+        for s in steps:
+            if s in self._kept:
+                self._add(self._kept[s])
 
 
 def _fit_range(corr, box, step: int, assumed: dict) -> None:
@@ -392,24 +392,6 @@ def _force_counts(hist, record: dict, corr) -> tuple | None:
     if have != want:
         raise AnalysisError(f"P(F) counts made with {have}, this analysis uses {want}")
     return (np.asarray(pf["lin"]), np.asarray(pf["log"]), int(pf["n"])) if pf["n"] else None
-
-
-def _check_unmatched(pairs: FramePairs, gr, cr, in_window, allow: bool, name: str) -> None:
-    """Frames without a partner are an error unless allowed; a partner dropped does not count."""
-    if gr is None or cr is None or allow:
-        return
-    lost = {"grains": {d.step for d in cr.dropped}, "contacts": {d.step for d in gr.dropped}}
-    parts = []
-    for side, other, reader in (("grains", "contact", gr), ("contacts", "grain", cr)):
-        steps = sorted(s for s in pairs.unmatched_steps[side] if in_window(s) and s not in lost[side])
-        if steps:
-            shown = ", ".join(str(s) for s in steps[:5]) + (", ..." if len(steps) > 5 else "")
-            parts.append(f"{len(steps)} {side[:-1]} frame(s) of {reader.paths[0]}"
-                         f"{' ...' if len(reader.paths) > 1 else ''} have no {other} frame of the same "
-                         f"timestep (timesteps {shown})")
-    if parts:
-        raise AnalysisError(f"{name}: " + "; ".join(parts)
-                            + "; give --allow-unmatched to analyse only the timesteps both dumps have")
 
 
 def _tilt_series(boxes: dict, steps=None) -> dict:
@@ -592,16 +574,8 @@ def _stage_cpu(meta: dict, rundir: Path) -> tuple[float, float, str]:
     dv, cpu = meta["derived"], meta["cpu_seconds"]
     steps_c = dv["steps_compress"]
     steps_s = dv["steps_prep"] + dv["steps_transient"] + dv["steps_sample"]
-    loops = []
     log = rundir / "log.lammps"
-    if log.exists():
-        for line in log.read_text(errors="replace").splitlines():
-            if line.startswith("Loop time of "):
-                parts = line.split()
-                try:
-                    loops.append((float(parts[3]), int(parts[8])))
-                except (IndexError, ValueError):
-                    pass
+    loops = [(lp.seconds, lp.steps) for lp in lammps_log.loops(log.read_text(errors="replace"))] if log.exists() else []
     if len(loops) >= 2 and loops[0][1] == steps_c and sum(n for _, n in loops[1:]) == steps_s:
         t_c, t_s = loops[0][0], sum(t for t, _ in loops[1:])
         if t_c + t_s > 0:

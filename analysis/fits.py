@@ -240,10 +240,6 @@ def f0_fit(rows: list[dict]) -> dict:
     return out
 
 
-F0_COLUMNS = ("f0", "f0_se", "f0_slope", "f0_slope_se", "f0_cov_slope", "f0_n", "f0_chi2_per_dof",
-              "f0_status", "f0_reason")
-
-
 def f0_columns(rows: list[dict]) -> list[dict]:
     """Per row: the sweep's f_0 (:func:`f0_fit`) and this run's mu^s = beta f_0 and nu^s.
 

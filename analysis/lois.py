@@ -157,6 +157,3 @@ def stz_fit(mu, y, se) -> dict:
     best["law"] = "d gamma_dot / sqrt(T) = A [sinh(kappa mu) - cosh(kappa mu) / (zeta mu)]"
     return best
 
-
-def sweep_stz(rows: list[dict]) -> dict:
-    return stz_fit(*stz_columns(rows))

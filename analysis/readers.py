@@ -130,7 +130,6 @@ def _parse_into(buf: memoryview, ncols: int, out: np.ndarray, max_rows: int, pat
 
 
 MAGIC = {b"\x1f\x8b": "gzip", b"BZh": "bzip2", b"\xfd7zXZ\x00": "xz", b"\x28\xb5\x2f\xfd": "zstd"}
-SUFFIX = {".gz": "gzip", ".bz2": "bzip2", ".xz": "xz", ".zst": "zstd"}
 
 
 def compression_of(path: str | os.PathLike) -> str | None:

@@ -124,11 +124,6 @@ def block_plan(x, minimum: int = 4, maximum: int = 64) -> BlockPlan:
     return BlockPlan(nb, n // nb, plateau, note)
 
 
-def n_blocks_for(x, minimum: int = 4, maximum: int = 64) -> int:
-    """Number of equal blocks to use for pooled statistics of a series (:func:`block_plan`)."""
-    return block_plan(x, minimum, maximum).n_blocks
-
-
 def se_at_block_size(x, block_size: int) -> tuple[float, float, int]:
     """(standard error of the mean, its error, n_blocks) from blocks of ``block_size`` consecutive
     samples (a trailing partial block dropped); the error of the error is SE / sqrt(2 (n_b - 1))."""

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .errors import ShearcellError
 from .integrity import sha256
+from .lammps_log import loops
 from .stats import block_mean
 from .timeseries import read_timeseries
 
@@ -101,16 +102,14 @@ def engine_cost(rundir: str | Path) -> dict:
     grows with the machine's load); ``cpu_us_per_atom_step``: the run's CPU seconds (meta.json,
     start-up included) over the same atom-steps (what a shared machine does not inflate).
     None without a log."""
-    import re
     rundir = Path(rundir)
     log = rundir / "log.lammps"
     if not log.exists():
         return {"loop_seconds": None, "atom_steps": None, "us_per_atom_step": None,
                 "cpu_us_per_atom_step": None, "run_commands": 0}
-    lines = re.findall(r"Loop time of (\S+) on \d+ procs for (\d+) steps with (\d+) atoms",
-                       log.read_text(errors="replace"))
-    t = sum(float(a) for a, _, _ in lines)
-    work = sum(int(s) * int(n) for _, s, n in lines)
+    lines = loops(log.read_text(errors="replace"))
+    t = sum(lp.seconds for lp in lines)
+    work = sum(lp.atom_steps for lp in lines)
     try:
         cpu = json.loads((rundir / "meta.json").read_text()).get("cpu_seconds")
     except (OSError, ValueError):

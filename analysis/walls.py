@@ -38,7 +38,8 @@ from .errors import AnalysisError
 from .observables import contacts as contacts_of, grain_volumes, grains_from_frame, interactions_from_frame
 from .profiles import core_from_phi, frame_profiles, linear_rate, slab_shares
 from .correlations import ForceHistogram
-from .readers import DumpReader, FramePairs
+from .frames import FrameLoop
+from .readers import DumpReader
 from .results import AnalysisResult, histogram_outputs, jsonable
 from .stats import blocking
 
@@ -172,6 +173,22 @@ def analyse_walls(rundir: str | Path, core_margin: float | str | None = "scene")
     return _measure(rundir, core_margin)[0]
 
 
+class _WallsFrames:
+    """Reduction of the frame loop: :func:`walls_frame` of every sampled frame, in time order."""
+
+    def __init__(self, walls: dict, n_bins: int, D: int, force_distribution: bool):
+        self.args = (walls, n_bins, D, force_distribution)
+
+    def prepare(self) -> None:
+        self._by_step: dict[int, dict] = {}
+
+    def frame(self, fr) -> None:
+        self._by_step[fr.step] = walls_frame(fr.grain_frame, fr.contact_frame, *self.args)
+
+    def conclude(self, steps: list[int]) -> None:
+        self.frames = [self._by_step[s] for s in steps]
+
+
 def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> tuple[dict, list[dict], np.ndarray, dict]:
     """(:func:`analyse_walls`'s result, each sampled frame's core values, their timesteps, curve tables)."""
     rundir = Path(rundir)
@@ -189,8 +206,11 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
     step0 = meta["derived"]["step_sample0"] - 1
     wanted = set(scene.get("observables", []))
     pf = "force_distribution" in wanted and cr is not None
-    frames = [walls_frame(g, c, walls, n_bins, D, pf) for g, c in FramePairs(gr, cr) if g is not None
-              and g.step >= step0]
+    reduction = _WallsFrames(walls, n_bins, D, pf)
+    loop = FrameLoop(gr, cr, name=str(rundir), in_window=lambda step: step >= step0, allow_unmatched=True)
+    report = loop.run([reduction])
+    loop.conclude([reduction], sorted(report.steps))
+    frames = reduction.frames
     if len(frames) < 4:
         raise AnalysisError(f"{rundir}: {len(frames)} sampled frames; at least 4 are needed")
     mean_y = np.mean([f["y"] - f["y_bottom"] for f in frames], axis=0)

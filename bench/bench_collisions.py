@@ -19,14 +19,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import OUT, record  # noqa: E402
 
 from shearcell.analysis.collisions import CONTACT_FILE, GRAIN_FILE, collision_results  # noqa: E402
+from shearcell.analysis.lammps_log import loops  # noqa: E402
 from shearcell.run import run_scene  # noqa: E402
 from shearcell.scene import Scene  # noqa: E402
 
 
 def shear_loop_seconds(log: str) -> float:
-    import re
-    loops = [float(m) for m in re.findall(r"^Loop time of (\S+) on", log, re.M)]
-    return sum(loops[1:])          # the first loop is the compression
+    return sum(lp.seconds for lp in loops(log)[1:])          # the first loop is the compression
 
 
 def main() -> None:

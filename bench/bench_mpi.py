@@ -29,12 +29,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, record, timing_breakdown  # noqa: E402
+from common import OUT, last_loop, record, timing_breakdown  # noqa: E402
 
 from bench_scale import production_scene  # noqa: E402
 
@@ -78,10 +77,9 @@ def main() -> None:
             run_scene(scene, d, np=np_, force=True)
             log = (d / "log.lammps").read_text()
             b = timing_breakdown(log)
-            last = log[log.rindex("Loop time of "):]
-            b["spread"] = {k: [float(v) for v in m] for k, *m in
-                           re.findall(r"^(Pair|Neigh|Comm|Modify)\s*\|\s*(\S+)\s*\|\s*(\S+)\s*\|\s*(\S+)", last, re.M)}
-            b["cpu_use"] = float(re.findall(r"([\d.]+)% CPU use", log)[-1])
+            lp = last_loop(log)
+            b["spread"] = {k: list(lp.sections[k]) for k in ("Pair", "Neigh", "Comm", "Modify") if k in lp.sections}
+            b["cpu_use"] = 100 * lp.cpu_share
             runs[np_].append(b)
             print(np_, b, flush=True)
     best = {p: min(r, key=lambda b: b["loop_seconds"]) for p, r in runs.items()}

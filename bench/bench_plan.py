@@ -28,6 +28,7 @@ from scipy.optimize import nnls
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import OUT, record  # noqa: E402
+from shearcell.analysis import lammps_log  # noqa: E402
 
 from shearcell import plan as model  # noqa: E402
 from shearcell.deck import deck_parameters  # noqa: E402
@@ -76,8 +77,7 @@ CHECK = {
 
 
 def loops(log: str) -> list[tuple[float, int, int]]:
-    return [(float(t), int(s), int(a)) for t, s, a in
-            re.findall(r"Loop time of (\S+) on \d+ procs for (\d+) steps with (\d+) atoms", log)]
+    return [(lp.seconds, lp.steps, lp.atoms) for lp in lammps_log.loops(log)]
 
 
 def measure(name: str, scene: Scene, reuse: bool) -> dict:
@@ -87,12 +87,12 @@ def measure(name: str, scene: Scene, reuse: bool) -> dict:
     log = (d / "log.lammps").read_text()
     # CPU time, not wall: on a shared machine a run may get 50 % of a core (LAMMPS's "% CPU use"
     # after each loop); the plan prices CPU seconds
-    use = [min(1.0, float(u) / 100) for u in re.findall(r"([\d.]+)% CPU use", log)]
-    lp = [(t * u, s, a) for (t, s, a), u in zip(loops(log), use)]
+    parsed = lammps_log.loops(log)
+    use = [x.cpu_share for x in parsed]
+    lp = [(x.cpu_seconds, x.steps, x.atoms) for x in parsed]
     comp = next(x for x in lp if x[1] == p["steps_compress"])
     t, steps, atoms = lp[-1]
-    last = log[log.rindex("Loop time of "):]
-    sec = {k: float(v) for k, v in re.findall(r"^(Pair|Neigh|Comm|Output|Modify|Other)\s*\|[^|]*\|\s*(\S+)", last, re.M)}
+    sec = {k: parsed[-1].section(k) for k in parsed[-1].sections}
     per = 1e6 * use[-1] / (steps * atoms)
     return {"cpu_seconds": meta["cpu_seconds"],
             "c_comp": 1e6 * comp[0] / (comp[1] * comp[2]), "c_shear": t * per,

@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from shearcell.analysis.lammps_log import SECTIONS, last_loop, loops
+
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "out"          # generated data (not committed)
 RESULTS = HERE / "results"  # measured figures (committed)
@@ -36,35 +38,22 @@ def record(name: str, data: dict, folder: Path | None = None) -> Path:
 
 def loop_time(log_text: str) -> tuple[float, int, int]:
     """(seconds, steps, atoms) of the last 'Loop time' line of a LAMMPS log."""
-    import re
-    m = re.findall(r"Loop time of (\S+) on \d+ procs for (\d+) steps with (\d+) atoms", log_text)
-    if not m:
-        raise ValueError("no 'Loop time' line in the log")
-    t, steps, atoms = m[-1]
-    return float(t), int(steps), int(atoms)
-
-
-SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
+    lp = last_loop(log_text)
+    return lp.seconds, lp.steps, lp.atoms
 
 
 def timing_breakdown(log_text: str) -> dict:
     """Loop time, steps, atoms and the section times ("MPI task timing breakdown") of the last run."""
-    import re
-    loop, steps, atoms = loop_time(log_text)
-    last = log_text[log_text.rindex("Loop time of "):]
-    sections = {}
-    for name in SECTIONS:
-        m = re.search(rf"^{name}\s*\|[^|]*\|\s*(\S+)\s*\|", last, re.M)   # the avg column
-        sections[name] = float(m.group(1)) if m else 0.0
-    return {"loop_seconds": loop, "steps": steps, "atoms": atoms, "sections": sections}
+    lp = last_loop(log_text)
+    return {"loop_seconds": lp.seconds, "steps": lp.steps, "atoms": lp.atoms,
+            "sections": {name: lp.section(name) for name in SECTIONS}}
 
 
 def cpu_share(log_text: str) -> float:
     """The last run's "% CPU use" of a LAMMPS log as a fraction, at most 1 (CPU, not wall, time on
     a shared machine: loop time x this)."""
-    import re
-    m = re.findall(r"([\d.]+)% CPU use", log_text)
-    return min(1.0, float(m[-1]) / 100) if m else 1.0
+    found = loops(log_text)
+    return found[-1].cpu_share if found else 1.0
 
 
 #: written into the folders deck_folder fills, so that only those are ever emptied again

@@ -1,7 +1,6 @@
 """``shearcell analyse`` and ``shearcell gather``."""
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 

@@ -37,8 +37,6 @@ BAROSTAT_STEP_FRACTION = 0.1
 BAROSTAT_EVERY_MAX = 1000
 #: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
-#: random sequential insertion: the box holds N grains of the largest size at most at this fraction
-PHI_INSERT_LARGEST = {2: 0.35, 3: 0.2}
 #: size ratio d_max/d_min above which neighbour lists are built per size collection (neighbor multi)
 MULTI_SIZE_RATIO = 3.0
 #: refused above: omega_0 dt and gamma_n dt of the smallest pair (2 pi x the t_c limit; contact.py)

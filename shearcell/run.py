@@ -38,7 +38,7 @@ from pathlib import Path
 
 from . import __version__
 from .deck import Deck, render
-from .engine import (Outcome, choose_launcher, engine_binary, find_executable, launch_prefix,  # noqa: F401
+from .engine import (Outcome, choose_launcher, engine_binary, launch_prefix,
                      supervise)
 from .analysis.errors import ShearcellError
 from .analysis.integrity import OWN_FILES, file_record, own_files, record_own_files
@@ -46,7 +46,6 @@ from .outputs import join_files, strictly_increasing, truncate_binary_dump, trun
 from .packing import make_packing
 from .scene import Scene
 
-ENGINE = "lammps"
 WORK = "incomplete"
 #: exit status of ``shearcell run`` for a run stopped with a checkpoint (resubmit to resume)
 EXIT_INTERRUPTED = 75

@@ -9,7 +9,8 @@ from shearcell.analysis.observables import (contact_stress, contacts, grains_fro
                                             interactions_from_frame, stress_from_contacts)
 from shearcell.analysis.readers import DumpReader
 from shearcell.deck import render
-from shearcell.run import find_executable, run_deck
+from shearcell.engine import find_executable
+from shearcell.run import run_deck
 from shearcell.scene import Scene
 
 from conftest import scene_dict

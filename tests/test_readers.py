@@ -13,7 +13,8 @@ import pytest
 from shearcell.analysis.driver import analyse, analyse_rundir
 from shearcell.analysis.readers import DumpFormatError, DumpReader, TruncatedDumpWarning
 from shearcell.deck import render
-from shearcell.run import find_executable, run_deck
+from shearcell.engine import find_executable
+from shearcell.run import run_deck
 from shearcell.scene import Scene
 
 from conftest import scene_dict
