@@ -16,8 +16,10 @@ import json
 import math
 from pathlib import Path
 
+from . import measured
+
 #: the convergence result (the one place the systematic error is read from)
-CONVERGENCE_JSON = Path(__file__).resolve().parents[1] / "bench" / "results" / "convergence.json"
+CONVERGENCE_JSON = measured.path("convergence")
 #: the observables the study measured
 KEYS = ("mu", "phi", "Z", "C", "f", "A")
 _REL = 1e-6

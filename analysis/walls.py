@@ -235,13 +235,13 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
             x = np.array([p[key] for p in per])
             b = blocking(x)
             se_blocks = _block_se(x)
-            result[key] = {"mean": b.mean, "se": max(b.se, se_blocks), "se_reblocking": b.se,
+            result[key] = {"value": b.mean, "se": max(b.se, se_blocks), "se_reblocking": b.se,
                            "se_blocks": se_blocks, "plateau": b.plateau}
     if "moments" in per[0]:
         mom = np.array([p["moments"] for p in per])
         blocks = np.array_split(mom, N_BLOCKS_C)
         cb = [pearson(b.sum(axis=0)) for b in blocks if len(b)]
-        result["C"] = {"mean": pearson(mom.sum(axis=0)), "se": float(np.std(cb, ddof=1) / math.sqrt(len(cb))),
+        result["C"] = {"value": pearson(mom.sum(axis=0)), "se": float(np.std(cb, ddof=1) / math.sqrt(len(cb))),
                        "plateau": None}
     # opt-in (the scene's observables): f, beta ('decomposition'), A ('accelerations'), each with
     # the spread of N_BLOCKS_C contiguous blocks of frames as its error
@@ -252,7 +252,7 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
         blocks = [pooled_core(b, D) for b in np.array_split(np.array(per, dtype=object), N_BLOCKS_C) if len(b)]
         for k in sorted(keys & set(whole)):
             vals = [b[k] for b in blocks]
-            result[k] = {"mean": whole[k], "se": float(np.std(vals, ddof=1) / math.sqrt(len(vals))), "plateau": None}
+            result[k] = {"value": whole[k], "se": float(np.std(vals, ddof=1) / math.sqrt(len(vals))), "plateau": None}
     if pf:          # P(F/<F>) of the pairs whose contact point lies in the core (analysis/correlations.py)
         hist = ForceHistogram()
         for f in frames:
@@ -260,7 +260,7 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
             hist.add(f["pair_F"][inside][core[f["pair_bin"][inside]]])
         if hist.n:
             tail, result["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
-            result["PF_tail_decay"] = {"mean": tail["value"], "se": tail["se"], "plateau": tail["plateau"],
+            result["PF_tail_decay"] = {"value": tail["value"], "se": tail["se"], "plateau": tail["plateau"],
                                        "note": tail["note"]}
     sig = np.mean([f["sigV"] / f["V"][:, None, None] for f in frames], axis=0)
     P_prof = -(sig[:, 0, 0] + sig[:, 1, 1]) / 2
@@ -307,7 +307,7 @@ def walls_analysis(rundir: str | Path):
     for k in CORE_OBSERVABLES:
         if k in res:
             v = res[k]
-            obs[k] = {"value": v["mean"], "se": v["se"], "plateau": v.get("plateau")}
+            obs[k] = {"value": v["value"], "se": v["se"], "plateau": v.get("plateau")}
             if v.get("note"):
                 obs[k]["note"] = v["note"]
             elif v.get("plateau") is False:
@@ -371,7 +371,7 @@ def main(argv=None) -> int:
             return 1
         out = Path(run) / "walls.json"
         res = json.loads(out.read_text())
-        core = ", ".join(f"{k} = {res[k]['mean']:.4g} +- {res[k]['se']:.2g}" for k in ("mu", "phi", "Z", "C", "I")
+        core = ", ".join(f"{k} = {res[k]['value']:.4g} +- {res[k]['se']:.2g}" for k in ("mu", "phi", "Z", "C", "I")
                          if k in res)
         print(f"{out}: {res['engine']} ({res['inertia']} inertia), core {res['core_margin']:.3g} d from each wall "
               f"({res['core_margin_from']}): {core}")

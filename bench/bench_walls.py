@@ -67,7 +67,7 @@ def main() -> None:
                       "cpu_seconds": meta["cpu_seconds"],
                       "cost": engine_cost(folder)}
     # Lees-Edwards at the core's I of the LAMMPS walls run
-    I_core = runs["lammps_disk"]["core"]["I"]["mean"]
+    I_core = runs["lammps_disk"]["core"]["I"]["value"]
     le = {k: v for k, v in base.items() if k not in ("geometry", "walls")}
     le = copy.deepcopy(le)
     le["N"] = args.N
@@ -77,8 +77,8 @@ def main() -> None:
     meta = run_scene(Scene.from_dict(le, "lees-edwards"), folder, force=True)
     summ = analyse_rundir(folder).summary
     obs = summ["observables"]
-    le_core = {k: {"mean": obs[k]["value"], "se": obs[k]["se"]} for k in ("mu", "phi", "Z", "C", "P_yy") if k in obs}
-    le_core["I"] = {"mean": le["loading"]["I"], "se": 0.0}
+    le_core = {k: {"value": obs[k]["value"], "se": obs[k]["se"]} for k in ("mu", "phi", "Z", "C", "P_yy") if k in obs}
+    le_core["I"] = {"value": le["loading"]["I"], "se": 0.0}
     runs["lammps_lees_edwards"] = {"scene": le, "core": le_core, "engine_version": meta["engine_version"],
                                    "inertia": "disk", "cpu_seconds": meta["cpu_seconds"],
                                    "cost": engine_cost(folder)}

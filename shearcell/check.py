@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .analysis import measured
 from .deck import (DT_OVER_TC_LIMIT, MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters,
                    jamming_packing, jamming_refusal, step_excess, step_refusals)
 from .plan import PARALLEL_EFFICIENCY, box_height, compress_cost, shear_cost
@@ -47,7 +48,7 @@ COLLISION_OVERLAP = 5.0
 #: (friction does not raise it monotonically: sticking contacts store energy in their springs)
 #: (the scatter between neighbouring nu, ~ 0.2 at e <= 0.1 where grains cluster, exceeds the blocked
 #: standard errors, ~ 0.05)
-I_MAX_MEASURED = {0.9: 0.83, 0.5: 2.26, 0.1: 3.77, 1.0e-6: 4.31}
+I_MAX_MEASURED = {float(e): float(v) for e, v in measured.load("imax")["I_max_envelope_by_e"].items()}
 #: a pressure-controlled I above this factor times the bound is refused (for what N, kappa, width
 #: and dimension may shift, not measured); above I_MAX_WARN times it, a warning
 I_MAX_REFUSE, I_MAX_WARN = 1.2, 0.8

@@ -30,24 +30,27 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .analysis import measured
 from .deck import SKIN, deck_parameters
 from .scene import Scene
 
-# fitted by bench/bench_plan.py (bench/results/plan.json, "fitted", 2026-12-16, the every-N barostat
-# as control 'barostat'); 3D 'nph' from the previous fit (fix nph was then the barostat), 3D 'rate'
-# scaled from 2D by the same 3D/2D ratio
-C_FLOOR = {2: 0.0220, 3: 0.0289}
-C_CONTROL = {(2, "barostat"): 0.0073, (2, "nph"): 0.0253, (2, "rate"): 0.0045,
-             (3, "barostat"): 0.0213, (3, "nph"): 0.0412, (3, "rate"): 0.0073}
-C_PAIR_NB = {2: 0.0088, 3: 0.0169}
-C_PAIR_CONTACTS = {2: 0.0195, 3: 0.0308}
-C_NEIGH0 = {2: 0.0331, 3: 0.153}
-C_NEIGH1 = {2: 0.177, 3: 0.864}
-BUILDS_PER_R = {2: 2.04, 3: 2.20}
+# fitted by bench/bench_plan.py: read from bench/results/plan.json ("fitted", the every-N barostat
+# as control 'barostat'); 3D 'nph' is not in that fit: it is the previous fit's (fix nph was then
+# the barostat), and 3D 'rate' is 2D 'rate' scaled by the 3D/2D ratio of 'nph'
+_FIT = {int(D): f for D, f in measured.load("plan")["fitted"].items()}
+C_FLOOR = {D: f["C_FLOOR"] for D, f in _FIT.items()}
+C_CONTROL = {(D, c): v for D, f in _FIT.items() for c, v in f["C_CONTROL"].items()}
+C_CONTROL.setdefault((3, "nph"), 0.0412)
+C_CONTROL.setdefault((3, "rate"), C_CONTROL[(2, "rate")] * C_CONTROL[(3, "nph")] / C_CONTROL[(2, "nph")])
+C_PAIR_NB = {D: f["C_PAIR_NB"] for D, f in _FIT.items()}
+C_PAIR_CONTACTS = {D: f["C_PAIR_CONTACTS"] for D, f in _FIT.items()}
+C_NEIGH0 = {D: f["C_NEIGH0"] for D, f in _FIT.items()}
+C_NEIGH1 = {D: f["C_NEIGH1"] for D, f in _FIT.items()}
+BUILDS_PER_R = {D: f["BUILDS_PER_R"] for D, f in _FIT.items()}
 PHI_REF = {2: 0.8, 3: 0.58}
 CONTACT_WIDTH = {2: 0.1, 3: 0.03}
 N_EXPONENT = {2: 0.05, 3: 0.09}   # from bench/bench_scale.py (N = 10^3 to 10^5)
-C_COMPRESS = {(2, "pressure"): 0.0680, (3, "pressure"): 0.121, (2, "volume"): 0.0297, (3, "volume"): 0.0349}
+C_COMPRESS = {(D, p): f[f"C_COMPRESS_{p.upper()}"] for D, f in _FIT.items() for p in ("pressure", "volume")}
 PARALLEL_EFFICIENCY = 0.9
 
 

@@ -847,7 +847,7 @@ def table_engines(walls: dict) -> list[dict]:
                "cpu_us_per_atom_step": (r.get("cost") or {}).get("cpu_us_per_atom_step")}
         for k in ENGINE_COLUMNS:
             v = r["core"].get(k)
-            row[k], row[k + "_se"] = (v["mean"], v["se"]) if v else (None, None)
+            row[k], row[k + "_se"] = (v["value"], v["se"]) if v else (None, None)
         rows.append(row)
     return rows
 
@@ -878,12 +878,12 @@ AGREEMENT_KEYS = ("mu", "phi", "Z", "C")
 
 
 def agreement(a: dict, b: dict, keys=AGREEMENT_KEYS) -> dict:
-    """Difference of two runs' values ({key: {"mean", "se"}}) per key, in combined standard errors."""
+    """Difference of two runs' values ({key: {"value", "se"}}) per key, in combined standard errors."""
     out = {}
     for k in keys:
         if k in a and k in b:
             se = math.hypot(a[k]["se"], b[k]["se"])
-            diff = a[k]["mean"] - b[k]["mean"]
+            diff = a[k]["value"] - b[k]["value"]
             out[k] = {"difference": diff, "combined_se": se, "sigmas": abs(diff) / se if se else None,
                       "within_3_se": bool(abs(diff) < 3 * se)}
     return out
@@ -901,7 +901,7 @@ def engines_of_sweep(sw: Sweep) -> dict | None:
     runs, groups = {}, {}
     for r in sw.rows:
         name = r["run"]
-        core = {k: {"mean": _num(r.get(k)), "se": _num(r.get(k + "_se"))} for k in ENGINE_COLUMNS
+        core = {k: {"value": _num(r.get(k)), "se": _num(r.get(k + "_se"))} for k in ENGINE_COLUMNS
                 if math.isfinite(_num(r.get(k)))}
         runs[name] = {"engine_version": r.get("engine_version"), "inertia": r.get("inertia"),
                       "region": r.get("region") or "whole box", "core": core,

@@ -37,6 +37,7 @@ import time
 from pathlib import Path
 
 from . import __version__
+from .check import I_MAX_MEASURED
 from .deck import Deck, render
 from .engine import (Outcome, choose_launcher, engine_binary, launch_prefix,
                      supervise)
@@ -67,8 +68,8 @@ GUARD_REASONS = {
     "guard_height_high": "box height L_y/L_y(shear start) = {value} exceeded {height_ratio_max:g} "
                          "(the flow dilutes without limit: under an imposed P simple shear has a steady state "
                          "only below the largest inertial number I_max of these grains, measured at fixed volume "
-                         "(0.83 at e = 0.9, 2.26 at e = 0.5, 3.77 at e = 0.1, 4.31 at e = 1e-6: "
-                         "bench/results/imax.json); above it P grows as the flow dilutes and the barostat dilutes "
+                         "(" + ", ".join(f"{v:.3g} at e = {e:g}" for e, v in sorted(I_MAX_MEASURED.items(), reverse=True))
+                         + ": bench/results/imax.json); above it P grows as the flow dilutes and the barostat dilutes "
                          "it further; study dilute flows at fixed packing: protocol 'volume' with loading.nu)",
     "guard_height_low": "box height L_y/L_y(shear start) = {value} fell below {height_ratio_min:g} "
                         "(pressure control lost: the box is collapsing)",

@@ -168,13 +168,13 @@ def test_core_decomposition_closes_mu(walls_runs, engine):
     # PHYSICS.md: mu = beta f + n_c <F_y><l_x>/P + kinetic part; in a dense core the mean term
     # vanishes by symmetry and the kinetic part is a few per cent at I ~ 0.1
     res = walls_runs[engine][2]
-    bf = res["beta"]["mean"] * res["f"]["mean"]
-    se = bf * math.hypot(res["beta"]["se"] / res["beta"]["mean"], res["f"]["se"] / res["f"]["mean"])
-    assert abs(bf - res["mu"]["mean"]) < 3 * math.hypot(se, res["mu"]["se"]) + 0.1 * res["mu"]["mean"]
-    assert 0 < res["A"]["mean"] and res["A"]["se"] > 0
+    bf = res["beta"]["value"] * res["f"]["value"]
+    se = bf * math.hypot(res["beta"]["se"] / res["beta"]["value"], res["f"]["se"] / res["f"]["value"])
+    assert abs(bf - res["mu"]["value"]) < 3 * math.hypot(se, res["mu"]["se"]) + 0.1 * res["mu"]["value"]
+    assert 0 < res["A"]["value"] and res["A"]["se"] > 0
     # P(F) of the core's pairs: normalised, exponential tail of order <F>
     fd = res["force_distribution"]
-    assert fd["contacts"] > 1000 and 0.3 < res["PF_tail_decay"]["mean"] < 3
+    assert fd["contacts"] > 1000 and 0.3 < res["PF_tail_decay"]["value"] < 3
 
 
 @pytest.mark.parametrize("engine", ["lammps", "liggghts"])
@@ -184,19 +184,19 @@ def test_short_walls_run_reaches_a_steady_core(walls_runs, engine):
     assert meta["engine_version"].startswith("LAMMPS (" if engine == "lammps" else "LIGGGHTS (")
     assert res["core_bins"] >= 3
     # the top wall carries P (force control): the core's P_yy is the imposed P within its errors
-    assert abs(res["P_yy"]["mean"] - 1.0) < 3 * res["P_yy"]["se"] + 0.05
+    assert abs(res["P_yy"]["value"] - 1.0) < 3 * res["P_yy"]["se"] + 0.05
     # momentum balance (no gravity): the shear and normal stress in the core are those the top wall
     # feels (time series, from the forces on the wall grains), within their errors
     from shearcell.analysis.stats import blocking
     ts = np.loadtxt(folder / "timeseries.txt", comments="#")
     ts = ts[ts[:, 2] >= meta["sampling_strain"][1]]
     tau_wall, P_wall = blocking(ts[:, 5]), blocking(ts[:, 4])
-    assert abs(res["tau"]["mean"] - tau_wall.mean) < 3 * math.hypot(res["tau"]["se"], tau_wall.se) + 0.02
+    assert abs(res["tau"]["value"] - tau_wall.mean) < 3 * math.hypot(res["tau"]["se"], tau_wall.se) + 0.02
     assert abs(P_wall.mean - 1.0) < 3 * P_wall.se + 0.02
     # a flowing dense core: positive local rate, phi below jamming, mu between static and dilute values
-    assert res["gamma_dot"]["mean"] > 5 * res["gamma_dot"]["se"]
-    assert 0.70 < res["phi"]["mean"] < 0.84
-    assert 0.15 < res["mu"]["mean"] < 0.7
+    assert res["gamma_dot"]["value"] > 5 * res["gamma_dot"]["se"]
+    assert 0.70 < res["phi"]["value"] < 0.84
+    assert 0.15 < res["mu"]["value"] < 0.7
     # the core's velocity profile is linear: its rate profile is flat within the core
     prof = res["profiles"]
     core = np.array(prof["core"])
@@ -211,12 +211,12 @@ def test_the_two_engines_agree_in_the_core(walls_runs):
     for key in ("mu", "phi", "Z", "C", "f", "beta", "A", "PF_tail_decay"):
         sa, sb = a[key], b[key]
         combined = math.hypot(sa["se"], sb["se"])
-        assert abs(sa["mean"] - sb["mean"]) < 3 * combined, (key, sa, sb)
+        assert abs(sa["value"] - sb["value"]) < 3 * combined, (key, sa, sb)
 
 
 def test_engines_section_shows_both_engines_and_the_inertia():
     from shearcell.report import engines_section, table_engines
-    core = {k: {"mean": 0.5, "se": 0.01} for k in ("mu", "phi", "Z", "C", "I", "P_yy")}
+    core = {k: {"value": 0.5, "se": 0.01} for k in ("mu", "phi", "Z", "C", "I", "P_yy")}
     walls = {"runs": {"a": {"engine_version": "LAMMPS (x)", "inertia": "disk", "core_margin": 4.0, "core": core,
                             "cost": {"us_per_atom_step": 0.09}},
                       "b": {"engine_version": "LIGGGHTS (y)", "inertia": "disk", "core_margin": 4.0, "core": core,
@@ -254,19 +254,19 @@ def test_walls_runs_are_analysed_in_their_core_under_the_lees_edwards_names(wall
     s = analyse_rundir(folder).summary
     assert s["geometry"] == "walls" and s["observables_from"] == "core" and s["region"].startswith("core (3 d")
     for k in CORE_OBSERVABLES:
-        assert s["observables"][k]["value"] == res[k]["mean"] and s["observables"][k]["se"] == res[k]["se"]
+        assert s["observables"][k]["value"] == res[k]["value"] and s["observables"][k]["se"] == res[k]["se"]
     assert s["cost"]["us_per_atom_step"] > 0 and s["frames"]["read"] == res["frames"]
     assert main([str(folder)]) == 0
     assert "disk inertia" in capsys.readouterr().out
     written = json.loads((folder / "walls.json").read_text())
     summary = json.loads((folder / "summary.json").read_text())
-    assert all(summary["observables"][k]["value"] == written[k]["mean"] for k in CORE_OBSERVABLES)
+    assert all(summary["observables"][k]["value"] == written[k]["value"] for k in CORE_OBSERVABLES)
     # the core found from the phi profile: the layered bins at the walls are out, a core remains
     auto = analyse_walls(folder, core_margin=None)
     assert auto["core_margin_from"] == "phi profile"
-    assert 2.0 <= auto["core_margin"] < 0.5 * auto["gap"]["mean"] - 1.0 and auto["core_bins"] >= 3
+    assert 2.0 <= auto["core_margin"] < 0.5 * auto["gap"]["value"] - 1.0 and auto["core_bins"] >= 3
     phi = np.array(auto["profiles"]["phi"])
-    assert phi[0] < auto["phi"]["mean"] - 0.1 and phi[-1] < auto["phi"]["mean"] - 0.1
+    assert phi[0] < auto["phi"]["value"] - 0.1 and phi[-1] < auto["phi"]["value"] - 0.1
     # the run folder stays a shearcell run folder: running the scene again finds it complete
     meta = run_scene(walls_scene(engine="liggghts"), folder)
     assert meta.get("already_complete")

@@ -56,8 +56,8 @@ def test_walls_runs_of_both_engines_go_through_the_pipeline(tmp_path):
             if k in ("f", "beta", "A", "PF_tail_decay"):    # opt-in: the scene asked for rheology only
                 assert k not in walls and k not in row
                 continue
-            assert float(row[k]) == walls[k]["mean"] and float(row[k + "_se"]) == walls[k]["se"], k
-            assert par[name][k] == walls[k]["mean"]
+            assert float(row[k]) == walls[k]["value"] and float(row[k + "_se"]) == walls[k]["se"], k
+            assert par[name][k] == walls[k]["value"]
         cost = engine_cost(out / "runs" / name)
         assert float(row["us_per_atom_step"]) == cost["us_per_atom_step"] > 0
         assert float(row["cpu_us_per_atom_step"]) == cost["cpu_us_per_atom_step"] > 0
@@ -74,7 +74,7 @@ def test_walls_runs_of_both_engines_go_through_the_pipeline(tmp_path):
     for name in WALLS:
         walls = json.loads((out / "runs" / name / "walls.json").read_text())
         for k in ("mu", "phi", "Z", "C", "I", "P_yy"):
-            assert float(eng[name][k]) == walls[k]["mean"]
+            assert float(eng[name][k]) == walls[k]["value"]
     assert eng["w-engineliggghts"]["engine"].startswith("LIGGGHTS (") and eng["le"]["region"] == "whole box"
     ratio = [float(rows["w-engineliggghts"][k]) / float(rows["w-enginelammps"][k])
              for k in ("us_per_atom_step", "cpu_us_per_atom_step")]
