@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from .analysis import measured
 from .deck import (DT_OVER_TC_LIMIT, MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters,
                    jamming_packing, jamming_refusal, step_excess, step_refusals)
-from .plan import PARALLEL_EFFICIENCY, box_height, compress_cost, shear_cost
+from .plan import PARALLEL_EFFICIENCY, box_height, compress_cost, engine_memory_mb, shear_cost
 from .scene import Scene
 
 #: below this kappa grains are soft: overlaps ~ 1/kappa d change the rheology
@@ -62,10 +62,6 @@ def i_max_bound(e: float) -> float:
     return I_MAX_MEASURED[max(below)] if below else I_MAX_MEASURED[min(I_MAX_MEASURED)]
 
 
-#: memory per rank: MEMORY_BASE_MB + N/ranks x MEMORY_PER_GRAIN_KB, fitted to LAMMPS's own
-#: "Per MPI rank memory allocation" of the shear stage at N = 1000 and 30 000 (with dumps)
-MEMORY_BASE_MB = {2: 11.7, 3: 11.9}
-MEMORY_PER_GRAIN_KB = {2: 0.23, 3: 0.47}
 
 
 class CheckRefused(DeckError):
@@ -161,7 +157,7 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
     c_shear = shear_cost(scene)
     cpu = N * (p["steps_compress"] * compress_cost(scene) + p["steps_shear"] * c_shear) * 1e-6
     wall = cpu / (1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY)
-    memory = MEMORY_BASE_MB[D] + N / ranks * MEMORY_PER_GRAIN_KB[D] / 1024.0
+    memory = engine_memory_mb(scene, ranks)
     L = box_height(scene)
     numbers = dict(
         t_c_min=c.t_c_min, t_c_mean=c.t_c_mean, dt=scene.dt, dt_over_tc=scene.dt / c.t_c_min,

@@ -6,6 +6,7 @@ LAMMPS (which has a ``shell`` command). The deck contains only what the scene's 
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import math
 import numbers
@@ -161,7 +162,16 @@ class Deck:
 
 
 def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
-    """Every number and switch of the deck, derived from the scene (natural units)."""
+    """Every number and switch of the deck, derived from the scene (natural units): computed once
+    per scene (check, plan, the walls deck and the rendering share it; a scene is immutable),
+    handed out as a copy that the caller may change."""
+    cache = scene.__dict__.setdefault("_deck_parameters", {})
+    if allow_unsafe_dt not in cache:
+        cache[allow_unsafe_dt] = _deck_parameters(scene, allow_unsafe_dt)
+    return copy.deepcopy(cache[allow_unsafe_dt])
+
+
+def _deck_parameters(scene: Scene, allow_unsafe_dt: bool) -> dict:
     c = scene.contact
     ratio = scene.dt / c.t_c_min
     omega0_dt, gamma_n_dt = c.omega_0_max * scene.dt, c.gamma_n * scene.dt

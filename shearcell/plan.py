@@ -141,10 +141,23 @@ def plan_config(runs: dict[str, Scene], ranks: int = 1) -> list[Plan]:
 #: on this project's machines: bench/bench_plan.py), at most the config's max_runtime
 RUNTIME_SAFETY = 2.0
 RUNTIME_SLACK_MINUTES = 10
-#: memory: LAMMPS ~2 kB per granular grain (atoms, neighbour lists, contact history) + a base
-#: per rank; the analysis ~3 kB per grain of one frame (frames stream) + correlations + a base
-MEM_BASE_MB, MEM_PER_RANK_MB, MEM_PER_GRAIN_KB = 300, 150, 2.0
+#: the one memory model of a run. The engine, per rank: ENGINE_BASE_MB + N/ranks x
+#: ENGINE_PER_GRAIN_KB, fitted to LAMMPS's own "Per MPI rank memory allocation" of the shear stage
+#: at N = 1000 and 30 000 (with dumps); :func:`engine_memory_mb`.
+ENGINE_BASE_MB = {2: 11.7, 3: 11.9}
+ENGINE_PER_GRAIN_KB = {2: 0.23, 3: 0.47}
+#: a batch job asks for its processes (Python and shearcell: MEM_BASE_MB; each MPI rank's process
+#: beyond LAMMPS's own allocation: MEM_PER_RANK_MB) plus MEM_SAFETY times the engine's
+#: allocation (what LAMMPS does not count: dump buffers, reallocation peaks)
+MEM_BASE_MB, MEM_PER_RANK_MB, MEM_SAFETY = 300, 150, 4.0
+#: the analysis: ~3 kB per grain of one frame (frames stream) + correlations + a base
 ANALYSIS_BASE_MB, ANALYSIS_PER_GRAIN_KB = 500, 3.0
+
+
+def engine_memory_mb(scene: Scene, ranks: int = 1) -> float:
+    """The engine's predicted allocation per rank, MB (LAMMPS's own count)."""
+    D = scene.dimension
+    return ENGINE_BASE_MB[D] + scene.N / ranks * ENGINE_PER_GRAIN_KB[D] / 1024.0
 
 
 def job_resources(scene: Scene, ranks: int = 1, max_runtime_minutes: int = 1440) -> dict:
@@ -158,7 +171,7 @@ def job_resources(scene: Scene, ranks: int = 1, max_runtime_minutes: int = 1440)
     need = math.ceil(RUNTIME_SAFETY * plan.wall_seconds / 60.0) + RUNTIME_SLACK_MINUTES
     runtime = min(need, max_runtime_minutes)
     attempts = math.ceil(need / max_runtime_minutes) + 1
-    mem = MEM_BASE_MB + MEM_PER_RANK_MB * ranks + scene.N * MEM_PER_GRAIN_KB / 1024.0
+    mem = MEM_BASE_MB + ranks * (MEM_PER_RANK_MB + MEM_SAFETY * engine_memory_mb(scene, ranks))
     return {
         "simulate": {"runtime": runtime, "mem_mb": math.ceil(mem), "tasks": ranks,
                      "attempts": attempts, "predicted_wall_seconds": plan.wall_seconds},

@@ -167,3 +167,20 @@ def test_every_variant_runs_in_lammps(D, protocol, frictional, tmp_path):
     np.testing.assert_allclose(f["mass"], volume, rtol=1e-12)
     assert (f.box.dimension == 2) == (D == 2) and f.box.xy != 0.0
     assert 0.8 - 1e-12 <= 2 * r.min() and 2 * r.max() <= 1.2 + 1e-12
+
+
+def test_deck_parameters_are_computed_once_per_scene_and_handed_out_as_copies(monkeypatch):
+    from shearcell import deck as deck_module
+    from shearcell.check import check_scene
+    from shearcell.plan import plan_scene
+    calls = []
+    real = deck_module._deck_parameters
+    monkeypatch.setattr(deck_module, "_deck_parameters", lambda s, a: calls.append(a) or real(s, a))
+    scene = Scene.from_dict(scene_dict())
+    first = deck_module.deck_parameters(scene)
+    first["steps_shear"] = -1                    # a caller's change stays its own
+    render(scene)
+    plan_scene(scene)
+    check_scene(scene)                           # asks for the unchecked numbers: one more
+    assert calls == [False, True]
+    assert deck_module.deck_parameters(scene)["steps_shear"] > 0

@@ -66,3 +66,20 @@ def test_check_and_plan_price_a_scene_alike(over):
     d = deck_parameters(s)
     assert p.cpu_seconds == pytest.approx(
         700e-6 * (d["steps_compress"] * plan.compress_cost(s) + d["steps_shear"] * plan.shear_cost(s)), rel=1e-12)
+
+
+def test_one_memory_model_for_the_preflight_and_the_batch_job(steady_run):
+    """check's memory is the plan's engine model; the engine's own count in the log lies within
+    it (a model fitted at N = 1000 and 30 000, checked here at N = 400) and the job asks for more."""
+    import re
+
+    from shearcell.check import check_scene
+    from shearcell.plan import MEM_BASE_MB, engine_memory_mb, job_resources
+    from shearcell.scene import Scene
+    out, meta = steady_run
+    scene = Scene.from_dict(meta["scene"])
+    assert check_scene(scene).numbers["memory_mb"] == engine_memory_mb(scene)
+    logged = [float(x) for x in re.findall(r"Per MPI rank memory allocation \(min/avg/max\) = \S+ \| (\S+) \|",
+                                           (out / "log.lammps").read_text())]
+    assert logged and max(logged) <= 1.5 * engine_memory_mb(scene) and max(logged) >= 0.5 * engine_memory_mb(scene)
+    assert job_resources(scene)["simulate"]["mem_mb"] >= MEM_BASE_MB + max(logged)
