@@ -33,6 +33,11 @@ except ImportError:  # pragma: no cover - exercised only where the build failed
     _parse_table = None
 
 CHUNK = 1 << 22  # 4 MiB reads
+FILL_MAX = 1 << 26  # at most 64 MiB read ahead at once, whatever a frame's count says
+#: the fewest bytes a text row of k numbers takes: a digit and a separator each
+MIN_BYTES_PER_VALUE = 2
+#: rows allocated at first for a frame of a compressed file (more as the rows arrive)
+COMPRESSED_ROWS = 1 << 16
 
 
 class DumpFormatError(AnalysisError):
@@ -43,6 +48,14 @@ class DumpFormatError(AnalysisError):
 
 class TruncatedDumpWarning(UserWarning):
     pass
+
+
+class _ShortFrame(Exception):
+    """A frame body that stops at an 'ITEM:' line before the rows its count declares."""
+
+    def __init__(self, rows: int, line: int):
+        super().__init__(rows, line)
+        self.rows, self.line = rows, line
 
 
 @dataclass
@@ -218,6 +231,12 @@ class _LineStream:
         self.newline_added = False
         self.stream_cut = False
         self.select: list[int] | None = None   # columns to convert, once a string column was met
+        self.size = None if self.compression else os.fstat(self.fh.fileno()).st_size
+        self.file_pos = 0   # bytes read from the (plain) file so far
+
+    def bytes_left(self) -> int | None:
+        """Bytes of the file not yet consumed (plain files; None for a compressed one)."""
+        return None if self.size is None else self.size - self.file_pos + (self.end - self.pos)
 
     def close(self):
         self.fh.close()
@@ -226,7 +245,11 @@ class _LineStream:
         """Read at least one more chunk (about ``need_bytes`` if larger); False at end of file."""
         if self.eof:
             return False
-        want = max(need_bytes, CHUNK)
+        # never more than the file holds, nor more than FILL_MAX at once (a count read from the
+        # file decides need_bytes: it must not decide an allocation)
+        want = max(min(need_bytes, FILL_MAX), CHUNK)
+        if self.size is not None:
+            want = min(want, max(CHUNK, self.size - self.file_pos))
         if self.pos:  # move the unread part to the front
             n = self.end - self.pos
             self.buf[:n] = self.buf[self.pos:self.end]
@@ -249,6 +272,7 @@ class _LineStream:
                     if not k:
                         break
                     got += k
+                self.file_pos += got
         except EOFError:   # a compressed stream cut short
             self.stream_cut = True
         except _DECODE_ERRORS as exc:
@@ -288,6 +312,23 @@ class _LineStream:
         """A view of the unread data up to its last newline (empty if there is none)."""
         last = self.buf.rfind(b"\n", self.pos, self.end)
         return memoryview(self.buf)[self.pos:last + 1] if last >= 0 else memoryview(b"")
+
+    def skip_to(self, prefix: bytes) -> int:
+        """Consume whole lines up to the next one starting with ``prefix`` (left unread), or to
+        the end of the file; returns the lines skipped."""
+        skipped = 0
+        while True:
+            i = self.buf.find(b"\n", self.pos, self.end)
+            if i < 0:
+                if not self._fill():
+                    self.pos = self.end
+                    return skipped
+                continue
+            if self.buf.startswith(prefix, self.pos, i + 1):
+                return skipped
+            self.pos = i + 1
+            self.line += 1
+            skipped += 1
 
     def more(self, rows_left: int, bytes_per_row: float) -> bool:
         return self._fill(int(rows_left * bytes_per_row * 1.05) + 4096)
@@ -385,6 +426,16 @@ def _is_number(token: bytes) -> bool:
     except ValueError:
         return False
     return True
+
+
+def _check_names(names: list[str], where: str, what: str) -> None:
+    """Refuse a column name given twice (the reader could not tell which one is meant)."""
+    seen: dict[str, int] = {}
+    for i, name in enumerate(names):
+        if name in seen:
+            raise DumpFormatError(f"{where}: column {name!r} appears twice in the {what} (columns "
+                                  f"{seen[name] + 1} and {i + 1}); each column must have its own name")
+        seen[name] = i
 
 
 def _columns(data: np.ndarray, index: dict[str, int], negated: set[str]) -> dict[str, np.ndarray]:
@@ -513,6 +564,7 @@ class DumpReader:
         self.skip_bad_frames = skip_bad_frames
         self.dropped: list[Dropped] = []
         self.bytes_read = 0
+        self._largest = 0   # the most rows of a complete frame read so far
 
     def __iter__(self) -> Iterator[Frame]:
         self.dropped, self.bytes_read = [], 0
@@ -618,6 +670,7 @@ class DumpReader:
                             step = self._int(s, path, "a timestep")
                         elif item == item_count:
                             n = self._int(s, path, f"the {item_count.lower()}")
+                            count_line = s.line
                         elif item.startswith("BOX BOUNDS"):
                             triclinic = "xy" in item.split()
                             rows = [self._value(s, path, "box bounds") for _ in range(3)]
@@ -627,6 +680,7 @@ class DumpReader:
                                 raise DumpFormatError(f"{path}: line {s.line}: malformed BOX BOUNDS") from None
                         elif item.startswith(item_body):
                             names = item.split()[1:]
+                            _check_names(names, f"{path}: line {s.line}", f"ITEM: {item_body} header")
                             break
                         elif item.startswith(("NUMBER OF", "ATOMS", "ENTRIES")):
                             raise DumpFormatError(
@@ -641,8 +695,25 @@ class DumpReader:
                         raise DumpFormatError(f"{path}: line {s.line}: frame header lacks TIMESTEP, "
                                               f"{item_count} or BOX BOUNDS")
                     index, negated = _resolve(names, self.columns, self.required, str(path), step)
+                    bad = (f"{item_count} = {n} (expected a count >= 0)" if n < 0 else
+                           f"{item_count} = {n} (expected at most {MAX_ID}: atom ids are integers below 2^31)"
+                           if self.kind == "atoms" and n > MAX_ID else None)
                     first = s.line + 1
-                    data = self._body(s, n, names, path, self._needed(index))
+                    if bad is None:
+                        try:
+                            data = self._body(s, n, names, path, self._needed(index))
+                        except _ShortFrame as short:
+                            bad = (f"{item_count} = {n}, but the frame has {short.rows} rows before the "
+                                   f"'ITEM:' line at line {short.line}")
+                    if bad is not None:
+                        msg = f"{path}: line {count_line}: timestep {step}: {bad}"
+                        if not self.skip_bad_frames:
+                            raise DumpFormatError(msg + " (--skip-bad-frames drops such frames and counts them)")
+                        warnings.warn(f"dropped: {msg}", BadFrameWarning, stacklevel=3)
+                        self.dropped.append(Dropped(str(path), step, bad))
+                        s.skip_to(b"ITEM: TIMESTEP")
+                        continue
+                    self._largest = max(self._largest, n)
                 except EOFError as exc:
                     why = exc.args[0] if exc.args and isinstance(exc.args[0], str) else "the file ends inside the frame header"
                     self._drop(path, step, why)
@@ -660,24 +731,45 @@ class DumpReader:
         names |= {alt for c in "xyz" for alt in POSITION_ALTERNATIVES[c]}
         return {index[c] for c in names if c in index}
 
+    def _capacity(self, s: _LineStream, n: int, ncols: int) -> int:
+        """Rows to allocate at first for a frame that declares n: never more than the rest of a
+        plain file can hold (MIN_BYTES_PER_VALUE a number), nor, for a compressed file, more than
+        COMPRESSED_ROWS or the largest frame already read (the array grows as rows arrive)."""
+        left = s.bytes_left()
+        if left is not None:
+            return min(n, left // (MIN_BYTES_PER_VALUE * ncols) + 1)
+        return min(n, max(COMPRESSED_ROWS, self._largest))
+
+    @staticmethod
+    def _grow(out: np.ndarray, n: int) -> np.ndarray:
+        bigger = np.empty((min(n, 2 * len(out) + 1), out.shape[1]), dtype=float)
+        bigger[: len(out)] = out
+        return bigger
+
     def _body(self, s: _LineStream, n: int, names: list[str], path, need: set[int] | None = None) -> np.ndarray:
         """Parse the n body lines of a frame, reading more of the file as the parser needs.
+
+        Memory follows the rows actually there, not the count: the array starts at
+        :meth:`_capacity` rows and doubles as rows arrive. An 'ITEM:' line before the n-th row is
+        :class:`_ShortFrame`; the end of the file before it, EOFError (a truncated frame).
 
         A non-numeric value in a column outside ``need`` (a string column no observable reads,
         such as ``element``) switches this file to a slower reader that converts only the needed
         columns (the others are NaN); in a needed column it is an error naming file, line, column.
         """
         ncols = len(names)
-        out = np.empty((n, ncols), dtype=float)
-        flat = out.reshape(-1)
+        out = np.empty((self._capacity(s, n, ncols), ncols), dtype=float)
         done = 0
         if getattr(s, "select", None) is not None:
-            return self._body_select(s, out, done, names, path)
+            return self._body_select(s, out, n, done, names, path)
         while done < n:
+            if done == len(out):
+                out = self._grow(out, n)
             view = s.complete_lines()
             if len(view):
+                flat = out.reshape(-1)
                 try:
-                    rows, used = _parse_into(view, ncols, flat[done * ncols:], n - done, str(path), s.line + 1)
+                    rows, used = _parse_into(view, ncols, flat[done * ncols:], len(out) - done, str(path), s.line + 1)
                 except DumpFormatError as exc:
                     if exc.row is None:
                         view.release()
@@ -685,6 +777,11 @@ class DumpReader:
                     text = bytes(view)
                     view.release()
                     lines = text.split(b"\n")
+                    offset = sum(len(x) + 1 for x in lines[:exc.row])
+                    if lines[exc.row].startswith(b"ITEM:"):   # the next frame (or item) already
+                        s.advance(offset, exc.row)
+                        self.bytes_read += offset
+                        raise _ShortFrame(done + exc.row, s.line + 1) from None
                     last = lines[exc.row].split()
                     if s.eof and text.count(b"\n") == exc.row + 1 and len(last) < ncols:
                         # the file stops inside its last row
@@ -696,11 +793,10 @@ class DumpReader:
                     if need is None or col in need:
                         raise DumpFormatError(f"{path}: line {s.line + 1 + exc.row}: column {names[col]}: "
                                               f"{last[col][:40].decode(errors='replace')!r} is not a number") from None
-                    offset = sum(len(x) + 1 for x in lines[:exc.row])
                     s.advance(offset, exc.row)
                     self.bytes_read += offset
                     s.select = sorted(need)
-                    return self._body_select(s, out, done + exc.row, names, path)
+                    return self._body_select(s, out, n, done + exc.row, names, path)
                 view.release()
                 s.advance(used, rows)
                 self.bytes_read += used
@@ -709,26 +805,33 @@ class DumpReader:
             else:
                 view.release()
                 per_row = 100.0 * ncols
-            if done < n and not s.more(n - done, per_row):
+            if done < n and done < len(out) and not s.more(len(out) - done, per_row):
                 raise EOFError(f"the file ends after row {done} of {n}")
         return out
 
-    def _body_select(self, s: _LineStream, out: np.ndarray, done: int, names: list[str], path) -> np.ndarray:
+    def _body_select(self, s: _LineStream, out: np.ndarray, n: int, done: int, names: list[str], path) -> np.ndarray:
         """The rest of a frame, line by line, converting only the columns in ``s.select``."""
-        n, ncols = out.shape
+        ncols = out.shape[1]
         keep = s.select
         skip = [i for i in range(ncols) if i not in set(keep)]
-        out[done:, skip] = np.nan
         while done < n:
+            if done == len(out):
+                out = self._grow(out, n)
             line = s.readline()
             if line is None:
                 raise EOFError(f"the file ends after row {done} of {n}")
-            self.bytes_read += len(line) + 1
             tokens = line.split()
             if len(tokens) != ncols:
+                if line.startswith(b"ITEM:"):   # leave it for the next frame
+                    s.pos -= len(line) + 1
+                    s.line -= 1
+                    raise _ShortFrame(done, s.line + 1)
+                self.bytes_read += len(line) + 1
                 if s.eof and s.pos >= s.end and len(tokens) < ncols:
                     raise EOFError(f"the file ends inside row {done + 1} of {n} ({len(tokens)} of {ncols} columns)")
                 raise DumpFormatError(f"{path}: line {s.line}: {len(tokens)} values (expected {ncols} a line)")
+            self.bytes_read += len(line) + 1
+            out[done, skip] = np.nan
             for i in keep:
                 try:
                     out[done, i] = float(tokens[i])
@@ -802,6 +905,9 @@ class DumpReader:
                     if natoms < 0:
                         raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: {natoms} atoms "
                                               "(expected a count >= 0); corrupted")
+                    if natoms > MAX_ID:
+                        raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: {natoms} atoms (expected "
+                                              f"at most {MAX_ID}: atom ids are integers below 2^31); corrupted")
                     (triclinic,) = unpack("<i")
                     if triclinic not in (0, 1):
                         raise DumpFormatError(f"{path}: byte {fh.tell()}: timestep {step}: triclinic flag "
@@ -839,10 +945,18 @@ class DumpReader:
                                           "(written by a LAMMPS older than 2021); convert it with binary2txt")
                 if len(names) != size_one:
                     raise DumpFormatError(f"{path}: step {step}: {len(names)} column names for {size_one} columns")
+                _check_names(names, f"{path}: timestep {step}", "column names")
+                got = sum(len(x) for x in parts)
+                if got != natoms * size_one:   # the chunks were read: the next frame can still be
+                    why = (f"the atom count {natoms} needs {natoms} x {size_one} = {natoms * size_one} values, "
+                           f"but the frame's chunks hold {got}")
+                    if not self.skip_bad_frames:
+                        raise DumpFormatError(f"{path}: timestep {step}: {why} (--skip-bad-frames drops such "
+                                              "frames and counts them)")
+                    warnings.warn(f"dropped: {path}: timestep {step}: {why}", BadFrameWarning, stacklevel=3)
+                    self.dropped.append(Dropped(str(path), step, why))
+                    continue
                 data = np.concatenate(parts) if parts else np.empty(0)
-                if data.size != natoms * size_one:
-                    raise DumpFormatError(f"{path}: step {step}: {data.size} values, expected "
-                                          f"{natoms} atoms x {size_one} columns")
                 data = data.reshape(natoms, size_one)
                 index, negated = _resolve(names, self.columns, self.required, str(path), step)
                 bounds = np.array([[box6[0], box6[1], tilt[0]], [box6[2], box6[3], tilt[1]],

@@ -403,3 +403,108 @@ def test_contacts_every_other_grain_frame(run, tmp_path):
     assert s["frames"]["read"] == ref["frames"]["read"] == len(frames[::2])
     for k, v in ref["observables"].items():
         assert s["observables"][k]["value"] == pytest.approx(v["value"], rel=1e-12, abs=1e-15), k
+
+
+def _count_line(ls, frame, item="ITEM: NUMBER OF ATOMS"):
+    return [i for i, x in enumerate(ls) if x.startswith(item)][frame] + 1
+
+
+def _write(path, text: str):
+    if path.suffix == ".gz":
+        import gzip
+        path.write_bytes(gzip.compress(text.encode()))
+    else:
+        path.write_text(text)
+    return path
+
+
+def _peak_mb(fn):
+    """fn()'s peak of memory traced by tracemalloc (NumPy arrays and bytearrays included), MB."""
+    import tracemalloc
+    tracemalloc.start()
+    try:
+        fn()
+    finally:
+        peak = tracemalloc.get_traced_memory()[1] / 1e6
+        tracemalloc.stop()
+    return peak
+
+
+@pytest.mark.parametrize("suffix", [".txt", ".gz"])
+@pytest.mark.parametrize("count, expected", [
+    (10 ** 9, "NUMBER OF ATOMS = 1000000000, but the frame has {n} rows before the 'ITEM:' line at line {nxt}"),
+    (10 ** 18, "NUMBER OF ATOMS = 1000000000000000000 \\(expected at most 2147483647"),
+    (-7, "NUMBER OF ATOMS = -7 \\(expected a count >= 0\\)"),
+    (10 ** 7, "NUMBER OF ATOMS = 10000000, but the frame has {n} rows before the 'ITEM:' line at line {nxt}"),
+])
+def test_atom_count_beyond_the_file_is_refused_before_allocating(run, tmp_path, suffix, count, expected):
+    """A count is not an allocation: refused naming file, line, timestep and field, in bounded memory;
+    under --skip-bad-frames the frame is dropped and counted and the others give the run's numbers
+    less that frame."""
+    ls = lines(run / "g.txt")
+    k = _count_line(ls, 2)
+    n = int(ls[k])
+    ls[k] = f"{count}\n"
+    nxt = k + 1 + 4 + 1 + n + 1   # count, box item and 3 rows, ATOMS item, n rows: the next TIMESTEP line
+    path = _write(tmp_path / f"g{suffix}", "".join(ls))
+    msg = rf"g{suffix}: line {k + 1}: timestep {step_of(ls, 2)}: " + expected.format(n=n, nxt=nxt)
+
+    def refused():
+        with pytest.raises(DumpFormatError, match=msg):
+            list(DumpReader(path))
+    assert _peak_mb(refused) < 64      # the frame's own data is ~0.1 MB; 10^9 rows would be 100 GB
+    with pytest.warns(UserWarning, match="dropped: .*" + msg):
+        r = DumpReader(path, skip_bad_frames=True)
+        got = [f.step for f in r]
+    every = [f.step for f in DumpReader(run / "g.txt")]
+    assert got == every[:2] + every[3:]
+    assert [(d.step, d.reason.split(" (")[0].split(",")[0]) for d in r.dropped] == [
+        (step_of(ls, 2), f"NUMBER OF ATOMS = {count}")]
+
+
+def test_count_too_large_in_the_last_frame_is_a_truncated_frame(run, tmp_path):
+    ls = lines(run / "g.txt")
+    k = _count_line(ls, -1)
+    ls[k] = f"{10 ** 9}\n"
+    path = _write(tmp_path / "g.txt", "".join(ls))
+    with pytest.warns(UserWarning, match=r"dropped the truncated last frame .*: the file ends after row \d+ of 1000000000"):
+        r = DumpReader(path)
+        assert _peak_mb(lambda: list(r)) < 64
+    assert len(r.dropped) == 1
+
+
+def test_binary_atom_count_not_what_the_chunks_hold(run, tmp_path):
+    raw = bytearray((run / "grains.bin").read_bytes())
+    start, chunk, nvalues = _binary_offsets(bytes(raw))[1]
+    (magic,) = struct.unpack_from("<q", raw, start)
+    at = start + 8 + -magic + 8 + 8
+    (natoms,) = struct.unpack_from("<q", raw, at)
+    frames = list(DumpReader(run / "grains.bin"))
+    for count, expected in ((10 ** 9, f"the atom count 1000000000 needs 1000000000 x {nvalues // natoms} = "
+                                      f"{10 ** 9 * (nvalues // natoms)} values, but the frame's chunks hold {nvalues}"),
+                            (10 ** 18, "1000000000000000000 atoms \\(expected at most 2147483647")):
+        bad = bytearray(raw)
+        struct.pack_into("<q", bad, at, count)
+        (tmp_path / "n.bin").write_bytes(bytes(bad))
+        with pytest.raises(DumpFormatError, match=rf"n.bin: (byte \d+: )?timestep {frames[1].step}: {expected}"):
+            assert _peak_mb(lambda: list(DumpReader(tmp_path / "n.bin"))) < 64
+    bad = bytearray(raw)
+    struct.pack_into("<q", bad, at, 10 ** 7)
+    (tmp_path / "n.bin").write_bytes(bytes(bad))
+    with pytest.warns(UserWarning, match=rf"dropped: .*n.bin: timestep {frames[1].step}: the atom count 10000000"):
+        r = DumpReader(tmp_path / "n.bin", skip_bad_frames=True)
+        assert [f.step for f in r] == [f.step for f in frames[:1] + frames[2:]]
+    assert len(r.dropped) == 1
+
+
+@pytest.mark.parametrize("kind, item, src", [("atoms", "ITEM: ATOMS", "g.txt"), ("entries", "ITEM: ENTRIES", "c.txt")])
+def test_repeated_column_name_names_file_line_and_column(run, tmp_path, kind, item, src):
+    ls = lines(run / src)
+    k = next(i for i, x in enumerate(ls) if x.startswith(item))
+    names = ls[k].split()[2:]
+    names[4] = names[1]
+    ls[k] = " ".join(item.split() + names) + "\n"
+    (tmp_path / src).write_text("".join(ls))
+    with pytest.raises(DumpFormatError, match=rf"{src}: line {k + 1}: column '{names[1]}' appears twice in the "
+                                              rf"{item} header \(columns 2 and 5\)"):
+        list(DumpReader(tmp_path / src, kind))
