@@ -12,13 +12,18 @@ from shearcell.deck import render
 from shearcell.plan import job_resources
 from shearcell.report import FIGURES as REPORT_FIGURES
 from shearcell.resources import schema_path
-from shearcell.scene import insitu_rank_refusal
+from shearcell.scene import SceneError, check_workflow_configfiles, insitu_rank_refusal
 from shearcell.sweep import expand_config
 
 # the default sweep only when the user gave none: --configfile replaces it, never merges with it
 if not workflow.overwrite_configfiles:
     configfile: "config/config.yaml"
 
+# every config file read again with the project's loader (repeated keys, alias bombs), before validation
+try:
+    check_workflow_configfiles(workflow.configfiles)
+except SceneError as exc:
+    raise WorkflowError(str(exc))
 validate(config, schema_path("config"))
 RUNS = expand_config(config, "config")
 RES = config["results"]

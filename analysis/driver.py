@@ -22,7 +22,7 @@ from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convent
 from .insitu_records import load_records
 from .integrity import file_record, provenance
 from .results import AnalysisResult, histogram_outputs
-from .readers import BadFrameWarning, DumpReader, FramePairs, PairingRestart, TruncatedDumpWarning
+from .readers import BadFrameWarning, Dropped, DumpReader, FramePairs, PairingRestart, TruncatedDumpWarning
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, error_vs_time, per_frame_derived, summarise
 from .tables import load_meta, run_provenance, timeseries_means
@@ -34,6 +34,50 @@ GRAIN_USED = ("id", "x", "y", "z", "radius", "mass", "vx", "vy", "vz", "fx", "fy
 CONTACT_REQUIRED = ("id1", "id2", "dx", "dy", "fnx", "fny", "ftx", "fty")
 CONTACT_3D = ("dz", "fnz", "ftz")
 CONTACT_USED = CONTACT_REQUIRED + CONTACT_3D
+
+
+#: two frames of one timestep have the same box to this fraction of its largest extent (text dumps
+#: printed with %g keep 6 digits: 5e-6; any real difference is a frame of another box)
+BOX_TOLERANCE = 1e-5
+
+
+def box_difference(a, b) -> str | None:
+    """How the box of contact frame b differs from that of grain frame a (None: the same box)."""
+    D = a.dimension
+    names = ("xlo", "ylo", "lx", "ly", "xy") + (("zlo", "lz", "xz", "yz") if D == 3 else ())
+    scale = max(abs(getattr(a, k)) for k in names) or 1.0
+    diff = [k for k in names if not abs(getattr(a, k) - getattr(b, k)) <= BOX_TOLERANCE * scale]
+    if not diff:
+        return None
+    return ("its box differs from the grain frame's: " + ", ".join(
+        f"{k} = {getattr(b, k)!r} (grain frame: {getattr(a, k)!r})" for k in diff))
+
+
+def pair_defect(g, it, box_of_grains, box_of_contacts) -> str | None:
+    """What makes a contact frame unusable with its grain frame, or alone; None if nothing.
+
+    With a grain frame: another box; no contact force at all (no rows, or every force entry
+    zero) while the grains carry forces (a contact dump emptied or cut: its stress would be
+    zero or partial). Alone or without grain forces and velocities: no stress at all (P = 0,
+    mu = tau/P undefined). ``g`` and ``it`` are the frames' Grains and Interactions (either None)."""
+    if box_of_grains is not None and box_of_contacts is not None:
+        why = box_difference(box_of_grains, box_of_contacts)
+        if why:
+            return why
+    if it is None:
+        return None
+    forceless = it.n == 0 or not np.any(it.F)
+    if not forceless:
+        return None
+    listed = f"{it.n} contact rows, every force zero" if it.n else "no contact rows"
+    if g is not None and g.f is not None and np.any(g.f):
+        fmax = float(np.max(np.linalg.norm(g.f, axis=1)))
+        return (f"{listed}, but the grain frame's grains carry forces (largest |f| = {fmax:.6g}): "
+                "a contact dump emptied or cut would give a wrong stress")
+    if g is None or g.v is None or g.mass is None:
+        return (f"{listed} and {'no grain frame' if g is None else 'no grain velocities and masses'}: "
+                "no stress at all (P = 0, so mu = tau/P is undefined)")
+    return None
 
 
 class GeometryWarning(UserWarning):
@@ -124,6 +168,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     forms: set = set()       # the forms positions were read in
     seen: set = set()        # grain steps in the window (in-situ records: to find unmatched ones)
     wrapped = [0]            # grains brought back into the box, over all frames
+    pair_dropped: list = []  # frames dropped for what their pair shows (pair_defect)
 
     def read(evict: bool):
         pairs = FramePairs(gr, cr, evict=evict)
@@ -134,6 +179,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         hist = ForceHistogram() if force_distribution else None
         hist_in: list = []                # per row, when a strain window decides later
         forms.clear()
+        pair_dropped.clear()
         wrapped[0] = 0
         seen.clear()
         checked = False
@@ -159,6 +205,15 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                     wrapped[0] += g.wrapped
                 box = g.box if g is not None else cf.box
                 it = interactions_from_frame(cf, box, g) if cf is not None else None
+                why = pair_defect(g, it, gf.box if gf is not None else None,
+                                  cf.box if cf is not None else None) if records is None else None
+                if why is not None:
+                    msg = f"{cf.path}: timestep {step}: {why}"
+                    if not skip_bad_frames:
+                        raise AnalysisError(msg + " (--skip-bad-frames drops such frames and counts them)")
+                    warnings.warn(f"dropped: {msg}", BadFrameWarning)
+                    pair_dropped.append(Dropped(cf.path, step, why))
+                    continue
                 if cf is not None and "dx" not in cf and "geometry" not in assumed:
                     assumed["geometry"] = ("contact branch vectors rebuilt from the grain positions by minimum "
                                            "image (no dx dy dz columns): exact only to the dumped precision, and for pairs across "
@@ -214,7 +269,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     for w in caught:   # the reader's warnings reach the user; numeric noise does not
         if issubclass(w.category, (TruncatedDumpWarning, BadFrameWarning, GeometryWarning)):
             print(f"shearcell: warning: {w.message}", file=sys.stderr)
-    dropped = (gr.dropped if gr else []) + (cr.dropped if cr else [])
+    dropped = (gr.dropped if gr else []) + (cr.dropped if cr else []) + pair_dropped
     _check_unmatched(pairs, gr, cr, in_step_window, allow_unmatched, name)
     if records is not None:
         lost = {d.step for d in gr.dropped}

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from pathlib import Path
 from typing import Callable
 
@@ -83,6 +84,7 @@ def write_outputs(folder: str | Path, files: dict[str, Callable[[Path], None]]) 
         tmp = path.with_name(f".{name}.{os.getpid()}.tmp")
         write(tmp)
         tmp.replace(path)
+        record_own_files(folder, [name])   # known as ours even if this analysis stops here
         record[name] = file_record(path)
     for name in previous:
         if name not in files and (folder / name).exists() and "/" not in name:
@@ -130,3 +132,37 @@ def record_own_files(folder: str | Path, names) -> None:
     tmp = folder / (OWN_FILES + ".tmp")
     tmp.write_text(json.dumps(sorted(keep)) + "\n")
     os.replace(tmp, folder / OWN_FILES)
+
+
+def foreign_files(folder: str | Path) -> list[str]:
+    """Entries of ``folder`` that no shearcell analysis wrote: not the manifest, not a file it
+    lists, not in ``.shearcell-files``, not one of the temporary names this module writes. An
+    absent folder has none."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    ours = {ANALYSIS_MANIFEST, OWN_FILES, OWN_FILES + ".tmp"} | own_files(folder)
+    try:
+        listed = json.loads((folder / ANALYSIS_MANIFEST).read_text()).get("files", {})
+        ours |= {n for n in listed if isinstance(n, str)}
+    except (OSError, ValueError, AttributeError):
+        pass
+    out = []
+    for entry in sorted(os.listdir(folder)):
+        temporary = re.fullmatch(r"\..+\.\d+\.tmp", entry) is not None   # write_outputs's, cut short
+        if entry not in ours and not temporary or (folder / entry).is_dir():
+            out.append(entry)
+    return out
+
+
+def check_output_folder(folder: str | Path) -> None:
+    """Refuse to write an analysis into a folder of the user's own files: it must be new, empty,
+    or hold only what a previous shearcell analysis wrote (which the new one replaces)."""
+    if Path(folder).exists() and not Path(folder).is_dir():
+        raise AnalysisError(f"{folder}: not a folder (give a new or empty folder for the analysis)")
+    foreign = foreign_files(folder)
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        raise AnalysisError(f"{folder}: holds files that no shearcell analysis wrote ({shown}); an analysis "
+                            "replaces what is in its folder, so give a new or empty folder, or one with a "
+                            "previous shearcell analysis")

@@ -287,6 +287,9 @@ def _total_stress(rec: dict, sig: np.ndarray) -> None:
     rec["P_yy"] = float(-sig[1, 1])
     rec["tau"] = float((sig[0, 1] + sig[1, 0]) / 2)
     rec["sigma_yx"] = float(sig[1, 0])
+    if rec["P"] == 0:
+        raise AnalysisError("no stress at all (P = 0: no contact force and no kinetic stress), so "
+                            "mu = tau/P is undefined")
     rec["mu"] = rec["tau"] / rec["P"]
 
 

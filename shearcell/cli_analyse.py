@@ -8,14 +8,18 @@ from pathlib import Path
 def _cmd_analyse(args) -> int:
     from .analysis.driver import analyse, analyse_rundir, parse_columns
     from .analysis.errors import AnalysisError
+    from .analysis.integrity import check_output_folder
     if args.rundir:
         if args.grains or args.contacts:
             raise AnalysisError("give a run directory, or --grains/--contacts, not both")
+        if args.output and Path(args.output).resolve() != Path(args.rundir).resolve():
+            check_output_folder(args.output)
         res = analyse_rundir(args.rundir, accept_degraded=args.accept_degraded)
         out = Path(args.output or args.rundir)
     else:
         if not args.output:
             raise AnalysisError("--output is required with --grains/--contacts")
+        check_output_folder(args.output)
         corr = None
         if args.correlations:
             corr = {"l_max": args.l_max, "dl": args.dl, "sectors": args.sectors, "force": args.force}

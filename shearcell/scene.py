@@ -155,6 +155,16 @@ def load_yaml(path: str | Path) -> Any:
     return data
 
 
+def check_workflow_configfiles(paths) -> None:
+    """Read again, with :func:`load_yaml`, every config file a workflow was given (Snakemake's
+    ``workflow.configfiles``: ``--configfile`` and the ``configfile:`` directive), which Snakemake
+    reads with a loader that lets a repeated key take the last value and expands aliases when the
+    schema validation prints a value. A SceneError names the file and line; the config itself is
+    Snakemake's (this only refuses)."""
+    for path in paths:
+        load_yaml(path)
+
+
 def check_values(data: Any, source: str) -> None:
     """Every number finite and every string free of line breaks and control characters."""
     stack = [("", data)]

@@ -508,3 +508,96 @@ def test_repeated_column_name_names_file_line_and_column(run, tmp_path, kind, it
     with pytest.raises(DumpFormatError, match=rf"{src}: line {k + 1}: column '{names[1]}' appears twice in the "
                                               rf"{item} header \(columns 2 and 5\)"):
         list(DumpReader(tmp_path / src, kind))
+
+
+def _contact_frame_edit(run, tmp_path, frame, edit, name="c.txt"):
+    """c.txt with frame ``frame`` rewritten by edit(lines of the frame) -> lines; its timestep."""
+    ls = lines(run / "c.txt")
+    heads = [i for i, x in enumerate(ls) if x.startswith("ITEM: TIMESTEP")] + [len(ls)]
+    a, b = heads[frame], heads[frame + 1]
+    ls[a:b] = edit(ls[a:b])
+    (tmp_path / name).write_text("".join(ls))
+    return int(ls[a + 1])
+
+
+def _zero_forces(fr):
+    names = fr[8].split()[2:]
+    out = fr[:9]
+    for x in fr[9:]:
+        t = x.split()
+        for k, name in enumerate(names):
+            if name.startswith(("fn", "ft")):
+                t[k] = "0"
+        out.append(" ".join(t) + "\n")
+    return out
+
+
+def _emptied(fr):
+    return fr[:3] + ["0\n"] + fr[4:9]
+
+
+def _taller(fr):
+    lo, hi, tilt = map(float, fr[6].split())
+    return fr[:6] + [f"{lo!r} {lo + 1.1 * (hi - lo)!r} {tilt!r}\n"] + fr[7:]
+
+
+@pytest.mark.parametrize("edit, with_grains, expected", [
+    (_zero_forces, False, "\\d+ contact rows, every force zero and no grain frame: no stress at all "
+                          "\\(P = 0, so mu = tau/P is undefined\\)"),
+    (_emptied, False, "no contact rows and no grain frame: no stress at all"),
+    (_zero_forces, True, "\\d+ contact rows, every force zero, but the grain frame's grains carry forces"),
+    (_emptied, True, "no contact rows, but the grain frame's grains carry forces \\(largest \\|f\\| = "),
+    (_taller, True, "its box differs from the grain frame's: ly = "),
+])
+def test_contact_frame_without_stress_or_of_another_box(run, tmp_path, capsys, edit, with_grains, expected):
+    """Never a ZeroDivisionError nor a silently changed number: refused naming file, timestep and
+    what is wrong, or (--skip-bad-frames) dropped and counted, the others' numbers those of the
+    unmutated files less that frame."""
+    step = _contact_frame_edit(run, tmp_path, 3, edit)
+    g = run / "g.txt" if with_grains else None
+    with pytest.raises(AnalysisError, match=rf"c.txt: timestep {step}: {expected}"):
+        analyse(g, tmp_path / "c.txt")
+    s = analyse(g, tmp_path / "c.txt", skip_bad_frames=True)
+    assert s.summary["frames"]["dropped"] == 1 and s.summary["frames"]["dropped_detail"][0]["step"] == step
+    assert "dropped: " in capsys.readouterr().err
+    ref = analyse(g, run / "c.txt", keep_step=lambda t: t != step)
+    assert list(s.table["step"]) == list(ref.table["step"])
+    for k in ("P", "mu", "tau"):
+        np.testing.assert_array_equal(s.table[k], ref.table[k])
+
+
+def test_box_within_text_precision_is_the_same_box(run, tmp_path):
+    """The contact frame's box printed with 6 digits (%g, as older LAMMPS writes) is the same box."""
+    def rounded(fr):
+        return fr[:5] + [" ".join(f"{float(v):g}" for v in x.split()) + "\n" for x in fr[5:8]] + fr[8:]
+    _contact_frame_edit(run, tmp_path, 3, rounded)
+    a = analyse(run / "g.txt", tmp_path / "c.txt").summary["observables"]
+    b = analyse(run / "g.txt", run / "c.txt").summary["observables"]
+    assert a["mu"]["value"] == b["mu"]["value"]
+
+
+def test_analyse_output_refuses_a_folder_of_the_users_files(run, tmp_path):
+    """-o DIR: a new or empty folder, or one holding a previous shearcell analysis; never the user's files."""
+    def analyse_into(out):
+        return subprocess.run(["shearcell", "analyse", "--grains", str(run / "g.txt"), "--contacts",
+                               str(run / "c.txt"), "-o", str(out)], capture_output=True, text=True)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("my notes\n")
+    (mine / "summary.json").write_text("{}\n")     # a file of the user's that an analysis would write
+    r = analyse_into(mine)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert f"{mine}: holds files that no shearcell analysis wrote (notes.txt, summary.json)" in r.stderr
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt", "summary.json"]
+    assert (mine / "summary.json").read_text() == "{}\n"
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert analyse_into(empty).returncode == 0
+    first = json.loads((empty / "summary.json").read_text())
+    r = analyse_into(empty)                          # a previous analysis is replaced
+    assert r.returncode == 0, r.stderr
+    assert json.loads((empty / "summary.json").read_text())["observables"] == first["observables"]
+    (empty / "mine.csv").write_text("1,2\n")
+    r = analyse_into(empty)
+    assert r.returncode == 1 and "(mine.csv)" in r.stderr
+    assert analyse_into(tmp_path / "new").returncode == 0

@@ -7,10 +7,17 @@ import glob
 import re
 import shlex
 
+from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from shearcell.resources import schema_path
+from shearcell.scene import SceneError, check_workflow_configfiles
 
+# every config file read again with the project's loader (repeated keys, alias bombs), before validation
+try:
+    check_workflow_configfiles(workflow.configfiles)
+except SceneError as exc:
+    raise WorkflowError(str(exc))
 validate(config, schema_path("reanalyse"))
 RES = config["results"]
 SETS = config["dumpsets"]
