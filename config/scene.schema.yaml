@@ -81,6 +81,7 @@ properties:
       grains_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.05, description: "strain between grain frames"}
       contacts_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.05, description: "strain between contact frames"}
       checkpoint_every: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, default: 1, description: "strain between checkpoints (the shear stage runs in segments of this strain, each ending with a restart file; never more than 2^31-1 steps)"}
+      max_gb: {type: number, exclusiveMinimum: 0, maximum: 1.0e+6, description: "largest predicted output of the run, in GB (grain and contact dumps, time series; shearcell check shows the prediction); a scene predicted to write more is refused; default 50"}
       insitu: {type: boolean, description: "true: the contact sums of every contact frame are also computed inside the run (LAMMPS's Python module, one MPI rank only; insitu.jsonl), and the analysis reads them instead of parsing contacts.txt (kept for re-analysis); default false"}
   timestep:
     description: "time step"

@@ -50,6 +50,7 @@ for _outputs, _names in GROUPS.items():
         resources:
             runtime=lambda w: RESOURCES[w.run]["simulate"]["runtime"],
             mem_mb=lambda w: RESOURCES[w.run]["simulate"]["mem_mb"],
+            disk_mb=lambda w: RESOURCES[w.run]["simulate"]["disk_mb"],
             tasks=RANKS,
             **MPI,
         # new attempts are new jobs (each with its own time limit), never a retry inside a job

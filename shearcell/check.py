@@ -110,6 +110,8 @@ class CheckReport:
             rows.append(("loading.I, bound of I_max for this e", f"{n['I']:g}, {n['I_max_bound']:.3g}"))
         if n.get("barostat_every") is not None:
             rows.append(("barostat acts every (steps)", f"{n['barostat_every']}  (plugin fix pyy/barostat)"))
+        if n.get("output_bytes") is not None:
+            rows.append(("predicted output (limit)", f"{n['output_bytes'] / 1e9:.3g} GB ({n['output_limit_gb']:g} GB)"))
         if n.get("phi_J") is not None:
             rows.append(("nu, jamming packing phi_J", f"{n['nu']:g}, {n['phi_J']:.3f}"))
         lines += [f"  {k:42s} {v}" for k, v in rows]
@@ -149,8 +151,9 @@ def _segments(steps: int) -> int:
     return max(1, math.ceil(steps / MAX_RUN_STEPS))
 
 
-def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
-    """Preflight numbers, warnings and refusals of a validated scene (runs nothing)."""
+def check_scene(scene: Scene, ranks: int = 1, max_output_gb: float | None = None) -> CheckReport:
+    """Preflight numbers, warnings and refusals of a validated scene (runs nothing).
+    ``max_output_gb`` overrides the scene's limit of its predicted output (:mod:`.volume`)."""
     c = scene.contact
     D, N = scene.dimension, scene.N
     # the deck's own numbers, even for a scene that will be refused
@@ -204,6 +207,7 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
                 f"{I_MAX_REFUSE * b:.3g}, or study the dilute flow at fixed packing: protocol 'volume' with "
                 "loading.nu and loading.gamma_dot")
     report.warnings += _warnings(scene, numbers)
+    _output_volume(scene, report, max_output_gb)
     if scene.geometry == "walls":
         from .walls import walls_warnings
         report.warnings += walls_warnings(scene, report.scene)
@@ -261,3 +265,14 @@ def _warnings(scene: Scene, n: dict) -> list[str]:
         out.append(f"{src}: {n['steps_total']} steps exceed LAMMPS's limit of {MAX_RUN_STEPS} per run: "
                    f"the run is split into {n['run_segments_compress'] + n['run_segments_shear']} segments")
     return out
+
+
+def _output_volume(scene: Scene, report: CheckReport, limit_gb: float | None) -> None:
+    """The predicted output (:func:`.volume.output_volume`) in the numbers; a refusal past the limit."""
+    from .volume import output_limit_gb, output_volume, volume_refusal
+    volume = output_volume(scene)
+    limit = output_limit_gb(scene, limit_gb)
+    report.numbers.update(output_bytes=volume["total_bytes"], output_limit_gb=limit, output_volume=volume)
+    why = volume_refusal(scene, volume, limit, report.scene)
+    if why:
+        report.refusals.append(why)

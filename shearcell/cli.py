@@ -86,11 +86,13 @@ def _cmd_plan(args) -> int:
     runs = expand_config(cfg, args.config)
     ranks = args.np or int(cfg.get("mpi_ranks", 1))
     plans = plan_config(runs, ranks)
-    print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s}")
+    print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s} {'output GB':>10s}")
     for p in plans:
-        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} {p.wall_seconds:10.0f}")
+        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} "
+              f"{p.wall_seconds:10.0f} {p.output_bytes / 1e9:10.3g}")
     total = sum(p.cpu_seconds for p in plans)
-    print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run")
+    print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run, "
+          f"about {sum(p.output_bytes for p in plans) / 1e9:.3g} GB of output")
     return 0
 
 
@@ -116,7 +118,7 @@ def _cmd_check(args) -> int:
     from .scene import Scene
     refused = False
     for path in args.scenes:
-        report = check_scene(Scene.from_file(path), ranks=args.np)
+        report = check_scene(Scene.from_file(path), ranks=args.np, max_output_gb=args.max_output_gb)
         print(report.format())
         refused |= report.refused
     if refused:
@@ -128,6 +130,8 @@ def _add_check_parser(sub) -> None:
     c = sub.add_parser("check", help="preflight: time step, stability bounds, steps, cost; refuses what cannot work")
     c.add_argument("scenes", nargs="+")
     c.add_argument("--np", type=int, default=1, help="MPI ranks for the wall-time and memory estimate")
+    c.add_argument("--max-output-gb", type=float, help="largest predicted output a scene may write, GB "
+                   "(default: the scene's output.max_gb, else 50)")
     c.set_defaults(func=_cmd_check)
 
 

@@ -62,6 +62,8 @@ class Plan:
     ranks: int
     #: the collision windows' share (:func:`collision_window_cost`); cpu_seconds includes the engine's
     collision_windows: dict | None = None
+    #: predicted bytes of the run's data files (:func:`shearcell.volume.output_volume`)
+    output_bytes: float = 0.0
 
 
 #: the collision windows' cost per grain and window frame, measured by bench/bench_collisions.py
@@ -126,8 +128,9 @@ def plan_scene(scene: Scene, ranks: int = 1) -> Plan:
     cw = collision_window_cost(scene, p)
     cpu += cw["cpu_seconds"]
     speedup = 1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY
+    from .volume import output_volume
     return Plan(scene.name, scene.N, steps, cpu / (steps * scene.N) * 1e6, cpu, cpu / speedup, ranks,
-                collision_windows=cw)
+                collision_windows=cw, output_bytes=output_volume(scene)["total_bytes"])
 
 
 def plan_config(runs: dict[str, Scene], ranks: int = 1) -> list[Plan]:
@@ -142,6 +145,8 @@ RUNTIME_SLACK_MINUTES = 10
 #: per rank; the analysis ~3 kB per grain of one frame (frames stream) + correlations + a base
 MEM_BASE_MB, MEM_PER_RANK_MB, MEM_PER_GRAIN_KB = 300, 150, 2.0
 ANALYSIS_BASE_MB, ANALYSIS_PER_GRAIN_KB = 500, 3.0
+#: disk beyond the predicted data files: log, restart files, deck, plugin
+DISK_SLACK_MB = 100
 
 
 def job_resources(scene: Scene, ranks: int = 1, max_runtime_minutes: int = 1440) -> dict:
@@ -158,7 +163,9 @@ def job_resources(scene: Scene, ranks: int = 1, max_runtime_minutes: int = 1440)
     mem = MEM_BASE_MB + MEM_PER_RANK_MB * ranks + scene.N * MEM_PER_GRAIN_KB / 1024.0
     return {
         "simulate": {"runtime": runtime, "mem_mb": math.ceil(mem), "tasks": ranks,
-                     "attempts": attempts, "predicted_wall_seconds": plan.wall_seconds},
+                     "attempts": attempts, "predicted_wall_seconds": plan.wall_seconds,
+                     # the run's data files (predicted) and DISK_SLACK_MB for the rest
+                     "disk_mb": math.ceil(plan.output_bytes / 1e6) + DISK_SLACK_MB},
         "analyse": {"runtime": max(10, math.ceil(runtime / 10)), "tasks": 1,
                     "mem_mb": math.ceil(ANALYSIS_BASE_MB + scene.N * ANALYSIS_PER_GRAIN_KB / 1024.0)},
     }
