@@ -23,7 +23,7 @@ from .insitu_records import load_records
 from .integrity import file_record, provenance
 from .results import AnalysisResult, histogram_outputs
 from .readers import DumpReader
-from .frames import FrameLoop, GeometryWarning, PairedFrame, step_window
+from .frames import FrameLoop, GeometryWarning, PairedFrame, pair_defect, step_window
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, error_vs_time, per_frame_derived, summarise
 from .tables import load_meta, run_provenance, timeseries_means
@@ -104,7 +104,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     cr = DumpReader(contacts, "entries", c_required, required3d=CONTACT_3D if grains is None else ("fnz", "ftz"),
                     finite=CONTACT_USED, **common) if contacts is not None else None
     loop = FrameLoop(gr, cr, name=name, records=records, in_window=step_window(window, keep_step),
-                     allow_unmatched=allow_unmatched, density=density, shear_rate=shear_rate)
+                     allow_unmatched=allow_unmatched, density=density, shear_rate=shear_rate,
+                     pair_check=pair_defect, skip_bad_frames=skip_bad_frames)
     by_strain = "from_strain" in window or "to_strain" in window
     assumed: dict = {}
     corr_r = _Correlations(correlation, assumed, insitu) if correlation is not None else None

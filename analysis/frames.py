@@ -31,9 +31,59 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable, Iterable, Protocol
 
+import numpy as np
+
 from .errors import AnalysisError
 from .observables import contacts as contacts_of, grains_from_frame, interactions_from_frame
-from .readers import BadFrameWarning, DumpReader, Frame, FramePairs, PairingRestart, TruncatedDumpWarning
+from .readers import (BadFrameWarning, Dropped, DumpReader, Frame, FramePairs, PairingRestart,
+                      TruncatedDumpWarning)
+
+
+BOX_TOLERANCE = 1e-5
+
+
+def box_difference(a, b) -> str | None:
+    """How the box of contact frame b differs from that of grain frame a (None: the same box)."""
+    D = a.dimension
+    names = ("xlo", "ylo", "lx", "ly", "xy") + (("zlo", "lz", "xz", "yz") if D == 3 else ())
+    scale = max(abs(getattr(a, k)) for k in names) or 1.0
+    diff = [k for k in names if not abs(getattr(a, k) - getattr(b, k)) <= BOX_TOLERANCE * scale]
+    if not diff:
+        return None
+    return ("its box differs from the grain frame's: " + ", ".join(
+        f"{k} = {getattr(b, k)!r} (grain frame: {getattr(a, k)!r})" for k in diff))
+
+
+def pair_defect(frame: "PairedFrame") -> str | None:
+    """What makes a contact frame unusable with its grain frame, or alone; None if nothing.
+
+    With a grain frame: another box; no contact force at all (no rows, or every force entry
+    zero) while the grains carry forces (a contact dump emptied or cut: its stress would be
+    zero or partial). Alone or without grain forces and velocities: no stress at all (P = 0,
+    mu = tau/P undefined). In-situ records are checked as they are read, not here."""
+    if frame.record is not None:
+        return None
+    g, it = frame.grains, frame.interactions
+    box_of_grains = frame.grain_frame.box if frame.grain_frame is not None else None
+    box_of_contacts = frame.contact_frame.box if frame.contact_frame is not None else None
+    if box_of_grains is not None and box_of_contacts is not None:
+        why = box_difference(box_of_grains, box_of_contacts)
+        if why:
+            return why
+    if it is None:
+        return None
+    forceless = it.n == 0 or not np.any(it.F)
+    if not forceless:
+        return None
+    listed = f"{it.n} contact rows, every force zero" if it.n else "no contact rows"
+    if g is not None and g.f is not None and np.any(g.f):
+        fmax = float(np.max(np.linalg.norm(g.f, axis=1)))
+        return (f"{listed}, but the grain frame's grains carry forces (largest |f| = {fmax:.6g}): "
+                "a contact dump emptied or cut would give a wrong stress")
+    if g is None or g.v is None or g.mass is None:
+        return (f"{listed} and {'no grain frame' if g is None else 'no grain velocities and masses'}: "
+                "no stress at all (P = 0, so mu = tau/P is undefined)")
+    return None
 
 
 class GeometryWarning(UserWarning):
@@ -132,6 +182,10 @@ class FrameLoop:
     density: float | None = None
     shear_rate: float | None = None
     progress: bool = True
+    #: a check of each frame with its partner (e.g. :func:`pair_defect`): a frame it finds a
+    #: defect in is refused, or dropped and counted with ``skip_bad_frames`` (like the readers')
+    pair_check: Callable[["PairedFrame"], str | None] | None = None
+    skip_bad_frames: bool = False
 
     def __post_init__(self):
         if self.grains is None and self.contacts is None:
@@ -175,11 +229,13 @@ class FrameLoop:
         self._pairs = pairs = FramePairs(self.grains, self.contacts, evict=evict)
         report = LoopReport()
         self._seen: set[int] = set()
+        pair_dropped: list = []          # frames dropped for what their pair shows (pair_check)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             for gf, cf in _progress(pairs, f"reading {self.name}", self.progress):
-                step = (gf or cf).step
-                fb = (gf or cf).box
+                first = gf if gf is not None else cf
+                step = first.step
+                fb = first.box
                 report.boxes[step] = (fb.xy, fb.lx, fb.ly)
                 if not self.in_window(step):
                     continue
@@ -196,6 +252,14 @@ class FrameLoop:
                 if gf is not None:
                     report.forms.add(gf.coordinates)
                 frame = PairedFrame(step, gf, cf, record, self.density, self.shear_rate)
+                why = self.pair_check(frame) if self.pair_check is not None else None
+                if why is not None:
+                    msg = f"{(cf if cf is not None else gf).path}: timestep {step}: {why}"
+                    if not self.skip_bad_frames:
+                        raise AnalysisError(msg + " (--skip-bad-frames drops such frames and counts them)")
+                    warnings.warn(f"dropped: {msg}", BadFrameWarning)
+                    pair_dropped.append(Dropped((cf if cf is not None else gf).path, step, why))
+                    continue
                 for r in reductions:
                     r.frame(frame)
                 report.steps.append(step)
@@ -206,7 +270,8 @@ class FrameLoop:
                 shown.add(text)
                 print(f"shearcell: warning: {text}", file=sys.stderr)
         report.unmatched = pairs.unmatched
-        report.dropped = (self.grains.dropped if self.grains else []) + (self.contacts.dropped if self.contacts else [])
+        report.dropped = ((self.grains.dropped if self.grains else []) + (self.contacts.dropped if self.contacts else [])
+                          + pair_dropped)
         return report
 
     def _check_unmatched(self, report: LoopReport) -> None:
