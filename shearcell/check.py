@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass, field
 
 from .deck import (DT_OVER_TC_LIMIT, MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters,
-                   jamming_packing, jamming_refusal, step_excess, step_refusals)
+                   interval_refusals, jamming_packing, jamming_refusal, step_excess, step_refusals)
 from .plan import PARALLEL_EFFICIENCY, box_height, compress_cost, shear_cost
 from .scene import Scene
 
@@ -181,7 +181,7 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
         barostat_every=p["barostat_every"] if scene.protocol == "pressure" and p["control"] == "barostat" else None,
     )
     report = CheckReport(scene.source if scene.source != "<scene>" else scene.name, numbers)
-    report.refusals += step_refusals(scene)
+    report.refusals += step_refusals(scene) + interval_refusals(scene, p)
     jam = jamming_refusal(scene)
     if jam:
         report.refusals.append(jam)

@@ -244,6 +244,9 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     names = (["dx", "dy", "dz", "fnx", "fny", "fnz", "ftx", "fty", "ftz"] if D == 3
              else ["dx", "dy", "fnx", "fny", "ftx", "fty"])
     params.update(collision_windows(scene, params))
+    over = interval_refusals(scene, params)
+    if over and not allow_unsafe_dt:
+        raise DeckError(over[0])
     params["contact_colnames"] = " ".join(f"colname {i + 3} {n}" for i, n in enumerate(names))
     params["contact_columns"] = ["id1", "id2", *names]
     xyz = ("x", "y", "z")[:D]
@@ -316,6 +319,35 @@ def collision_windows(scene: Scene, p: dict) -> dict:
             "cw_frames": n_w * (steps // every + 1),
             "cw_grain_columns": " ".join(["id", "radius", "mass", *("xyz"[:scene.dimension]),
                                           *("v" + a for a in "xyz"[:scene.dimension])])}
+
+
+#: the deck's integer arguments that are step counts or output intervals, and the scene field each
+#: comes from (LAMMPS reads them as 32-bit integers: "Integer ... out of range" after compression)
+DECK_INTEGERS = {
+    "every_ts": "output.timeseries_every", "every_thermo": "output.timeseries_every",
+    "every_grains": "output.grains_every", "every_contacts": "output.contacts_every",
+    "every_checkpoint": "output.checkpoint_every", "every_guard": "guards.every",
+    "every_overlap": "guards.every", "barostat_every": "loading.pdamp",
+    "steps_compress": "strain.compression",
+    "cw_every": "collisions.every", "cw_steps": "collisions.duration", "cw_gap": "collisions.windows",
+}
+
+
+def interval_refusals(scene: Scene, params: dict) -> list[str]:
+    """Why a step count or output interval of the deck cannot be given to LAMMPS (above 2^31 - 1
+    steps), each naming the scene field it comes from; empty if all fit."""
+    out = []
+    for key, field in DECK_INTEGERS.items():
+        v = params.get(key)
+        if isinstance(v, int) and not isinstance(v, bool) and v > MAX_RUN_STEPS:
+            value = scene.data
+            for part in field.split("."):
+                value = value.get(part, {}) if isinstance(value, dict) else {}
+            given = f" = {value:g}" if isinstance(value, (int, float)) else ""
+            out.append(f"{scene.source}: field '{field}'{given} is {v} steps of dt = {scene.dt:.6g} "
+                       f"({key} of the deck), more than LAMMPS takes ({MAX_RUN_STEPS}); give a smaller "
+                       f"{field.split('.')[-1]}")
+    return out
 
 
 def step_excess(dt_over_tc: float, omega0_dt: float, gamma_n_dt: float) -> list[tuple[str, float, float]]:
