@@ -6,20 +6,19 @@
 import re
 
 from snakemake.exceptions import WorkflowError
-from snakemake.utils import validate
 
 from shearcell.deck import render
 from shearcell.plan import job_resources
 from shearcell.report import FIGURES as REPORT_FIGURES
-from shearcell.resources import schema_path
-from shearcell.scene import insitu_rank_refusal
+from shearcell.scene import insitu_rank_refusal, load_config
 from shearcell.sweep import expand_config
 
-# the default sweep only when the user gave none: --configfile replaces it, never merges with it
-if not workflow.overwrite_configfiles:
-    configfile: "config/config.yaml"
-
-validate(config, schema_path("config"))
+# the default sweep only when the user gave none: --configfile replaces it, never merges with it.
+# Every config is read by the project's loader (as `shearcell sweep/plan` read it: 1e4 is a number,
+# a repeated key is refused), never by Snakemake's YAML 1.1 reader; --config key=value applies last.
+_config = load_config(workflow.overwrite_configfiles or ["config/config.yaml"], workflow.config_settings.config)
+config.clear()
+config.update(_config)
 RUNS = expand_config(config, "config")
 RES = config["results"]
 RANKS = config["mpi_ranks"]

@@ -57,9 +57,9 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .scene import load_yaml
+    from .scene import load_config
     from .sweep import expand_config
-    runs = expand_config(load_yaml(args.config), args.config)
+    runs = expand_config(load_config(args.config), args.config)
     for name, s in runs.items():
         extra = f"I = {s.inertial_number:g}" if s.inertial_number else f"nu = {s.data['loading']['nu']:g}"
         print(f"{name}\t{s.dimension}D N = {s.N} {extra}")
@@ -80,9 +80,9 @@ def _cmd_tabulate(args) -> int:
 
 def _cmd_plan(args) -> int:
     from .plan import plan_config
-    from .scene import load_yaml
+    from .scene import load_config
     from .sweep import expand_config
-    cfg = load_yaml(args.config)
+    cfg = load_config(args.config)
     runs = expand_config(cfg, args.config)
     ranks = args.np or int(cfg.get("mpi_ranks", 1))
     plans = plan_config(runs, ranks)

@@ -227,6 +227,30 @@ def validate(data: Any, source: str, schema_name: str = "scene") -> dict:
     return data
 
 
+def load_config(paths: str | Path | list, overrides: dict | None = None) -> dict:
+    """A sweep config read by :func:`load_yaml` (1e4 is a number; a repeated key is refused) and
+    validated against the config schema, defaults filled. Several files: each later one updates
+    the earlier ones, mapping by mapping (as Snakemake's ``--configfile a b``), then ``overrides``
+    (Snakemake's ``--config key=value``). The one loader of every config: the CLI and the Snakefile."""
+    files = [paths] if isinstance(paths, (str, Path)) else list(paths)
+    data: dict = {}
+
+    def update(base: dict, over: dict) -> None:
+        for k, v in over.items():
+            if isinstance(v, dict) and isinstance(base.get(k), dict):
+                update(base[k], v)
+            else:
+                base[k] = copy.deepcopy(v)
+
+    for f in files:
+        one = load_yaml(f)
+        if not isinstance(one, dict):
+            raise SceneError(f"{f}: expected a mapping of fields, got {type(one).__name__}")
+        update(data, one)
+    update(data, dict(overrides or {}))
+    return validate(data, ", ".join(map(str, files)) or "<config>", "config")
+
+
 def _check_loading(loading: dict, source: str) -> None:
     proto = loading["protocol"]
     given = {k for k in ("I", "gamma_dot", "nu") if k in loading}
