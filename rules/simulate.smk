@@ -4,6 +4,8 @@
 # meta.json there, and the next attempt resumes from its checkpoint).
 
 RUN_FILES = ["meta.json", "in.shear", "grains.data", "log.lammps", "shear_start.txt"]
+#: the declared outputs of rule analyse (rules/summary.smk)
+ANALYSIS_FILES = ["manifest.json", "summary.json", "frames.parquet"]     # the manifest (written last) first
 
 
 def run_files(name):
@@ -57,5 +59,8 @@ for _outputs, _names in GROUPS.items():
         params:
             rundir=lambda w: f"{RES}/runs/{w.run}",
             timeout=f"--timeout {config['timeout']}" if config["timeout"] else "",
+            # the analysis of the run this job replaces (its meta.json is gone): stale from now on
+            stale=lambda w: [f"{RES}/runs/{w.run}/{f}" for f in ANALYSIS_FILES],
         shell:
+            "rm -f {params.stale:q} && "
             "shearcell run {input} -o {params.rundir} --np {resources.tasks} {params.timeout}"

@@ -2,8 +2,11 @@
 
 
 rule analyse:
+    # the scene as well as the run's files: when a job rerunning the run starts, Snakemake deletes
+    # the run's files (meta.json first), and a job stopped then leaves this analysis behind; the
+    # scene, never deleted, keeps it out of date until the run is complete again
     input:
-        lambda w: run_files(w.run),
+        lambda w: [f"{RES}/runs/{w.run}/scene.yaml", *run_files(w.run)],
     output:
         summary=f"{RES}/runs/{{run}}/summary.json",
         frames=f"{RES}/runs/{{run}}/frames.parquet",
