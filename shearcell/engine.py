@@ -8,11 +8,14 @@ The engine never outlives the workflow:
   creates the stop file that the deck's ``fix halt`` watches, the engine finishes its step, writes a
   checkpoint and exits. After ``STOP_GRACE_SECONDS`` (or the same signal a second time) the whole
   process group is killed;
+- the engine (every rank of it) ignores SIGTERM: SLURM sends it to every process of a job at
+  ``scancel`` or the time limit, and only ``shearcell run`` must act on it (KillWait seconds later
+  SLURM sends SIGKILL: the checkpoint must be written by then);
 - a wall-clock ``timeout`` kills it outright (a blown-up box can make LAMMPS crawl forever).
 
-Under SLURM (``SLURM_JOB_ID`` set and ``srun`` found) MPI ranks are started with
-``srun --mpi=pmi2`` (Slurm's default ``--mpi=none`` would start independent one-rank copies);
-elsewhere with the ``mpirun`` of the lammps wheel. LIGGGHTS (geometry 'walls' only) is Debian's
+MPI ranks are started by the ``mpirun`` of the lammps wheel (inside a SLURM job with
+``-launcher fork``); in a SLURM job on more than one node by ``srun --mpi=pmi2`` (Slurm's default
+``--mpi=none`` would start independent one-rank copies), whose step SLURM's SIGTERM kills at once. LIGGGHTS (geometry 'walls' only) is Debian's
 ``liggghts`` binary, run serially (:func:`liggghts_binary`).
 """
 from __future__ import annotations
@@ -93,26 +96,47 @@ def liggghts_binary() -> tuple[str, dict]:
     return found, dict(os.environ, OMP_NUM_THREADS="1")
 
 
+def slurm_nodes() -> int | None:
+    """Nodes of this SLURM job (None outside a job)."""
+    if not os.environ.get("SLURM_JOB_ID"):
+        return None
+    try:
+        return int(os.environ.get("SLURM_JOB_NUM_NODES") or os.environ.get("SLURM_NNODES") or 1)
+    except ValueError:
+        return 1
+
+
 def choose_launcher(np: int, launcher: str = "auto") -> str:
-    """'serial', 'mpirun' or 'srun' for ``np`` ranks (``auto``: srun inside a SLURM job)."""
+    """'serial', 'mpirun' or 'srun' for ``np`` ranks (``auto``: srun only for a SLURM job on more
+    than one node; a one-node job's ranks are started by mpirun, see :func:`launch_prefix`)."""
     if launcher not in ("auto", "mpirun", "srun"):
         raise EngineError(f"launcher {launcher!r}: expected auto, mpirun or srun")
     if np == 1 and launcher == "auto":
         return "serial"
     if launcher == "auto":
-        return "srun" if os.environ.get("SLURM_JOB_ID") and shutil.which("srun") else "mpirun"
+        return "srun" if (slurm_nodes() or 1) > 1 and shutil.which("srun") else "mpirun"
     return launcher
 
 
+#: every rank ignores SIGTERM, as a serial engine does (:func:`_die_with_parent`): the launcher's
+#: children do not inherit this process's dispositions
+RANK_WRAPPER = ["sh", "-c", 'trap "" TERM; exec "$@"', "sh"]
+
+
 def launch_prefix(np: int, launcher: str) -> list[str]:
+    """The command before the engine's. srun turns a SIGTERM it receives (``scancel``, the time
+    limit) into SIGKILL of its step, so no checkpoint can be written: inside a one-node SLURM job
+    the ranks are started by MPICH's mpirun with ``-launcher fork`` (it would otherwise start its
+    proxies with srun), and srun is used only across nodes."""
     if launcher == "serial":
         return []
     if launcher == "srun":
         srun = shutil.which("srun")
         if not srun:
             raise EngineError("launcher srun: no srun on PATH")
-        return [srun, "--mpi=pmi2", "-n", str(np)]
-    return [find_executable("mpirun"), "-np", str(np)]
+        return [srun, "--mpi=pmi2", "-n", str(np), *RANK_WRAPPER]
+    fork = ["-launcher", "fork"] if slurm_nodes() else []
+    return [find_executable("mpirun"), *fork, "-np", str(np), *RANK_WRAPPER]
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
@@ -121,8 +145,12 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child between 
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     except (OSError, AttributeError):
         pass
-    # signals ignored or blocked by the workflow must not be inherited
+    # signals blocked by the workflow must not be inherited
     signal.pthread_sigmask(signal.SIG_SETMASK, [])
+    # SLURM's SIGTERM (scancel, the time limit) goes to every process of the job, whatever its
+    # session: the engine ignores it (inherited through exec) and stops when shearcell, which
+    # receives it too, asks for a checkpoint at the step reached
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 @dataclass

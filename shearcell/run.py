@@ -38,8 +38,8 @@ from pathlib import Path
 
 from . import __version__
 from .deck import Deck, render
-from .engine import (Outcome, choose_launcher, engine_binary, find_executable, launch_prefix,  # noqa: F401
-                     supervise)
+from .engine import (STOP_FILE, Outcome, choose_launcher, engine_binary, find_executable,  # noqa: F401
+                     launch_prefix, supervise)
 from .analysis.errors import ShearcellError
 from .analysis.integrity import OWN_FILES, file_record, own_files, record_own_files
 from .outputs import join_files, strictly_increasing, truncate_binary_dump, truncate_text_dump
@@ -110,6 +110,27 @@ def engine_version(log_text: str) -> str | None:
 def mpi_ranks_in_log(log_text: str) -> int | None:
     m = re.search(r"on (\d+) procs? for", log_text)
     return int(m.group(1)) if m else None
+
+
+_LOOP_TIME = re.compile(r"^Loop time of (\S+) on (\d+) procs?")
+_CPU_USE = re.compile(r"^(\S+)% CPU use with (\d+) MPI tasks")
+
+
+def cpu_seconds_in_log(log_text: str) -> float:
+    """CPU seconds of every rank in the engine's run loops, from its own timing: the sum over run
+    commands of 'Loop time' x procs x 'CPU use' (what ranks started by srun cost: they are not
+    children of this process, so its resource usage does not see them)."""
+    total, loop = 0.0, None
+    for line in log_text.splitlines():
+        m = _LOOP_TIME.match(line)
+        if m:
+            loop = float(m.group(1)) * int(m.group(2))
+            continue
+        m = _CPU_USE.match(line)
+        if m and loop is not None:
+            total += loop * float(m.group(1)) / 100.0
+            loop = None
+    return total
 
 
 def failure_reason(log_text: str, params: dict) -> str | None:
@@ -207,6 +228,35 @@ def parse_slurm_time(text: str) -> float | None:
         return None
     d, h, mi, s = (int(g) if g else 0 for g in m.groups())
     return ((d * 24 + h) * 60 + mi) * 60 + s
+
+
+#: seconds between two readings of the time left in a SLURM job while the engine runs
+SLURM_POLL_SECONDS = 15.0
+
+
+class SlurmLimitWatch:
+    """Asks the engine to checkpoint and stop (the stop file) once SLURM's time left, read again
+    every SLURM_POLL_SECONDS, is down to ``margin`` seconds: a limit shortened after the start
+    (``scontrol update JobId=N TimeLimit=...``) is met with a checkpoint at the step reached, before
+    SLURM's SIGTERM. The deck's ``timer timeout`` only knows the limit at the start."""
+
+    def __init__(self, stop_file: Path, margin: float):
+        self.stop_file, self.margin = stop_file, margin
+        self.last = time.monotonic()
+        self.left_when_stopped: float | None = None
+
+    def __call__(self) -> None:
+        now = time.monotonic()
+        if self.left_when_stopped is not None or now - self.last < SLURM_POLL_SECONDS:
+            return
+        self.last = now
+        left = walltime_from_slurm()
+        if left is not None and left <= self.margin:
+            self.left_when_stopped = left
+            try:
+                self.stop_file.touch()
+            except OSError:
+                pass
 
 
 def _checkpoints(work: Path) -> list[int]:
@@ -512,8 +562,9 @@ class Run:
             lmp, env = liggghts_binary()
         else:
             lmp, env = engine_binary()
-        if self.launcher == "serial":
-            # inside a SLURM step (srun --mpi=pmi2) a serial engine must not try to join its PMI
+        if self.launcher != "srun":
+            # inside a SLURM step (srun --mpi=pmi2) a serial engine (or mpirun's ranks, which get
+            # their own) must not try to join its PMI
             env = {k: v for k, v in env.items() if not k.startswith(("PMI_", "PMIX_", "PMI2_"))}
         if self.insitu:
             lmp = [sys.executable, "-m", "shearcell.insitu"]
@@ -535,9 +586,21 @@ class Run:
         # LIGGGHTS's deck cannot see a stop request (no fix halt) and has no checkpoint to write:
         # it is killed at once rather than after the grace time
         grace = {"grace": 0.0} if self.scene.engine == "liggghts" else {}
-        out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=lambda: prune_checkpoints(w), **grace)
+        watch = (SlurmLimitWatch(w / STOP_FILE, walltime_margin(walltime))
+                 if walltime is not None and os.environ.get("SLURM_JOB_ID") else None)
+
+        def housekeeping():
+            prune_checkpoints(w)
+            if watch is not None:
+                watch()
+        out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=housekeeping, **grace)
+        if watch is not None and watch.left_when_stopped is not None:
+            session["slurm_time_left_at_stop"] = watch.left_when_stopped
         log_text = (w / log_name).read_text(errors="replace") if (w / log_name).exists() else ""
-        session.update(returncode=out.returncode, cpu_seconds=out.cpu_seconds,
+        # the children's CPU covers serial and mpirun ranks; srun's ranks only appear in the log
+        in_log = cpu_seconds_in_log(log_text)
+        session.update(returncode=out.returncode, cpu_seconds=max(out.cpu_seconds, in_log),
+                       cpu_seconds_children=out.cpu_seconds, cpu_seconds_log=in_log,
                        wall_seconds=out.wall_seconds, engine_version=engine_version(log_text),
                        mpi_ranks_in_log=mpi_ranks_in_log(log_text))
         prune_checkpoints(w)

@@ -76,10 +76,11 @@ def test_sweep_on_the_cluster_equals_the_local_sweep(cluster, tmp_path):
         ma = json.loads((local / "out" / "runs" / run / "meta.json").read_text())
         mb = json.loads((remote / "out" / "runs" / run / "meta.json").read_text())
         assert ma["files"]["grains.bin"] == mb["files"]["grains.bin"]
-        # two ranks in both places: mpirun here, srun --mpi=pmi2 inside the batch job
-        assert ma["launcher"] == "mpirun" and mb["launcher"] == "srun"
+        # two ranks in both places: mpirun here; inside the one-node batch job mpirun with its fork
+        # launcher (srun would turn SLURM's SIGTERM into SIGKILL: no checkpoint at the step reached)
+        assert ma["launcher"] == mb["launcher"] == "mpirun"
         assert ma["mpi_ranks_in_log"] == mb["mpi_ranks_in_log"] == 2
-        assert mb["command"][:4][1:] == ["--mpi=pmi2", "-n", "2"]
+        assert mb["command"][1:5] == ["-launcher", "fork", "-np", "2"] and "-launcher" not in ma["command"]
         log = (remote / "out" / "runs" / run / "log.lammps").read_text()
         assert "on 2 procs" in log and "MPI processor grid" in log
     # the jobs asked SLURM for the rules' resources: tasks=2 with one CPU each, mpi=srun

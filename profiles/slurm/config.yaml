@@ -1,9 +1,10 @@
 # Snakemake profile for a SLURM cluster:  snakemake --workflow-profile profiles/slurm [--configfile my.yaml]
 # Every rule declares runtime (minutes, from the cost model of `shearcell plan` x 2 + 10, at most
-# the config's max_runtime), mem_mb and tasks (MPI ranks); MPI rules start their ranks with
-# `srun --mpi=pmi2`. A run longer than one job checkpoints before the job's limit and is resumed
-# by the next attempt (the rule's retries). Set your partition and account here or on the command
-# line (--default-resources slurm_partition=NAME slurm_account=NAME).
+# the config's max_runtime), mem_mb and tasks (MPI ranks); in a one-node job the ranks are started
+# by mpirun (fork launcher), across nodes by `srun --mpi=pmi2`. A run longer than one job
+# checkpoints before the job's limit and is resumed by the next attempt (the rule's retries), as is
+# a cancelled job: docs/cluster.md says what each signal does. Set your partition and account here
+# or on the command line (--default-resources slurm_partition=NAME slurm_account=NAME).
 executor: slurm
 jobs: 100
 latency-wait: 60
