@@ -29,12 +29,13 @@ _SECTION = re.compile(r"^(Pair|Neigh|Comm|Output|Modify|Other)\s*\|([^|\n]*)\|([
 @dataclass
 class Loop:
     """One run command's timing: wall seconds, ranks, steps, atoms, rank 0's CPU share (a
-    fraction, at most 1; 1 where the log does not say) and the sections' (min, avg, max) seconds."""
+    fraction, at most 1; None where the log was cut before it: the loop's CPU is then not known
+    and counts 0 in :attr:`cpu_seconds`) and the sections' (min, avg, max) seconds."""
     seconds: float
     procs: int
     steps: int
     atoms: int
-    cpu_share: float = 1.0
+    cpu_share: float | None = None
     sections: dict = field(default_factory=dict)
 
     @property
@@ -44,7 +45,12 @@ class Loop:
     @property
     def cpu_seconds(self) -> float:
         """One rank's CPU seconds over the loop (wall x CPU share)."""
-        return self.seconds * self.cpu_share
+        return self.seconds * (self.cpu_share or 0.0)
+
+    @property
+    def cpu_seconds_all_ranks(self) -> float:
+        """Every rank's CPU seconds over the loop (wall x CPU share x procs: rank 0's share for all)."""
+        return self.cpu_seconds * self.procs
 
     def section(self, name: str) -> float:
         """The average over ranks of a section's seconds (0 where it is not printed)."""

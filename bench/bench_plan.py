@@ -88,7 +88,7 @@ def measure(name: str, scene: Scene, reuse: bool) -> dict:
     # CPU time, not wall: on a shared machine a run may get 50 % of a core (LAMMPS's "% CPU use"
     # after each loop); the plan prices CPU seconds
     parsed = lammps_log.loops(log)
-    use = [x.cpu_share for x in parsed]
+    use = [x.cpu_share if x.cpu_share is not None else 1.0 for x in parsed]
     lp = [(x.cpu_seconds, x.steps, x.atoms) for x in parsed]
     comp = next(x for x in lp if x[1] == p["steps_compress"])
     t, steps, atoms = lp[-1]

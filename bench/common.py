@@ -53,7 +53,7 @@ def cpu_share(log_text: str) -> float:
     """The last run's "% CPU use" of a LAMMPS log as a fraction, at most 1 (CPU, not wall, time on
     a shared machine: loop time x this)."""
     found = loops(log_text)
-    return found[-1].cpu_share if found else 1.0
+    return found[-1].cpu_share if found and found[-1].cpu_share is not None else 1.0
 
 
 #: written into the folders deck_folder fills, so that only those are ever emptied again

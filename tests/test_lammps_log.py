@@ -34,7 +34,8 @@ run 20
     # the same numbers as the lines themselves, read independently
     raw = re.findall(r"Loop time of (\S+) on", text)
     assert [lp.seconds for lp in found] == [float(x) for x in raw]
-    assert all(0 < lp.cpu_share <= 1 for lp in found)
+    assert all(lp.cpu_share is not None and 0 < lp.cpu_share <= 1 for lp in found)
+    assert loops("Loop time of 5 on 2 procs for 100 steps with 300 atoms\n")[0].cpu_seconds == 0.0   # cut short
     assert found[-1].section("Pair") > 0 and set(found[-1].sections) >= {"Pair", "Neigh", "Comm", "Other"}
     assert last_loop(text).steps == 20
 
