@@ -511,7 +511,8 @@ def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> Analysi
                    "observables": obs, "assumed": {}, "steady_state": steady,
                    "not_computed": {"all contact and grain observables": "the scene asked for no dumps"},
                    "cost": {"analysis_cpu_seconds": 0.0, "run_cpu_seconds": meta["cpu_seconds"]},
-                   "run_setups": setups, "provenance": run_prov, "stability": meta.get("stability")}
+                   "run_setups": setups, "provenance": run_prov, "stability": meta.get("stability"),
+                   "run_length": run_length(meta)}
         res = AnalysisResult(summary, {"strain": ts["strain"], "P_yy": ts["Pyy"], "mu": ts["mu"]})
         attach_collisions(res, windows)
         return res
@@ -552,12 +553,26 @@ def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> Analysi
     res.summary["steady_state"] = steady
     res.summary["stability"] = meta.get("stability")
     res.summary["run_setups"] = setups
+    res.summary["run_length"] = run_length(meta)
     res.summary.setdefault("provenance", {}).update(run_prov, contact_source=source)
     res.summary["timeseries"] = ts_means
     res.summary["cost"]["run_cpu_seconds"] = meta["cpu_seconds"]
     res.summary["cost"]["analysis_fraction_of_run"] = (
         res.summary["cost"]["analysis_cpu_seconds"] / meta["cpu_seconds"] if meta["cpu_seconds"] else None)
     return res
+
+
+def run_length(meta: dict) -> dict:
+    """What set the sampled strain: 'fixed' (strain.sampling), or an adaptive run's targets, what
+    ended it ('targets' or 'cap') and the relative errors reached at its last check (meta.json's
+    ``adaptive``, written by the run side; docs/adaptive.md)."""
+    a = meta.get("adaptive")
+    if not a:
+        return {"mode": "fixed"}
+    return {"mode": "adaptive", "targets": a["targets"], "ended_by": a.get("ended_by"), "unmet": a.get("unmet", []),
+            "reached": a.get("reached", {}), "sampled_strain": a.get("sampled_strain"),
+            "sampling_min_strain": a["sampling_min_strain"], "sampling_max_strain": a["sampling_max_strain"],
+            "checks": len(a.get("checks", []))}
 
 
 #: the run files an analysis from the in-situ records reads (no contacts.txt)

@@ -70,7 +70,20 @@ properties:
       compression: {type: number, exclusiveMinimum: 0, maximum: 1.0e+4, default: 20, description: "compression time in inertial times t_i (before shear)"}
       preparation: {type: number, minimum: 0, maximum: 1.0e+4, default: 1, description: "strain sheared before recording"}
       transient: {type: number, minimum: 0, maximum: 1.0e+4, default: 1, description: "recorded strain that analysis discards"}
-      sampling: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, default: 4, description: "strain of the sampling window"}
+      sampling: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, default: 4, description: "strain of the sampling window; with target_error, the least strain sampled before the first check"}
+      sampling_max: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, description: "with target_error (required there): the largest sampling strain, where the run ends whether or not the targets are met"}
+  target_error:
+    description: "adaptive run length: relative standard errors to reach, e.g. {mu: 0.02, phi: 0.002}; the run samples strain.sampling, then extends until every one is met (blocked, with a plateau, in a steady window) or strain.sampling_max is reached (docs/adaptive.md)"
+    type: object
+    minProperties: 1
+    additionalProperties: false
+    properties:
+      mu: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of mu = <tau>/<P>, 0 < x <= 1"}
+      phi: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of the packing fraction phi, 0 < x <= 1"}
+      P_yy: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of P_yy, 0 < x <= 1"}
+      P: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of P = (P_xx + P_yy)/2, 0 < x <= 1"}
+      tau: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of the shear stress tau, 0 < x <= 1"}
+      T: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of the granular temperature T, 0 < x <= 1"}
   output:
     description: "sampling intervals, in strain"
     type: object

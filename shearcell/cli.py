@@ -49,6 +49,13 @@ def _cmd_run(args) -> int:
     print(f"{args.output}: ok, {meta['engine_version']}, {meta['mpi_ranks']} rank(s) ({meta['launcher']}), "
           f"{meta['cpu_seconds']:.1f} CPU s, {meta['wall_seconds']:.1f} wall s in "
           f"{len(meta['sessions'])} session(s){resumed}")
+    a = meta.get("adaptive")
+    if a:
+        reached = ", ".join(f"{k} {r['rel_se']:.3g} (target {r['target']:g})" for k, r in a["reached"].items())
+        why = ("every target met" if a["ended_by"] == "targets" else
+               f"the cap strain.sampling_max = {a['sampling_max_strain']:g} reached; unmet: {', '.join(a['unmet'])}")
+        print(f"{args.output}: adaptive length: sampled strain {a['sampled_strain']:.3g}, ended by {why}; "
+              f"relative errors {reached}")
     st = meta.get("stability") or {}
     if st.get("verdict") == "degraded":
         print(f"{args.output}: {st['reason']}; 'shearcell analyse' refuses its numbers "

@@ -185,6 +185,11 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     steps_prep = scene.steps_for_strain(strain["preparation"])
     steps_transient = scene.steps_for_strain(strain["transient"])
     steps_sample = max(1, scene.steps_for_strain(strain["sampling"]))
+    # an adaptive run (target_error) is rendered to its cap; each session stops at step_stop
+    adaptive = bool(scene.data.get("target_error"))
+    steps_sample_min = steps_sample
+    if adaptive:
+        steps_sample = max(steps_sample, scene.steps_for_strain(strain["sampling_max"]))
     steps_compress = max(1, int(round(strain["compression"] * scene.t_i / scene.dt)))
     if steps_compress > MAX_RUN_STEPS:
         raise DeckError(
@@ -229,7 +234,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         steps_sample=steps_sample, steps_shear=steps_shear,
         step_sample0=steps_compress + steps_prep + steps_transient + 1,
         step_end=steps_compress + steps_shear, segment_steps=segment_steps, n_segments=n_segments,
-        every_checkpoint=every_checkpoint,
+        every_checkpoint=every_checkpoint, adaptive=adaptive, steps_sample_min=steps_sample_min,
         every_ts=every_ts, every_thermo=max(every_ts, 10 * every_ts),
         every_guard=int(g["every"]), every_overlap=10 * int(g["every"]), every_grains=every_grains, every_contacts=every_contacts,
         T_max=float(g["temperature_factor"]) * T_scale, overlap_max=float(g["overlap_max"]),

@@ -494,6 +494,13 @@ class Run:
         n = len(meta["sessions"]) + 1
         var = {"resume": resume, "session": n, "walltime": 0,
                "dump_first": max(p["step_sample0"], resume + 1)}
+        if p.get("adaptive"):                   # target_error: shearcell/adaptive.py
+            from . import adaptive
+            stop = adaptive.session_stop(self, meta, resume)
+            if stop is None:
+                adaptive.end_here(self, meta, resume, lambda m: _write_json(w / "meta.json", m))
+                return self._finalise(meta)
+            var["step_stop"] = stop
         if resume:
             var["k_first"] = (resume - p["steps_compress"]) // p["segment_steps"] + 1
             var["ly_shear0_resumed"] = float((w / "shear_start.txt").read_text().split()[0])
@@ -536,6 +543,7 @@ class Run:
         # it is killed at once rather than after the grace time
         grace = {"grace": 0.0} if self.scene.engine == "liggghts" else {}
         out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=lambda: prune_checkpoints(w), **grace)
+        self._walltime_left = None if walltime is None else walltime - out.wall_seconds
         log_text = (w / log_name).read_text(errors="replace") if (w / log_name).exists() else ""
         session.update(returncode=out.returncode, cpu_seconds=out.cpu_seconds,
                        wall_seconds=out.wall_seconds, engine_version=engine_version(log_text),
@@ -552,6 +560,12 @@ class Run:
         if done:
             session["outcome"] = "done"
             return self._finalise(meta)
+        if re.search(r"^SHEARCELL-PAUSED", log_text, re.M) and out.returncode == 0 and not out.killed:
+            # an adaptive run's planned stop: the next session checks the targets, then extends or ends
+            session["outcome"] = "paused"
+            meta["status"] = "extending"
+            _write_json(w / "meta.json", meta)
+            return self._session(meta, timeout, self._walltime_left)
         reason = None
         if out.timed_out:
             reason = (f"the run exceeded its time limit of {timeout:g} s and was killed "
@@ -610,12 +624,15 @@ class Run:
             launcher=self.launcher,
             cpu_seconds=sum(s.get("cpu_seconds", 0.0) for s in sessions),
             wall_seconds=sum(s.get("wall_seconds", 0.0) for s in sessions),
-            sampling_strain=_sampling_strain(self.scene),
+            sampling_strain=_sampling_strain(self.scene) if not self.deck.params.get("adaptive") else None,
             outputs=self.deck.outputs,
             restarts=[s["resumed_from_step"] for s in sessions if s.get("resumed_from_step")],
             scene_sha256=file_record(w / "scene.yaml")["sha256"],
             files={n: file_record(w / n) for n in names},
         )
+        if self.deck.params.get("adaptive"):
+            from .adaptive import at_finalise
+            meta["sampling_strain"] = at_finalise(self, meta)
         from .check import step_verdict
         meta["stability"] = step_verdict(self.deck.params)     # 'degraded' runs are refused by the analysis
         meta.pop("interruption", None)

@@ -285,6 +285,33 @@ def _check_insitu(data: dict, source: str) -> None:
                          "output.insitu")
 
 
+def _check_target_error(data: dict, source: str) -> None:
+    """target_error (adaptive run length) needs its cap, strain.sampling_max, at least
+    strain.sampling, and the Lees-Edwards LAMMPS deck; collision windows are placed in a sampling
+    stage of known length, so they do not go with it."""
+    strain = data["strain"]
+    if "target_error" not in data:
+        if "sampling_max" in strain:
+            raise SceneError(f"{source}: field 'strain.sampling_max' is the cap of an adaptive run; it needs "
+                             "field 'target_error' (e.g. target_error: {mu: 0.02}), or remove it")
+        return
+    if "sampling_max" not in strain:
+        raise SceneError(f"{source}: field 'target_error' needs field 'strain.sampling_max' (the largest "
+                         "sampling strain, where the run ends whether or not the targets are met)")
+    if strain["sampling_max"] < strain["sampling"]:
+        raise SceneError(f"{source}: field 'strain.sampling_max' = {strain['sampling_max']:g} is below "
+                         f"'strain.sampling' = {strain['sampling']:g} (the least strain sampled before the "
+                         "first check); expected sampling <= sampling_max")
+    if data["engine"] != "lammps" or data.get("geometry", "lees-edwards") != "lees-edwards":
+        raise SceneError(f"{source}: field 'target_error' needs the LAMMPS Lees-Edwards deck (engine lammps, "
+                         f"geometry lees-edwards), not engine {data['engine']!r} with geometry "
+                         f"{data.get('geometry', 'lees-edwards')!r}")
+    if "collisions" in data["observables"]:
+        raise SceneError(f"{source}: field 'target_error' with observable 'collisions': the collision "
+                         "windows are spread over a sampling stage of known length; give a fixed "
+                         "strain.sampling for such a scene (remove target_error and strain.sampling_max)")
+
+
 def insitu_rank_refusal(scene: "Scene", ranks: int) -> str | None:
     """Why a scene with output.insitu cannot run on ``ranks`` MPI ranks (None if it can)."""
     if not scene.insitu or ranks == 1:
@@ -312,6 +339,7 @@ class Scene:
         _check_loading(data["loading"], source)
         _check_geometry(data, given_walls, source)
         _check_insitu(data, source)
+        _check_target_error(data, source)
         return cls(data, source)
 
     @classmethod
@@ -435,6 +463,11 @@ class Scene:
     @property
     def needs_grain_forces(self) -> bool:
         return bool(self.observables & FORCE_OBSERVABLES)
+
+    @property
+    def target_error(self) -> dict[str, float]:
+        """{observable: relative standard error} of an adaptive run ({} for a fixed length)."""
+        return dict(self.data.get("target_error", {}))
 
     def steps_for_strain(self, strain: float) -> int:
         """Steps needed to shear by ``strain`` at the true rate gamma_dot."""
