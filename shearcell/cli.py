@@ -92,7 +92,21 @@ def _cmd_plan(args) -> int:
     cfg = load_yaml(args.config)
     runs = expand_config(cfg, args.config)
     ranks = args.np or int(cfg.get("mpi_ranks", 1))
-    plans = plan_config(runs, ranks)
+    from .calibrate import calibrate, calibration_path, load_calibration
+    cal = None
+    if args.calibrate:
+        cal = calibrate()
+        print(f"calibrated this machine ({cal['host']}): {cal['cpu_seconds']:.1f} engine CPU s in "
+              f"{cal['wall_seconds']:.0f} wall s, load average {cal['load_average']['before'][0]:.1f}; "
+              f"factors (measured / model) " + ", ".join(
+                  f"{D}D shear {f['shear']:.2f} compression {f['compression']:.2f}" for D, f in cal["factors"].items())
+              + f"; stored in {calibration_path()}")
+    elif not args.no_calibration:
+        cal = load_calibration()
+        if cal:
+            print(f"priced with this machine's calibration of {cal['date']} ({calibration_path()}; "
+                  "'shearcell plan --calibrate' measures it again)")
+    plans = plan_config(runs, ranks, cal)
     print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s}")
     for p in plans:
         print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} {p.wall_seconds:10.0f}")
@@ -186,6 +200,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plan", help="predicted steps and CPU time of each run of a config")
     pl.add_argument("config")
     pl.add_argument("--np", type=int, default=0, help="MPI ranks per run (default: the config's)")
+    pl.add_argument("--calibrate", action="store_true",
+                    help="first measure this machine's engine cost (small real runs, well under a CPU "
+                         "minute), store it per host under $XDG_CACHE_HOME/shearcell, price with it")
+    pl.add_argument("--no-calibration", action="store_true",
+                    help="price with the model's constants alone, even when a calibration is stored")
     pl.set_defaults(func=_cmd_plan)
 
     rp = sub.add_parser("report", help="HTML report with the paper's figures, fits and errors against cost")

@@ -102,27 +102,43 @@ def terms(scene: Scene) -> tuple[float, float, float]:
     return phi / PHI_REF[D], min(4.0, math.exp((phi - PHI_REF[D]) / CONTACT_WIDTH[D])), phi / PHI_REF[D]
 
 
-def shear_cost(scene: Scene) -> float:
-    """Cost of one sheared atom-step, microseconds."""
+def _factor(calibration: dict | None, scene: Scene, stage: str) -> float:
+    """A calibration's measured / model factor: of the scene's dimension and protocol, else of its
+    dimension (1 without a calibration, or for a dimension it did not run)."""
+    if not calibration:
+        return 1.0
+    f = calibration["factors"]
+    own = f.get(f"{scene.dimension}-{scene.protocol}") or f.get(str(scene.dimension)) or {}
+    return float(own.get(stage, 1.0))
+
+
+def shear_cost(scene: Scene, calibration: dict | None = None) -> float:
+    """Cost of one sheared atom-step, microseconds (times this machine's measured factor when a
+    calibration is given: shearcell/calibrate.py)."""
     D = scene.dimension
     control = C_CONTROL[(D, scene.data["loading"].get("control", "barostat"))] if scene.protocol == "pressure" else 0.0
     pair_nb, pair_c, neigh = terms(scene)
     c = C_FLOOR[D] + control + C_PAIR_NB[D] * pair_nb + C_PAIR_CONTACTS[D] * pair_c \
         + BUILDS_PER_R[D] * streaming_rate(scene) * (C_NEIGH0[D] + C_NEIGH1[D] * neigh)
-    return (scene.N / 1000.0) ** N_EXPONENT[D] * c
+    return (scene.N / 1000.0) ** N_EXPONENT[D] * c * _factor(calibration, scene, "shear")
 
 
-def compress_cost(scene: Scene) -> float:
-    """Cost of one atom-step of the compression stage, microseconds."""
-    return C_COMPRESS[(scene.dimension, scene.protocol)]
+def compress_cost(scene: Scene, calibration: dict | None = None) -> float:
+    """Cost of one atom-step of the compression stage, microseconds (see :func:`shear_cost`)."""
+    return C_COMPRESS[(scene.dimension, scene.protocol)] * _factor(calibration, scene, "compression")
 
 
-def plan_scene(scene: Scene, ranks: int = 1) -> Plan:
+def plan_scene(scene: Scene, ranks: int = 1, calibration: dict | None = None) -> Plan:
+    """Predicted steps and CPU seconds; with ``calibration`` (shearcell/calibrate.py) the costs are
+    this machine's measured ones and its engine start-up CPU is added. An adaptive scene
+    (target_error) is priced at its cap, strain.sampling_max: the most it can cost."""
     p = deck_parameters(scene)
-    c_comp = compress_cost(scene)
-    c_shear = shear_cost(scene)
+    c_comp = compress_cost(scene, calibration)
+    c_shear = shear_cost(scene, calibration)
     steps = p["steps_compress"] + p["steps_shear"]
     cpu = scene.N * (p["steps_compress"] * c_comp + p["steps_shear"] * c_shear) * 1e-6
+    if calibration:
+        cpu += float(calibration.get("startup_cpu_seconds", 0.0))
     cw = collision_window_cost(scene, p)
     cpu += cw["cpu_seconds"]
     speedup = 1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY
@@ -130,8 +146,8 @@ def plan_scene(scene: Scene, ranks: int = 1) -> Plan:
                 collision_windows=cw)
 
 
-def plan_config(runs: dict[str, Scene], ranks: int = 1) -> list[Plan]:
-    return [plan_scene(s, ranks) for s in runs.values()]
+def plan_config(runs: dict[str, Scene], ranks: int = 1, calibration: dict | None = None) -> list[Plan]:
+    return [plan_scene(s, ranks, calibration) for s in runs.values()]
 
 
 #: a job's runtime = SAFETY x predicted wall time + SLACK minutes (the model is within +-30 %

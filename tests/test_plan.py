@@ -66,3 +66,45 @@ def test_check_and_plan_price_a_scene_alike(over):
     d = deck_parameters(s)
     assert p.cpu_seconds == pytest.approx(
         700e-6 * (d["steps_compress"] * plan.compress_cost(s) + d["steps_shear"] * plan.shear_cost(s)), rel=1e-12)
+
+
+def test_calibration_prices_an_unseen_scene_within_30_percent_of_its_engine_cpu(tmp_path, monkeypatch):
+    """A measured assertion on CPU time (not wall): the calibration's small runs and the unseen
+    scene run here one after the other, so the machine's state is the same for both."""
+    import json
+    from shearcell.calibrate import SCENES, calibrate, calibration_path, load_calibration
+    from shearcell.run import run_scene
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    rec = calibrate()
+    path = calibration_path()
+    assert path.parent == tmp_path / "cache" / "shearcell" and json.loads(path.read_text()) == rec
+    assert load_calibration() == rec
+    # small real runs: well under a CPU minute
+    assert 0 < rec["cpu_seconds"] < 60 and set(rec["runs"]) == set(SCENES)
+    assert {"2", "3", "2-pressure", "2-volume", "3-pressure"} <= set(rec["factors"])
+    # unseen: another N, I, packing, and fixed-volume 3D (priced by the 3D factor)
+    for name, over in {"2D-N1400-I0.04": dict(N=1400, loading={"protocol": "pressure", "I": 0.04},
+                                               strain={"compression": 8, "preparation": 0.2, "transient": 0.1, "sampling": 0.2}),
+                       "3D-N400-nu0.55": dict(dimension=3, N=400, loading={"protocol": "volume", "nu": 0.55, "gamma_dot": 0.2},
+                                              strain={"compression": 8, "preparation": 0.2, "transient": 0.1, "sampling": 0.6})}.items():
+        s = Scene.from_dict(scene_dict(**over))
+        meta = run_scene(s, tmp_path / name)
+        predicted = plan.plan_scene(s, calibration=rec).cpu_seconds
+        assert abs(predicted / meta["cpu_seconds"] - 1) < 0.3, (name, predicted, meta["cpu_seconds"])
+
+
+def test_a_broken_calibration_is_ignored_with_a_warning(tmp_path, monkeypatch, capsys):
+    from shearcell.calibrate import calibration_path, load_calibration
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    calibration_path().parent.mkdir(parents=True)
+    calibration_path().write_text("{not json")
+    assert load_calibration() is None
+    err = capsys.readouterr().err
+    assert "ignored" in err and str(calibration_path()) in err and "--calibrate" in err
+    s = Scene.from_dict(scene_dict(N=1000))
+    # without a calibration the model's constants price alone; a calibration scales by its factors
+    base = plan.plan_scene(s)
+    cal = {"factors": {"2": {"shear": 2.0, "compression": 1.0}}, "startup_cpu_seconds": 0.5}
+    p = deck_parameters(s)
+    assert plan.plan_scene(s, calibration=cal).cpu_seconds == pytest.approx(
+        base.cpu_seconds + s.N * p["steps_shear"] * plan.shear_cost(s) * 1e-6 + 0.5)
