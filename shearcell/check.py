@@ -104,6 +104,10 @@ class CheckReport:
             ("predicted CPU s, wall s (ranks)", f"{n['cpu_seconds']:.4g}, {n['wall_seconds']:.4g} ({n['ranks']})"),
             ("predicted memory per rank", f"{n['memory_mb']:.4g} MB"),
         ]
+        if n.get("target_error"):
+            rows.append(("adaptive: targets; sampled strain min, cap",
+                         ", ".join(f"{k} {v:g}" for k, v in n["target_error"].items())
+                         + f"; {n['sampling_min']:g}, {n['sampling_max']:g} (steps and cost above: at the cap)"))
         if n.get("collision_overlap") is not None:
             rows.append(("collision overlap ~ 5 I/sqrt(kappa) / d_min", f"{n['collision_overlap']:.2g}"))
         if n.get("I") is not None:
@@ -179,6 +183,9 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
         phi_J=jamming_packing(D, scene.width) if scene.protocol == "volume" else None,
         I=scene.inertial_number, I_max_bound=i_max_bound(c.e),
         barostat_every=p["barostat_every"] if scene.protocol == "pressure" and p["control"] == "barostat" else None,
+        target_error=scene.target_error or None,
+        sampling_min=float(scene.data["strain"]["sampling"]),
+        sampling_max=float(scene.data["strain"].get("sampling_max", scene.data["strain"]["sampling"])),
     )
     report = CheckReport(scene.source if scene.source != "<scene>" else scene.name, numbers)
     report.refusals += step_refusals(scene)
