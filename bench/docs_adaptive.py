@@ -43,6 +43,11 @@ def adaptive_section(r: dict) -> list[str]:
         out.append(f"| {a['name'].replace('-adaptive', '')} | {a['sampled_strain']:.1f} | {a['checks']} | {a['ended_by']} "
                    f"| {a['cpu_seconds']:.1f} | {f['cpu_seconds']:.1f} |")
     ratio = t["cpu_ratio_adaptive_over_fixed"]
+    per = r.get("cpu_seconds_per_sampled_strain")
+    side = (f" Adaptive and fixed runs ran side by side (the fixed length given, {r['fixed_sampling_strain']:g}, from an "
+            f"earlier run of the benchmark; the adaptive runs are deterministic and stopped at the same steps), so both "
+            f"saw the same load: {per['adaptive']:.2f} and {per['fixed']:.2f} engine CPU s per sampled strain."
+            if r.get("fixed_length_given") and per else "")
     out += ["",
             f"The fixed-length sweep that reaches the same errors in every run needs the longest sampled strain any "
             f"adaptive run needed, {r['fixed_sampling_strain']:g}, for all {t['runs']} runs: "
@@ -50,7 +55,7 @@ def adaptive_section(r: dict) -> list[str]:
             f"(ratio {ratio:.2f}; sampled strain {t['sampled_strain_adaptive']:.0f} against {t['sampled_strain_fixed']:.0f}). "
             f"Adaptive runs ended by their targets: {t['adaptive_ended_by']['targets']} of {t['runs']}, by the cap "
             f"{t['adaptive_ended_by']['cap']}; fixed runs meeting each target: "
-            + ", ".join(f"{k} {v} of {t['runs']}" for k, v in t["fixed_met"].items()) + ".", ""]
+            + ", ".join(f"{k} {v} of {t['runs']}" for k, v in t["fixed_met"].items()) + "." + side, ""]
     for k in r["targets"]:
         a = t["rel_se_over_target_adaptive"][k]
         out.append(f"- {k}: relative error reached / target, adaptive runs: "
@@ -62,6 +67,13 @@ def adaptive_section(r: dict) -> list[str]:
                     f"± {t['z_mu_std_se']:.2f} (1 when the reported errors are right), values "
                     + ", ".join(f"{z:+.2f}" for z in t["z_mu_adaptive_vs_fixed"]) + "."]
     return out
+
+
+def checks_section(r: dict) -> list[str]:
+    return [f"The checks themselves (`{r['command']}`: each one done again on the same lines, CPU time measured) cost "
+            f"{r['check_cpu_seconds']:.1f} CPU s over these runs, {100 * r['check_cpu_seconds'] / r['engine_cpu_seconds']:.1f} % "
+            f"of their {r['engine_cpu_seconds']:.0f} engine CPU s; every verdict was reproduced: "
+            f"{'yes' if r['all_reproduced'] else 'no'}."]
 
 
 def calibrate_section(r: dict) -> list[str]:
@@ -102,7 +114,8 @@ def barostat_section(r: dict) -> list[str]:
 
 def section() -> str:
     parts = []
-    for name, fn in (("adaptive", adaptive_section), ("calibrate", calibrate_section), ("barostat_phi", barostat_section)):
+    for name, fn in (("adaptive", adaptive_section), ("adaptive_checks", checks_section),
+                     ("calibrate", calibrate_section), ("barostat_phi", barostat_section)):
         r = _load(name)
         if r is not None:
             parts.append("\n".join(fn(r)))

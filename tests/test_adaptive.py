@@ -6,6 +6,7 @@ import math
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -203,3 +204,11 @@ def test_an_interrupted_extension_resumes_to_the_stop_it_had_planned(tmp_path):
     ts = read_timeseries(rundir / "timeseries.txt")
     assert (np.diff(ts["step"]) == meta["derived"]["every_ts"]).all()
     assert meta["adaptive"]["ended_by"] in ("targets", "cap")
+
+
+def test_the_measured_section_of_docs_adaptive_is_generated_from_the_results():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import docs_adaptive
+    text = docs_adaptive.PAGE.read_text()
+    assert docs_adaptive.render(text) == text, "run python bench/docs_adaptive.py"
+    assert (docs_adaptive.RESULTS / "adaptive.json").exists()
