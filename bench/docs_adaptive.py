@@ -93,21 +93,29 @@ def calibrate_section(r: dict) -> list[str]:
 
 def barostat_section(r: dict) -> list[str]:
     sc = r["scene"]
-    out = [f"**The every-N barostat's φ fluctuation** (`{r['command']}`, {r['date']}, {_load_text(r)}): 2D, "
+    cmd = f"`{r['runs_measured_by']}`, verdicts by `{r['command']}`" if r.get("runs_measured_by") else f"`{r['command']}`"
+    out = [f"**The every-N barostat's φ fluctuation** ({cmd}, {r['date']}, {_load_text(r)}): 2D, "
            f"N = {sc['N']}, I = {sc['I']:g}, {sc['strain']['sampling']:g} strain sampled, seeds "
            f"{', '.join(map(str, r['seeds']))}, control `barostat` (every "
            f"{r['runs'][0]['barostat_every'] if r['runs'][0]['control'] == 'barostat' else '?'} steps) against `nph`.", "",
-           "| observable | barostat − nph (mean) | z | std of lines, ratio | blocked error, ratio | matters |",
-           "|---|---|---|---|---|---|"]
+           "| observable | barostat − nph (mean) | z (seeds' scatter) | z (blocked errors) | std of lines, ratio "
+           "| blocked error, ratio | matters |",
+           "|---|---|---|---|---|---|---|"]
     for k, v in r["verdicts"].items():
-        out.append(f"| {k} | {v['mean_difference']:+.3g} | {v['mean_z']:+.2f} | {v['std_ratio_barostat_over_nph']:.2f} "
+        out.append(f"| {k} | {v['mean_difference']:+.3g} | {v['mean_z']:+.2f} | {v.get('mean_z_blocked', float('nan')):+.2f} "
+                   f"| {v['std_ratio_barostat_over_nph']:.2f} "
                    f"± {v['std_ratio_se']:.2f} | {v['se_ratio_barostat_over_nph']:.2f} ± {v['se_ratio_se']:.2f} | "
                    f"{'yes' if v['mean_matters'] or v['error_matters'] else 'no'} |")
     m = r["matters_for"]
-    out += ["", ("It matters (|z| > 3, or an error ratio more than 3 of its uncertainties from 1) for: "
+    out += ["", ("It matters (both |z| > 3, or an error ratio more than 3 of its uncertainties from 1) for: "
                  + ", ".join(m) + ".") if m else
-            "It matters for no observable's mean or error at this resolution (|z| ≤ 3 and every error ratio "
-            "within 3 of its uncertainties of 1)."]
+            "It matters for no observable's mean or error at this resolution (no mean differs by more than 3 "
+            "errors both ways, and every error ratio is within 3 of its uncertainties of 1)."]
+    ph = r["verdicts"]["phi"]
+    out.append(f"The larger φ fluctuation of the earlier single-seed comparison (bench/results/barostat.json, 4 strain "
+               f"per setting) is not reproduced over these seeds: std(φ) barostat / nph = "
+               f"{ph['std_ratio_barostat_over_nph']:.2f} ± {ph['std_ratio_se']:.2f}, its blocked error ratio "
+               f"{ph['se_ratio_barostat_over_nph']:.2f} ± {ph['se_ratio_se']:.2f}.")
     out.append(f"Engine CPU: barostat {r['cpu_seconds']['barostat']:.0f} s, nph {r['cpu_seconds']['nph']:.0f} s.")
     return out
 
