@@ -25,6 +25,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import time
 
 from .analysis.targets import check_targets
 from .analysis.timeseries import read_timeseries
@@ -56,13 +57,16 @@ def _record(meta: dict, scene, p: dict) -> dict:
 
 
 def check(work, scene, p: dict, step: int) -> dict:
-    """The targets checked on ``work/timeseries.txt`` up to ``step``."""
+    """The targets checked on ``work/timeseries.txt`` up to ``step`` (with the check's own CPU
+    seconds, ``cpu_seconds``: the analysis a check costs besides the engine)."""
+    t0 = time.process_time()
     ts = read_timeseries(work / "timeseries.txt")
     ts = ts.window(-math.inf, _strain_of_step(p, step) * (1 + 1e-9))
     s = scene.data["strain"]
     out = check_targets(ts, float(s["preparation"]) + float(s["transient"]), scene.target_error,
                         scene.dimension, pressure=scene.protocol == "pressure")
     out["step"] = step
+    out["cpu_seconds"] = time.process_time() - t0
     return out
 
 
@@ -136,5 +140,6 @@ def at_finalise(run, meta: dict) -> list[float]:
     a["reached"] = {k: {"rel_se": r["rel_se"], "target": r["target"], "met": r["met"], "plateau": r["plateau"]}
                     for k, r in last["observables"].items()}
     a["sampled_strain"] = dv["steps_sample"] * dv["dt"] * dv["gamma_dot"]
+    a["checks_cpu_seconds"] = sum(c.get("cpu_seconds", 0.0) for c in a["checks"])
     s = run.scene.data["strain"]
     return list(itertools.accumulate([float(s["preparation"]), float(s["transient"]), a["sampled_strain"]]))

@@ -126,6 +126,8 @@ def test_adaptive_run_ends_when_every_target_is_met(tmp_path):
     ts = read_timeseries(tmp_path / "timeseries.txt")
     _checks_consistent(meta, ts)
     last, before = a["checks"][-1], a["checks"][:-1]
+    assert a["checks_cpu_seconds"] == pytest.approx(sum(c["cpu_seconds"] for c in a["checks"])) and all(
+        c["cpu_seconds"] > 0 for c in a["checks"])
     assert last["met"] and all(not c["met"] for c in before)
     for k, r in last["observables"].items():
         assert r["plateau"] and r["rel_se"] <= a["targets"][k]
