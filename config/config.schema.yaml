@@ -37,7 +37,7 @@ properties:
     type: string
     pattern: "^[A-Za-z0-9][A-Za-z0-9_.=-]{0,79}$"
   target_error:
-    description: "relative standard errors to aim for, e.g. {mu: 0.02}; the report predicts the run length"
+    description: "relative standard errors to aim for, e.g. {mu: 0.02}; the report predicts the run length from them. To make the runs themselves stop when they reach their errors, give the scene field target_error (with strain.sampling_max) under defaults or a sweep's scene (docs/adaptive.md)"
     type: object
     default: {mu: 0.02}
     additionalProperties: {type: number, exclusiveMinimum: 0, maximum: 1}

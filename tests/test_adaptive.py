@@ -214,3 +214,21 @@ def test_the_measured_section_of_docs_adaptive_is_generated_from_the_results():
     text = docs_adaptive.PAGE.read_text()
     assert docs_adaptive.render(text) == text, "run python bench/docs_adaptive.py"
     assert (docs_adaptive.RESULTS / "adaptive.json").exists()
+
+
+def test_a_sweep_config_makes_its_runs_adaptive_through_defaults():
+    from shearcell.deck import render
+    from shearcell.sweep import expand_config
+    cfg = {"defaults": {**{k: v for k, v in ADAPTIVE.items() if k != "loading"}, "loading": {"protocol": "pressure"}},
+           "sweeps": [{"name": "a", "product": {"loading.I": [0.1, 0.2]}}]}
+    runs = expand_config(cfg, "sweep.yaml")
+    assert set(runs) == {"a-I0.1", "a-I0.2"}
+    for s in runs.values():
+        p = render(s).params
+        assert s.target_error == {"mu": 0.04, "phi": 0.003} and p["adaptive"]
+        # the deck runs to the cap; the first check comes after strain.sampling
+        assert p["steps_sample"] == s.steps_for_strain(12) and p["steps_sample_min"] == s.steps_for_strain(1)
+        assert "variable step_stop          index" in render(s).text
+    # a fixed-length scene's deck has none of it
+    fixed = Scene.from_dict(scene_dict())
+    assert not render(fixed).params["adaptive"] and "step_stop" not in render(fixed).text
