@@ -425,7 +425,8 @@ def test_plan_prices_the_collision_windows():
     deck writes (2 windows of 100 t_c every 0.2 t_c at dt = t_c/50: 2 x 501, as the real run of
     test_dilute_elastic_gas_binary_collision_pressure_and_enskog counts)."""
     import json
-    from shearcell.plan import CW_ANALYSIS_US, CW_BYTES_PER_GRAIN, CW_ENGINE_US, plan_scene
+    from shearcell.plan import plan_scene
+    from shearcell.volume import CW_ANALYSIS_US, CW_BYTES_PER_GRAIN, CW_ENGINE_US
     from shearcell.scene import Scene
     base = {"dimension": 2, "N": 200, "seed": 11, "polydispersity": {"distribution": "uniform", "width": 0.0},
             "contact": {"kappa": 1.0e4, "e": 1.0, "mu_p": 0.0},
