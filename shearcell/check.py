@@ -178,7 +178,9 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
         nu=float(scene.data["loading"]["nu"]) if scene.protocol == "volume" else None,
         phi_J=jamming_packing(D, scene.width) if scene.protocol == "volume" else None,
         I=scene.inertial_number, I_max_bound=i_max_bound(c.e),
-        barostat_every=p["barostat_every"] if scene.protocol == "pressure" and p["control"] == "barostat" else None,
+        # walls scenes have no barostat (the top wall carries the load)
+        barostat_every=(p["barostat_every"] if scene.geometry != "walls" and scene.protocol == "pressure"
+                        and p["control"] == "barostat" else None),
     )
     report = CheckReport(scene.source if scene.source != "<scene>" else scene.name, numbers)
     report.refusals += step_refusals(scene)

@@ -210,6 +210,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         seed=int(scene.data["seed"]), d_min=scene.d_min, d_max=scene.d_max,
         kappa=c.kappa, e=c.e, e_small=e_small, e_large=e_large, mu_p=c.mu_p,
         kt_over_kn=c.kt_over_kn, frictional=c.frictional,
+        tangential_damping=c.gamma_t > 0.0,
         kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
         dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
         omega0_dt=omega0_dt, gamma_n_dt=gamma_n_dt,
@@ -418,6 +419,14 @@ def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
     p["contact_fields"] = " ".join(f"c_pair_gran[{k}]" for k in range(1, 10))
     p["grain_format"] = " ".join(["%d"] + ["%.17g"] * (len(cols) - 1))
     return p
+
+
+def contact_law_lines(scene: Scene, engine: str | None = None) -> str:
+    """The contact-law commands of the scene's decks in ``engine`` (default: the scene's), as the
+    production templates include them (``decks/<engine>/contact.lmp.j2``): the conformance decks
+    of tests/test_contact_law.py run exactly these lines."""
+    params = deck_parameters(scene)
+    return _environment(engine or scene.engine).get_template("contact.lmp.j2").render(**params)
 
 
 def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = None) -> Deck:

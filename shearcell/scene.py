@@ -271,6 +271,46 @@ def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
                          "set walls.inertia: disk, or engine: lammps")
 
 
+#: observables a walls run cannot give: its analysis (analysis/walls.py) computes the core's
+#: rheology, structure, decomposition, accelerations and P(F) only; LIGGGHTS has no virial dump,
+#: and the collision windows and the force correlations are written for the Lees-Edwards box
+WALLS_UNSUPPORTED = {
+    "collisions": "the fine-resolution collision windows are a Lees-Edwards deck feature",
+    "correlations": "C(l) and xi need the minimum image of the sheared periodic box; the walls analysis has no core-restricted correlation",
+    "virial_check": "the virial dump is a Lees-Edwards LAMMPS deck feature (LIGGGHTS has none)",
+}
+
+
+def _check_walls_observables(data: dict, source: str) -> None:
+    """A walls scene refuses the observables its analysis cannot compute (they would give nothing)."""
+    if data.get("geometry", "lees-edwards") != "walls":
+        return
+    bad = [o for o in data["observables"] if o in WALLS_UNSUPPORTED]
+    if bad:
+        why = "; ".join(f"'{o}': {WALLS_UNSUPPORTED[o]}" for o in bad)
+        raise SceneError(f"{source}: field 'observables' asks for {', '.join(repr(o) for o in bad)} with geometry "
+                         f"'walls', which cannot compute {'it' if len(bad) == 1 else 'them'} ({why}); remove "
+                         f"{'it' if len(bad) == 1 else 'them'}, or use geometry 'lees-edwards'")
+
+
+def _check_contact_law(data: dict, source: str) -> None:
+    """The contact law must mean one thing in every engine (docs/contact-laws.md).
+
+    LIGGGHTS 3.8's ``tangential history`` compares only the tangential spring with mu_p |F_n| and
+    adds the whole dashpot while the spring is below it (|F_t| reached 1.39 mu_p |F_n| in a sliding
+    test); LAMMPS's gran/hooke/history caps spring plus dashpot. With friction, the two agree only
+    with the tangential dashpot off, so LIGGGHTS refuses a frictional scene that has one.
+    """
+    c = data["contact"]
+    if data["engine"] == "liggghts" and float(c["mu_p"]) > 0 and float(c["gammat_over_gamman"]) > 0:
+        raise SceneError(
+            f"{source}: field 'contact.gammat_over_gamman' = {c['gammat_over_gamman']:g} with engine 'liggghts' and "
+            f"contact.mu_p = {c['mu_p']:g}: LIGGGHTS 3.8 caps only the tangential spring at mu_p |F_n| and adds the "
+            "whole tangential dashpot below the cap (|F_t| up to 1.39 mu_p |F_n| measured), while LAMMPS caps spring "
+            "plus dashpot, so the scene's law has no exact LIGGGHTS form; set contact.gammat_over_gamman: 0 "
+            "(tangential dashpot off: the same law in both engines), or engine: lammps")
+
+
 def _check_insitu(data: dict, source: str) -> None:
     """output.insitu needs the Lees-Edwards LAMMPS deck and a contact dump to reduce."""
     if not data["output"].get("insitu"):
@@ -311,6 +351,8 @@ class Scene:
         data = validate(data, source)
         _check_loading(data["loading"], source)
         _check_geometry(data, given_walls, source)
+        _check_walls_observables(data, source)
+        _check_contact_law(data, source)
         _check_insitu(data, source)
         return cls(data, source)
 

@@ -49,7 +49,7 @@ def test_deck_contains_what_the_scene_needs(D, protocol, frictional):
     assert has(text, r"nph/sphere .* disc|nve/sphere disc") == (D == 2)
     # tangential history only with friction
     assert has(text, r"^pair_style gran/hooke/history ") == frictional
-    assert has(text, r"^pair_style gran/hooke \$") == (not frictional)
+    assert has(text, r"^pair_style gran/hooke \d") == (not frictional)
     # pressure controller only under the pressure protocol: by default the barostat acting every
     # N steps (the project's plugin, loaded from the run folder) beside nve/sphere; with control
     # 'nph' LAMMPS's fix nph every step, which integrates the grains itself; with control 'rate'
@@ -107,7 +107,7 @@ def test_deck_values_are_validated_numbers_only():
     # the parameter block (everything before 'units') defines variables as plain numbers
     cmds = commands(text)
     block = [c for c in cmds[:cmds.index("units lj")] if not c.startswith("if ")]
-    assert len(block) > 20
+    assert len(block) > 15
     for c in block:
         name, style, value = c.split()[1:]
         assert c.startswith("variable ") and style in ("equal", "index"), c

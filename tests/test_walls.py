@@ -18,6 +18,8 @@ from shearcell.walls import walls_packing
 from conftest import scene_dict
 
 WALLS = dict(geometry="walls", N=300, seed=11, loading={"protocol": "pressure", "I": 0.1},
+             # the tangential dashpot off: the one frictional law both engines give alike (docs/contact-laws.md)
+             contact={"gammat_over_gamman": 0.0},
              strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 4},
              output={"timeseries_every": 0.02, "grains_every": 0.1, "contacts_every": 0.1},
              observables=["rheology", "decomposition", "accelerations", "force_distribution"],
@@ -35,6 +37,14 @@ def walls_scene(**over) -> Scene:
     ({"geometry": "walls", "engine": "liggghts", "walls": {"inertia": "sphere"}},
      ["field 'walls.inertia' = 'sphere'", "field 'engine' = 'liggghts'"]),
     ({"geometry": "walls", "walls": {"aspect": 0.1}}, ["field 'walls.aspect'"]),
+    # what a walls run cannot compute is refused, not silently left out
+    ({"geometry": "walls", "observables": ["rheology", "correlations"]},
+     ["field 'observables'", "'correlations'", "geometry 'walls'"]),
+    ({"geometry": "walls", "observables": ["collisions", "virial_check"]},
+     ["'collisions'", "'virial_check'", "remove them"]),
+    # LIGGGHTS cannot give a frictional law with a tangential dashpot exactly (docs/contact-laws.md)
+    ({"geometry": "walls", "engine": "liggghts"},
+     ["field 'contact.gammat_over_gamman' = 0.5", "engine 'liggghts'", "caps only the tangential spring"]),
 ])
 def test_bad_walls_scenes_name_the_fields(over, expected):
     with pytest.raises(SceneError) as exc:
@@ -239,6 +249,9 @@ def test_check_warns_about_what_a_walls_scene_cannot_do():
     text = "\n".join(report.warnings)
     assert "field 'strain.compression' = 10" in text and "engine liggghts: guards are checked every 1000 steps" in text
     assert not any("liggghts" in w for w in check_scene(walls_scene()).warnings)
+    # a walls scene has no barostat: the check prints none
+    assert "barostat" not in check_scene(walls_scene()).format()
+    assert "barostat acts every" in check_scene(Scene.from_dict(scene_dict(), "le.yaml")).format()
     assert "no checkpoints: a run interrupted" in text and "starts again from the beginning" in text
     assert not any("checkpoints" in w for w in check_scene(walls_scene()).warnings)   # LAMMPS resumes
     assert any("runs serially" in r for r in check_scene(short, ranks=2).refusals)

@@ -17,6 +17,7 @@ from shearcell.scene import Scene
 from conftest import scene_dict
 
 LONG = dict(geometry="walls", N=200, seed=11, loading={"protocol": "pressure", "I": 0.1},
+            contact={"gammat_over_gamman": 0.0},   # the law both engines give alike
             strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 200},
             output={"timeseries_every": 0.02, "grains_every": 0.1, "contacts_every": 0.1},
             observables=["rheology"], walls={"core_margin": 3.0})

@@ -17,7 +17,8 @@ SWEEP = {
     "results": "out",
     "defaults": {
         "dimension": 2, "seed": 11,
-        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
+        # the tangential dashpot off: the one frictional law both engines give alike
+        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5, "gammat_over_gamman": 0.0},
         "loading": {"protocol": "pressure", "I": 0.1},
     },
     # the same walls scene on both engines

@@ -1,0 +1,260 @@
+"""Contact-law conformance: the project's contact-law lines (decks/<engine>/contact.lmp.j2, the ones
+every production deck includes) run in LAMMPS and in LIGGGHTS on two-grain decks
+(tests/contact_decks.py) with the scene's time step, against known answers:
+
+- a normal collision: the restitution against the scene's e and an independent solution of the
+  contact's equation of motion (solve_ivp, below), the contact time against t_c (analysis/contact.py);
+  the error shrinks with the step (first order);
+- a tangential loading to sliding at fixed positions: the spring and the dashpot as the scene states
+  them, |F_t| never above mu_p |F_n|, the two engines equal to round-off with the tangential dashpot
+  off; LIGGGHTS with a tangential dashpot exceeds the cap (why such scenes are refused for it);
+- a grain-wall contact: a grain rebounding off a fixed wall grain of the walls decks' wall mass;
+- rolling: counter-rotating grains (rolling without slip) feel no tangential force in either
+  engine, and a grain spinning against a fixed one loads the spring at k_t r omega, where the
+  engines' lever arms (r in LAMMPS, r - delta/2 in LIGGGHTS) differ by delta/(2r) = 1e-4 at the
+  overlap of a contact carrying P d^(D-1), ten times below the stated tolerance.
+
+Tolerances: collisions 2.5 % of e at dt = t_c/50 (the measured first-order error of velocity
+Verlet's damping is 1.0-1.6 %), contact time 2 dt; forces at fixed positions 1e-9 relative
+(round-off of the overlap); rolling 1e-3 relative.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from shearcell.deck import contact_law_lines, walls_parameters
+from shearcell.scene import Scene, SceneError
+
+from conftest import scene_dict
+from contact_decks import run_pair
+
+ENGINES = ["lammps", "liggghts"]
+V0 = 0.1                 # approach speed, sqrt(P/rho)
+E_TOL = 0.025            # relative, at dt = t_c/50
+
+
+def law_scene(D: int, **contact) -> Scene:
+    return Scene.from_dict(scene_dict(dimension=D, contact={"gammat_over_gamman": 0.0, **contact}), "law.yaml")
+
+
+def integrator(engine: str, D: int, group: str = "all") -> str:
+    return f"fix int {group} nve/sphere{' disc' if D == 2 and engine == 'lammps' else ''}\n"
+
+
+def by_id(frames, col):
+    return np.array([f[col][np.argsort(f["id"])] for f in frames])
+
+
+def ode_collision(k_n: float, gamma_n: float, m_eff: float, m_move: float, v0: float, limit: bool):
+    """Independent solution of a head-on contact: overlap delta with d(delta)/dt = v, repulsive force
+    F = k_n delta + gamma_n m_eff v (the dashpot uses the pair's m_eff), clipped at 0 with ``limit``;
+    the relative motion has mass ``m_move`` (m_eff for two free grains, the grain's mass against a
+    fixed wall grain). Returns (restitution, contact time) at delta = 0."""
+    def rhs(_t, s):
+        F = k_n * s[0] + gamma_n * m_eff * s[1]
+        return [s[1], -(max(F, 0.0) if limit else F) / m_move]
+
+    def end(_t, s):
+        return s[0]
+    end.terminal, end.direction = True, -1
+    sol = solve_ivp(rhs, (0, 10.0), [0.0, v0], events=end, rtol=1e-11, atol=1e-14, max_step=1e-4)
+    return -sol.y_events[0][0][1] / v0, float(sol.t_events[0][0])
+
+
+def collide(engine, scene, folder, wall_mass=None):
+    """Two unit grains meeting head on at V0 (or one grain hitting a fixed grain of mass wall_mass):
+    (restitution, steps with overlap, masses)."""
+    D = scene.dimension
+    z = 0.0 if D == 2 else 5.0
+    steps = int(round(0.05 / scene.dt))
+    if wall_mass is None:
+        body = integrator(engine, D) + f"velocity all set 0 0 0\nset atom 1 vx {V0 / 2!r}\nset atom 2 vx {-V0 / 2!r}\n"
+        masses = None
+    else:
+        body = "group mover id 1\n" + integrator(engine, D, "mover") + f"velocity all set 0 0 0\nset atom 1 vx {V0!r}\n"
+        masses = {2: wall_mass}
+    fr = run_pair(engine, scene, folder, [1.0, 1.0], [[4.4995, 5, z], [5.5005, 5, z]], body, steps, masses)
+    x, vx = by_id(fr, "x"), by_id(fr, "vx")
+    overlap = x[:, 1] - x[:, 0] < 1.0
+    assert not overlap[-1], "the grains are still in contact at the end"
+    return (vx[-1, 1] - vx[-1, 0]) / V0, int(overlap.sum()), fr[0]["mass"]
+
+
+@pytest.mark.parametrize("D", [2, 3])
+@pytest.mark.parametrize("limit_damping", [False, True])
+def test_normal_collision_gives_the_scenes_restitution_and_contact_time(tmp_path, D, limit_damping):
+    scene = law_scene(D, limit_damping=limit_damping)
+    c = scene.contact
+    m = c.m_eff(1.0, 1.0)
+    e_ode, t_ode = ode_collision(c.k_n, c.gamma_n, m, m, V0, limit_damping)
+    if not limit_damping:
+        # the contract of analysis/contact.py: e and t_c of two mean grains, exactly
+        assert e_ode == pytest.approx(c.e, rel=1e-8) and t_ode == pytest.approx(c.t_c_mean, rel=1e-8)
+    else:
+        # no attractive dashpot force at the end: the grains leave faster than e says (measured 0.55 at e = 0.5)
+        assert e_ode > c.e * 1.05
+    results = {}
+    for engine in ENGINES:
+        e, n_overlap, masses = collide(engine, scene, tmp_path / engine)
+        # both engines give the grains the project's masses (2D: disks of area density 1)
+        assert masses == pytest.approx([m * 2] * 2, rel=1e-12)
+        assert e == pytest.approx(e_ode, rel=E_TOL)
+        assert abs(n_overlap * scene.dt - t_ode) <= 2 * scene.dt
+        results[engine] = e
+    # the same integrator and law: the two engines' trajectories are the same to round-off
+    assert results["lammps"] == pytest.approx(results["liggghts"], rel=1e-10)
+
+
+def test_collision_error_is_first_order_in_the_step(tmp_path):
+    """The 1-2 % restitution error at dt = t_c/50 is the step's: a quarter of the step gives under
+    0.4 of the error (first order: 0.25)."""
+    errors = []
+    for x in (0.02, 0.005):
+        scene = Scene.from_dict(scene_dict(contact={"gammat_over_gamman": 0.0, "limit_damping": False},
+                                           timestep={"dt_over_tc": x}), "law.yaml")
+        e, _, _ = collide("lammps", scene, tmp_path / str(x))
+        errors.append(abs(e - scene.contact.e))
+    assert 1e-4 < errors[0] < E_TOL * 0.5 and errors[1] < 0.4 * errors[0]
+
+
+@pytest.mark.parametrize("D", [2, 3])
+def test_grain_wall_contact_follows_the_wall_mass(tmp_path, D):
+    """A grain hitting a fixed wall grain: the dashpot is gamma_n m_eff with m_eff of the grain and
+    the walls decks' wall mass (the mean grain mass), but only the grain moves, so it rebounds with
+    a larger e than two free grains (0.70 against 0.5 for two mean grains, without limit_damping)."""
+    scene = law_scene(D, limit_damping=False)
+    walls = Scene.from_dict(scene_dict(dimension=D, geometry="walls", contact={"gammat_over_gamman": 0.0}), "w.yaml")
+    m_wall = walls_parameters(walls)["m_wall"]
+    c = scene.contact
+    m1 = c.m_eff(1.0, 1.0) * 2
+    m_eff = m1 * m_wall / (m1 + m_wall)
+    e_ode, t_ode = ode_collision(c.k_n, c.gamma_n, m_eff, m1, V0, False)
+    assert e_ode > c.e + 0.1
+    out = []
+    for engine in ENGINES:
+        e, n_overlap, masses = collide(engine, scene, tmp_path / engine, wall_mass=m_wall)
+        assert masses[1] == pytest.approx(m_wall, rel=1e-12)
+        assert e == pytest.approx(e_ode, rel=E_TOL)
+        assert abs(n_overlap * scene.dt - t_ode) <= 2 * scene.dt
+        out.append(e)
+    assert out[0] == pytest.approx(out[1], rel=1e-10)
+
+
+DELTA0 = 1.0e-3          # overlap of the pressed pairs (F_n = 10 P d^(D-1))
+VT = 0.1                 # tangential speed of grain 2
+
+
+def pressed_pair(engine, scene, folder, steps, delta=DELTA0, v2=(0, 0, 0), omega1=0.0, omega2=0.0):
+    """Grains 1 and 2 (unit diameters) pressed along x at overlap delta, never integrated: the contact
+    history integrates their velocities (grain 2: v2; spins about z) while the positions stay."""
+    D = scene.dimension
+    z = 0.0 if D == 2 else 5.0
+    vel = [[0, 0, 0, 0, 0, omega1], [*v2, 0, 0, omega2]]
+    return run_pair(engine, scene, folder, [1.0, 1.0], [[4.5, 5, z], [5.5 - delta, 5, z]], "", steps,
+                    velocities=vel)
+
+
+def expected_tangential(scene, n, capped_total: bool):
+    """F_y on grain 1 after n steps of grain 2 sliding at VT along y: the spring k_t n VT dt plus the
+    dashpot m_eff gamma_t VT; with ``capped_total`` (LAMMPS) the sum is capped at mu_p k_n delta,
+    else (LIGGGHTS 3.8) the spring alone is capped and the dashpot added while it is below the cap."""
+    c = scene.contact
+    spring = c.k_t * n * VT * scene.dt
+    dash = c.m_eff(1.0, 1.0) * c.gamma_t * VT
+    cap = c.mu_p * c.k_n * DELTA0
+    if capped_total:
+        return np.minimum(spring + dash, cap)
+    return np.where(spring > cap, cap, spring + dash)
+
+
+@pytest.mark.parametrize("D", [2, 3])
+@pytest.mark.parametrize("gammat", [0.0, 0.5])
+def test_tangential_loading_to_sliding_follows_the_law_and_the_cap(tmp_path, D, gammat):
+    scene = Scene.from_dict(scene_dict(dimension=D, contact={"gammat_over_gamman": gammat}), "law.yaml")
+    c = scene.contact
+    steps = 3 * int(c.mu_p * c.k_n * DELTA0 / (c.k_t * VT * scene.dt))
+    n = np.arange(steps + 1)
+    engines = ENGINES if gammat == 0 else ["lammps"]          # LIGGGHTS refuses a tangential dashpot
+    got = {}
+    for engine in engines:
+        fr = pressed_pair(engine, scene, tmp_path / engine, steps, v2=(0, VT, 0))
+        Fn, Ft = by_id(fr, "fx")[:, 0], by_id(fr, "fy")[:, 0]
+        assert Fn == pytest.approx(np.full(len(n), -c.k_n * DELTA0), rel=1e-9)
+        assert Ft == pytest.approx(expected_tangential(scene, n, True), rel=1e-9, abs=1e-12)
+        assert np.all(np.abs(Ft) <= c.mu_p * np.abs(Fn) * (1 + 1e-12))
+        assert np.isclose(Ft[-1], c.mu_p * abs(Fn[-1]), rtol=1e-12)              # sliding at the cap
+        got[engine] = Ft
+    if gammat == 0:
+        assert got["lammps"] == pytest.approx(got["liggghts"], rel=1e-12, abs=1e-12)
+
+
+def test_liggghts_tangential_dashpot_exceeds_the_cap_so_such_scenes_are_refused(tmp_path):
+    """LIGGGHTS 3.8 with its tangential dashpot on (not what the project renders) caps only the
+    spring: |F_t| = mu_p |F_n| + m_eff gamma_t v_t just before sliding; the scene is refused."""
+    scene = Scene.from_dict(scene_dict(contact={"gammat_over_gamman": 0.5}), "law.yaml")
+    with pytest.raises(SceneError, match="contact.gammat_over_gamman"):
+        Scene.from_dict(scene_dict(geometry="walls", engine="liggghts", contact={"gammat_over_gamman": 0.5}), "l.yaml")
+    lines = contact_law_lines(scene, "liggghts")
+    assert "tangential_damping off" in lines
+    import contact_decks
+    original = contact_decks.contact_law_lines
+    contact_decks.contact_law_lines = lambda s, e: lines.replace("tangential_damping off", "tangential_damping on")
+    try:
+        c = scene.contact
+        steps = 3 * int(c.mu_p * c.k_n * DELTA0 / (c.k_t * VT * scene.dt))
+        fr = pressed_pair("liggghts", scene, tmp_path, steps, v2=(0, VT, 0))
+    finally:
+        contact_decks.contact_law_lines = original
+    Fn, Ft = by_id(fr, "fx")[:, 0], by_id(fr, "fy")[:, 0]
+    n = np.arange(steps + 1)
+    assert Ft == pytest.approx(expected_tangential(scene, n, False), rel=1e-9, abs=1e-12)
+    assert np.abs(Ft).max() > 1.2 * c.mu_p * abs(Fn[0])
+
+
+OMEGA = 0.2              # spin, sqrt(P/rho)/d
+DELTA_ROLL = 1.0e-4      # a contact carrying P d^(D-1): delta = 1/kappa
+
+
+@pytest.mark.parametrize("D", [2, 3])
+def test_rolling_without_slip_gives_no_tangential_force(tmp_path, D):
+    scene = law_scene(D)
+    for engine in ENGINES:
+        fr = pressed_pair(engine, scene, tmp_path / engine, 100, DELTA_ROLL, omega1=OMEGA, omega2=-OMEGA)
+        Ft = by_id(fr, "fy")
+        tq = by_id(fr, "tqz")
+        assert np.abs(Ft).max() < 1e-12 and np.abs(tq).max() < 1e-12
+        assert by_id(fr, "fx")[:, 0] == pytest.approx(np.full(len(fr), -scene.contact.k_n * DELTA_ROLL), rel=1e-8)
+
+
+@pytest.mark.parametrize("D", [2, 3])
+def test_spin_against_a_grain_loads_the_spring_through_the_lever_arm(tmp_path, D):
+    """Grain 2 spins at OMEGA against grain 1: its contact point slides at r OMEGA (LAMMPS's lever arm
+    r) or (r - delta/2) OMEGA (LIGGGHTS's), the spring grows by k_t (lever) OMEGA dt a step up to mu_p
+    |F_n|, and the torque on each grain is the lever arm times F_t."""
+    scene = law_scene(D)
+    c = scene.contact
+    r = 0.5
+    cap = c.mu_p * c.k_n * DELTA_ROLL
+    steps = 3 * int(cap / (c.k_t * r * OMEGA * scene.dt))
+    n = np.arange(steps + 1)
+    lever = {"lammps": r, "liggghts": r - DELTA_ROLL / 2}
+    spring = {}
+    for engine in ENGINES:
+        fr = pressed_pair(engine, scene, tmp_path / engine, steps, DELTA_ROLL, omega2=OMEGA)
+        Ft, tq = by_id(fr, "fy"), by_id(fr, "tqz")
+        # within the stated tolerance whatever the lever-arm convention
+        expected = np.minimum(c.k_t * r * OMEGA * n * scene.dt, cap)
+        assert np.abs(Ft[:, 0]) == pytest.approx(expected, rel=1e-3, abs=1e-12)
+        assert np.all(np.abs(Ft[:, 0]) <= cap * (1 + 1e-12))
+        # and exactly with the engine's own lever arm
+        exact = np.minimum(c.k_t * lever[engine] * OMEGA * n * scene.dt, cap)
+        assert np.abs(Ft[:, 0]) == pytest.approx(exact, rel=1e-7, abs=1e-12)
+        assert np.abs(tq) == pytest.approx(np.abs(Ft) * lever[engine], rel=1e-7, abs=1e-12)
+        spring[engine] = np.abs(Ft[:, 0])
+    loading = (n > 0) & (spring["lammps"] < cap * (1 - 1e-9))
+    ratio = spring["liggghts"][loading] / spring["lammps"][loading]
+    assert ratio == pytest.approx(np.full(loading.sum(), 1 - DELTA_ROLL / (2 * r)), rel=1e-7)
