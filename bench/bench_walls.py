@@ -3,7 +3,7 @@ against LAMMPS Lees-Edwards at the core's inertial number, and each engine's cos
 
     python bench/bench_walls.py [--N 1000] [--sampling 10] [--quick]
 
-Runs (2D, kappa = 1e4, e = 0.5, mu_p = 0.5, nominal I = 0.1 at the wall speed U = gamma_dot h0):
+Runs (2D, kappa = 1e4, e = 0.5, mu_p = 0.5, tangential dashpot off, nominal I = 0.1 at the wall speed U = gamma_dot h0):
 1. walls, LAMMPS, disk inertia; 2. walls, LIGGGHTS (disk inertia: its only 2D choice, measured in
 tests/test_liggghts.py); 3. walls, LAMMPS, sphere inertia (what inertia changes); 4. Lees-Edwards,
 LAMMPS, disk inertia, at I = the core I measured in run 1. Observables of the walls runs in the
@@ -44,7 +44,8 @@ def main() -> None:
         args.N, args.sampling = 300, 2.0
     # the same core in every walls run (named: an automatic core follows each run's own phi noise)
     base = {"dimension": 2, "N": args.N, "seed": 21, "geometry": "walls", "walls": {"core_margin": 4.0},
-            "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
+            # tangential dashpot off: the one frictional law both engines give alike (docs/contact-laws.md)
+            "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5, "gammat_over_gamman": 0.0},
             "loading": {"protocol": "pressure", "I": 0.1},
             "strain": {"compression": 30, "preparation": 1, "transient": 1, "sampling": args.sampling},
             "output": {"timeseries_every": 0.02, "grains_every": 0.1, "contacts_every": 0.1},

@@ -1,6 +1,6 @@
 """Contact-law conformance: the project's contact-law lines (decks/<engine>/contact.lmp.j2, the ones
 every production deck includes) run in LAMMPS and in LIGGGHTS on two-grain decks
-(tests/contact_decks.py) with the scene's time step, against known answers:
+(shearcell/conformance.py) with the scene's time step, against known answers:
 
 - a normal collision: the restitution against the scene's e and an independent solution of the
   contact's equation of motion (solve_ivp, below), the contact time against t_c (analysis/contact.py);
@@ -20,68 +20,22 @@ Verlet's damping is 1.0-1.6 %), contact time 2 dt; forces at fixed positions 1e-
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-
+from shearcell.conformance import (DELTA0, V0, VT, by_id, collide, ode_collision, pressed_pair,
+                                   sliding_steps)
 from shearcell.deck import contact_law_lines, walls_parameters
 from shearcell.scene import Scene, SceneError
 
 from conftest import scene_dict
-from contact_decks import run_pair
 
 ENGINES = ["lammps", "liggghts"]
-V0 = 0.1                 # approach speed, sqrt(P/rho)
 E_TOL = 0.025            # relative, at dt = t_c/50
 
 
 def law_scene(D: int, **contact) -> Scene:
     return Scene.from_dict(scene_dict(dimension=D, contact={"gammat_over_gamman": 0.0, **contact}), "law.yaml")
-
-
-def integrator(engine: str, D: int, group: str = "all") -> str:
-    return f"fix int {group} nve/sphere{' disc' if D == 2 and engine == 'lammps' else ''}\n"
-
-
-def by_id(frames, col):
-    return np.array([f[col][np.argsort(f["id"])] for f in frames])
-
-
-def ode_collision(k_n: float, gamma_n: float, m_eff: float, m_move: float, v0: float, limit: bool):
-    """Independent solution of a head-on contact: overlap delta with d(delta)/dt = v, repulsive force
-    F = k_n delta + gamma_n m_eff v (the dashpot uses the pair's m_eff), clipped at 0 with ``limit``;
-    the relative motion has mass ``m_move`` (m_eff for two free grains, the grain's mass against a
-    fixed wall grain). Returns (restitution, contact time) at delta = 0."""
-    def rhs(_t, s):
-        F = k_n * s[0] + gamma_n * m_eff * s[1]
-        return [s[1], -(max(F, 0.0) if limit else F) / m_move]
-
-    def end(_t, s):
-        return s[0]
-    end.terminal, end.direction = True, -1
-    sol = solve_ivp(rhs, (0, 10.0), [0.0, v0], events=end, rtol=1e-11, atol=1e-14, max_step=1e-4)
-    return -sol.y_events[0][0][1] / v0, float(sol.t_events[0][0])
-
-
-def collide(engine, scene, folder, wall_mass=None):
-    """Two unit grains meeting head on at V0 (or one grain hitting a fixed grain of mass wall_mass):
-    (restitution, steps with overlap, masses)."""
-    D = scene.dimension
-    z = 0.0 if D == 2 else 5.0
-    steps = int(round(0.05 / scene.dt))
-    if wall_mass is None:
-        body = integrator(engine, D) + f"velocity all set 0 0 0\nset atom 1 vx {V0 / 2!r}\nset atom 2 vx {-V0 / 2!r}\n"
-        masses = None
-    else:
-        body = "group mover id 1\n" + integrator(engine, D, "mover") + f"velocity all set 0 0 0\nset atom 1 vx {V0!r}\n"
-        masses = {2: wall_mass}
-    fr = run_pair(engine, scene, folder, [1.0, 1.0], [[4.4995, 5, z], [5.5005, 5, z]], body, steps, masses)
-    x, vx = by_id(fr, "x"), by_id(fr, "vx")
-    overlap = x[:, 1] - x[:, 0] < 1.0
-    assert not overlap[-1], "the grains are still in contact at the end"
-    return (vx[-1, 1] - vx[-1, 0]) / V0, int(overlap.sum()), fr[0]["mass"]
 
 
 @pytest.mark.parametrize("D", [2, 3])
@@ -125,7 +79,8 @@ def test_collision_error_is_first_order_in_the_step(tmp_path):
 def test_grain_wall_contact_follows_the_wall_mass(tmp_path, D):
     """A grain hitting a fixed wall grain: the dashpot is gamma_n m_eff with m_eff of the grain and
     the walls decks' wall mass (the mean grain mass), but only the grain moves, so it rebounds with
-    a larger e than two free grains (0.70 against 0.5 for two mean grains, without limit_damping)."""
+    a larger e than two free grains (0.61 against 0.5 for two mean grains, without limit_damping:
+    bench/results/contact_laws.json)."""
     scene = law_scene(D, limit_damping=False)
     walls = Scene.from_dict(scene_dict(dimension=D, geometry="walls", contact={"gammat_over_gamman": 0.0}), "w.yaml")
     m_wall = walls_parameters(walls)["m_wall"]
@@ -133,7 +88,7 @@ def test_grain_wall_contact_follows_the_wall_mass(tmp_path, D):
     m1 = c.m_eff(1.0, 1.0) * 2
     m_eff = m1 * m_wall / (m1 + m_wall)
     e_ode, t_ode = ode_collision(c.k_n, c.gamma_n, m_eff, m1, V0, False)
-    assert e_ode > c.e + 0.1
+    assert e_ode > c.e + 0.05
     out = []
     for engine in ENGINES:
         e, n_overlap, masses = collide(engine, scene, tmp_path / engine, wall_mass=m_wall)
@@ -142,20 +97,6 @@ def test_grain_wall_contact_follows_the_wall_mass(tmp_path, D):
         assert abs(n_overlap * scene.dt - t_ode) <= 2 * scene.dt
         out.append(e)
     assert out[0] == pytest.approx(out[1], rel=1e-10)
-
-
-DELTA0 = 1.0e-3          # overlap of the pressed pairs (F_n = 10 P d^(D-1))
-VT = 0.1                 # tangential speed of grain 2
-
-
-def pressed_pair(engine, scene, folder, steps, delta=DELTA0, v2=(0, 0, 0), omega1=0.0, omega2=0.0):
-    """Grains 1 and 2 (unit diameters) pressed along x at overlap delta, never integrated: the contact
-    history integrates their velocities (grain 2: v2; spins about z) while the positions stay."""
-    D = scene.dimension
-    z = 0.0 if D == 2 else 5.0
-    vel = [[0, 0, 0, 0, 0, omega1], [*v2, 0, 0, omega2]]
-    return run_pair(engine, scene, folder, [1.0, 1.0], [[4.5, 5, z], [5.5 - delta, 5, z]], "", steps,
-                    velocities=vel)
 
 
 def expected_tangential(scene, n, capped_total: bool):
@@ -176,7 +117,7 @@ def expected_tangential(scene, n, capped_total: bool):
 def test_tangential_loading_to_sliding_follows_the_law_and_the_cap(tmp_path, D, gammat):
     scene = Scene.from_dict(scene_dict(dimension=D, contact={"gammat_over_gamman": gammat}), "law.yaml")
     c = scene.contact
-    steps = 3 * int(c.mu_p * c.k_n * DELTA0 / (c.k_t * VT * scene.dt))
+    steps = sliding_steps(scene)
     n = np.arange(steps + 1)
     engines = ENGINES if gammat == 0 else ["lammps"]          # LIGGGHTS refuses a tangential dashpot
     got = {}
@@ -200,15 +141,10 @@ def test_liggghts_tangential_dashpot_exceeds_the_cap_so_such_scenes_are_refused(
         Scene.from_dict(scene_dict(geometry="walls", engine="liggghts", contact={"gammat_over_gamman": 0.5}), "l.yaml")
     lines = contact_law_lines(scene, "liggghts")
     assert "tangential_damping off" in lines
-    import contact_decks
-    original = contact_decks.contact_law_lines
-    contact_decks.contact_law_lines = lambda s, e: lines.replace("tangential_damping off", "tangential_damping on")
-    try:
-        c = scene.contact
-        steps = 3 * int(c.mu_p * c.k_n * DELTA0 / (c.k_t * VT * scene.dt))
-        fr = pressed_pair("liggghts", scene, tmp_path, steps, v2=(0, VT, 0))
-    finally:
-        contact_decks.contact_law_lines = original
+    c = scene.contact
+    steps = sliding_steps(scene)
+    fr = pressed_pair("liggghts", scene, tmp_path, steps, v2=(0, VT, 0),
+                      law=lines.replace("tangential_damping off", "tangential_damping on"))
     Fn, Ft = by_id(fr, "fx")[:, 0], by_id(fr, "fy")[:, 0]
     n = np.arange(steps + 1)
     assert Ft == pytest.approx(expected_tangential(scene, n, False), rel=1e-9, abs=1e-12)
