@@ -25,6 +25,7 @@ test: $(STAMP)
 	bash scripts/install-compiler.sh
 	bash scripts/install-slurm.sh
 	bash scripts/install-liggghts.sh
+	bash scripts/install-yade.sh
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/pytest -q -ra
 
 bench: $(STAMP)

@@ -10,7 +10,8 @@ dt = t_c/50 of the smallest pair): the restitution and contact time of a head-on
 of motion; a grain hitting a fixed wall grain of the walls decks' wall mass; a tangential loading to
 sliding at fixed positions (overlap 1e-3 d) with the tangential dashpot on (gammat_over_gamman 0.5:
 LAMMPS, and LIGGGHTS with tangential_damping on, which the project does not render) and off (both):
-the largest |F_t| / (mu_p |F_n|). Results: bench/results/contact_laws.json; the table between the
+the largest |F_t| / (mu_p |F_n|); in 3D, YADE against LAMMPS for two mean grains and two of the
+smallest grains (YADE's one normal dashpot constant). Results: bench/results/contact_laws.json; the table between the
 markers of docs/contact-laws.md is rewritten from it.
 """
 from __future__ import annotations
@@ -24,9 +25,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from common import OUT, RESULTS, record  # noqa: E402
+from common import OUT, record  # noqa: E402
 
-from shearcell.conformance import VT, by_id, collide, ode_collision, pressed_pair, sliding_steps  # noqa: E402
+from shearcell.conformance import (VT, by_id, collide, ode_collision, pressed_pair, run_pair,  # noqa: E402
+                                   sliding_steps)
 from shearcell.deck import contact_law_lines, walls_parameters  # noqa: E402
 from shearcell.scene import Scene  # noqa: E402
 
@@ -77,6 +79,23 @@ def main() -> None:
                 rows.append({"case": "sliding", "D": D, "engine": engine, "gammat_over_gamman": gt,
                              "max_Ft_over_mu_Fn": float(ratio.max()),
                              "rendered_by_project": engine == "lammps" or gt == 0.0})
+    # YADE (3D only, no attractive normal force): two mean grains, and two smallest grains, whose
+    # dashpot in YADE is the mean pair's constant instead of gamma_n m_eff
+    s = scene(3, gammat_over_gamman=0.0, limit_damping=True)
+    c = s.contact
+    for d in (1.0, s.d_min):
+        m, m_mean = c.m_eff(d, d), c.m_eff(1.0, 1.0)
+        refs = {"lammps": ode_collision(c.k_n, c.gamma_n, m, m, 0.1, True),
+                "yade": ode_collision(c.k_n, c.gamma_n * m_mean / m, m, m, 0.1, True)}
+        for engine in ("lammps", "yade"):
+            fr = run_pair(engine, s, OUT / "contact_law" / f"yade-collide-{d:g}-{engine}", [d, d],
+                          [[4.5 - d / 2 - 5e-4, 5, 5], [4.5 + d / 2 + 5e-4, 5, 5]], "fix int all nve/sphere\n",
+                          int(round(0.05 / s.dt)), velocities=[[0.05, 0, 0, 0, 0, 0], [-0.05, 0, 0, 0, 0, 0]])
+            vx, x = by_id(fr, "vx"), by_id(fr, "x")
+            rows.append({"case": f"collision d = {d:g}", "D": 3, "limit_damping": True, "engine": engine,
+                         "e_scene": c.e, "e_reference": refs[engine][0], "e": (vx[-1, 1] - vx[-1, 0]) / 0.1,
+                         "e_lammps_law": refs["lammps"][0], "t_c_reference": refs[engine][1],
+                         "t_contact": int((x[:, 1] - x[:, 0] < d).sum()) * s.dt, "dt": s.dt})
     path = record("contact_laws", {"rows": rows})
     write_table(path)
 
@@ -87,7 +106,7 @@ def write_table(path: Path) -> None:
     out = ["| case | D | limit_damping | engine | scene e | reference e | measured e | reference t (t_c) | measured t (dt) |",
            "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        if r["case"] in ("collision", "grain-wall"):
+        if r["case"].startswith("collision") or r["case"] == "grain-wall":
             out.append(f"| {r['case']} | {r['D']} | {'on' if r['limit_damping'] else 'off'} | {r['engine']} | "
                        f"{r['e_scene']:g} | {r['e_reference']:.4f} | {r['e']:.4f} | {r['t_c_reference']:.5f} | "
                        f"{r['t_contact']:.5f} ({r['dt']:.3g}) |")

@@ -16,7 +16,7 @@ import numpy as np
 
 from .analysis.readers import DumpReader
 from .deck import contact_law_lines
-from .engine import engine_binary, liggghts_binary
+from .engine import engine_binary, liggghts_binary, yade_binary
 from .packing import write_sphere_data
 
 BOX = 10.0
@@ -33,17 +33,20 @@ def header(engine: str, D: int) -> str:
 
 
 def run_pair(engine: str, scene, folder: Path, diameters, positions, body: str, steps: int,
-             masses: dict | None = None, velocities=None, law: str | None = None) -> list:
+             masses: dict | None = None, velocities=None, law: str | None = None, fixed=()) -> list:
     """Run two (or more) grains under the scene's contact law for ``steps`` steps and return every
     frame of the dump (steps 0..steps): columns id mass x y z vx vy vz fx fy fz omegax omegay omegaz tqx tqy tqz.
 
     ``body`` holds the motion commands (integrators, velocities); ``masses`` sets masses by id;
     ``velocities`` (rows vx vy vz omegax omegay omegaz) go into the data file (LIGGGHTS's ``set``
     cannot set omega); ``law`` replaces the scene's contact-law lines (only to show what another
-    law does)."""
+    law does); ``fixed``: ids the YADE form holds (LAMMPS and LIGGGHTS integrate only what ``body``
+    says)."""
     folder.mkdir(parents=True, exist_ok=True)
     D = scene.dimension
     pos = np.asarray(positions, float)
+    if engine == "yade":
+        return _run_yade(scene, folder, diameters, pos, fixed, steps, masses, velocities, law)
     zlo, zhi = (-0.5, 0.5) if D == 2 else (0.0, BOX)
     write_sphere_data(folder / "grains.data", "conformance grains", f"0 {BOX!r} xlo xhi\n0 {BOX!r} ylo yhi\n{zlo!r} {zhi!r} zlo zhi",
                       np.asarray(diameters, float), pos)
@@ -67,6 +70,64 @@ def run_pair(engine: str, scene, folder: Path, diameters, positions, body: str, 
     binary, env = engine_binary() if engine == "lammps" else liggghts_binary()
     subprocess.run([binary, "-in", "in.pair", "-log", "log.pair", "-screen", "none"], cwd=folder,
                    env=env, check=True, timeout=120)
+    return list(DumpReader(folder / "grains.txt", required=("id", "x", "y", "vx", "vy", "fx", "fy")))
+
+
+YADE_SCRIPT = """import math
+{law}
+O.periodic = False
+O.dt = {dt!r}
+O.materials.append(CONTACT_MATERIAL)
+for i, (x, y, z, d) in enumerate({grains!r}):
+    O.bodies.append(sphere((x, y, z), 0.5 * d, material=CONTACT_MATERIAL))
+for i, m in {masses!r}.items():
+    O.bodies[i - 1].state.mass = m
+for i, row in enumerate({velocities!r}):
+    O.bodies[i].state.vel = Vector3(*row[:3])
+    O.bodies[i].state.angVel = Vector3(*row[3:])
+for i in {fixed!r}:
+    O.bodies[i - 1].state.blockedDOFs = "xyzXYZ"
+HELD = {{i: Vector3(O.bodies[i - 1].state.pos) for i in {fixed!r}}}
+def hold():
+    for i, x in HELD.items():
+        O.bodies[i - 1].state.pos = x
+out = open("grains.txt", "w")
+def record():
+    out.write("ITEM: TIMESTEP\\n%d\\nITEM: NUMBER OF ATOMS\\n%d\\nITEM: BOX BOUNDS ff ff ff\\n0 10\\n0 10\\n0 10\\n"
+              "ITEM: ATOMS id mass x y z vx vy vz fx fy fz omegax omegay omegaz tqx tqy tqz\\n" % (O.iter, len(O.bodies)))
+    for b in O.bodies:
+        s = b.state
+        vals = [s.mass, *s.pos, *s.vel, *O.forces.f(b.id), *s.angVel, *O.forces.t(b.id)]
+        out.write("%d " % (b.id + 1) + " ".join(repr(float(v)) for v in vals) + "\\n")
+# forces of step n at the positions of step n (before the integrator moves them)
+O.engines = [ForceResetter(), InsertionSortCollider([Bo1_Sphere_Aabb()]), CONTACT_LOOP,
+             PyRunner(command="record()", iterPeriod=1, initRun=True), NewtonIntegrator(damping=0.0),
+             PyRunner(command="hold()", iterPeriod=1, initRun=True)]
+O.run({steps} + 1, True)
+out.close()
+"""
+
+
+def _run_yade(scene, folder: Path, diameters, pos, fixed, steps: int, masses, velocities, law) -> list:
+    """The YADE form of :func:`run_pair`: a Python script run by ``yade -n -x``. The ``fixed`` ids
+    have their degrees of freedom blocked and are put back in place after every step (YADE moves a
+    blocked body with its velocity): like LAMMPS's grains without an integrator, they keep both
+    their place and their velocity. Frames at steps 0..steps, forces of step n at its positions."""
+    if scene.dimension != 3:
+        raise ValueError("YADE decks are 3D only")
+    fixed = [int(i) for i in fixed]
+    grains = [(float(x), float(y), float(z), float(d)) for (x, y, z), d in zip(pos, diameters)]
+    vel = [[float(v) for v in row] for row in (velocities if velocities is not None else [[0.0] * 6] * len(grains))]
+    script = YADE_SCRIPT.format(law=law if law is not None else contact_law_lines(scene, "yade"), dt=scene.dt,
+                                grains=grains, masses=dict(masses or {}), velocities=vel, fixed=fixed,
+                                steps=steps)
+    (folder / "pair.py").write_text(script)
+    binary, env = yade_binary()
+    res = subprocess.run([binary, "-n", "-x", "pair.py"], cwd=folder, env=env, capture_output=True, text=True,
+                         timeout=300)
+    (folder / "log.pair").write_text(res.stdout + res.stderr)
+    if res.returncode != 0:
+        raise RuntimeError(f"{folder}: yade failed ({res.returncode}): {res.stderr[-500:]}")
     return list(DumpReader(folder / "grains.txt", required=("id", "x", "y", "vx", "vy", "fx", "fy")))
 
 
@@ -118,7 +179,7 @@ def collide(engine: str, scene, folder: Path, wall_mass: float | None = None):
         vel = [[V0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]]
         masses = {2: wall_mass}
     fr = run_pair(engine, scene, folder, [1.0, 1.0], [[4.4995, 5, z], [5.5005, 5, z]], body, steps, masses,
-                  velocities=vel)
+                  velocities=vel, fixed=() if wall_mass is None else (2,))
     x, vx = by_id(fr, "x"), by_id(fr, "vx")
     overlap = x[:, 1] - x[:, 0] < 1.0
     if overlap[-1]:
@@ -135,7 +196,7 @@ def pressed_pair(engine: str, scene, folder: Path, steps: int, delta: float = DE
     z = 0.0 if D == 2 else 5.0
     vel = [[0, 0, 0, 0, 0, omega1], [*v2, 0, 0, omega2]]
     return run_pair(engine, scene, folder, [1.0, 1.0], [[4.5, 5, z], [5.5 - delta, 5, z]], "", steps,
-                    velocities=vel, law=law)
+                    velocities=vel, law=law, fixed=(1, 2))
 
 
 def sliding_steps(scene) -> int:

@@ -211,6 +211,8 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         kappa=c.kappa, e=c.e, e_small=e_small, e_large=e_large, mu_p=c.mu_p,
         kt_over_kn=c.kt_over_kn, frictional=c.frictional,
         tangential_damping=c.gamma_t > 0.0,
+        # YADE's one normal dashpot constant: gamma_n m_eff of two mean grains
+        cn=c.gamma_n * c.m_eff(1.0, 1.0),
         kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
         dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
         omega0_dt=omega0_dt, gamma_n_dt=gamma_n_dt,
@@ -426,7 +428,9 @@ def contact_law_lines(scene: Scene, engine: str | None = None) -> str:
     production templates include them (``decks/<engine>/contact.lmp.j2``): the conformance decks
     of tests/test_contact_law.py run exactly these lines."""
     params = deck_parameters(scene)
-    return _environment(engine or scene.engine).get_template("contact.lmp.j2").render(**params)
+    engine = engine or scene.engine
+    name = "contact.py.j2" if engine == "yade" else "contact.lmp.j2"
+    return _environment(engine).get_template(name).render(**params)
 
 
 def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = None) -> Deck:

@@ -93,6 +93,17 @@ def liggghts_binary() -> tuple[str, dict]:
     return found, dict(os.environ, OMP_NUM_THREADS="1")
 
 
+YADE = "yade"
+
+
+def yade_binary() -> tuple[str, dict]:
+    """Debian's ``yade`` (2023.02a) and its environment (one thread)."""
+    found = shutil.which(YADE)
+    if not found:
+        raise EngineError("cannot find 'yade': install Debian's yade package (scripts/install-yade.sh, as root)")
+    return found, dict(os.environ, OMP_NUM_THREADS="1")
+
+
 def choose_launcher(np: int, launcher: str = "auto") -> str:
     """'serial', 'mpirun' or 'srun' for ``np`` ranks (``auto``: srun inside a SLURM job)."""
     if launcher not in ("auto", "mpirun", "srun"):

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from shearcell.conformance import (DELTA0, V0, VT, by_id, collide, ode_collision, pressed_pair,
+from shearcell.conformance import (DELTA0, V0, VT, by_id, collide, ode_collision, pressed_pair, run_pair,
                                    sliding_steps)
 from shearcell.deck import contact_law_lines, walls_parameters
 from shearcell.scene import Scene, SceneError
@@ -194,3 +194,78 @@ def test_spin_against_a_grain_loads_the_spring_through_the_lever_arm(tmp_path, D
     loading = (n > 0) & (spring["lammps"] < cap * (1 - 1e-9))
     ratio = spring["liggghts"][loading] / spring["lammps"][loading]
     assert ratio == pytest.approx(np.full(loading.sum(), 1 - DELTA_ROLL / (2 * r)), rel=1e-7)
+
+
+# --- YADE (Debian's 2023.02a, scripts/install-yade.sh): what its linear law can express ----------
+# Law2_ScGeom_ViscElPhys_Basic (decks/yade/contact.py.j2): normal spring-dashpot never attractive
+# (limit_damping: true only), tangential spring capped at mu_p |F_n| with the dashpot added below
+# the cap (LIGGGHTS's law: exact with the dashpot off), and one normal dashpot constant cn for all
+# pairs instead of gamma_n m_eff (exact for two mean grains only). 3D only.
+
+
+def test_yade_install_script_is_idempotent_and_quiet():
+    import shutil
+    import subprocess
+    from pathlib import Path
+    assert shutil.which("yade"), "make test runs scripts/install-yade.sh first"
+    script = Path(__file__).resolve().parents[1] / "scripts" / "install-yade.sh"
+    out = subprocess.run(["bash", str(script)], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout == "" and out.stderr == ""
+
+
+def test_yade_collision_of_two_mean_grains_is_lammps_s(tmp_path):
+    scene = law_scene(3)                       # limit_damping: true, the default
+    c = scene.contact
+    m = c.m_eff(1.0, 1.0)
+    e_ode, t_ode = ode_collision(c.k_n, c.gamma_n, m, m, V0, True)
+    out = {}
+    for engine in ("lammps", "yade"):
+        e, n_overlap, masses = collide(engine, scene, tmp_path / engine)
+        assert masses == pytest.approx([2 * m] * 2, rel=1e-12)
+        assert e == pytest.approx(e_ode, rel=E_TOL) and abs(n_overlap * scene.dt - t_ode) <= 2 * scene.dt
+        out[engine] = e
+    assert out["yade"] == pytest.approx(out["lammps"], rel=1e-10)
+
+
+def test_yade_dashpot_is_one_constant_so_unequal_pairs_differ(tmp_path):
+    """Two smallest grains (d = 0.8): LAMMPS's dashpot is gamma_n m_eff of this pair, YADE's the
+    constant of two mean grains, so YADE's restitution follows its own reference and differs from
+    LAMMPS's by far more than the tolerance: polydisperse scenes have no exact YADE form."""
+    scene = law_scene(3)
+    c = scene.contact
+    d = scene.d_min
+    m_small, m_mean = c.m_eff(d, d), c.m_eff(1.0, 1.0)
+    e_lammps_ref, _ = ode_collision(c.k_n, c.gamma_n, m_small, m_small, V0, True)
+    e_yade_ref, _ = ode_collision(c.k_n, c.gamma_n * m_mean / m_small, m_small, m_small, V0, True)
+    got = {}
+    for engine in ("lammps", "yade"):
+        fr = run_pair(engine, scene, tmp_path / engine, [d, d], [[4.5 - d / 2 - 5e-4, 5, 5], [4.5 + d / 2 + 5e-4, 5, 5]],
+                      "fix int all nve/sphere\n", int(round(0.05 / scene.dt)),
+                      velocities=[[V0 / 2, 0, 0, 0, 0, 0], [-V0 / 2, 0, 0, 0, 0, 0]])
+        vx = by_id(fr, "vx")
+        got[engine] = (vx[-1, 1] - vx[-1, 0]) / V0
+    assert got["lammps"] == pytest.approx(e_lammps_ref, rel=E_TOL)
+    assert got["yade"] == pytest.approx(e_yade_ref, rel=E_TOL)
+    assert abs(got["yade"] - got["lammps"]) > 2 * E_TOL * got["lammps"]
+
+
+def test_yade_sliding_caps_the_spring(tmp_path):
+    """Tangential dashpot off: YADE's spring grows by k_t v_t dt a step from the contact's first
+    evaluation (LAMMPS's run-setup step adds none: one step earlier, the same law) and is capped at
+    mu_p |F_n| exactly."""
+    scene = law_scene(3)
+    c = scene.contact
+    steps = sliding_steps(scene)
+    n = np.arange(steps + 1)
+    fr = pressed_pair("yade", scene, tmp_path, steps, v2=(0, VT, 0))
+    Fn, Ft = by_id(fr, "fx")[:, 0], by_id(fr, "fy")[:, 0]
+    cap = c.mu_p * c.k_n * DELTA0
+    assert Fn == pytest.approx(np.full(len(n), -c.k_n * DELTA0), rel=1e-9)
+    assert np.abs(Ft) == pytest.approx(np.minimum(c.k_t * (n + 1) * VT * scene.dt, cap), rel=1e-9, abs=1e-12)
+    assert np.all(np.abs(Ft) <= cap * (1 + 1e-12)) and np.isclose(abs(Ft[-1]), cap, rtol=1e-12)
+
+
+def test_yade_rolling_without_slip_gives_no_tangential_force(tmp_path):
+    scene = law_scene(3)
+    fr = pressed_pair("yade", scene, tmp_path, 50, DELTA_ROLL, omega1=OMEGA, omega2=-OMEGA)
+    assert np.abs(by_id(fr, "fy")).max() < 1e-12 and np.abs(by_id(fr, "tqz")).max() < 1e-12

@@ -1,0 +1,115 @@
+"""YADE (Debian's 2023.02a) as a second engine of the Lees-Edwards geometry, 3D, for the scenes
+whose contact law it gives exactly (docs/contact-laws.md), with its own pressure control.
+
+What YADE can express: equal grains (``polydispersity.width: 0``: its normal dashpot is one
+constant, not gamma_n m_eff), 3D (no disks), ``limit_damping: true`` (its normal force is never
+attractive), no tangential dashpot with friction (it caps only the spring, as LIGGGHTS).
+:func:`yade_refusals` names each field that breaks one of these. The pressure control is
+PeriTriaxController, a stiffness servo on the contact part of sigma_yy (the kinetic part is not
+seen), not fix nph's barostat: a different control whose effect is measured
+(bench/bench_yade.py), not removed.
+
+The deck (decks/yade/shear.py.j2) starts from the project's initial packing of the scene's seed
+(grains.json), and writes grains.txt and contacts.txt in the project's text dump format (LAMMPS
+dump custom / local columns, triclinic box header), read by the same DumpReader and analysed by
+the same :func:`shearcell.analysis.driver.analyse`; stress.txt holds YADE's own contact stress
+tensor at each dumped step (tension positive). Natural units (d = 1, rho = 1, stress unit P).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+from .analysis.errors import ShearcellError
+from .deck import _environment, deck_parameters
+from .engine import yade_binary
+from .packing import make_packing
+from .scene import Scene
+
+#: YADE's compression stage: the largest cell strain rate, in 1/t_i
+COMPRESS_MAX_RATE = 0.1
+
+
+class YadeRefusal(ShearcellError, ValueError):
+    """A scene whose contact law or geometry YADE cannot give exactly."""
+
+
+def yade_refusals(scene: Scene) -> list[str]:
+    """Why YADE cannot run the scene exactly (each names the field); empty if it can."""
+    c = scene.data["contact"]
+    src = scene.source
+    out = []
+    if scene.geometry != "lees-edwards":
+        out.append(f"{src}: field 'geometry' = {scene.geometry!r}: the YADE deck is Lees-Edwards only")
+    if scene.dimension != 3:
+        out.append(f"{src}: field 'dimension' = 2: YADE has spheres only (no disk inertia or disk masses)")
+    if scene.width > 0:
+        out.append(f"{src}: field 'polydispersity.width' = {scene.width:g}: YADE's normal dashpot is one constant for "
+                   "every pair, not gamma_n m_eff, so only equal grains get the scene's law (two of the smallest "
+                   "grains rebound with e = 0.44 in YADE against 0.64 in LAMMPS at e = 0.5: "
+                   "bench/results/contact_laws.json); set polydispersity.width: 0")
+    if not c["limit_damping"]:
+        out.append(f"{src}: field 'contact.limit_damping' = false: YADE's normal force is never attractive "
+                   "(it gives limit_damping: true only)")
+    if float(c["mu_p"]) > 0 and float(c["gammat_over_gamman"]) > 0:
+        out.append(f"{src}: field 'contact.gammat_over_gamman' = {c['gammat_over_gamman']:g}: YADE caps only the "
+                   "tangential spring at mu_p |F_n| and adds the dashpot below the cap (LAMMPS caps the sum); "
+                   "set contact.gammat_over_gamman: 0")
+    if scene.protocol != "pressure":
+        out.append(f"{src}: field 'loading.protocol' = {scene.protocol!r}: the YADE deck holds P_yy (protocol "
+                   "'pressure') only")
+    return out
+
+
+def yade_version() -> str:
+    binary, env = yade_binary()
+    out = subprocess.run([binary, "--version"], capture_output=True, text=True, env=env, timeout=300)
+    lines = out.stdout.strip().splitlines()
+    return lines[-1].strip() if lines else "Yade (unknown version)"
+
+
+def render_yade(scene: Scene, version: str = "2023.02a") -> str:
+    """The YADE deck of a scene (refused with :class:`YadeRefusal` if YADE cannot give it)."""
+    problems = yade_refusals(scene)
+    if problems:
+        raise YadeRefusal("; ".join(problems))
+    p = deck_parameters(scene)
+    p.update(yade_version=version, compress_max_rate=COMPRESS_MAX_RATE / scene.t_i)
+    return _environment("yade").get_template("shear.py.j2").render(**p)
+
+
+def run_yade(scene: Scene, folder: str | Path, version: str | None = None) -> dict:
+    """Render, write grains.json and run the YADE deck in ``folder``; returns yade.json's record
+    (CPU seconds, steps, atoms, version) and the deck parameters the analysis needs."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    version = version or yade_version()
+    text = render_yade(scene, version)
+    (folder / "in.shear.py").write_text(text)
+    pk = make_packing(scene.N, 3, scene.d_min, scene.d_max, scene.mean_grain_volume, int(scene.data["seed"]))
+    tmp = folder / "grains.json.tmp"
+    tmp.write_text(json.dumps({"L0": pk.L0, "grains": [[*map(float, x), float(d)]
+                                                      for x, d in zip(pk.positions, pk.diameters)]}))
+    tmp.replace(folder / "grains.json")
+    binary, env = yade_binary()
+    with open(folder / "log.yade", "w") as log:
+        res = subprocess.run([binary, "-n", "-x", "in.shear.py"], cwd=folder, env=env, stdout=log,
+                             stderr=subprocess.STDOUT)
+    if res.returncode != 0 or not (folder / "yade.json").exists():
+        raise ShearcellError(f"{folder}: yade stopped with status {res.returncode} (see {folder / 'log.yade'})")
+    info = json.loads((folder / "yade.json").read_text())
+    p = deck_parameters(scene)
+    info.update(steps_compress=p["steps_compress"], dt=scene.dt, gamma_dot=scene.gamma_dot,
+                sampling_start_strain=float(scene.data["strain"]["preparation"]) + float(scene.data["strain"]["transient"]))
+    return info
+
+
+def analyse_yade(folder: str | Path, info: dict):
+    """The project's analysis of a YADE run's dumps (the imposed rate, the sampling window)."""
+    from .analysis.driver import analyse
+    folder = Path(folder)
+    step0, dt, gd, lo = info["steps_compress"], info["dt"], info["gamma_dot"], info["sampling_start_strain"]
+    return analyse(folder / "grains.txt", folder / "contacts.txt", shear_rate=gd, dimension=3,
+                   strain_of_step=lambda s: (s - step0) * dt * gd,
+                   keep_step=lambda s: (s - step0) * dt * gd >= lo - 1e-9, name=folder.name)
