@@ -223,6 +223,9 @@ def _deck_parameters(scene: Scene, allow_unsafe_dt: bool) -> dict:
         seed=int(scene.data["seed"]), d_min=scene.d_min, d_max=scene.d_max,
         kappa=c.kappa, e=c.e, e_small=e_small, e_large=e_large, mu_p=c.mu_p,
         kt_over_kn=c.kt_over_kn, frictional=c.frictional,
+        tangential_damping=c.gamma_t > 0.0,
+        # YADE's one normal dashpot constant: gamma_n m_eff of two mean grains
+        cn=c.gamma_n * c.m_eff(1.0, 1.0),
         kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
         dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
         omega0_dt=omega0_dt, gamma_n_dt=gamma_n_dt,
@@ -463,6 +466,16 @@ def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
     p["contact_fields"] = " ".join(f"c_pair_gran[{k}]" for k in range(1, 10))
     p["grain_format"] = " ".join(["%d"] + ["%.17g"] * (len(cols) - 1))
     return p
+
+
+def contact_law_lines(scene: Scene, engine: str | None = None) -> str:
+    """The contact-law commands of the scene's decks in ``engine`` (default: the scene's), as the
+    production templates include them (``decks/<engine>/contact.lmp.j2``): the conformance decks
+    of tests/test_contact_law.py run exactly these lines."""
+    params = deck_parameters(scene)
+    engine = engine or scene.engine
+    name = "contact.py.j2" if engine == "yade" else "contact.lmp.j2"
+    return _environment(engine).get_template(name).render(**params)
 
 
 def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = None) -> Deck:

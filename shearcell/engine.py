@@ -106,6 +106,17 @@ def slurm_nodes() -> int | None:
         return 1
 
 
+YADE = "yade"
+
+
+def yade_binary() -> tuple[str, dict]:
+    """Debian's ``yade`` (2023.02a) and its environment (one thread)."""
+    found = shutil.which(YADE)
+    if not found:
+        raise EngineError("cannot find 'yade': install Debian's yade package (scripts/install-yade.sh, as root)")
+    return found, dict(os.environ, OMP_NUM_THREADS="1")
+
+
 def choose_launcher(np: int, launcher: str = "auto") -> str:
     """'serial', 'mpirun' or 'srun' for ``np`` ranks (``auto``: srun only for a SLURM job on more
     than one node; a one-node job's ranks are started by mpirun, see :func:`launch_prefix`)."""
