@@ -215,11 +215,11 @@ def pair_sums_fft(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray
             np.bincount(k[ok], weights=auto_n[ok], minlength=nb)[:nb])
 
 
-#: ordered pairs a shell needs to enter xi: for uncorrelated unit weights the shell mean of
-#: w_a w_b over m ordered (m/2 distinct) pairs has standard error sqrt(2/m), 0.05 at 800.
+#: n_min, the ordered pairs a merged shell holds at least: for uncorrelated unit weights the shell
+#: mean of w_a w_b over m ordered (m/2 distinct) pairs has standard error sqrt(2/m), 0.05 at 800.
 MIN_PAIRS = 800
 
-#: shells that must enter xi (before C's first zero) for xi to be determined. With k shells the
+#: merged shells that must lie before C's first zero for xi to be determined. With k shells the
 #: midpoint rule places xi between shell centres, so a C(l) resolved by few shells gives an xi set
 #: by the shell width dl: for a C falling linearly to zero over k shells it is off the continuous
 #: value by 50 %, 12 % and 6 % at k = 1, 2, 3 (one shell: xi is that shell's centre, whatever C).
@@ -231,50 +231,102 @@ MIN_SHELLS = 3
 #: zero, and the integral would return a number set by the noise and dl.
 RESOLVED_SE = 3.0
 
+#: the statuses of xi (and xi_g, xi_fit): only "determined" enters a ratio such as xi_g/xi_el
+DETERMINED, DEPENDS, NOT_DETERMINED = "determined", "depends on l_max", "not determined"
+
+
+def shell_groups(cnt: np.ndarray, n_min: int = MIN_PAIRS) -> np.ndarray:
+    """Merged shells of fine shells with pair counts ``cnt``: one label per fine shell (-1 before
+    the first shell that holds a pair). From that shell outwards, consecutive shells are joined
+    until the group holds ``n_min`` ordered pairs; a last group short of n_min joins the one before
+    it. No pair is left out: every shell from the first occupied one belongs to a group."""
+    cnt = np.asarray(cnt, float)
+    lab = np.full(len(cnt), -1, dtype=int)
+    occupied = np.nonzero(cnt > 0)[0]
+    if not len(occupied):
+        return lab
+    g, acc = 0, 0.0
+    for k in range(occupied[0], len(cnt)):
+        lab[k] = g
+        acc += cnt[k]
+        if acc >= n_min:
+            g, acc = g + 1, 0.0
+    if g > 0 and acc < n_min:              # the short tail (or shells with no pair) joins its neighbour
+        lab[lab == g] = g - 1
+    return lab
+
+
+def merge_shells(edges: np.ndarray, s: np.ndarray, cnt: np.ndarray, lab: np.ndarray) -> dict:
+    """Merged shells of fine-shell sums: pair-weighted mean l (fine-shell centres weighted by their
+    pairs), C = sum s / sum cnt, pairs, and the lower and upper edges of each group."""
+    ok = lab >= 0
+    if not ok.any():
+        e = np.zeros(0)
+        return {"l": e, "C": e, "pairs": e, "lo": e, "hi": e}
+    ng = int(lab.max()) + 1
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    lab_ok = lab[ok]
+    N = np.bincount(lab_ok, np.asarray(cnt, float)[ok], ng)
+    S = np.bincount(lab_ok, np.asarray(s, float)[ok], ng)
+    Lw = np.bincount(lab_ok, (np.asarray(cnt, float) * centres)[ok], ng)
+    k = np.nonzero(ok)[0]
+    first = np.full(ng, len(lab))
+    last = np.full(ng, -1)
+    np.minimum.at(first, lab_ok, k)
+    np.maximum.at(last, lab_ok, k)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return {"l": Lw / N, "C": S / N, "pairs": N, "lo": edges[first], "hi": edges[last + 1]}
+
 
 def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = None,
-                       min_pairs: int = MIN_PAIRS, usable: np.ndarray | None = None, fit: bool = True,
-                       min_shells: int = MIN_SHELLS) -> dict:
-    """xi = int_0 l C dl / int_0 C dl over the shells (centres l, equal widths) before the first
-    zero of C, or up to the last shell (l_max) when C has no zero inside; midpoint rule.
-    xi_fit from a weighted straight line through log C over the same shells.
+                       min_pairs: int = MIN_PAIRS, fit: bool = True, min_shells: int = MIN_SHELLS,
+                       lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> dict:
+    """xi = int l C dl / int C dl over shells, from the first shell to the first zero of C, or
+    to l_max when C has no zero inside (then xi *depends on l_max*).
 
-    A shell enters when it holds at least ``min_pairs`` ordered pairs (an absolute rule, the same
-    whatever l_max: :data:`MIN_PAIRS` gives C to about 0.05); shells below it (the nearly empty
-    ones under the closest approach of two contact points) contribute nothing. ``usable`` (a
-    mask) overrides the rule, so that resamplings of the same frames use the same shells;
-    ``fit`` False skips xi_fit (NaN).
+    Shells are either fine shells of equal width (centres ``l``; with ``pairs``, their ordered
+    pair counts, they are first merged outwards to hold ``min_pairs`` each, :func:`shell_groups`),
+    or merged shells given with their edges ``lo``, ``hi`` (``l`` then their pair-weighted mean
+    l). Each shell enters with its C at its l, over its width: xi = sum l C w / sum C w. xi_fit
+    from a weighted straight line through log C over the same shells (``fit`` False: NaN).
 
-    xi is *not determined* (``determined`` False, xi and xi_fit NaN, ``reason`` says why) when
-    no shell has enough pairs, when C is not positive in the nearest shell that has, when fewer
-    than ``min_shells`` (:data:`MIN_SHELLS`) shells enter before C's first zero, or when the
-    centroid of C lies within one shell width of the first shell used (C concentrated in one
-    shell, noise after it): the shells then do not resolve C(l), and the integral would return a
-    number set by dl.
+    ``status``: "determined"; "depends on l_max" (no zero of C below l_max: the value is given
+    but is not a property of the flow); or "not determined" (xi and xi_fit NaN, ``reason`` says
+    why): no shell holds a pair, C is not positive in the nearest shell, fewer than ``min_shells``
+    (:data:`MIN_SHELLS`) shells lie before C's first zero, or the centroid of C lies within the
+    first shell (C concentrated there, noise after it): then the integral returns a number set by
+    the shell width, not by C. ``determined`` is True for "determined" only; ``has_value`` for
+    either of the first two.
 
     Returns xi, xi_fit, l_upper (where the integral stops), first_zero (None without a zero),
-    ``integrated_to`` ("first zero" or "l_max": then xi depends on l_max), shells_used,
-    determined and reason (None when determined).
+    ``integrated_to`` ("first zero" or "l_max"), shells_used, int_C (the integral of C over
+    them), status, determined, has_value and reason (None when determined).
     """
     l, C = np.asarray(l, float), np.asarray(C, float)
-    dl = l[1] - l[0] if len(l) > 1 else 1.0
-    if usable is None:
-        usable = np.ones(len(l), bool) if pairs is None else np.asarray(pairs, float) >= min_pairs
-    usable = usable & np.isfinite(C)
-    idx = np.nonzero(usable)[0]
-    rule = f"at least {min_pairs} ordered pairs" if pairs is not None else "pairs enough (the given mask)"
+    if lo is None or hi is None:
+        dl = l[1] - l[0] if len(l) > 1 else 1.0
+        if pairs is not None:
+            edges = np.concatenate([l - 0.5 * dl, [l[-1] + 0.5 * dl]]) if len(l) else np.zeros(1)
+            P = np.asarray(pairs, float)
+            m = merge_shells(edges, np.where(P > 0, np.nan_to_num(C) * P, 0.0), P, shell_groups(P, min_pairs))
+            l, C, lo, hi = m["l"], m["C"], m["lo"], m["hi"]
+        else:
+            lo, hi = l - 0.5 * dl, l + 0.5 * dl
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    idx = np.nonzero(np.isfinite(C))[0]
 
     def undetermined(reason, used=0, first_zero=None, upper=math.nan):
         return {"xi": math.nan, "xi_fit": math.nan, "l_upper": upper, "first_zero": first_zero,
                 "integrated_to": None if first_zero is None and not used else
-                ("first zero" if first_zero is not None else "l_max"),
-                "shells_used": int(used), "determined": False, "reason": reason}
+                ("first zero" if first_zero is not None else "l_max"), "int_C": math.nan,
+                "shells_used": int(used), "status": NOT_DETERMINED, "determined": False,
+                "has_value": False, "reason": reason}
 
     if len(idx) == 0:
-        most = f" (the fullest holds {int(np.max(pairs))})" if pairs is not None and len(pairs) else ""
-        return undetermined(f"too few pairs: no shell has {rule}{most}")
+        return undetermined("too few pairs: no shell holds a pair")
     if C[idx[0]] <= 0:
-        return undetermined(f"C is not positive in the nearest shell with {rule} (l = {l[idx[0]]:.3g})")
+        return undetermined(f"C is not positive in the nearest shell (l = {l[idx[0]]:.3g} d, "
+                            f"C = {C[idx[0]]:.3g}): no positive correlation to integrate")
     neg = idx[C[idx] <= 0]
     first_zero = None
     if len(neg):
@@ -284,29 +336,30 @@ def correlation_length(l: np.ndarray, C: np.ndarray, pairs: np.ndarray | None = 
         use = idx[idx < k]
     else:
         use = idx
-    upper = float(l[use[-1]] + 0.5 * dl)
+    upper = float(hi[use[-1]])
     if len(use) < min_shells:
-        before = f"before C's first zero at l = {first_zero:.3g}" if first_zero is not None else "within l_max"
-        nearer = ""
-        short = np.asarray(pairs, float)[: use[0]] if pairs is not None else np.zeros(0)
-        if short.sum() > 0:
-            nearer = f"; the {use[0]} nearer shells hold {int(short.sum())} pairs together"
-        return undetermined(f"too few qualifying shells: {len(use)} shell(s) with {rule} {before} "
-                            f"(xi needs {min_shells}; with fewer it is set by the shell width "
-                            f"dl = {dl:.3g}, not by C){nearer}", len(use), first_zero, upper)
-    xi = float(np.sum(l[use] * C[use]) / np.sum(C[use]))
-    start = float(l[use[0]] - 0.5 * dl)
-    if xi - start < dl:
-        return undetermined(f"C(l) is not resolved by the shells: its weight lies within one shell width "
-                            f"dl = {dl:.3g} of the first shell used (l from {start:.3g}; centroid {xi:.3g}), "
-                            "so xi would be set by dl", len(use), first_zero, upper)
+        before = f"before C's first zero at l = {first_zero:.3g} d" if first_zero is not None else "within l_max"
+        return undetermined(f"too few shells: {len(use)} merged shell(s) of at least {min_pairs} pairs {before} "
+                            f"(xi needs {min_shells}; with fewer it is set by the shell width, not by C)",
+                            len(use), first_zero, upper)
+    w = hi[use] - lo[use]
+    int_C = float(np.sum(C[use] * w))
+    xi = float(np.sum(l[use] * C[use] * w) / int_C)
+    if xi < hi[use[0]]:
+        return undetermined(f"C(l) is not resolved by the shells: its centroid {xi:.3g} d lies within the "
+                            f"first shell ({lo[use[0]]:.3g} to {hi[use[0]]:.3g} d), so xi would be set by the "
+                            "shell width", len(use), first_zero, upper)
     xi_fit = math.nan
     if fit and len(use) >= 2:
         slope, _ = np.polyfit(l[use], np.log(C[use]), 1, w=np.sqrt(C[use]))
         xi_fit = float(-1.0 / slope) if slope < 0 else math.inf
+    status = DETERMINED if first_zero is not None else DEPENDS
     return {"xi": xi, "xi_fit": xi_fit, "l_upper": upper, "first_zero": first_zero,
-            "integrated_to": "first zero" if first_zero is not None else "l_max", "shells_used": int(len(use)),
-            "determined": True, "reason": None}
+            "integrated_to": "first zero" if first_zero is not None else "l_max", "int_C": int_C,
+            "shells_used": int(len(use)), "status": status, "determined": status == DETERMINED,
+            "has_value": True,
+            "reason": None if status == DETERMINED else
+            f"C has no zero below l_max = {upper:.3g} d: xi is integrated to l_max and changes with it"}
 
 
 def fit_anisotropy(theta: np.ndarray, xi_theta: np.ndarray) -> dict:
@@ -322,9 +375,29 @@ def fit_anisotropy(theta: np.ndarray, xi_theta: np.ndarray) -> dict:
     return {"xi_scale": float(2 * math.pi * c0), "a0": float(a0), "theta0": float(theta0)}
 
 
+def scaled_box(box: Box, k: float) -> Box:
+    """``box`` with every length multiplied by ``k`` (to units of d: k = 1/d)."""
+    if k == 1.0:
+        return box
+    return dataclasses.replace(box, **{f: getattr(box, f) * k for f in
+                                       ("lx", "ly", "lz", "xy", "xz", "yz", "xlo", "ylo", "zlo")})
+
+
+#: the per-frame sums: contact points (s, cnt), the talk's unnormalised sum (raw), angular
+#: sectors (ss, sc), grain centres (gs, gc)
+SUM_KEYS = ("s", "cnt", "V", "raw", "ss", "sc", "gs", "gc")
+
+
 @dataclass
 class ForceCorrelation:
-    """Frame-by-frame accumulation of C(l) (and optionally of its angular sectors)."""
+    """Frame-by-frame accumulation of C(l) (contact points), of its angular sectors, and of the
+    grain-centred C_g(l).
+
+    ``l_max`` and ``dl`` are in units of the mean diameter ``d`` (given in the dumps' length unit;
+    positions are divided by it), and so are every l and xi this returns. Pair sums are kept per
+    fine shell of width dl; xi merges them outwards into shells of at least ``min_pairs`` (n_min)
+    ordered pairs (:func:`shell_groups`), so that no pair is left out.
+    """
 
     l_max: float = 10.0
     dl: float = 0.25
@@ -332,105 +405,163 @@ class ForceCorrelation:
     force: str = "normal"          # "normal" or "total"
     unnormalised: bool = False     # also accumulate the talk's sum of F_a F_b per shell
     mode: str = "exact"            # "exact" (cell list) or "fft" (grid estimate, long ranges)
-    min_pairs: int = MIN_PAIRS     # ordered pairs a shell needs to enter xi (absolute rule)
+    min_pairs: int = MIN_PAIRS     # n_min: ordered pairs a merged shell holds at least
+    d: float = 1.0                 # the mean diameter, in the length unit of the positions
     frames: list = field(default_factory=list)
 
     @property
     def edges(self) -> np.ndarray:
-        return np.arange(0.0, self.l_max + 0.5 * self.dl, self.dl)
+        """Fine-shell edges in d: whole shells of dl up to l_max (a partial last shell is left out
+        of the range, so the range never passes l_max)."""
+        return self.dl * np.arange(int(math.floor(self.l_max / self.dl + 1e-9)) + 1)
 
-    def frame(self, points: np.ndarray, F: np.ndarray, box: Box) -> None:
-        """Accumulate one frame: contact points (n, D) and force vectors (n, D)."""
-        mag = np.linalg.norm(F, axis=1)
-        var = mag.var()
-        w = (mag - mag.mean()) / math.sqrt(var) if var > 0 else np.zeros_like(mag)
+    def box_in_d(self, box: Box) -> Box:
+        return scaled_box(box, 1.0 / self.d)
+
+    def fit_range(self, box: Box, first: bool) -> str | None:
+        """Clip l_max (in d) to what ``box`` allows (:func:`clipped_l_max`) at the first frame;
+        None if nothing changed, else a note; a later frame that no longer holds it: ValueError."""
+        b = self.box_in_d(box)
+        clipped = clipped_l_max(self.l_max, self.dl, b)
+        if clipped is None:
+            return None
+        if not first:
+            raise ValueError(f"the box's smallest half height {max_range(b):g} d fell below the correlation "
+                             f"l_max {self.l_max:g} d used so far; give a smaller l_max")
+        note = (f"l_max clipped from {self.l_max:g} d to {clipped:g} d "
+                f"(half the smallest box height is {max_range(b):g} d)")
+        self.l_max = clipped
+        return note
+
+    def frame(self, points: np.ndarray, F: np.ndarray, box: Box, grains: tuple | None = None) -> None:
+        """Accumulate one frame: contact points (n, D) and force vectors (n, D) or magnitudes (n);
+        ``grains``: (centres (m, D), loads F_g (m)) of the grains with a contact, for C_g."""
+        F = np.asarray(F, float)
+        mag = np.linalg.norm(F, axis=1) if F.ndim == 2 else np.abs(F)
+        b = self.box_in_d(box)
         sums = pair_sums_fft if self.mode == "fft" else pair_sums
-        s, cnt = sums(points, w, box, self.edges)
-        rec = {"s": s, "cnt": cnt, "V": box.volume}
+        p = np.asarray(points, float) / self.d
+        w = _standardised(mag)
+        s, cnt = sums(p, w, b, self.edges)
+        rec = {"s": s, "cnt": cnt, "V": b.volume}
         if self.unnormalised:
-            rec["raw"], _ = sums(points, mag, box, self.edges)
+            rec["raw"], _ = sums(p, mag, b, self.edges)
         if self.sectors:
-            rec["ss"], rec["sc"] = sector_sums(points, w, box, self.edges, self.sectors)
+            rec["ss"], rec["sc"] = sector_sums(p, w, b, self.edges, self.sectors)
+        if grains is not None:
+            centres, loads = grains
+            rec["gs"], rec["gc"] = sums(np.asarray(centres, float) / self.d, _standardised(np.asarray(loads, float)),
+                                        b, self.edges)
         self.frames.append(rec)
 
-    def curves(self, frames=None) -> dict:
+    def curves(self, frames=None, kind: str = "contact") -> dict:
+        """Pooled fine-shell curves: l (centres, d), C, pairs (and sectors, unnormalised sum);
+        ``kind`` "grain": the grain-centred C_g."""
         frames = self.frames if frames is None else frames
-        s = sum(f["s"] for f in frames)
-        cnt = sum(f["cnt"] for f in frames)
+        ks, kc = ("s", "cnt") if kind == "contact" else ("gs", "gc")
+        s = sum(f[ks] for f in frames)
+        cnt = sum(f[kc] for f in frames)
         with np.errstate(invalid="ignore", divide="ignore"):
-            out = {"l": 0.5 * (self.edges[1:] + self.edges[:-1]), "C": s / cnt, "pairs": cnt}
-            if self.unnormalised:
+            out = {"l": 0.5 * (self.edges[1:] + self.edges[:-1]), "C": s / cnt, "pairs": cnt, "s": s}
+            if kind == "contact" and self.unnormalised:
                 out["unnormalised"] = sum(f["raw"] for f in frames) / len(frames)
-            if self.sectors:
+            if kind == "contact" and self.sectors:
                 out["sector_pairs"] = sum(f["sc"] for f in frames)
-                out["C_sector"] = sum(f["ss"] for f in frames) / out["sector_pairs"]
+                out["sector_s"] = sum(f["ss"] for f in frames)
+                out["C_sector"] = out["sector_s"] / out["sector_pairs"]
         return out
 
-    def masks(self, c: dict) -> dict:
-        """Shells (and sector shells) with at least ``min_pairs`` ordered pairs in curves ``c``."""
-        m = {"shells": c["pairs"] >= self.min_pairs}
-        if self.sectors:
-            m["sectors"] = c["sector_pairs"] >= self.min_pairs
+    def groups(self, c: dict) -> dict:
+        """The merged shells (labels per fine shell, :func:`shell_groups`) of curves ``c``."""
+        m = {"shells": shell_groups(c["pairs"], self.min_pairs)}
+        if "sector_pairs" in c:
+            m["sectors"] = [shell_groups(row, self.min_pairs) for row in c["sector_pairs"]]
         return m
 
-    def lengths(self, frames=None, masks: dict | None = None) -> dict:
-        """xi, xi_fit (and xi(theta), a_0, theta_0) of the pooled frames; ``masks`` fixes the
-        shells (default: those of these frames with at least ``min_pairs`` pairs)."""
-        c = self.curves(frames)
-        return self._lengths(c, masks or self.masks(c))
+    def merged(self, c: dict, m: dict) -> dict:
+        return merge_shells(self.edges, c["s"], c["pairs"], m["shells"])
+
+    def lengths(self, frames=None, groups: dict | None = None, kind: str = "contact") -> dict:
+        """xi, xi_fit (and xi(theta), a_0, theta_0) of the pooled frames; ``groups`` fixes the
+        merged shells (default: those of these frames)."""
+        c = self.curves(frames, kind)
+        return self._lengths(c, groups or self.groups(c))
 
     def _lengths(self, c: dict, m: dict, only_xi: bool = False) -> dict:
-        res = correlation_length(c["l"], c["C"], pairs=c.get("pairs"), min_pairs=self.min_pairs,
-                                 usable=m["shells"], fit=not only_xi)
-        if self.sectors and not only_xi:
+        ms = self.merged(c, m)
+        res = correlation_length(ms["l"], ms["C"], lo=ms["lo"], hi=ms["hi"], min_pairs=self.min_pairs,
+                                 fit=not only_xi)
+        if "sectors" in m and not only_xi:
             theta = (np.arange(self.sectors) + 0.5) * np.pi / self.sectors
-            xi_t = np.array([correlation_length(c["l"], row, usable=mk, fit=False)["xi"]
-                             for row, mk in zip(c["C_sector"], m["sectors"])])
+            xi_t = []
+            for s, cnt, lab in zip(c["sector_s"], c["sector_pairs"], m["sectors"]):
+                mt = merge_shells(self.edges, s, cnt, lab)
+                r = correlation_length(mt["l"], mt["C"], lo=mt["lo"], hi=mt["hi"], fit=False)
+                xi_t.append(r["xi"])
+            xi_t = np.array(xi_t)
             res["xi_theta"] = xi_t
             res.update(fit_anisotropy(theta, xi_t))
-            if not res["determined"]:     # xi(theta)'s scale is xi: not determined with it
+            if not res["has_value"]:     # xi(theta)'s scale is xi: not determined with it
                 res.update(a0=math.nan, theta0=math.nan)
         return res
 
-    def pseudo_values(self, frames=None, only_xi: bool = False) -> tuple[dict, dict]:
+    def pseudo_values(self, frames=None, only_xi: bool = False, kind: str = "contact") -> tuple[dict, dict]:
         """(whole-window lengths, per-frame jackknife pseudo-values n x - (n-1) x_(-i)).
 
-        The pseudo-values of xi, xi_fit, a0, theta0 (and of each xi(theta) and each shell's C)
-        form per-frame series whose mean is the estimate and whose reblocking gives its standard
-        error with the frames' time correlation (the shells are those of the whole window in
-        every leave-one-out). ``only_xi``: xi alone (the others NaN), for errors against run length.
+        The pseudo-values of xi, xi_fit, a0, theta0, of the integral of C over the shells xi used
+        (``int_C``), of each xi(theta) and of each fine shell's C form per-frame series whose mean
+        is the estimate and whose reblocking gives its standard error with the frames' time
+        correlation (the merged shells are those of the whole window in every leave-one-out).
+        ``only_xi``: xi alone (the others NaN), for errors against run length; ``kind``
+        "grain": of C_g.
         """
         frames = self.frames if frames is None else frames
         n = len(frames)
-        c = self.curves(frames)
-        m = self.masks(c)
+        c = self.curves(frames, kind)
+        sectors = bool(self.sectors) and kind == "contact" and not only_xi
+        if not sectors:
+            c = {k: v for k, v in c.items() if not k.startswith("sector") and k != "C_sector"}
+        m = self.groups(c)
         whole = self._lengths(c, m, only_xi=only_xi)
-        keys = ["xi"] if only_xi else ["xi", "xi_fit"] + (["a0", "theta0"] if self.sectors else [])
-        S, N = np.array([f["s"] for f in frames]), np.array([f["cnt"] for f in frames])
+        keys = ["xi"] if only_xi else ["xi", "xi_fit"] + (["a0", "theta0"] if sectors else [])
+        ks, kc = ("s", "cnt") if kind == "contact" else ("gs", "gc")
+        S, N = np.array([f[ks] for f in frames]), np.array([f[kc] for f in frames])
         St, Nt = S.sum(0), N.sum(0)
-        sectors = self.sectors and not only_xi
         if sectors:
             SS, SC = np.array([f["ss"] for f in frames]), np.array([f["sc"] for f in frames])
             SSt, SCt = SS.sum(0), SC.sum(0)
-        out = {k: np.full(n, math.nan) for k in ("xi", "xi_fit", "a0", "theta0")}
+        out = {k: np.full(n, math.nan) for k in ("xi", "xi_fit", "a0", "theta0", "int_C")}
         out["xi_theta"] = np.full((n, self.sectors), math.nan)
+        ms = self.merged(c, m)
+        use = np.isfinite(ms["C"]) & (ms["hi"] <= whole["l_upper"] + 1e-9 * self.dl) if whole["has_value"] \
+            else np.zeros(len(ms["C"]), bool)
+        width = ms["hi"] - ms["lo"]
         with np.errstate(invalid="ignore", divide="ignore"):
             out["C"] = n * c["C"] - (n - 1) * (St - S) / (Nt - N)
             if n < 2:
                 return whole, out
             for i in range(n):
-                ci = {"l": c["l"], "C": (St - S[i]) / (Nt - N[i])}
+                ci = {"l": c["l"], "s": St - S[i], "pairs": Nt - N[i]}
                 if sectors:
-                    ci["C_sector"] = (SSt - SS[i]) / (SCt - SC[i])
+                    ci.update(sector_s=SSt - SS[i], sector_pairs=SCt - SC[i])
                 li = self._lengths(ci, m, only_xi=only_xi)
                 for k in keys:
                     v = li[k]
                     if k == "theta0" and math.isfinite(v) and math.isfinite(whole[k]):
                         v = whole[k] + (v - whole[k] + 0.5 * np.pi) % np.pi - 0.5 * np.pi   # period pi
                     out[k][i] = n * whole[k] - (n - 1) * v if math.isfinite(v) else math.nan
+                if use.any():
+                    Ci = merge_shells(self.edges, ci["s"], ci["pairs"], m["shells"])["C"]
+                    out["int_C"][i] = n * whole["int_C"] - (n - 1) * float(np.sum(Ci[use] * width[use]))
                 if sectors:
                     out["xi_theta"][i] = n * whole["xi_theta"] - (n - 1) * li["xi_theta"]
         return whole, out
+
+
+def _standardised(x: np.ndarray) -> np.ndarray:
+    """(x - mean) / std of one frame (zeros when it has no spread)."""
+    var = x.var() if len(x) else 0.0
+    return (x - x.mean()) / math.sqrt(var) if var > 0 else np.zeros_like(x)
 
 
 @dataclass
@@ -531,80 +662,122 @@ def force_distribution(F_over_mean: np.ndarray, **kw) -> dict:
     return h.result()
 
 
-def _resolved(corr: ForceCorrelation, whole: dict, ps: dict) -> str | None:
-    """None when int C dl over the shells xi used exceeds :data:`RESOLVED_SE` standard errors,
-    else the reason xi is not determined (C not resolved from zero)."""
-    if not whole["determined"]:
+def _resolved(whole: dict, ps: dict) -> str | None:
+    """None when int C dl over the shells xi used exceeds :data:`RESOLVED_SE` standard errors
+    (reblocked jackknife pseudo-values), else the reason xi is not determined."""
+    if not whole["has_value"]:
         return None
-    c = corr.curves()
-    use = corr.masks(c)["shells"] & np.isfinite(c["C"]) & (c["l"] < whole["l_upper"])
-    integral = float(np.sum(c["C"][use]) * corr.dl)
-    x = ps["C"][:, use].sum(1) * corr.dl
-    x = x[np.isfinite(x)]
+    x = ps["int_C"][np.isfinite(ps["int_C"])]
     if len(x) < 4:
         return f"C(l) not resolved from zero: {len(x)} frames give no error of int C dl"
     se = se_in_blocks(x, block_plan(x).n_blocks)
-    if integral > RESOLVED_SE * se:
+    if whole["int_C"] > RESOLVED_SE * se:
         return None
-    return (f"C(l) not resolved from zero: int C dl over the {int(use.sum())} shells before its first zero "
-            f"is {integral:.3g} +- {se:.2g} (needs {RESOLVED_SE:g} standard errors): the forces are "
+    return (f"C(l) not resolved from zero: int C dl over the {whole['shells_used']} shells before its first zero "
+            f"is {whole['int_C']:.3g} +- {se:.2g} d (needs {RESOLVED_SE:g} standard errors): the forces are "
             "uncorrelated within the errors, so the first zero and xi would be set by noise and dl")
 
 
-def correlation_results(corr: ForceCorrelation) -> tuple[dict, dict, dict]:
-    """(observables, settings and range, curves) of an accumulated :class:`ForceCorrelation`.
-
-    xi, xi_fit (and a_0, theta_0) with standard errors from Flyvbjerg-Petersen reblocking of
-    their per-frame jackknife pseudo-values (:meth:`ForceCorrelation.pseudo_values`), the
-    plateau verdict carried ("lower bound: ..." when there is none); C(l) and xi(theta) with
-    errors from blocks of the same length.
-    """
-    whole, ps = corr.pseudo_values()
-    n = len(corr.frames)
-    resolved = _resolved(corr, whole, ps)
-    if whole["determined"] and resolved is not None:
-        whole.update(determined=False, reason=resolved, xi=math.nan, xi_fit=math.nan)
-    obs = {}
-    plan = None
-    for key in ("xi", "xi_fit") + (("a0", "theta0") if corr.sectors else ()):
+def _length_obs(whole: dict, ps: dict, keys, n: int) -> tuple[dict, object]:
+    """Observables (value, se, reblocking facts, status) of the lengths ``keys`` from their
+    pseudo-values; xi_fit is "not determined" when its error exceeds its value."""
+    obs, plan = {}, None
+    for key in keys:
         x = ps[key]
         ok = np.isfinite(x)
         se, nb, plateau, note = math.nan, int(ok.sum()), False, f"lower bound: {int(ok.sum())} frames"
         if ok.sum() >= 4:
             p = block_plan(x[ok])
             se, nb, plateau, note = se_in_blocks(x[ok], p.n_blocks), p.n_blocks, p.plateau, p.note
-            if key == "xi":
+            if key == keys[0]:
                 plan = p
-        obs[key] = {"value": whole[key], "se": se, "n_blocks": nb, "plateau": plateau, "note": note,
-                    "method": "reblocking of per-frame jackknife pseudo-values"}
-        if not whole["determined"]:
-            obs[key].update(value=math.nan, se=math.nan, plateau=False, status="not determined",
-                            reason=whole["reason"], note=f"not determined: {whole['reason']}")
+        o = {"value": whole[key], "se": se, "n_blocks": nb, "plateau": plateau, "note": note,
+             "unit": "d" if key not in ("a0", "theta0") else ("rad" if key == "theta0" else ""),
+             "method": "reblocking of per-frame jackknife pseudo-values"}
+        if not whole["has_value"]:
+            o.update(value=math.nan, se=math.nan, plateau=False, status=NOT_DETERMINED,
+                     reason=whole["reason"], note=f"not determined: {whole['reason']}")
         else:
-            obs[key]["status"] = "determined"
-    if whole["determined"] and not np.isfinite(ps["xi"]).all() and math.isfinite(whole["xi"]):
-        obs["xi"]["note"] = (obs["xi"]["note"] + "; " if obs["xi"]["note"] else "") + \
-            f"{int((~np.isfinite(ps['xi'])).sum())} leave-one-out values undefined"
-    nb = plan.n_blocks if plan else min(10, n)
-    info = {"l_max": corr.l_max, "dl": corr.dl, "sectors": corr.sectors, "force": corr.force,
-            "min_pairs": corr.min_pairs, "shells_used": whole["shells_used"],
-            "integrated_to": whole["l_upper"], "range_end": whole["integrated_to"],
-            "first_zero": whole["first_zero"],
-            "xi_status": "determined" if whole["determined"] else f"not determined: {whole['reason']}",
-            "min_shells": MIN_SHELLS,
-            "shell_rule": f"a shell enters xi with at least {corr.min_pairs} ordered pairs (absolute)",
-            "normalisation": "mean removed, divided by var(F) of each frame"}
-    if whole["determined"] and whole["integrated_to"] == "l_max":
-        info["warning"] = "C has no zero below l_max: xi is integrated to l_max and depends on it"
-    c = corr.curves()
-    cols = {"l": c["l"], "C": c["C"], "pairs": c["pairs"],
-            "C_se": np.array([se_in_blocks(col, nb) for col in ps["C"].T]),
-            "used": corr.masks(c)["shells"]}
-    if corr.unnormalised:
-        cols["unnormalised"] = c["unnormalised"]
-    curves = {"correlation": cols}
-    if corr.sectors:
-        theta = (np.arange(corr.sectors) + 0.5) * np.pi / corr.sectors
-        curves["xi_theta"] = {"theta": theta, "xi": whole["xi_theta"],
-                              "xi_se": np.array([se_in_blocks(col, nb) for col in ps["xi_theta"].T])}
+            o["status"] = whole["status"]
+            if whole["status"] != DETERMINED:
+                o["reason"] = whole["reason"]
+            if key.endswith("fit") and not (math.isfinite(o["value"]) and math.isfinite(se) and se <= abs(o["value"])):
+                o.update(status=NOT_DETERMINED, reason=f"the exponential fit's error ({se:.2g} d) exceeds its value "
+                         f"({o['value']:.3g} d)" if math.isfinite(o["value"]) else "C does not decay over the shells used")
+        obs[key] = o
+    if whole["has_value"] and not np.isfinite(ps[keys[0]]).all():
+        obs[keys[0]]["note"] = (obs[keys[0]]["note"] + "; " if obs[keys[0]]["note"] else "") + \
+            f"{int((~np.isfinite(ps[keys[0]])).sum())} leave-one-out values undefined"
+    return obs, plan
+
+
+def _status_text(whole: dict) -> str:
+    return whole["status"] if whole["status"] == DETERMINED else f"{whole['status']}: {whole['reason']}"
+
+
+def _shell_columns(corr: ForceCorrelation, kind: str, ps: dict, nb: int) -> dict:
+    c = corr.curves(kind=kind)
+    m = corr.groups(c)
+    ms = corr.merged(c, m)
+    return {"l": c["l"], "C": c["C"], "pairs": c["pairs"],
+            "C_se": np.array([se_in_blocks(col, nb) for col in ps["C"].T]), "shell": m["shells"]}, \
+        {"l": ms["l"], "C": ms["C"], "pairs": ms["pairs"], "lo": ms["lo"], "hi": ms["hi"]}
+
+
+def correlation_results(corr: ForceCorrelation) -> tuple[dict, dict, dict]:
+    """(observables, settings and range, curves) of an accumulated :class:`ForceCorrelation`.
+
+    xi, xi_fit (and a_0, theta_0) of the contact-point C(l), and xi_g of the grain-centred C_g(l)
+    when the frames hold its sums, in units of d, with standard errors from Flyvbjerg-Petersen
+    reblocking of their per-frame jackknife pseudo-values, the plateau verdict carried ("lower
+    bound: ..." when there is none), and each a status: "determined", "depends on l_max" (C has
+    no zero below l_max) or "not determined" (with the reason; also when the integral of C over
+    the shells used is within :data:`RESOLVED_SE` standard errors of zero). C(l) per fine shell
+    with errors from blocks of the same length, and the merged shells xi integrates over.
+    """
+    n = len(corr.frames)
+    kinds = ["contact"] + (["grain"] if all("gs" in f for f in corr.frames) else [])
+    obs, info, curves = {}, {}, {}
+    for kind in kinds:
+        whole, ps = corr.pseudo_values(kind=kind)
+        resolved = _resolved(whole, ps)
+        if resolved is not None:
+            whole.update(status=NOT_DETERMINED, determined=False, has_value=False, reason=resolved,
+                         xi=math.nan, xi_fit=math.nan)
+        if kind == "contact":
+            keys = ("xi", "xi_fit") + (("a0", "theta0") if corr.sectors else ())
+            o, plan = _length_obs(whole, ps, keys, n)
+            obs.update(o)
+        else:
+            g = {"xi_g": whole["xi"], "xi_g_fit": whole["xi_fit"]}
+            o, plan = _length_obs({**whole, **g}, {**ps, "xi_g": ps["xi"], "xi_g_fit": ps["xi_fit"]},
+                                  ("xi_g", "xi_g_fit"), n)
+            obs.update(o)
+        nb = plan.n_blocks if plan else min(10, n)
+        part = {"shells_used": whole["shells_used"], "integrated_to": whole["l_upper"],
+                "range_end": whole["integrated_to"], "first_zero": whole["first_zero"],
+                "status": _status_text(whole)}
+        cols, merged = _shell_columns(corr, kind, ps, nb)
+        if kind == "contact":
+            info.update({"l_max": corr.l_max, "dl": corr.dl, "unit": "d", "d": corr.d, "sectors": corr.sectors,
+                         "force": corr.force, "min_pairs": corr.min_pairs, **part,
+                         "xi_status": part["status"], "min_shells": MIN_SHELLS,
+                         "shell_rule": (f"fine shells of {corr.dl:g} d merged outwards until each holds at least "
+                                        f"{corr.min_pairs} ordered pairs (n_min), entering at their pair-weighted "
+                                        "mean l: no pair is left out"),
+                         "normalisation": "mean removed, divided by var(F) of each frame"})
+            if whole["status"] == DEPENDS:
+                info["warning"] = "C has no zero below l_max: xi is integrated to l_max and depends on it"
+            if corr.unnormalised:
+                cols["unnormalised"] = corr.curves()["unnormalised"]
+            curves["correlation"] = cols
+            curves["correlation_shells"] = merged
+            if corr.sectors:
+                theta = (np.arange(corr.sectors) + 0.5) * np.pi / corr.sectors
+                curves["xi_theta"] = {"theta": theta, "xi": whole["xi_theta"],
+                                      "xi_se": np.array([se_in_blocks(col, nb) for col in ps["xi_theta"].T])}
+        else:
+            info["grain_centred"] = {**part, "definition": "each grain with a contact carries the sum of its "
+                                     "contact force magnitudes at its centre (PHYSICS.md, C_g)"}
+            curves["grain_correlation"] = cols
     return obs, info, curves

@@ -16,9 +16,9 @@ import numpy as np
 
 from .errors import AnalysisError
 from .collisions import attach_collisions, collision_results
-from .correlations import ForceCorrelation, ForceHistogram, clipped_l_max, correlation_results, max_range
+from .correlations import SUM_KEYS, ForceCorrelation, ForceHistogram, correlation_results
 from .observables import (CONVENTION_MIN_PAIRS, contacts as contacts_of, convention_defect, frame_record,
-                          grains_from_frame, interactions_from_frame, with_contact_record)
+                          grain_loads, grains_from_frame, interactions_from_frame, with_contact_record)
 from .insitu_records import load_records
 from .integrity import file_record, provenance
 from .results import AnalysisResult, histogram_outputs
@@ -175,6 +175,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                     try:
                         rec.update(with_contact_record(frame_record(g, None), records[step], g.D))
                         if corr is not None:
+                            _set_diameter(corr, g)
                             corr.frames.append(_shell_sums(corr, records[step], box, step, assumed))
                         if hist is not None:
                             counts = _force_counts(hist, records[step], corr)
@@ -197,8 +198,10 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
                         if g is None or g.radius is None:
                             raise AnalysisError("force correlations need contact points: grain dumps with radii")
                         c = contacts_of(g, it)
+                        _set_diameter(corr, g)
                         _fit_range(corr, box, step, assumed)
-                        corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
+                        corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box,
+                                   grains=grain_loads(g, it, corr.force))
                 try:
                     rec.update(frame_record(g, it, c))
                 except AnalysisError as exc:   # name the files and the timestep
@@ -341,19 +344,22 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     return AnalysisResult(summary, table, curves)
 
 
+def _set_diameter(corr, g) -> None:
+    """The correlation's length unit: the mean diameter d of the first frame's grains (l_max, dl,
+    l and xi are in d)."""
+    if corr.frames or g is None or g.radius is None or not len(g.radius):
+        return
+    corr.d = float(2 * np.mean(g.radius))
+
+
 def _fit_range(corr, box, step: int, assumed: dict) -> None:
     """The correlation range this frame allows: clipped at the first frame if it must be."""
-    clipped = clipped_l_max(corr.l_max, corr.dl, box)
-    if clipped is None:
-        return
-    if corr.frames:
-        raise AnalysisError(
-            f"step {step}: the box's smallest half height {max_range(box):g} "
-            f"fell below the correlation l_max {corr.l_max:g} used so far; "
-            "give a smaller l_max")
-    assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
-                        f"(half the smallest box height is {max_range(box):g})")
-    corr.l_max = clipped
+    try:
+        note = corr.fit_range(box, first=not corr.frames)
+    except ValueError as exc:
+        raise AnalysisError(f"step {step}: {exc}") from None
+    if note:
+        assumed["l_max"] = note
 
 
 def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
@@ -364,8 +370,10 @@ def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
         raise AnalysisError("no correlation shell sums in the record"
                             + (f" ({cs['error']})" if cs else " (the run did not compute them)"))
     _fit_range(corr, box, step, assumed)
-    want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode")}
+    want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode", "d")}
     have = {k: cs.get(k) for k in want}
+    if have["d"] is not None and want["d"] and abs(have["d"] / want["d"] - 1) < 1e-9:
+        have["d"] = want["d"]           # the same mean diameter, computed from the same radii
     if have != want:
         raise AnalysisError(f"correlation sums made with {have}, this analysis uses {want}")
     # the box of their minimum images must be the frame's (the tilt up to whole flips)
@@ -379,7 +387,9 @@ def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
         raise AnalysisError(f"correlation sums made in a box {cs.get('box')} that is not the frame's "
                             f"({box.lx!r}, {box.ly!r}, xy {box.xy!r}): the box changed after the force "
                             "computation (control 'rate')")
-    return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
+    if "gs" not in cs:
+        raise AnalysisError("correlation sums without the grain-centred ones (a record of an older version)")
+    return {k: np.asarray(cs[k], dtype=float) for k in SUM_KEYS if k in cs}
 
 
 def _force_counts(hist, record: dict, corr) -> tuple | None:

@@ -160,6 +160,19 @@ def contacts(g: Grains, it: Interactions) -> Contacts:
     return Contacts(F, l, grain, g.x[ri_row] + l_i)
 
 
+def grain_loads(g: Grains, it: Interactions, force: str = "normal") -> tuple[np.ndarray, np.ndarray]:
+    """(centres (m, D), F_g (m)) of the m grains with at least one contact, F_g the sum of the
+    force magnitudes of its contacts (normal part, or ``force`` "total"): the points and weights
+    of the grain-centred correlation C_g (PHYSICS.md). Units: the dump's."""
+    F = it.Fn if force == "normal" else it.F
+    mag = np.linalg.norm(F, axis=1)
+    rows = np.concatenate([_rows(g, it.i_id, "id1"), _rows(g, it.j_id, "id2")])
+    n = len(g.ids)
+    load = np.bincount(rows, weights=np.concatenate([mag, mag]), minlength=n)
+    has = np.bincount(rows, minlength=n) > 0
+    return g.x[has], load[has]
+
+
 def _rows(g: Grains, ids: np.ndarray, what: str) -> np.ndarray:
     ok = ids < len(g.row_of_id)
     rows = np.where(ok, g.row_of_id[np.minimum(ids, len(g.row_of_id) - 1)], -1)

@@ -165,13 +165,13 @@ def correlation_settings(scene_file: Path):
     return corr, hist, corr.force if corr is not None else "normal"
 
 
-def correlation_sums(red, c, it, box) -> dict:
+def correlation_sums(red, c, it, box, g) -> dict:
     """One frame's shell sums (ForceCorrelation.frame: the dump path's function, on the same
     contact points and forces) with the settings they were made with. The range is clipped at the
     first frame as the dump path clips it (:func:`correlations.clipped_l_max`); a later frame whose
     box no longer holds it gets an error entry instead (the analysis then reads the dump)."""
     import dataclasses
-    from .analysis.correlations import clipped_l_max, max_range
+    from .analysis.observables import grain_loads
     corr = red.corr
     # fix deform sets the step's tilt in end_of_step, after post_force: the dump's box (and so the
     # dump path's minimum images between contact points) is the step's own, this one the step
@@ -179,17 +179,17 @@ def correlation_sums(red, c, it, box) -> dict:
     # differ by that, positions not at all). The box used is recorded: the analysis takes the
     # sums only if it is the grain frame's (not with control 'rate', whose L_y also changes then)
     box = dataclasses.replace(box, xy=box.xy + red.dxy_per_ly * box.ly)
-    clipped = clipped_l_max(corr.l_max, corr.dl, box)
-    if clipped is not None:
-        if red.corr_frames:
-            return {"error": f"the box's smallest half height {max_range(box):g} fell below the correlation "
-                             f"l_max {corr.l_max:g} used so far"}
-        corr.l_max = clipped
-    corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box)
+    if not red.corr_frames:          # the length unit: the mean diameter, as the dump path takes it
+        corr.d = float(2 * np.mean(g.radius))
+    try:
+        corr.fit_range(box, first=not red.corr_frames)
+    except ValueError as exc:
+        return {"error": str(exc)}
+    corr.frame(c.point, it.Fn if corr.force == "normal" else it.F, box, grains=grain_loads(g, it, corr.force))
     sums = corr.frames.pop()
     red.corr_frames += 1
     return {"l_max": corr.l_max, "dl": corr.dl, "sectors": corr.sectors, "force": corr.force,
-            "unnormalised": corr.unnormalised, "mode": corr.mode,
+            "unnormalised": corr.unnormalised, "mode": corr.mode, "d": corr.d,
             "box": [box.lx, box.ly, box.lz, box.xy, box.xz, box.yz],
             **{k: np.asarray(v).tolist() for k, v in sums.items()}}
 
@@ -213,7 +213,7 @@ def record(a: dict, box, D: int, red=None) -> dict:
     out = {k: (bool(v) if isinstance(v, (bool, np.bool_)) else
                int(v) if isinstance(v, (int, np.integer)) else float(v)) for k, v in rec.items()}
     if corr is not None:
-        out["corr"] = correlation_sums(red, c, it, box)
+        out["corr"] = correlation_sums(red, c, it, box, g)
     if red is not None and red.hist is not None:
         counts = red.hist.counts(it.Fn if red.hist_force == "normal" else it.F)
         out["pf"] = {**red.hist.settings, "force": red.hist_force,

@@ -307,7 +307,7 @@ def test_exponential_field_in_3d_gives_xi_within_its_error():
         fc.frame(p, F, box)
     obs, info, curves = corr.correlation_results(fc)
     l, C = _shell_expectation(fc.edges, lam, L ** 3)
-    expected = correlation_length(l, C, usable=np.ones(len(l), bool))
+    expected = correlation_length(l, C)
     xi = obs["xi"]
     assert (fc.curves()["pairs"] >= fc.min_pairs).all()      # every shell enters here
     assert 0 < xi["se"] < 0.1 * xi["value"] and xi["plateau"]
@@ -387,9 +387,12 @@ def test_one_shell_correlation_says_not_determined_whatever_dl():
     C = np.array([np.nan, -0.130, 0.0097, -0.0094, -0.0099, -0.0177, -0.0394, 0.0025])
     r = correlation_length(l, C, pairs=pairs)
     assert not r["determined"] and math.isnan(r["xi"]) and math.isnan(r["xi_fit"])
-    assert "too few qualifying shells" in r["reason"] and "dl" in r["reason"] and r["shells_used"] == 1
+    # the 610 pairs of the nearest shell are merged into the next (no pair dropped): C there is
+    # negative, so there is no positive correlation to integrate
+    assert "not positive in the nearest shell" in r["reason"] and r["status"] == "not determined"
+    assert r["reason"].startswith("C is not positive") and "0.603" in r["reason"]     # (610 l1 + 6458 l2) / 7068
     r = correlation_length(l, C, pairs=pairs // 20)
-    assert not r["determined"] and "too few pairs" in r["reason"]
+    assert not r["determined"] and not r["has_value"] and math.isnan(r["xi"])
     # a field correlated over 0.1 d seen through shells of 0.25 and 0.5 d: not determined either
     rng = np.random.default_rng(5)
     box, frames = _field_2d(25.0, 700, 0.1, 6, rng)
