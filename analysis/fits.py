@@ -122,13 +122,43 @@ def verdict(values, cov, names, bounds=None) -> tuple[str, list[str]]:
     return ("not determined" if reasons else "determined"), reasons
 
 
+#: the scatter statement of a fit whose chi^2/dof lies above its expected spread
+NOT_DESCRIBED = "the model does not describe the data within their errors"
+
+
+def scatter(chi2_per_dof: float, dof: int) -> dict:
+    """The scatter verdict of a weighted fit (PHYSICS.md, Errors). For data that the model
+    describes within their (Gaussian) errors, chi^2/dof has mean 1 and standard deviation
+    sqrt(2/dof). Rule: chi^2/dof > 1 + sqrt(2/dof) says :data:`NOT_DESCRIBED`, and the parameter
+    errors are scaled by the Birge ratio sqrt(chi^2/dof) (so are the intervals and every ratio
+    built from them); otherwise the errors stand (scale 1; a chi^2/dof below 1 never shrinks them)."""
+    chi2 = float(chi2_per_dof)
+    if dof <= 0 or not math.isfinite(chi2):
+        return {"dof": int(dof), "chi2_spread": math.nan, "birge_ratio": 1.0, "errors_scaled": False,
+                "scatter": f"no check of the scatter: {dof} degrees of freedom"}
+    spread = math.sqrt(2.0 / dof)
+    rule = f"chi^2/dof = {chi2:.3g} against 1 + sqrt(2/dof) = {1 + spread:.3g} (dof {dof})"
+    if chi2 > 1 + spread:
+        b = math.sqrt(chi2)
+        return {"dof": int(dof), "chi2_spread": spread, "birge_ratio": b, "errors_scaled": True,
+                "scatter": f"{NOT_DESCRIBED}: {rule}; parameter errors scaled by sqrt(chi^2/dof) = {b:.3g} (Birge ratio)"}
+    return {"dof": int(dof), "chi2_spread": spread, "birge_ratio": 1.0, "errors_scaled": False,
+            "scatter": f"the data scatter within their errors: {rule}"}
+
+
 def _result(names, p, cov, n, chi2, bounds=None, interval="95 % from the weighted fit covariance (absolute sigma)"):
+    """A fit's record; ``chi2`` is chi^2/dof with dof = n - len(names). The covariance is scaled
+    by chi^2/dof when :func:`scatter` says so, before the verdict and the errors are drawn from it."""
+    sc = scatter(chi2, int(n) - len(names))
+    cov = np.asarray(cov, float) * sc["birge_ratio"] ** 2
+    if sc["errors_scaled"]:
+        interval += ", scaled by the Birge ratio sqrt(chi^2/dof)"
     err = np.sqrt(np.diag(cov)) if np.all(np.isfinite(cov)) else np.full(len(names), math.nan)
     status, reasons = verdict(p, cov, names, bounds)
     se_safe = np.where(err > 0, err, np.nan)
     corr = (np.asarray(cov) / np.outer(se_safe, se_safe)).tolist() if len(names) > 1 else [[1.0]]
     return {"ok": status == "determined", "status": status, "reason": "; ".join(reasons), "n": int(n),
-            "chi2_per_dof": float(chi2),
+            "chi2_per_dof": float(chi2), **sc,
             "params": {k: {"value": float(v), "se": float(e), "ci95": [float(v - 1.96 * e), float(v + 1.96 * e)]}
                        for k, v, e in zip(names, p, err)},
             "correlation": corr, "interval": interval}
@@ -236,12 +266,12 @@ def f0_fit(rows: list[dict]) -> dict:
     out["runs"] = [rows[i].get("run") for i in idx]
     out["d_f0_d_f"] = H[0].tolist()
     out["d_f0_d_A"] = (-p[1] * H[0] + cov[0, 1] * W * resid).tolist()
-    out["cov_f0_slope"] = float(cov[0, 1])
+    out["cov_f0_slope"] = float(cov[0, 1]) * out["birge_ratio"] ** 2
     return out
 
 
 F0_COLUMNS = ("f0", "f0_se", "f0_slope", "f0_slope_se", "f0_cov_slope", "f0_n", "f0_chi2_per_dof",
-              "f0_status", "f0_reason")
+              "f0_status", "f0_reason", "f0_scatter")
 
 
 def f0_columns(rows: list[dict]) -> list[dict]:
@@ -257,7 +287,7 @@ def f0_columns(rows: list[dict]) -> list[dict]:
     base = {"f0": f0, "f0_se": f0_se, "f0_slope": p.get("f_slope", {}).get("value", math.nan),
             "f0_slope_se": p.get("f_slope", {}).get("se", math.nan), "f0_cov_slope": fit.get("cov_f0_slope", math.nan),
             "f0_n": fit.get("n", 0), "f0_chi2_per_dof": fit.get("chi2_per_dof", math.nan),
-            "f0_status": fit["status"], "f0_reason": fit.get("reason", "")}
+            "f0_status": fit["status"], "f0_reason": fit.get("reason", ""), "f0_scatter": fit.get("scatter", "")}
     grads = dict(zip(fit.get("runs", []), zip(fit.get("d_f0_d_f", []), fit.get("d_f0_d_A", []))))
     out = []
     for r in rows:
@@ -281,6 +311,10 @@ def f0_record(row: dict) -> dict:
            "n": int(_num(row.get("f0_n")) or 0), "chi2_per_dof": _num(row.get("f0_chi2_per_dof")),
            "interval": "95 % from the weighted fit covariance (effective variances, absolute sigma)",
            "source": "the sweep table's f0 columns (computed once by shearcell gather)"}
+    n_fit = rec["n"]
+    rec.update(scatter(rec["chi2_per_dof"], n_fit - 2))      # the errors in the row are already scaled
+    if rec["errors_scaled"]:
+        rec["interval"] += ", scaled by the Birge ratio sqrt(chi^2/dof)"
     if math.isfinite(_num(row.get("f0"))):
         rec["params"] = {}
         for k, col in (("f_0", "f0"), ("f_slope", "f0_slope")):
@@ -358,7 +392,8 @@ def compare_published(fits: dict) -> list[dict]:
                    "status": "determined" if det else f"not determined: {res.get('reason', '')}",
                    "ratio": v["value"] / PUBLISHED[k] if det else math.nan,
                    "ratio_se": v["se"] / PUBLISHED[k] if det else math.nan,
-                   "expected": math.nan, "note": CAVEATS.get(k, "")}
+                   "expected": math.nan, "note": CAVEATS.get(k, ""),
+                   "chi2_per_dof": res.get("chi2_per_dof", math.nan), "scatter": res.get("scatter", "")}
             if k in EXPECTED:
                 row["expected"] = EXPECTED[k][0]
                 row["ratio_to_expected"] = v["value"] / EXPECTED[k][0] if det else math.nan

@@ -1,8 +1,9 @@
 """Sweep tables: one row per run from each run's summary.json, as CSV and Parquet.
 
-Beside each run's own numbers, xi/xi_el against a named reference run (first-order propagated
-error, the two runs independent; NaN with ``xi_over_xi_el_status`` "not determined: ..." when
-the run's xi or the reference's xi_el is not determined), and the sweep's f_0 (:func:`fits.f0_fit`, the one definition:
+Beside each run's own numbers, xi/xi_el against a named reference run: xi_g of the run over
+xi_el = xi_g of the reference (the grain-centred correlation length, PHYSICS.md; first-order
+propagated error, the two runs independent; NaN with ``xi_over_xi_el_status`` "not determined:
+..." unless both xi_g are "determined"), and the sweep's f_0 (:func:`fits.f0_fit`, the one definition:
 the weighted line f = f_0 + s A through the steady runs) with each run's mu^s = beta f_0 and nu^s,
 their errors carrying the beta-f_0 covariance (:func:`fits.f0_columns`).
 """
@@ -115,9 +116,12 @@ def _error_facts(rundir: Path) -> dict:
     if corr and not status:      # a summary written before the status was recorded
         xi = (s.get("observables", {}).get("xi") or {}).get("value")
         status = "determined" if xi is not None and math.isfinite(xi) else "not determined: no finite xi"
+    g = corr.get("grain_centred") or {}
     return {"lower_bound_errors": ", ".join(k for k, v in s.get("observables", {}).items()
                                             if isinstance(v, dict) and v.get("plateau") is False),
-            "xi_range": corr.get("range_end") or "", "xi_status": status}
+            "xi_range": corr.get("range_end") or "", "xi_status": status,
+            "xi_g_status": g.get("status") or ("not determined: no grain-centred sums (an older analysis)"
+                                               if corr else "")}
 
 
 def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple[Path, Path]:
@@ -134,23 +138,27 @@ def gather_rows(rundirs, reference: str | None = None) -> list[dict]:
         ref = next((r for r in rows if r["run"] == reference), None)
         if ref is None:
             raise AnalysisError(f"reference run {reference!r} is not among the gathered runs")
-        if not ref.get("xi_status"):
-            raise AnalysisError(f"reference run {reference!r} has no xi: it needs the 'correlations' observable")
-        ref_ok = ref["xi_status"] == "determined" and math.isfinite(ref.get("xi", math.nan))
+        if not ref.get("xi_g_status"):
+            raise AnalysisError(f"reference run {reference!r} has no xi_g: it needs the 'correlations' observable")
+        # xi_el is xi_g of the binary-collision reference (PHYSICS.md): the contact-point xi of
+        # isolated collisions is 0/0, the grain-centred one is about a diameter
+        ref_ok = ref["xi_g_status"] == "determined" and math.isfinite(ref.get("xi_g", math.nan))
         for r in rows:
             r["xi_el_reference"] = reference
+            r["xi_el"] = ref.get("xi_g", math.nan) if ref_ok else math.nan
+            r["xi_el_se"] = ref.get("xi_g_se", math.nan) if ref_ok else math.nan
             r["xi_over_xi_el"] = r["xi_over_xi_el_se"] = math.nan
             if not ref_ok:
-                r["xi_over_xi_el_status"] = (f"not determined: xi_el not determined (reference {reference}: "
-                                             f"{ref['xi_status'].removeprefix('not determined: ')})")
-            elif r.get("xi_status") == "determined" and math.isfinite(r.get("xi", math.nan)):
-                ratio = r["xi"] / ref["xi"]
-                rel = math.hypot(_rel(r, "xi"), _rel(ref, "xi")) if r is not ref else 0.0
+                r["xi_over_xi_el_status"] = (f"not determined: xi_el not determined (reference {reference}: xi_g "
+                                             f"{ref['xi_g_status'].removeprefix('not determined: ')})")
+            elif r.get("xi_g_status") == "determined" and math.isfinite(r.get("xi_g", math.nan)):
+                ratio = r["xi_g"] / ref["xi_g"]
+                rel = math.hypot(_rel(r, "xi_g"), _rel(ref, "xi_g")) if r is not ref else 0.0
                 r["xi_over_xi_el"], r["xi_over_xi_el_se"] = ratio, abs(ratio) * rel
                 r["xi_over_xi_el_status"] = "determined"
             else:
-                r["xi_over_xi_el_status"] = (f"not determined: xi not determined "
-                                             f"({(r.get('xi_status') or 'no correlations').removeprefix('not determined: ')})")
+                r["xi_over_xi_el_status"] = (f"not determined: xi_g "
+                                             f"{(r.get('xi_g_status') or 'no correlations').removeprefix('not determined: ')}")
     # the sweep's f_0 (one definition: fits.f0_fit) and each run's mu^s, nu^s with it
     for r, cols in zip(rows, f0_columns(rows)):
         r.update(cols)

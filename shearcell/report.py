@@ -123,7 +123,8 @@ class Sweep:
     def f0(self) -> dict:
         """The sweep's f_0 as the table holds it (every row carries the same)."""
         r = self.rows[0] if self.rows else {}
-        return {k: r.get(k) for k in ("f0", "f0_se", "f0_slope", "f0_slope_se", "f0_status", "f0_reason")}
+        return {k: r.get(k) for k in ("f0", "f0_se", "f0_slope", "f0_slope_se", "f0_status", "f0_reason",
+                                       "f0_chi2_per_dof", "f0_scatter")}
 
     def errbar(self, ax, x, key, label, xerr_key=None, **kw):
         y, e = self.col(key), self.col(key + "_se")
@@ -234,7 +235,10 @@ def correlation_length(sw: Sweep, plt):
     ax.set_xlabel(r"$\ell/d$")
     ax.set_ylabel(r"$C(\ell)$")
     ax.legend(fontsize=7)
-    sw.errbar(ax2, sw.I, "xi", r"$\xi$", color="k")
+    sw.errbar(ax2, sw.I, "xi", r"$\xi$ (contact points)", color="k")
+    if _has(sw, "xi_g"):
+        sw.errbar(ax2, sw.I, "xi_g", r"$\xi_g$ (grain centres)", color="tab:red")
+    ax2.legend(fontsize=7)
     ax2.set_xscale("log")
     ax2.set_xlabel(r"$\mathcal{I}$")
     ax2.set_ylabel(r"$\xi/d$")
@@ -248,7 +252,8 @@ def correlation_length(sw: Sweep, plt):
         axs[2].set_xlabel(r"$\mathcal{I}$")
         axs[2].set_ylabel(r"$\xi/\xi_{el}$")
         axs[2].legend(fontsize=7)
-    _data(sw, "correlation_length", ["I", "xi", "xi_se", "xi_fit", "xi_range", "xi_status", "xi_over_xi_el",
+    _data(sw, "correlation_length", ["I", "xi", "xi_se", "xi_fit", "xi_range", "xi_status", "xi_g", "xi_g_se",
+                                     "xi_g_status", "xi_el", "xi_el_se", "xi_over_xi_el",
                                      "xi_over_xi_el_se", "xi_over_xi_el_status", "xi_el_reference"])
     tail = (f"; xi/xi_el against the reference run {ref}" if ref else
             "; no reference run named, so no xi/xi_el (shearcell gather --reference RUN)")
@@ -257,11 +262,12 @@ def correlation_length(sw: Sweep, plt):
         tail += f"; xi/xi_el {el}"
     undet = [str(r.get("run")) for r in sw.rows if str(r.get("xi_status") or "").startswith("not determined")]
     if undet:
-        tail += f"; xi not determined (too few correlation shells with enough pairs) in {', '.join(undet)}"
+        tail += f"; xi not determined in {', '.join(undet)} (reasons in the table)"
     open_ = [str(r.get("run")) for r in sw.rows if r.get("xi_range") == "l_max"]
     if open_:
         tail += f"; C has no zero below l_max in {', '.join(open_)}: there xi is integrated to l_max and depends on it"
-    return fig, "C(l) of force magnitudes and xi against I" + tail
+    return fig, ("C(l) of force magnitudes and xi (contact points) and xi_g (grain centres) against I, in d; "
+                 "xi/xi_el = xi_g/xi_g(reference)") + tail
 
 
 def xi_theta(sw: Sweep, plt):
@@ -394,7 +400,7 @@ FIGURES = [f.__name__ for f in FIGURE_FUNCTIONS]
 
 def table_runs(sw: Sweep) -> list[dict]:
     return [{k: r.get(k) for k in ["run", "geometry", "engine", "region", "I", "I_se", "mu", "mu_se", "phi", "Z", "C", "beta", "f", "A", "mu_s",
-                                   "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "xi_range", "xi_status", "steady_verdict",
+                                   "mu_s_se", "mu_i", "mu_i_se", "xi", "xi_se", "xi_range", "xi_status", "xi_g", "xi_g_se", "xi_g_status", "steady_verdict",
                                    "lower_bound_errors"]} for r in sw.rows]
 
 
@@ -538,7 +544,8 @@ def _img(sw: Sweep, name: str, caption: str) -> str:
 def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "", lois: str = "") -> str:
     f0 = sw.f0()
     f0_line = (f"f_0 = {_num(f0['f0']):.4g} ± {_num(f0['f0_se']):.2g} (slope {_num(f0['f0_slope']):.3g}), "
-               f"{f0['f0_status']}{': ' + str(f0['f0_reason']) if f0['f0_reason'] else ''}")
+               f"{f0['f0_status']}{': ' + str(f0['f0_reason']) if f0['f0_reason'] else ''}"
+               + (f"; chi^2/dof = {_num(f0['f0_chi2_per_dof']):.3g}, {f0['f0_scatter']}" if f0.get("f0_scatter") else ""))
     lb = [r for r in sw.rows if r.get("lower_bound_errors")]
     lb_text = ("".join(f"<li>{html.escape(str(r['run']))}: {html.escape(str(r['lower_bound_errors']))}</li>" for r in lb)
                or "<li>none</li>")
@@ -553,7 +560,9 @@ def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "", lois: str = 
 td,th{{border:1px solid #ccc;padding:2px 6px}}figure{{display:inline-block;margin:8px}}img{{max-width:100%}}</style>
 </head><body><h1>shearcell report</h1>
 <p>{len(sw.rows)} runs, read from the gathered sweep table. Every value carries a standard error from blocks sized
-by reblocking; fits are weighted by those errors with 95 % intervals from the fit covariance; runs without a
+by reblocking; fits are weighted by those errors with 95 % intervals from the fit covariance, each with its
+chi^2/dof: above 1 + sqrt(2/dof) the model does not describe the data within their errors and the parameter errors
+(and every ratio built from them) are scaled by sqrt(chi^2/dof), the Birge ratio; runs without a
 steady state are shown but not fitted. The sweep's {html.escape(f0_line)}: the one f_0 of the table, the fits and
 every figure.{family_text}</p>
 <p>Errors that are lower bounds (no reblocking plateau):</p><ul>{lb_text}</ul>
@@ -566,7 +575,7 @@ every figure.{family_text}</p>
 <h2>Fitted constants against the published ones</h2>
 <p>A ratio is given only for a determined fit. Fits not determined:</p><ul>{und_text}</ul>
 {_tab(tables["published"], ["law", "constant", "value", "se", "ci95_low", "ci95_high", "published", "status", "ratio",
-                             "ratio_se", "expected", "ratio_to_expected", "note"])}
+                             "ratio_se", "expected", "ratio_to_expected", "chi2_per_dof", "scatter", "note"])}
 <h2>The data against the published laws at the measured I (no fitting)</h2>
 {_tab(tables["pointwise"], ["run", "I", "quantity", "value", "se", "published_law", "published_at_I", "ratio",
                              "ratio_se", "note"])}
@@ -753,27 +762,33 @@ def lois_section(sw: Sweep, plt) -> str:
         write_rows(pm["runs"], sw.outdir / "lois_pressure_model.csv")
         fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
         if pm["runs"]:
-            m = np.array([[p["predicted"], p["predicted_se"], p["measured"], p["measured_se"]] for p in pm["runs"]])
-            a.errorbar(m[:, 0], m[:, 2], xerr=m[:, 1], yerr=m[:, 3], fmt="o")
+            m = np.array([[p["bound"], p["bound_se"], p["measured"], p["measured_se"], p["predicted"], p["predicted_se"]]
+                          for p in pm["runs"]])
+            a.errorbar(m[:, 0], m[:, 2], xerr=m[:, 1], yerr=m[:, 3], fmt="s", mfc="none", label="against the bound 2G/(1-G)")
+            if np.isfinite(m[:, 4]).any():
+                a.errorbar(m[:, 4], m[:, 2], xerr=m[:, 5], yerr=m[:, 3], fmt="o", label="against the prediction")
             lim = [min(0.0, np.nanmin(m[:, [0, 2]])), np.nanmax(m[:, [0, 2]]) * 1.1 + 1e-9]
             a.plot(lim, lim, "k:", lw=0.8)
+            a.legend(fontsize=7)
         else:
-            a.text(0.5, 0.5, "not tested:\n" + "\n".join(textwrap.wrap(str(pm.get("reason", "")), 40)),
+            a.text(0.5, 0.5, f"{pm['status']}:\n" + "\n".join(textwrap.wrap(str(pm.get("reason", "")), 40)),
                    ha="center", va="center", transform=a.transAxes, fontsize=7)
-        a.set_xlabel(r"$2(G-G^{\xi/\xi_{el}})/(1-G)$")
+        a.set_xlabel(r"bound $2G/(1-G)$ or prediction $2(G-G^{\xi_g/\xi_{el}})/(1-G)$")
         a.set_ylabel(r"$(p^s-p^{bc})/p^{bc}$")
         sw.errbar(b, nu, "z_I", r"$z_I$", color="k")
         sw.errbar(b, nu, "G", r"$G=\alpha(z_I-1)$", color="tab:blue")
         b.set_xlabel(r"$\nu$")
         b.legend(fontsize=7)
-        fig_done(fig, "lois_pressure_model", "pressure model: measured (p^s - p^bc)/p^bc against 2(G - G^(xi/xi_el))/(1 - G), "
+        fig_done(fig, "lois_pressure_model", "pressure model: measured (p^s - p^bc)/p^bc against the bound 2G/(1 - G) "
+                                             "and the prediction 2(G - G^(xi_g/xi_el))/(1 - G), "
                                              f"alpha = 1/D: {pm['status']} ({pm.get('reason', '')}); z_I and G against nu")
         fa = pm.get("alpha_fit") or {}
         alpha_text = f" alpha fitted: {html.escape(_const_text(fa, 'alpha'))}." if fa else ""
         tables += (f"<p>Pressure model: {html.escape(pm['status'])}: {html.escape(str(pm.get('reason', '')))}."
                    f"{alpha_text}</p>"
-                   + _tab(pm["runs"], ["run", "G", "xi_over_xi_el", "measured", "measured_se", "predicted",
-                                       "predicted_se", "residual_in_se"]))
+                   + _tab(pm["runs"], ["run", "G", "measured", "measured_se", "bound", "bound_se",
+                                       "bound_distance_in_se", "bound_verdict", "xi_over_xi_el", "predicted",
+                                       "predicted_se", "residual_in_se", "prediction_verdict"]))
         # kinetic theory
         fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
         sw.errbar(a, nu, "p_bc", r"$p^{bc}$", color="tab:red")
@@ -818,7 +833,8 @@ def lois_section(sw: Sweep, plt) -> str:
         fig_done(fig, "lois_stz", f"STZ flowing steady state: {fit['law']}; {fit['status']}"
                                   + (f" ({fit.get('reason')})" if fit.get("reason") else ""))
         tables += "<p>STZ constants (95 % intervals): " + html.escape(
-            "; ".join(_const_text(fit, k) for k in ("A", "kappa", "zeta"))) + "</p>"
+            "; ".join(_const_text(fit, k) for k in ("A", "kappa", "zeta"))
+            + (f"; chi^2/dof = {fit['chi2_per_dof']:.3g}: {fit.get('scatter', '')}" if "chi2_per_dof" in fit else "")) + "</p>"
     return "\n".join(parts) + tables
 
 

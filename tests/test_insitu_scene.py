@@ -252,18 +252,22 @@ def test_correlation_shells_and_force_distribution_from_insitu_equal_the_dump_pa
     ins = analyse_rundir(corr_run)
     dump = analyse_rundir(dump_copy(corr_run, tmp_path / "d"))
     assert ins.summary["contact_source"] == "insitu" and dump.summary["contact_source"] == "dump"
-    assert ins.summary["correlation"] == dump.summary["correlation"]
+    ci, cd = dict(ins.summary["correlation"]), dict(dump.summary["correlation"])
+    gi, gd = ci.pop("grain_centred"), cd.pop("grain_centred")
+    assert ci == cd
+    # grain loads are summed over the pairs in each path's order: equal to round-off
+    assert gi.keys() == gd.keys() and all(gi[k] == (gd[k] if isinstance(gd[k], str) else pytest.approx(gd[k], rel=1e-12)) for k in gi)
     assert dump.curves["correlation"]["pairs"].sum() > 10_000       # the shells are not empty
     assert ins.summary["force_distribution"] == dump.summary["force_distribution"]
     assert dump.summary["force_distribution"]["contacts"] > 1000
     assert close(ins.summary["observables"]["PF_tail_decay"]["value"], dump.summary["observables"]["PF_tail_decay"]["value"], 0)
-    for name in ("correlation", "xi_theta", "force_distribution"):
+    for name in ("correlation", "grain_correlation", "xi_theta", "force_distribution"):
         for k, col in dump.curves[name].items():
             if np.asarray(col).dtype.kind in "US":         # the P(F) table's 'scale' column
                 assert list(ins.curves[name][k]) == list(col)
             else:
                 np.testing.assert_allclose(ins.curves[name][k], col, rtol=1e-12, atol=0, err_msg=f"{name}.{k}")
-    for k in ("xi", "xi_fit", "a0", "theta0"):
+    for k in ("xi", "xi_fit", "a0", "theta0", "xi_g"):
         a, b = ins.summary["observables"][k], dump.summary["observables"][k]
         assert close(a["value"], b["value"], 1e-12) and a.get("status") == b.get("status"), k
 

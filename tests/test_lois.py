@@ -199,22 +199,31 @@ def test_pressure_model_limits_and_test_statistic():
         rows.append({"run": f"z{z}", "dimension": 2, "z_I": z, "z_I_se": 0.0, "xi_over_xi_el": r,
                      "xi_over_xi_el_se": 0.0, "pressure_excess": y + rng.normal(0, 0.01), "pressure_excess_se": 0.01})
     res = pressure_model_test(rows)
-    assert res["status"] == "consistent" and res["n"] == 6
+    assert res["status"] == "accepted" and res["n"] == 6
+    assert all(p["bound_verdict"] == "accepted" and p["measured"] < p["bound"] + 3 * p["measured_se"] for p in res["runs"])
     fit = res["alpha_fit"]
     assert fit["status"] == "determined"
     assert abs(fit["params"]["alpha"]["value"] - 0.5) < 3 * fit["params"]["alpha"]["se"]
     # the same data read as 3D (alpha = 1/3): the model is rejected
     assert pressure_model_test(rows, D=3)["status"] == "rejected"
-    # a run whose xi is not determined is left out, named, whatever number its row holds
-    rows[0]["xi_over_xi_el_status"] = "not determined: xi not determined (too few qualifying shells: ...)"
+    # a run whose xi is not determined is tested against the bound only, and named
+    rows[0]["xi_over_xi_el_status"] = "not determined: xi_g not determined (too few shells: ...)"
     res = pressure_model_test(rows)
-    assert res["n"] == 5 and [x["run"] for x in res["left_out"]] == ["z1.1"] and "1 runs left out" in res["reason"]
-    # xi_el not determined: the model is not tested, with the reason, and uses no number
+    assert res["n"] == 5 and [x["run"] for x in res["left_out"]] == ["z1.1"]
+    assert res["runs"][0]["bound_verdict"] == "accepted" and "bound only" in res["reason"]
+    # xi_el not determined: still a verdict, from the bound (which needs no xi_el)
     for r in rows:
-        r["xi_over_xi_el_status"] = "not determined: xi_el not determined (reference el: too few qualifying shells)"
+        r["xi_over_xi_el_status"] = "not determined: xi_el not determined (reference el: C_g not positive)"
     res = pressure_model_test(rows)
-    assert res["status"] == "not tested" and res["reason"].startswith("xi_el not determined")
-    assert res["runs"] == [] and "alpha_fit" not in res
+    assert res["status"] == "accepted" and "not tested" not in res["reason"] and "alpha_fit" not in res
+    assert "full prediction: no verdict, xi_el not determined" in res["reason"]
+    # a measured ratio 5 standard errors above the bound: rejected, with the distance
+    G = 0.5 * (rows[2]["z_I"] - 1)
+    rows[2]["pressure_excess"] = 2 * G / (1 - G) + 5 * 0.01
+    res = pressure_model_test(rows)
+    run = next(p for p in res["runs"] if p["run"] == rows[2]["run"])
+    assert run["bound_distance_in_se"] == pytest.approx(5.0) and run["bound_verdict"] == "rejected at 5.0 sigma"
+    assert res["status"] == "rejected" and "5.0 sigma" in res["reason"]
 
 
 def test_stz_fit_recovers_parameters_and_says_not_determined_on_degenerate_data():
