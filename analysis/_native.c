@@ -185,22 +185,24 @@ done:
 }
 
 
-/* pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c)
+/* pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c[, out_r])
  *   pos: float64 (M, dim) row-major: the n_primary points of the cell first, then their periodic
  *   images; w: float64 (M) weights (an image carries its source's weight). For every primary
  *   point a and every other point b with 0 < |r_b - r_a| < nbins*dl, adds w_a*w_b to
  *   out_s[sector*nbins + bin] and 1 to out_c[...], bin = floor(|r|/dl) and, if sectors > 1,
  *   sector = floor(theta/pi*sectors) with theta the angle of (r_b - r_a) from x, mod pi.
- *   Cell list with cells of side l_max: linear in M at fixed l_max.
+ *   Cell list with cells of side l_max: linear in M at fixed l_max. With out_r, also adds |r| to
+ *   out_r[...] (the bins' sums of pair distances, for their pair-weighted mean l).
  */
 static PyObject *pair_bins(PyObject *self, PyObject *args) {
-    Py_buffer pb, wb, sb, cb;
+    Py_buffer pb, wb, sb, cb, rb_;
     Py_ssize_t np_, dim, nbins, sectors;
     double dl;
-    if (!PyArg_ParseTuple(args, "y*nny*dnnw*w*", &pb, &np_, &dim, &wb, &dl, &nbins, &sectors, &sb, &cb))
+    rb_.buf = NULL;
+    if (!PyArg_ParseTuple(args, "y*nny*dnnw*w*|w*", &pb, &np_, &dim, &wb, &dl, &nbins, &sectors, &sb, &cb, &rb_))
         return NULL;
     const double *pos = (const double *)pb.buf, *w = (const double *)wb.buf;
-    double *os = (double *)sb.buf, *oc = (double *)cb.buf;
+    double *os = (double *)sb.buf, *oc = (double *)cb.buf, *orr = (double *)rb_.buf;
     Py_ssize_t M = wb.len / (Py_ssize_t)sizeof(double);
     double lmax = dl * (double)nbins, lmax2 = lmax * lmax;
     int err = 0;
@@ -268,7 +270,8 @@ static PyObject *pair_bins(PyObject *self, PyObject *args) {
                         double ex = rb[0] - ra[0], ey = rb[1] - ra[1], ez = dim == 3 ? rb[2] - ra[2] : 0.0;
                         double r2 = ex * ex + ey * ey + ez * ez;
                         if (r2 >= lmax2 || r2 == 0.0) continue;
-                        Py_ssize_t k = (Py_ssize_t)(sqrt(r2) * inv_dl);
+                        double r = sqrt(r2);
+                        Py_ssize_t k = (Py_ssize_t)(r * inv_dl);
                         if (k >= nbins) continue;
                         if (sectors > 1) {
                             double th = atan2(ey, ex);
@@ -280,6 +283,7 @@ static PyObject *pair_bins(PyObject *self, PyObject *args) {
                         }
                         os[k] += wa * w[b];
                         oc[k] += 1.0;
+                        if (orr) orr[k] += r;
                     }
                 }
             }
@@ -289,13 +293,14 @@ out:
     free(start); free(cell); free(order);
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&pb); PyBuffer_Release(&wb); PyBuffer_Release(&sb); PyBuffer_Release(&cb);
+    if (orr) PyBuffer_Release(&rb_);
     if (err) return PyErr_NoMemory();
     Py_RETURN_NONE;
 }
 
 static PyMethodDef methods[] = {
     {"parse_table", parse_table, METH_VARARGS, "parse_table(data, ncols, out, max_rows) -> (nrows, consumed, bad_line, why)"},
-    {"pair_bins", pair_bins, METH_VARARGS, "pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c)"},
+    {"pair_bins", pair_bins, METH_VARARGS, "pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c[, out_r])"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_native", NULL, -1, methods};

@@ -87,8 +87,9 @@ def clipped_l_max(l_max: float, dl: float, box: Box) -> float | None:
     return dl * math.floor(0.95 * max_range(worst) / dl)
 
 
-def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray):
-    """(weighted sum of w_a w_b, pair count) per distance bin over ordered pairs a != b.
+def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, with_r: bool = False):
+    """(weighted sum of w_a w_b, pair count[, sum of pair distances]) per distance bin over
+    ordered pairs a != b (``with_r``: the third, for each bin's pair-weighted mean distance).
 
     Exact for edges[-1] <= half the smallest box height (each pair has one image in range).
     Ordered pairs: every unordered pair is counted twice.
@@ -100,11 +101,19 @@ def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray):
     dl = edges[1] - edges[0]
     if _pair_bins is not None and np.allclose(edges, dl * np.arange(len(edges)), rtol=0, atol=1e-12 * l_max):
         nb = len(edges) - 1
-        s, cnt = np.zeros(nb), np.zeros(nb)
+        s, cnt, r = np.zeros(nb), np.zeros(nb), np.zeros(nb)
         _pair_bins(np.ascontiguousarray(pos, dtype=float), len(points), box.dimension,
-                   np.ascontiguousarray(w[src], dtype=float), float(dl), nb, 1, s, cnt)
-        return s, cnt
-    return _pair_sums_tree(points, w, pos, src, edges)
+                   np.ascontiguousarray(w[src], dtype=float), float(dl), nb, 1, s, cnt, r)
+        return (s, cnt, r) if with_r else (s, cnt)
+    out = _pair_sums_tree(points, w, pos, src, edges)
+    if not with_r:
+        return out
+    t_p, t_q = cKDTree(pos[: len(points)]), cKDTree(pos)
+    m = t_p.sparse_distance_matrix(t_q, l_max, output_type="ndarray")
+    d = m["v"][(src[m["j"]] != m["i"]) & (m["v"] > 0)]
+    k = np.searchsorted(edges, d, side="left") - 1          # bins (r_k-1, r_k], as the tree's
+    ok = (k >= 0) & (k < len(edges) - 1)
+    return (*out, np.bincount(k[ok], weights=d[ok], minlength=len(edges) - 1)[: len(edges) - 1])
 
 
 def _pair_sums_tree(points, w, pos, src, edges):
@@ -170,7 +179,7 @@ def sector_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, 
 
 
 def pair_sums_fft(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray,
-                  spacing: float | None = None):
+                  spacing: float | None = None, with_r: bool = False):
     """Grid estimate of :func:`pair_sums` for long ranges: O(M log M) in the number of grid cells.
 
     Points are assigned to the nearest node of a grid laid on the box's own (sheared) axes, with
@@ -211,8 +220,11 @@ def pair_sums_fft(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray
     k = np.floor(r / dl).astype(int)
     ok = k < len(edges) - 1
     nb = len(edges) - 1
-    return (np.bincount(k[ok], weights=auto_w[ok], minlength=nb)[:nb],
-            np.bincount(k[ok], weights=auto_n[ok], minlength=nb)[:nb])
+    out = (np.bincount(k[ok], weights=auto_w[ok], minlength=nb)[:nb],
+           np.bincount(k[ok], weights=auto_n[ok], minlength=nb)[:nb])
+    if with_r:     # each lag at its own length (to within the grid, as the bins)
+        out = (*out, np.bincount(k[ok], weights=(auto_n * r)[ok], minlength=nb)[:nb])
+    return out
 
 
 #: n_min, the ordered pairs a merged shell holds at least: for uncorrelated unit weights the shell
@@ -256,9 +268,11 @@ def shell_groups(cnt: np.ndarray, n_min: int = MIN_PAIRS) -> np.ndarray:
     return lab
 
 
-def merge_shells(edges: np.ndarray, s: np.ndarray, cnt: np.ndarray, lab: np.ndarray) -> dict:
-    """Merged shells of fine-shell sums: pair-weighted mean l (fine-shell centres weighted by their
-    pairs), C = sum s / sum cnt, pairs, and the lower and upper edges of each group."""
+def merge_shells(edges: np.ndarray, s: np.ndarray, cnt: np.ndarray, lab: np.ndarray,
+                 rsum: np.ndarray | None = None) -> dict:
+    """Merged shells of fine-shell sums: pair-weighted mean l (from the fine shells' sums of pair
+    distances ``rsum``; without them, fine-shell centres weighted by their pairs), C = sum s /
+    sum cnt, pairs, and the lower and upper edges of each group."""
     ok = lab >= 0
     if not ok.any():
         e = np.zeros(0)
@@ -268,7 +282,8 @@ def merge_shells(edges: np.ndarray, s: np.ndarray, cnt: np.ndarray, lab: np.ndar
     lab_ok = lab[ok]
     N = np.bincount(lab_ok, np.asarray(cnt, float)[ok], ng)
     S = np.bincount(lab_ok, np.asarray(s, float)[ok], ng)
-    Lw = np.bincount(lab_ok, (np.asarray(cnt, float) * centres)[ok], ng)
+    rs = np.asarray(cnt, float) * centres if rsum is None else np.asarray(rsum, float)
+    Lw = np.bincount(lab_ok, rs[ok], ng)
     k = np.nonzero(ok)[0]
     first = np.full(ng, len(lab))
     last = np.full(ng, -1)
@@ -383,9 +398,9 @@ def scaled_box(box: Box, k: float) -> Box:
                                        ("lx", "ly", "lz", "xy", "xz", "yz", "xlo", "ylo", "zlo")})
 
 
-#: the per-frame sums: contact points (s, cnt), the talk's unnormalised sum (raw), angular
-#: sectors (ss, sc), grain centres (gs, gc)
-SUM_KEYS = ("s", "cnt", "V", "raw", "ss", "sc", "gs", "gc")
+#: the per-frame sums: contact points (s, cnt, and r the pair distances), the talk's
+#: unnormalised sum (raw), angular sectors (ss, sc), grain centres (gs, gc, gr)
+SUM_KEYS = ("s", "cnt", "r", "V", "raw", "ss", "sc", "gs", "gc", "gr")
 
 
 @dataclass
@@ -442,27 +457,28 @@ class ForceCorrelation:
         sums = pair_sums_fft if self.mode == "fft" else pair_sums
         p = np.asarray(points, float) / self.d
         w = _standardised(mag)
-        s, cnt = sums(p, w, b, self.edges)
-        rec = {"s": s, "cnt": cnt, "V": b.volume}
+        s, cnt, r = sums(p, w, b, self.edges, with_r=True)
+        rec = {"s": s, "cnt": cnt, "r": r, "V": b.volume}
         if self.unnormalised:
             rec["raw"], _ = sums(p, mag, b, self.edges)
         if self.sectors:
             rec["ss"], rec["sc"] = sector_sums(p, w, b, self.edges, self.sectors)
         if grains is not None:
             centres, loads = grains
-            rec["gs"], rec["gc"] = sums(np.asarray(centres, float) / self.d, _standardised(np.asarray(loads, float)),
-                                        b, self.edges)
+            rec["gs"], rec["gc"], rec["gr"] = sums(np.asarray(centres, float) / self.d,
+                                                   _standardised(np.asarray(loads, float)), b, self.edges, with_r=True)
         self.frames.append(rec)
 
     def curves(self, frames=None, kind: str = "contact") -> dict:
         """Pooled fine-shell curves: l (centres, d), C, pairs (and sectors, unnormalised sum);
         ``kind`` "grain": the grain-centred C_g."""
         frames = self.frames if frames is None else frames
-        ks, kc = ("s", "cnt") if kind == "contact" else ("gs", "gc")
+        ks, kc, kr = ("s", "cnt", "r") if kind == "contact" else ("gs", "gc", "gr")
         s = sum(f[ks] for f in frames)
         cnt = sum(f[kc] for f in frames)
+        rsum = sum(f[kr] for f in frames) if all(kr in f for f in frames) else None
         with np.errstate(invalid="ignore", divide="ignore"):
-            out = {"l": 0.5 * (self.edges[1:] + self.edges[:-1]), "C": s / cnt, "pairs": cnt, "s": s}
+            out = {"l": 0.5 * (self.edges[1:] + self.edges[:-1]), "C": s / cnt, "pairs": cnt, "s": s, "rsum": rsum}
             if kind == "contact" and self.unnormalised:
                 out["unnormalised"] = sum(f["raw"] for f in frames) / len(frames)
             if kind == "contact" and self.sectors:
@@ -479,7 +495,7 @@ class ForceCorrelation:
         return m
 
     def merged(self, c: dict, m: dict) -> dict:
-        return merge_shells(self.edges, c["s"], c["pairs"], m["shells"])
+        return merge_shells(self.edges, c["s"], c["pairs"], m["shells"], c.get("rsum"))
 
     def lengths(self, frames=None, groups: dict | None = None, kind: str = "contact") -> dict:
         """xi, xi_fit (and xi(theta), a_0, theta_0) of the pooled frames; ``groups`` fixes the
@@ -524,9 +540,10 @@ class ForceCorrelation:
         m = self.groups(c)
         whole = self._lengths(c, m, only_xi=only_xi)
         keys = ["xi"] if only_xi else ["xi", "xi_fit"] + (["a0", "theta0"] if sectors else [])
-        ks, kc = ("s", "cnt") if kind == "contact" else ("gs", "gc")
+        ks, kc, kr = ("s", "cnt", "r") if kind == "contact" else ("gs", "gc", "gr")
         S, N = np.array([f[ks] for f in frames]), np.array([f[kc] for f in frames])
         St, Nt = S.sum(0), N.sum(0)
+        R = np.array([f[kr] for f in frames]) if c.get("rsum") is not None else None
         if sectors:
             SS, SC = np.array([f["ss"] for f in frames]), np.array([f["sc"] for f in frames])
             SSt, SCt = SS.sum(0), SC.sum(0)
@@ -541,7 +558,8 @@ class ForceCorrelation:
             if n < 2:
                 return whole, out
             for i in range(n):
-                ci = {"l": c["l"], "s": St - S[i], "pairs": Nt - N[i]}
+                ci = {"l": c["l"], "s": St - S[i], "pairs": Nt - N[i],
+                      "rsum": None if R is None else c["rsum"] - R[i]}
                 if sectors:
                     ci.update(sector_s=SSt - SS[i], sector_pairs=SCt - SC[i])
                 li = self._lengths(ci, m, only_xi=only_xi)
@@ -551,7 +569,7 @@ class ForceCorrelation:
                         v = whole[k] + (v - whole[k] + 0.5 * np.pi) % np.pi - 0.5 * np.pi   # period pi
                     out[k][i] = n * whole[k] - (n - 1) * v if math.isfinite(v) else math.nan
                 if use.any():
-                    Ci = merge_shells(self.edges, ci["s"], ci["pairs"], m["shells"])["C"]
+                    Ci = merge_shells(self.edges, ci["s"], ci["pairs"], m["shells"], ci["rsum"])["C"]
                     out["int_C"][i] = n * whole["int_C"] - (n - 1) * float(np.sum(Ci[use] * width[use]))
                 if sectors:
                     out["xi_theta"][i] = n * whole["xi_theta"] - (n - 1) * li["xi_theta"]

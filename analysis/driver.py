@@ -288,6 +288,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     blocks = choose_blocks(table)
     obs, missing = summarise(table, ctx)
     table.update(per_frame_derived(table, ctx))   # snapshot f, A, C, beta for the frames table
+    contact_only = "stress_has_kinetic" in table and not np.any(table["stress_has_kinetic"])
+    if contact_only:
+        _contact_stress_only(obs, table, missing)
     summary = {
         "run": name,
         "source": "dumps",
@@ -302,6 +305,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1]),
                    "selection": dict(window)},
         "observables": obs,
+        "stress": ("contact stress only: the kinetic part is missing (no grain velocities), so mu_c, P_c "
+                   "and P_yy_c are the contact stress's, not mu, P and P_yy" if contact_only else
+                   "contact + kinetic (velocities relative to each frame's measured flow profile)"),
         "not_computed": missing,
         "blocks": blocks,
         "cost": {"analysis_cpu_seconds": time.process_time() - t0,
@@ -321,7 +327,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         missing["correlations"] = "needs contact frames"
     # xi's error against run length only where xi is determined
     xi_ok = corr is not None and obs.get("xi", {}).get("status") == "determined"
-    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr if xi_ok else None)
+    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr if xi_ok else None, reported=obs)
     curves = {"error_vs_strain": ev, **xi_curves}
     if hist is not None and hist.n:
         obs["PF_tail_decay"], summary["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
@@ -342,6 +348,24 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if extra:
         summary.update(extra)
     return AnalysisResult(summary, table, curves)
+
+
+#: the stress observables that are the contact stress's alone without grain velocities
+STRESS_KEYS = ("mu", "P", "P_yy", "tau", "sigma_yx")
+
+
+def _contact_stress_only(obs: dict, table: dict, missing: dict) -> None:
+    """Without the kinetic stress the stress observables are the contact stress's: named
+    mu_c, P_c, ... (never mu), in the summary and the frames table (PHYSICS.md, Errors)."""
+    for k in STRESS_KEYS:
+        if k in obs:
+            o = obs.pop(k)
+            obs[k + "_c"] = {**o, "note": "; ".join(x for x in (o.get("note"), "contact stress only: the kinetic "
+                                                                 "part is missing") if x)}
+        if k in table:
+            table[k + "_c"] = table.pop(k)
+    missing["mu"] = ("the kinetic stress is missing (contacts without grain velocities): mu_c = tau_c/P_c is the "
+                     "contact stress's, which is not mu")
 
 
 def _set_diameter(corr, g) -> None:
@@ -387,7 +411,7 @@ def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
         raise AnalysisError(f"correlation sums made in a box {cs.get('box')} that is not the frame's "
                             f"({box.lx!r}, {box.ly!r}, xy {box.xy!r}): the box changed after the force "
                             "computation (control 'rate')")
-    if "gs" not in cs:
+    if "gs" not in cs or "r" not in cs:
         raise AnalysisError("correlation sums without the grain-centred ones (a record of an older version)")
     return {k: np.asarray(cs[k], dtype=float) for k in SUM_KEYS if k in cs}
 

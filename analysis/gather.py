@@ -88,6 +88,10 @@ def run_row(rundir: str | Path) -> dict:
     row["steady_verdict"] = st.get("verdict", "not assessed")
     row["window_start_strain"] = st.get("window_start_strain", math.nan)
     row["step_verdict"] = (s.get("stability") or {}).get("verdict", "not recorded")
+    mc = ((s.get("collisions") or {}).get("facts") or {}).get("molecular_chaos")
+    if mc:      # the molecular-chaos verdict is drawn only on a steady window
+        row["chaos_verdict"] = (mc.get("verdict", "") if row["steady"] in (True, "True", "true", 1) else
+                                f"no verdict: the window is not steady ({row['steady_verdict']})")
     row["frames"] = s["frames"]["read"]
     row["frames_dropped"] = s["frames"]["dropped"]
     row["sampled_strain"] = s["window"].get("sampled_strain")
@@ -135,34 +139,44 @@ def gather_rows(rundirs, reference: str | None = None) -> list[dict]:
     for r, d in zip(rows, rundirs):
         r.update(_error_facts(d))
     if reference is not None:
-        ref = next((r for r in rows if r["run"] == reference), None)
-        if ref is None:
-            raise AnalysisError(f"reference run {reference!r} is not among the gathered runs")
-        if not ref.get("xi_g_status"):
-            raise AnalysisError(f"reference run {reference!r} has no xi_g: it needs the 'correlations' observable")
-        # xi_el is xi_g of the binary-collision reference (PHYSICS.md): the contact-point xi of
-        # isolated collisions is 0/0, the grain-centred one is about a diameter
-        ref_ok = ref["xi_g_status"] == "determined" and math.isfinite(ref.get("xi_g", math.nan))
-        for r in rows:
-            r["xi_el_reference"] = reference
-            r["xi_el"] = ref.get("xi_g", math.nan) if ref_ok else math.nan
-            r["xi_el_se"] = ref.get("xi_g_se", math.nan) if ref_ok else math.nan
-            r["xi_over_xi_el"] = r["xi_over_xi_el_se"] = math.nan
-            if not ref_ok:
-                r["xi_over_xi_el_status"] = (f"not determined: xi_el not determined (reference {reference}: xi_g "
-                                             f"{ref['xi_g_status'].removeprefix('not determined: ')})")
-            elif r.get("xi_g_status") == "determined" and math.isfinite(r.get("xi_g", math.nan)):
-                ratio = r["xi_g"] / ref["xi_g"]
-                rel = math.hypot(_rel(r, "xi_g"), _rel(ref, "xi_g")) if r is not ref else 0.0
-                r["xi_over_xi_el"], r["xi_over_xi_el_se"] = ratio, abs(ratio) * rel
-                r["xi_over_xi_el_status"] = "determined"
-            else:
-                r["xi_over_xi_el_status"] = (f"not determined: xi_g "
-                                             f"{(r.get('xi_g_status') or 'no correlations').removeprefix('not determined: ')}")
+        apply_reference(rows, reference)
     # the sweep's f_0 (one definition: fits.f0_fit) and each run's mu^s, nu^s with it
     for r, cols in zip(rows, f0_columns(rows)):
         r.update(cols)
     return rows
+
+
+def apply_reference(rows: list[dict], reference: str) -> None:
+    """xi_el = xi_g of the reference run (a steady binary-collision state) and, in every row,
+    xi_over_xi_el = xi_g / xi_el with its status (module docstring)."""
+    ref = next((r for r in rows if r["run"] == reference), None)
+    if ref is None:
+        raise AnalysisError(f"reference run {reference!r} is not among the gathered runs")
+    if not ref.get("xi_g_status"):
+        raise AnalysisError(f"reference run {reference!r} has no xi_g: it needs the 'correlations' observable")
+    # xi_el is xi_g of the binary-collision reference (PHYSICS.md): the contact-point xi of
+    # isolated collisions is 0/0, the grain-centred one is about a diameter
+    ref_steady = ref.get("steady", True) in (True, "True", "true", 1)
+    if not ref_steady:     # the reference state must be a steady state, or xi_el is not its length
+        ref["xi_g_status"] = (f"not determined: the reference has no steady state ({ref.get('steady_verdict')})"
+                              if ref["xi_g_status"] == "determined" else ref["xi_g_status"])
+    ref_ok = ref["xi_g_status"] == "determined" and math.isfinite(ref.get("xi_g", math.nan))
+    for r in rows:
+        r["xi_el_reference"] = reference
+        r["xi_el"] = ref.get("xi_g", math.nan) if ref_ok else math.nan
+        r["xi_el_se"] = ref.get("xi_g_se", math.nan) if ref_ok else math.nan
+        r["xi_over_xi_el"] = r["xi_over_xi_el_se"] = math.nan
+        if not ref_ok:
+            r["xi_over_xi_el_status"] = (f"not determined: xi_el not determined (reference {reference}: xi_g "
+                                         f"{ref['xi_g_status'].removeprefix('not determined: ')})")
+        elif r.get("xi_g_status") == "determined" and math.isfinite(r.get("xi_g", math.nan)):
+            ratio = r["xi_g"] / ref["xi_g"]
+            rel = math.hypot(_rel(r, "xi_g"), _rel(ref, "xi_g")) if r is not ref else 0.0
+            r["xi_over_xi_el"], r["xi_over_xi_el_se"] = ratio, abs(ratio) * rel
+            r["xi_over_xi_el_status"] = "determined"
+        else:
+            r["xi_over_xi_el_status"] = (f"not determined: xi_g "
+                                         f"{(r.get('xi_g_status') or 'no correlations').removeprefix('not determined: ')}")
 
 
 def write_table(rows: list[dict], csv_path: str | Path) -> tuple[Path, Path]:

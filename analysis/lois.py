@@ -82,12 +82,12 @@ def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
     per, chi2, n, left_out = [], 0.0, 0, []
     el = xi_el_not_determined(rows)                                   # a sweep-wide fact
     for row in use:
-        Dr = int(_num(row.get("dimension")) if D is None else D)
-        alpha = 1.0 / Dr
         y, ye = _num(row.get("pressure_excess")), _num(row.get("pressure_excess_se"))
         z, ze = _num(row.get("z_I")), np.nan_to_num(_num(row.get("z_I_se")))
-        if not all(map(math.isfinite, (y, ye, z))):
+        Dr = _num(row.get("dimension")) if D is None else D
+        if not all(map(math.isfinite, (y, ye, z, Dr))):
             continue
+        alpha = 1.0 / int(Dr)
         G = alpha * (z - 1)
         rec = {"run": row.get("run"), "G": G, "G_se": alpha * ze, "z_minus_1": z - 1,
                "measured": y, "measured_se": ye}

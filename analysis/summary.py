@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from .stats import block_plan, blocking, integrated_time, se_at_block_size
+from .stats import block_plan, blocking, integrated_time, se_in_blocks
 
 N_BLOCKS = 10  # used only where a caller fixes the block count
 
@@ -319,15 +319,27 @@ def summarise(t: dict, ctx: Context, n_blocks: int | None = None) -> tuple[dict,
 MAIN_OBSERVABLES = ("mu", "P_yy", "phi", "Z", "C", "beta", "A", "f")
 
 
-def prefix_lengths(n: int, count: int = 10, smallest: int = 8) -> np.ndarray:
-    """About ``count`` log-spaced prefix lengths (frames) from max(smallest, n/64) to n."""
-    lo = max(smallest, n // 64, 1)
+#: blocks a measured prefix's error is drawn from at least (fewer frames than that many whole
+#: window blocks: shorter blocks, and the error is marked a lower bound)
+PREFIX_MIN_BLOCKS = 4
+
+
+def prefix_lengths(n: int, count: int = 10, smallest: int = PREFIX_MIN_BLOCKS) -> np.ndarray:
+    """About ``count`` log-spaced prefix lengths (frames) from max(smallest, n/16) to n: at least
+    8 lengths spanning 8x or more once n >= 64 (16x from n = 64 on)."""
+    lo = max(smallest, n // 16, 1)
     if n < lo:
         return np.array([], dtype=int)
     return np.unique(np.round(np.geomspace(lo, n, count)).astype(int))
 
 
-def error_vs_time(t: dict, ctx: Context, corr=None, names=MAIN_OBSERVABLES) -> tuple[dict, dict]:
+def _block_se(b: np.ndarray) -> float:
+    b = b[np.isfinite(b)]
+    return float(b.std(ddof=1) / math.sqrt(len(b))) if len(b) >= 2 else math.nan
+
+
+def error_vs_time(t: dict, ctx: Context, corr=None, names=MAIN_OBSERVABLES, reported: dict | None = None
+                  ) -> tuple[dict, dict]:
     """Standard error against run length: the prediction of the whole window and measured prefixes.
 
     For each observable, from its per-frame jackknife pseudo-values over the whole window
@@ -335,16 +347,21 @@ def error_vs_time(t: dict, ctx: Context, corr=None, names=MAIN_OBSERVABLES) -> t
     autocorrelation time tau_int (frames) and variance predict
     SE(k frames) = sqrt(2 tau_int var / k) with the uncertainty that tau_int carries
     (:class:`stats.IntegratedTime`). Measured: the first k frames (log-spaced k,
-    :func:`prefix_lengths`), the observable recomputed on them, its error from blocks of the
-    whole window's block length (reblocking: the correlation time belongs to the flow, not to
-    the prefix), with the error of that error SE / sqrt(2 (n_blocks - 1)).
+    :func:`prefix_lengths`), the observable recomputed on them, its error by the estimator the
+    summary uses (blocks of frames for a mean, reblocked jackknife pseudo-values for xi) with the
+    whole window's block length: round(n_blocks k / n) blocks, n_blocks the summary's
+    (``reported``, the summary's observables; else reblocking). So the last point (k = n) is
+    the reported error by construction. A prefix shorter than :data:`PREFIX_MIN_BLOCKS` such
+    blocks is cut into that many shorter ones and its error marked a lower bound
+    (``<k>_lower_bound``). The error of an error is SE / sqrt(2 (n_blocks - 1)).
 
     Returns (curves, prediction): curves columns frames, fraction and per observable <k>,
-    <k>_se, <k>_se_err, <k>_n_blocks, <k>_se_predicted, <k>_se_predicted_err; prediction per
-    observable tau_int_frames, tau_int_se, var_per_frame, block_frames, converged, and
-    strain_per_frame when the table has strain.
+    <k>_se, <k>_se_err, <k>_n_blocks, <k>_lower_bound, <k>_se_predicted, <k>_se_predicted_err;
+    prediction per observable tau_int_frames, tau_int_se, var_per_frame, block_frames,
+    converged, and strain_per_frame when the table has strain.
     """
     n = len(next(iter(t.values())))
+    reported = reported or {}
     pred: dict = {}
     spacing = float(np.median(np.diff(t["strain"]))) if "strain" in t and n > 1 else None
     series: dict = {}
@@ -356,39 +373,40 @@ def error_vs_time(t: dict, ctx: Context, corr=None, names=MAIN_OBSERVABLES) -> t
     if corr is not None and len(corr.frames) == n and n >= 2:
         series["xi"] = (corr.pseudo_values(only_xi=True)[1]["xi"], None)
     series = {k: v for k, v in series.items() if np.isfinite(v[0]).sum() >= 8}
-    B = {k: block_plan(x[np.isfinite(x)]).block_size for k, (x, _) in series.items()}
-    # the shortest prefix holds four blocks of the longest block length (at most a quarter window)
-    ks = prefix_lengths(n, smallest=max(8, min(4 * max(B.values(), default=1), n // 4)))
+    ks = prefix_lengths(n)
     curves: dict = {"frames": ks.astype(float), "fraction": ks / n if n else ks.astype(float)}
     for name, (x, fn) in series.items():
         it = integrated_time(x)
-        B_k = B[name]
+        nb_full = reported.get(name, {}).get("n_blocks")
+        if not nb_full:
+            nb_full = block_plan(x[np.isfinite(x)]).n_blocks
+        nb_full = int(min(nb_full, n))
         pred[name] = {"tau_int_frames": it.tau, "tau_int_se": it.tau_se, "var_per_frame": it.var,
-                      "block_frames": B_k, "converged": it.converged, "window": it.window,
+                      "block_frames": n / nb_full, "n_blocks": nb_full, "converged": it.converged,
+                      "window": it.window,
                       "se_predicted_full": float(it.se(n)), "se_predicted_full_err": float(it.se_band(n))}
         if spacing:
             pred[name]["strain_per_frame"] = spacing
-        cols = {k: [] for k in ("", "_se", "_se_err", "_n_blocks")}
+        cols = {k: [] for k in ("", "_se", "_se_err", "_n_blocks", "_lower_bound")}
         for k in ks:
+            nb = int(round(nb_full * k / n))
+            short = nb < PREFIX_MIN_BLOCKS
+            nb = min(max(nb, PREFIX_MIN_BLOCKS), k)
             if fn is None:
-                whole, ps = corr.pseudo_values(corr.frames[:k], only_xi=True)
-                v, (se, se_err, nb) = whole["xi"], se_at_block_size(ps["xi"], B_k)
+                whole, ps = (corr.pseudo_values(corr.frames[:k], only_xi=True) if k < n else
+                             corr.pseudo_values(only_xi=True))
+                v = whole["xi"]
+                se = se_in_blocks(ps["xi"], nb) if np.isfinite(ps["xi"]).sum() >= 2 else math.nan
             else:
-                sub = {key: col[:k] for key, col in t.items()}
+                sub = {key: col[:k] for key, col in t.items()} if k < n else t
                 with np.errstate(all="ignore"):
                     try:
                         v = float(fn(sub, ctx))
                     except (ZeroDivisionError, ValueError):
                         v = math.nan
-                nb = k // B_k
-                se = se_err = math.nan
-                if nb >= 2:
-                    b = block_values(sub, fn, ctx, nb)
-                    b = b[np.isfinite(b)]
-                    if len(b) >= 2:
-                        se = float(b.std(ddof=1) / math.sqrt(len(b)))
-                        se_err = se / math.sqrt(2 * (len(b) - 1))
-            for suffix, val in zip(cols, (v, se, se_err, nb)):
+                se = _block_se(block_values(sub, fn, ctx, nb)) if nb >= 2 else math.nan
+            se_err = se / math.sqrt(2 * (nb - 1)) if nb >= 2 and math.isfinite(se) else math.nan
+            for suffix, val in zip(cols, (v, se, se_err, nb, float(short))):
                 cols[suffix].append(val)
         for suffix, vals in cols.items():
             curves[name + suffix] = np.asarray(vals, dtype=float)

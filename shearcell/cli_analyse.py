@@ -31,14 +31,18 @@ def _cmd_analyse(args) -> int:
     js, pq = res.write(out)
     s = res.summary
     obs = s["observables"]
-    show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "a0") if k in obs]
+    show = [k for k in ("mu", "mu_c", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "xi_g", "a0") if k in obs]
     print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)"
           + (f"; observables of the {s['region']}" if s.get("observables_from") == "core" else ""))
     if (s.get("stability") or {}).get("verdict") == "degraded":
         print(f"  DEGRADED, accepted on request: {s['stability']['reason']}")
     for k in show:
         note = f"  ({obs[k]['note']})" if obs[k].get("note") else ""
-        print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}{note}")
+        status = obs[k].get("status")
+        status = f"  [{status}]" if status and status != "determined" else ""
+        print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}{status}{note}")
+    if "mu_c" in obs:
+        print("  mu_c is the contact stress's tau_c/P_c: the kinetic part is missing (no grain velocities), so it is not mu")
     if (s.get("correlation") or {}).get("warning"):
         print(f"  xi: {s['correlation']['warning']}")
     if "force_distribution" in s:

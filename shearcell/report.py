@@ -812,10 +812,16 @@ def lois_section(sw: Sweep, plt) -> str:
         chaos = [{"run": r.get("run"), "nu": _num(r.get("nu_imposed")), "e": _num(r.get("e")),
                   "statistic": _num(r.get("chaos_statistic")), "p_value": _num(r.get("chaos_p_value")),
                   "collisions": _num(r.get("chaos_n")), "binary_fraction": _num(r.get("binary_fraction")),
-                  "e_measured_binary": _num(r.get("e_measured_binary"))} for r in sw.rows]
+                  "e_measured_binary": _num(r.get("e_measured_binary")), "steady_verdict": r.get("steady_verdict"),
+                  "verdict": r.get("chaos_verdict")} for r in sw.rows]
         write_rows(chaos, sw.outdir / "lois_molecular_chaos.csv")
+        ref = next((r for r in sw.rows if r.get("run") == sw.reference), None) if sw.reference else None
+        ref_text = ("" if ref is None else
+                    f" The binary-collision reference {html.escape(str(sw.reference))}: "
+                    f"{html.escape(str(ref.get('steady_verdict')))}.")
         tables += ("<p>Molecular chaos: KS test of the pre-collision normal velocities against the flux-weighted "
-                   "Maxwellian of the measured T (with the mean shear across a contact):</p>"
+                   "Maxwellian of the measured T (with the mean shear across a contact), a verdict only on a steady "
+                   f"window.{ref_text}</p>"
                    + _tab(chaos, list(chaos[0]) if chaos else []))
     mu, y, ye = stz_columns(sw.rows)
     if np.isfinite(y).sum() >= 1:

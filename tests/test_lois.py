@@ -455,3 +455,34 @@ def test_plan_prices_the_collision_windows():
     assert CW_ENGINE_US == pytest.approx(m["extra_cpu_seconds_per_frame_and_grain"] * 1e6, rel=0.02)
     assert CW_ANALYSIS_US == pytest.approx(m["analysis_cpu_seconds_per_frame_and_grain"] * 1e6, rel=0.02)
     assert CW_BYTES_PER_GRAIN == pytest.approx(m["bytes_per_frame"] / m["scene"]["N"], rel=0.02)
+
+
+def test_xi_el_is_xi_g_of_a_steady_reference_and_the_ratio_uses_xi_g():
+    from shearcell.analysis.gather import apply_reference
+    from shearcell.analysis.lois import pressure_model_test
+
+    def rows(steady=True):
+        return [{"run": "el", "xi": math.nan, "xi_status": "not determined: C is not positive in the nearest shell",
+                 "xi_g": 1.05, "xi_g_se": 0.02, "xi_g_status": "determined", "steady": steady,
+                 "steady_verdict": "steady" if steady else "no steady state: drift in T"},
+                {"run": "dense", "xi": 0.9, "xi_status": "determined", "xi_g": 2.1, "xi_g_se": 0.04,
+                 "xi_g_status": "determined", "steady": True, "steady_verdict": "steady", "dimension": 2,
+                 "z_I": 1.8, "z_I_se": 0.01, "pressure_excess": 0.5, "pressure_excess_se": 0.05},
+                {"run": "open", "xi": 3.0, "xi_status": "depends on l_max: C has no zero below l_max",
+                 "xi_g": 4.0, "xi_g_se": 0.1, "xi_g_status": "depends on l_max: C has no zero below l_max",
+                 "steady": True}]
+    r = rows()
+    apply_reference(r, "el")
+    assert r[1]["xi_el"] == 1.05 and r[1]["xi_over_xi_el"] == pytest.approx(2.0)
+    assert r[1]["xi_over_xi_el_se"] == pytest.approx(2.0 * math.hypot(0.02 / 1.05, 0.04 / 2.1))
+    assert r[0]["xi_over_xi_el"] == 1.0          # the contact-point xi of the reference is 0/0; xi_g is not
+    assert r[2]["xi_over_xi_el_status"].startswith("not determined: xi_g depends on l_max")
+    pm = pressure_model_test(r)
+    run = next(p for p in pm["runs"] if p["run"] == "dense")
+    assert run["predicted"] == pytest.approx(2 * (0.4 - 0.4 ** 2.0) / 0.6) and pm["status"] in ("accepted", "rejected")
+    # a reference without a steady state gives no xi_el, and says why
+    r = rows(steady=False)
+    apply_reference(r, "el")
+    assert math.isnan(r[1]["xi_over_xi_el"]) and "no steady state: drift in T" in r[1]["xi_over_xi_el_status"]
+    pm = pressure_model_test(r)
+    assert pm["status"] != "not tested" and "bound" in pm["reason"] and "xi_el not determined" in pm["reason"]
