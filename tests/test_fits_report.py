@@ -186,7 +186,9 @@ SWEEP = {
         "strain": {"compression": 8, "preparation": 1.0, "transient": 0.2, "sampling": 1.0},
         "output": {"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
         "observables": ["rheology", "structure", "decomposition", "accelerations", "correlations", "force_distribution"],
-        "correlation": {"l_max": 3.0, "dl": 0.25, "sectors": 4},
+        # shells finer than the first-neighbour peak of C_g (about 0.8-1.3 d): at 0.25 d it spans
+        # two shells and xi_g (so xi_el) is not determined
+        "correlation": {"l_max": 3.0, "dl": 0.05, "sectors": 4},
     },
     "sweeps": [{"name": "small", "product": {"loading.I": [0.05, 0.1, 0.2, 0.4]}}],
     # a nearly elastic reference at a dense I: a dilute one needs far more grains or frames than a

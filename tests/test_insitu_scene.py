@@ -254,9 +254,14 @@ def test_correlation_shells_and_force_distribution_from_insitu_equal_the_dump_pa
     assert ins.summary["contact_source"] == "insitu" and dump.summary["contact_source"] == "dump"
     ci, cd = dict(ins.summary["correlation"]), dict(dump.summary["correlation"])
     gi, gd = ci.pop("grain_centred"), cd.pop("grain_centred")
-    assert ci == cd
-    # grain loads are summed over the pairs in each path's order: equal to round-off
-    assert gi.keys() == gd.keys() and all(gi[k] == (gd[k] if isinstance(gd[k], str) else pytest.approx(gd[k], rel=1e-12)) for k in gi)
+    # pair counts and products are the same; the pair distances (and so each merged shell's l)
+    # come from periodic images of boxes equal to round-off, and grain loads are summed in each
+    # path's order: equal to round-off
+    for a, b in ((ci, cd), (gi, gd)):
+        assert a.keys() == b.keys()
+        for k in a:
+            same = b[k] if isinstance(b[k], (str, type(None))) else pytest.approx(b[k], rel=1e-12)
+            assert a[k] == same, k
     assert dump.curves["correlation"]["pairs"].sum() > 10_000       # the shells are not empty
     assert ins.summary["force_distribution"] == dump.summary["force_distribution"]
     assert dump.summary["force_distribution"]["contacts"] > 1000

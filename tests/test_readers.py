@@ -244,12 +244,14 @@ def test_contacts_only_and_grains_only_say_what_they_could_not(sheared_run, tmp_
         warnings.simplefilter("error")
         c_only = analyse(contacts=sheared_run / "contacts.txt").summary
         g_only = analyse(grains=sheared_run / "grains.bin").summary
-    assert "mu" in c_only["observables"] and "C" in c_only["not_computed"]
+    # contacts alone: the contact stress, named mu_c (never mu: the kinetic part is missing)
+    assert "mu_c" in c_only["observables"] and "mu" not in c_only["observables"] and "C" in c_only["not_computed"]
+    assert "mu" in c_only["not_computed"] and "kinetic" in c_only["not_computed"]["mu"]
     assert "delta_a" in g_only["observables"] and "mu" in g_only["not_computed"]
     assert "A" in g_only["not_computed"]  # a_i needs P, which needs contacts
     full = analyse_rundir(sheared_run).summary
     # the contact-only stress lacks only the kinetic part
-    assert c_only["observables"]["P_yy"]["value"] == pytest.approx(full["observables"]["P_yy"]["value"], rel=0.05)
+    assert c_only["observables"]["P_yy_c"]["value"] == pytest.approx(full["observables"]["P_yy"]["value"], rel=0.05)
 
 
 def _x87_precision_control(tmp_path):
