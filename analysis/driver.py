@@ -16,8 +16,8 @@ import numpy as np
 
 from .errors import AnalysisError
 from .collisions import attach_collisions, collision_results
-from .correlations import ForceCorrelation, ForceHistogram, clipped_l_max, correlation_results, max_range
-from .observables import CONVENTION_MIN_PAIRS, convention_defect, frame_record, with_contact_record
+from .correlations import SUM_KEYS, ForceCorrelation, ForceHistogram, correlation_results
+from .observables import CONVENTION_MIN_PAIRS, convention_defect, frame_record, grain_loads, with_contact_record
 from . import lammps_log
 from .insitu_records import load_records
 from .integrity import file_record, provenance
@@ -163,6 +163,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     blocks = choose_blocks(table)
     obs, missing = summarise(table, ctx)
     table.update(per_frame_derived(table, ctx))   # snapshot f, A, C, beta for the frames table
+    contact_only = "stress_has_kinetic" in table and not np.any(table["stress_has_kinetic"])
+    if contact_only:
+        _contact_stress_only(obs, table, missing)
     summary = {
         "run": name,
         "source": "dumps",
@@ -177,6 +180,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1]),
                    "selection": dict(window)},
         "observables": obs,
+        "stress": ("contact stress only: the kinetic part is missing (no grain velocities), so mu_c, P_c "
+                   "and P_yy_c are the contact stress's, not mu, P and P_yy" if contact_only else
+                   "contact + kinetic (velocities relative to each frame's measured flow profile)"),
         "not_computed": missing,
         "blocks": blocks,
         "cost": {"analysis_cpu_seconds": time.process_time() - t0,
@@ -196,7 +202,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         missing["correlations"] = "needs contact frames"
     # xi's error against run length only where xi is determined
     xi_ok = corr is not None and obs.get("xi", {}).get("status") == "determined"
-    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr if xi_ok else None)
+    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr if xi_ok else None, reported=obs)
     curves = {"error_vs_strain": ev, **xi_curves}
     if hist is not None and hist.n:
         obs["PF_tail_decay"], summary["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
@@ -283,15 +289,18 @@ class _Correlations:
         corr = self.corr
         if fr.record is not None:
             try:
+                _set_diameter(corr, fr.grains)
                 corr.frames.append(_shell_sums(corr, fr.record, fr.box, fr.step, self.assumed))
             except AnalysisError as exc:
                 raise InsituUnusable(f"{self.insitu}: timestep {fr.step}: {exc}") from None
         elif fr.interactions is not None:
             if fr.grains is None or fr.grains.radius is None:
                 raise AnalysisError("force correlations need contact points: grain dumps with radii")
-            it = fr.interactions
+            g, it = fr.grains, fr.interactions
+            _set_diameter(corr, g)
             _fit_range(corr, fr.box, fr.step, self.assumed)
-            corr.frame(fr.contacts.point, it.Fn if corr.force == "normal" else it.F, fr.box)
+            corr.frame(fr.contacts.point, it.Fn if corr.force == "normal" else it.F, fr.box,
+                       grains=grain_loads(g, it, corr.force))
         else:
             return
         self._steps.append(fr.step)
@@ -341,20 +350,40 @@ class _ForceDistribution:
             if s in self._kept:
                 self._add(self._kept[s])
 
+#: the stress observables that are the contact stress's alone without grain velocities
+STRESS_KEYS = ("mu", "P", "P_yy", "tau", "sigma_yx")
+
+
+def _contact_stress_only(obs: dict, table: dict, missing: dict) -> None:
+    """Without the kinetic stress the stress observables are the contact stress's: named
+    mu_c, P_c, ... (never mu), in the summary and the frames table (PHYSICS.md, Errors)."""
+    for k in STRESS_KEYS:
+        if k in obs:
+            o = obs.pop(k)
+            obs[k + "_c"] = {**o, "note": "; ".join(x for x in (o.get("note"), "contact stress only: the kinetic "
+                                                                 "part is missing") if x)}
+        if k in table:
+            table[k + "_c"] = table.pop(k)
+    missing["mu"] = ("the kinetic stress is missing (contacts without grain velocities): mu_c = tau_c/P_c is the "
+                     "contact stress's, which is not mu")
+
+
+def _set_diameter(corr, g) -> None:
+    """The correlation's length unit: the mean diameter d of the first frame's grains (l_max, dl,
+    l and xi are in d)."""
+    if corr.frames or g is None or g.radius is None or not len(g.radius):
+        return
+    corr.d = float(2 * np.mean(g.radius))
+
 
 def _fit_range(corr, box, step: int, assumed: dict) -> None:
     """The correlation range this frame allows: clipped at the first frame if it must be."""
-    clipped = clipped_l_max(corr.l_max, corr.dl, box)
-    if clipped is None:
-        return
-    if corr.frames:
-        raise AnalysisError(
-            f"step {step}: the box's smallest half height {max_range(box):g} "
-            f"fell below the correlation l_max {corr.l_max:g} used so far; "
-            "give a smaller l_max")
-    assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
-                        f"(half the smallest box height is {max_range(box):g})")
-    corr.l_max = clipped
+    try:
+        note = corr.fit_range(box, first=not corr.frames)
+    except ValueError as exc:
+        raise AnalysisError(f"step {step}: {exc}") from None
+    if note:
+        assumed["l_max"] = note
 
 
 def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
@@ -365,8 +394,10 @@ def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
         raise AnalysisError("no correlation shell sums in the record"
                             + (f" ({cs['error']})" if cs else " (the run did not compute them)"))
     _fit_range(corr, box, step, assumed)
-    want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode")}
+    want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode", "d")}
     have = {k: cs.get(k) for k in want}
+    if have["d"] is not None and want["d"] and abs(have["d"] / want["d"] - 1) < 1e-9:
+        have["d"] = want["d"]           # the same mean diameter, computed from the same radii
     if have != want:
         raise AnalysisError(f"correlation sums made with {have}, this analysis uses {want}")
     # the box of their minimum images must be the frame's (the tilt up to whole flips)
@@ -380,7 +411,9 @@ def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
         raise AnalysisError(f"correlation sums made in a box {cs.get('box')} that is not the frame's "
                             f"({box.lx!r}, {box.ly!r}, xy {box.xy!r}): the box changed after the force "
                             "computation (control 'rate')")
-    return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
+    if "gs" not in cs or "r" not in cs:
+        raise AnalysisError("correlation sums without the grain-centred ones (a record of an older version)")
+    return {k: np.asarray(cs[k], dtype=float) for k in SUM_KEYS if k in cs}
 
 
 def _force_counts(hist, record: dict, corr) -> tuple | None:

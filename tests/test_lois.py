@@ -199,22 +199,31 @@ def test_pressure_model_limits_and_test_statistic():
         rows.append({"run": f"z{z}", "dimension": 2, "z_I": z, "z_I_se": 0.0, "xi_over_xi_el": r,
                      "xi_over_xi_el_se": 0.0, "pressure_excess": y + rng.normal(0, 0.01), "pressure_excess_se": 0.01})
     res = pressure_model_test(rows)
-    assert res["status"] == "consistent" and res["n"] == 6
+    assert res["status"] == "accepted" and res["n"] == 6
+    assert all(p["bound_verdict"] == "accepted" and p["measured"] < p["bound"] + 3 * p["measured_se"] for p in res["runs"])
     fit = res["alpha_fit"]
     assert fit["status"] == "determined"
     assert abs(fit["params"]["alpha"]["value"] - 0.5) < 3 * fit["params"]["alpha"]["se"]
     # the same data read as 3D (alpha = 1/3): the model is rejected
     assert pressure_model_test(rows, D=3)["status"] == "rejected"
-    # a run whose xi is not determined is left out, named, whatever number its row holds
-    rows[0]["xi_over_xi_el_status"] = "not determined: xi not determined (too few qualifying shells: ...)"
+    # a run whose xi is not determined is tested against the bound only, and named
+    rows[0]["xi_over_xi_el_status"] = "not determined: xi_g not determined (too few shells: ...)"
     res = pressure_model_test(rows)
-    assert res["n"] == 5 and [x["run"] for x in res["left_out"]] == ["z1.1"] and "1 runs left out" in res["reason"]
-    # xi_el not determined: the model is not tested, with the reason, and uses no number
+    assert res["n"] == 5 and [x["run"] for x in res["left_out"]] == ["z1.1"]
+    assert res["runs"][0]["bound_verdict"] == "accepted" and "bound only" in res["reason"]
+    # xi_el not determined: still a verdict, from the bound (which needs no xi_el)
     for r in rows:
-        r["xi_over_xi_el_status"] = "not determined: xi_el not determined (reference el: too few qualifying shells)"
+        r["xi_over_xi_el_status"] = "not determined: xi_el not determined (reference el: C_g not positive)"
     res = pressure_model_test(rows)
-    assert res["status"] == "not tested" and res["reason"].startswith("xi_el not determined")
-    assert res["runs"] == [] and "alpha_fit" not in res
+    assert res["status"] == "accepted" and "not tested" not in res["reason"] and "alpha_fit" not in res
+    assert "full prediction: no verdict, xi_el not determined" in res["reason"]
+    # a measured ratio 5 standard errors above the bound: rejected, with the distance
+    G = 0.5 * (rows[2]["z_I"] - 1)
+    rows[2]["pressure_excess"] = 2 * G / (1 - G) + 5 * 0.01
+    res = pressure_model_test(rows)
+    run = next(p for p in res["runs"] if p["run"] == rows[2]["run"])
+    assert run["bound_distance_in_se"] == pytest.approx(5.0) and run["bound_verdict"] == "rejected at 5.0 sigma"
+    assert res["status"] == "rejected" and "5.0 sigma" in res["reason"]
 
 
 def test_stz_fit_recovers_parameters_and_says_not_determined_on_degenerate_data():
@@ -447,3 +456,34 @@ def test_plan_prices_the_collision_windows():
     assert CW_ENGINE_US == pytest.approx(m["extra_cpu_seconds_per_frame_and_grain"] * 1e6, rel=0.02)
     assert CW_ANALYSIS_US == pytest.approx(m["analysis_cpu_seconds_per_frame_and_grain"] * 1e6, rel=0.02)
     assert CW_BYTES_PER_GRAIN == pytest.approx(m["bytes_per_frame"] / m["scene"]["N"], rel=0.02)
+
+
+def test_xi_el_is_xi_g_of_a_steady_reference_and_the_ratio_uses_xi_g():
+    from shearcell.analysis.gather import apply_reference
+    from shearcell.analysis.lois import pressure_model_test
+
+    def rows(steady=True):
+        return [{"run": "el", "xi": math.nan, "xi_status": "not determined: C is not positive in the nearest shell",
+                 "xi_g": 1.05, "xi_g_se": 0.02, "xi_g_status": "determined", "steady": steady,
+                 "steady_verdict": "steady" if steady else "no steady state: drift in T"},
+                {"run": "dense", "xi": 0.9, "xi_status": "determined", "xi_g": 2.1, "xi_g_se": 0.04,
+                 "xi_g_status": "determined", "steady": True, "steady_verdict": "steady", "dimension": 2,
+                 "z_I": 1.8, "z_I_se": 0.01, "pressure_excess": 0.5, "pressure_excess_se": 0.05},
+                {"run": "open", "xi": 3.0, "xi_status": "depends on l_max: C has no zero below l_max",
+                 "xi_g": 4.0, "xi_g_se": 0.1, "xi_g_status": "depends on l_max: C has no zero below l_max",
+                 "steady": True}]
+    r = rows()
+    apply_reference(r, "el")
+    assert r[1]["xi_el"] == 1.05 and r[1]["xi_over_xi_el"] == pytest.approx(2.0)
+    assert r[1]["xi_over_xi_el_se"] == pytest.approx(2.0 * math.hypot(0.02 / 1.05, 0.04 / 2.1))
+    assert r[0]["xi_over_xi_el"] == 1.0          # the contact-point xi of the reference is 0/0; xi_g is not
+    assert r[2]["xi_over_xi_el_status"].startswith("not determined: xi_g depends on l_max")
+    pm = pressure_model_test(r)
+    run = next(p for p in pm["runs"] if p["run"] == "dense")
+    assert run["predicted"] == pytest.approx(2 * (0.4 - 0.4 ** 2.0) / 0.6) and pm["status"] in ("accepted", "rejected")
+    # a reference without a steady state gives no xi_el, and says why
+    r = rows(steady=False)
+    apply_reference(r, "el")
+    assert math.isnan(r[1]["xi_over_xi_el"]) and "no steady state: drift in T" in r[1]["xi_over_xi_el_status"]
+    pm = pressure_model_test(r)
+    assert pm["status"] != "not tested" and "bound" in pm["reason"] and "xi_el not determined" in pm["reason"]
