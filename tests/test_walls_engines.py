@@ -56,6 +56,6 @@ def test_the_engines_agree_in_the_core_within_3_se(both_engines):
         # reblocked quantities: the error reached a plateau; C's error is the spread of block means
         assert sa.get("plateau") is not False and sb.get("plateau") is not False, (name, key, sa, sb)
         combined = math.hypot(sa["se"], sb["se"])
-        assert 0 < combined and abs(sa["mean"] - sb["mean"]) < 3 * combined, (name, key, sa, sb)
+        assert 0 < combined and abs(sa["value"] - sb["value"]) < 3 * combined, (name, key, sa, sb)
     # a sheared dense core in both: the comparison is of flows, not of two empty boxes
-    assert a["I"]["mean"] > 5 * a["I"]["se"] and 0.5 < a["phi"]["mean"] < 0.85
+    assert a["I"]["value"] > 5 * a["I"]["se"] and 0.5 < a["phi"]["value"] < 0.85
