@@ -151,6 +151,33 @@ def _data(sw: Sweep, name: str, cols: list[str], extra: dict | None = None) -> l
 
 # ---------------------------------------------------------------- figures
 
+def summary_laws(sw: Sweep, plt):
+    """The answer first: mu(I) and phi(I) with their fits and the paper's laws, and mu against
+    beta f (the paper's decomposition: on the diagonal up to the kinetic and mean-force terms)."""
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(12, 3.6))
+    for ax, key, law, lab in ((a, "mu", "mu(I)", r"$\mu$ (dimensionless)"), (b, "phi", "phi(I)", r"$\phi$ (dimensionless)")):
+        sw.errbar(ax, sw.I, key, "runs", xerr_key="I_se", color="k", fmt="s", ms=4)
+        sw.law_curve(ax, law, color="tab:blue", label="fit")
+        sw.published_curve(ax, key)
+        ax.set_xscale("log")
+        ax.set_xlabel(r"$\mathcal{I}=\dot\gamma d\sqrt{\rho/P}$ (dimensionless)")
+        ax.set_ylabel(lab)
+        ax.legend(fontsize=7)
+    bf, mu = sw.col("beta_f"), sw.col("mu")
+    c.errorbar(bf, mu, xerr=sw.col("beta_f_se"), yerr=sw.col("mu_se"), fmt="o", capsize=3, color="k", ms=4, label="runs")
+    fin = np.isfinite(bf) & np.isfinite(mu)
+    if fin.any():
+        lo, hi = float(min(bf[fin].min(), mu[fin].min())), float(max(bf[fin].max(), mu[fin].max()))
+        pad = 0.05 * (hi - lo or 1)
+        c.plot([lo - pad, hi + pad], [lo - pad, hi + pad], ":", color="gray", label=r"$\mu=\beta f$ (the paper)")
+    c.set_xlabel(r"$\beta f$ (dimensionless)")
+    c.set_ylabel(r"$\mu$ (dimensionless)")
+    c.legend(fontsize=7)
+    _data(sw, "summary_laws", ["I", "I_se", "mu", "mu_se", "phi", "phi_se", "beta_f", "beta_f_se"])
+    return fig, ("mu(I) and phi(I) of the sweep with their fits (blue) and the paper's laws (dotted), and mu against "
+                 "beta f: the paper's mu = beta f holds up to the kinetic stress and the <F_y><l_x> term")
+
+
 def fig1a_mu_of_I(sw: Sweep, plt):
     """Fig. 1a: mu, mu^s = beta f_0 (the sweep's f_0) and mu^i = beta A against I."""
     fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -161,8 +188,8 @@ def fig1a_mu_of_I(sw: Sweep, plt):
     sw.law_curve(ax, "mu(I)", color="k", label="fit")
     sw.published_curve(ax, "mu")
     ax.set_xscale("log")
-    ax.set_xlabel(r"$\mathcal{I}$")
-    ax.set_ylabel("friction")
+    ax.set_xlabel(r"$\mathcal{I}$ (dimensionless)")
+    ax.set_ylabel(r"friction $\mu$, $\mu^s$, $\mu^i$ (dimensionless)")
     ax.legend(fontsize=8)
     _data(sw, "fig1a_mu_of_I", ["I", "I_se", "mu", "mu_se", "mu_s", "mu_s_se", "mu_i", "mu_i_se", "beta", "f0", "f0_se"])
     status = "" if f0["f0_status"] == "determined" else f" (f_0 {f0['f0_status']}: {f0['f0_reason']})"
@@ -185,14 +212,16 @@ def fig2a_f_of_A(sw: Sweep, plt):
                 label=f"f = {_num(f0['f0']):.3f}({_num(f0['f0_se']):.2g}) + {_num(f0['f0_slope']):.2f} A"
                 + ("" if f0["f0_status"] == "determined" else " (not determined)"))
     ax.plot(xs, PUBLISHED["f_0"] + xs, ":", color="gray", label="published f = 1.1 + A")
-    ax.set_xlabel(r"$\mathcal{A}$")
-    ax.set_ylabel(r"$f=\delta F_y/(P d^{D-1})$")
+    ax.set_xlabel(r"$\mathcal{A}=\delta a/a_i$ (dimensionless)")
+    ax.set_ylabel(r"$f=\delta F_y/(P d^{D-1})$ (dimensionless)")
     ax.legend(fontsize=8)
     sw.errbar(ax2, sw.I, "A", r"$\mathcal{A}$", color="tab:red")
     sw.errbar(ax2, sw.I, "f", r"$f$", color="tab:blue")
     sw.law_curve(ax2, "A(I)", color="tab:red")
     sw.published_curve(ax2, "A")
-    ax2.set_xlabel(r"$\mathcal{I}$")
+    ax2.set_xscale("log")
+    ax2.set_xlabel(r"$\mathcal{I}$ (dimensionless)")
+    ax2.set_ylabel(r"$\mathcal{A}$, $f$ (dimensionless)")
     ax2.legend(fontsize=8)
     _data(sw, "fig2a_f_of_A", ["I", "A", "A_se", "f", "f_se", "cov_f_A", "f0", "f0_se", "f0_slope", "f0_slope_se",
                                "f0_status"])
@@ -213,8 +242,8 @@ def fig3a_beta_of_I(sw: Sweep, plt):
             ax.plot(sw.I, sw.col("mu") / (_num(f0["f0"]) + _num(f0["f0_slope"]) * sw.col("A")), "x",
                     color="tab:green", label=r"$\mu/(f_0+s\mathcal{A})$")
         ax.set_xscale("log")
-        ax.set_xlabel(r"$\mathcal{I}$")
-        ax.set_ylabel(lab)
+        ax.set_xlabel(r"$\mathcal{I}$ (dimensionless)")
+        ax.set_ylabel(lab + " (dimensionless)")
         ax.legend(fontsize=7)
     _data(sw, "fig3a_beta_of_I", ["I", "beta", "beta_se", "phi", "phi_se", "Z", "Z_se", "C", "C_se", "mu", "A", "f0",
                                   "f0_slope"])
@@ -231,12 +260,12 @@ def correlation_length(sw: Sweep, plt):
         if c is not None:
             ax.errorbar(c["l"], c["C"], yerr=c.get("C_se"), ms=2, fmt=".-", label=name)
     ax.axhline(0, color="gray", lw=0.5)
-    ax.set_xlabel(r"$\ell/d$")
-    ax.set_ylabel(r"$C(\ell)$")
+    ax.set_xlabel(r"$\ell/d$ (contact-point distance over the mean diameter)")
+    ax.set_ylabel(r"$C(\ell)$ (dimensionless)")
     ax.legend(fontsize=7)
     sw.errbar(ax2, sw.I, "xi", r"$\xi$", color="k")
     ax2.set_xscale("log")
-    ax2.set_xlabel(r"$\mathcal{I}$")
+    ax2.set_xlabel(r"$\mathcal{I}$ (dimensionless)")
     ax2.set_ylabel(r"$\xi/d$")
     if ref and not _has(sw, "xi_over_xi_el"):
         axs[2].text(0.5, 0.5, "\n".join(textwrap.wrap(_xi_el_not_determined(sw) or "no xi/xi_el", 40)),
@@ -245,8 +274,8 @@ def correlation_length(sw: Sweep, plt):
         sw.errbar(axs[2], sw.I, "xi_over_xi_el", rf"$\xi/\xi_{{el}}$ (reference {ref})", color="tab:blue")
         axs[2].axhline(1, color="gray", lw=0.5)
         axs[2].set_xscale("log")
-        axs[2].set_xlabel(r"$\mathcal{I}$")
-        axs[2].set_ylabel(r"$\xi/\xi_{el}$")
+        axs[2].set_xlabel(r"$\mathcal{I}$ (dimensionless)")
+        axs[2].set_ylabel(r"$\xi/\xi_{el}$ (dimensionless)")
         axs[2].legend(fontsize=7)
     _data(sw, "correlation_length", ["I", "xi", "xi_se", "xi_fit", "xi_range", "xi_status", "xi_over_xi_el",
                                      "xi_over_xi_el_se", "xi_over_xi_el_status", "xi_el_reference"])
@@ -280,7 +309,14 @@ def xi_theta(sw: Sweep, plt):
         if math.isfinite(a0) and math.isfinite(t0):
             t = np.linspace(0, 2 * np.pi, 200)
             ax.plot(t, np.nanmean(xt["xi"]) * (1 - a0 * np.sin(2 * (t - t0))), "-", color=line.get_color(), lw=0.8)
-    ax.set_title(r"$\xi(\theta)$ and $(\xi/2\pi)(1-a_0\sin 2(\theta-\theta_0))$", fontsize=9)
+    means = [np.nanmean(rf.xi_theta["xi"]) for rf in sw.runs.values()
+             if rf.xi_theta is not None and np.isfinite(rf.xi_theta["xi"]).any()]
+    if means:
+        t = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(t, np.nanmean(means) * (1 - TALK_A0 * np.sin(2 * (t - np.radians(TALK_THETA0_DEG)))), ":",
+                color="gray", label=f"talk: a0 = {TALK_A0}, theta0 = {TALK_THETA0_DEG} deg")
+    ax.set_title(r"$\xi(\theta)/d$ against the pair direction $\theta$, with $(\xi/2\pi)(1-a_0\sin 2(\theta-\theta_0))$",
+                 fontsize=8)
     ax.legend(fontsize=6, loc="lower left")
     _data(sw, "xi_theta", ["a0", "a0_se", "theta0", "theta0_se"])
     return fig, "xi(theta) with the fit (xi/2pi)(1 - a_0 sin 2(theta - theta_0))"
@@ -300,9 +336,10 @@ def force_distribution(sw: Sweep, plt):
                 label=f"{name}: tail {_num(r.get('PF_tail_decay')):.3f}({_num(r.get('PF_tail_decay_se')):.1g})")
         ax2.loglog(pf["F_over_mean"][~lin], np.where(pf["P"][~lin] > 0, pf["P"][~lin], np.nan), ".-", ms=3)
     ax.set_yscale("log")
-    ax.set_xlabel(r"$F/\langle F\rangle$")
-    ax.set_ylabel(r"$P(F)$")
-    ax2.set_xlabel(r"$F/\langle F\rangle$")
+    ax.set_xlabel(r"$F/\langle F\rangle$ (dimensionless)")
+    ax.set_ylabel(r"$P(F)$ (probability density)")
+    ax2.set_xlabel(r"$F/\langle F\rangle$ (dimensionless)")
+    ax2.set_ylabel(r"$P(F)$ (probability density)")
     ax.legend(fontsize=7)
     _data(sw, "force_distribution", ["PF_has_peak", "PF_peak_F_over_mean", "PF_tail_decay", "PF_tail_decay_se"])
     return fig, "P(F/<F>) on linear and logarithmic axes; legend: the tail constant x_tail of P ~ exp(-x/x_tail) and its error"
@@ -349,7 +386,7 @@ def error_vs_strain_all(sw: Sweep, plt):
         _error_panel(a, sw, key)
         a.set_title(key, fontsize=9)
     for a in axs[-1]:
-        a.set_xlabel("sampled strain")
+        a.set_xlabel("sampled strain (dimensionless)")
     for a in axs[:, 0]:
         a.set_ylabel("relative standard error")
     axs[0, 0].legend(fontsize=6)
@@ -365,8 +402,8 @@ def error_vs_cost(sw: Sweep, plt):
     _error_panel(ax2, sw, "mu", "cpu_seconds")
     for a in (ax, ax2):
         a.set_ylabel(r"relative standard error of $\mu$")
-    ax.set_xlabel("sampled strain")
-    ax2.set_xlabel("shear-stage CPU seconds (compression apart)")
+    ax.set_xlabel("sampled strain (dimensionless)")
+    ax2.set_xlabel("shear-stage CPU time (s, compression apart)")
     ax.legend(fontsize=7)
     return fig, ("relative standard error of mu against sampled strain and against the shear stage's CPU seconds "
                  "(measured prefixes and the prediction from the whole window)")
@@ -378,14 +415,20 @@ def sweep_cost(sw: Sweep, plt):
     for r in sw.rows:
         mu, se, cpu = _num(r.get("mu")), _num(r.get("mu_se")), _num(r.get("run_cpu_seconds"))
         rel = se / abs(mu) if mu else math.nan
-        ax.loglog(cpu, rel, "o")
+        ev = sw.runs[r["run"]].ev if r.get("run") in sw.runs else None
+        err = (float(ev["mu_se_err"][-1]) / abs(mu) if ev is not None and "mu_se_err" in ev and len(ev["mu_se_err"])
+               and mu else math.nan)
+        ax.errorbar([cpu], [rel], yerr=[err] if math.isfinite(err) else None, fmt="o", capsize=3)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
         ax.annotate(str(r.get("run")), (cpu, rel), fontsize=7)
-    ax.set_xlabel("run CPU seconds")
+    ax.set_xlabel("run CPU time (s)")
     ax.set_ylabel(r"relative standard error of $\mu$")
-    return fig, "cost of each point against its error"
+    return fig, ("cost of each run (CPU seconds) against the relative standard error of its mu (error bar: the "
+                 "error of that error)")
 
 
-FIGURE_FUNCTIONS = [fig1a_mu_of_I, fig2a_f_of_A, fig3a_beta_of_I, correlation_length, xi_theta,
+FIGURE_FUNCTIONS = [summary_laws, fig1a_mu_of_I, fig2a_f_of_A, fig3a_beta_of_I, correlation_length, xi_theta,
                     force_distribution, error_vs_strain_all, error_vs_cost, sweep_cost]
 FIGURES = [f.__name__ for f in FIGURE_FUNCTIONS]
 
@@ -517,17 +560,29 @@ def _save(sw: Sweep, fig, name: str, plt) -> None:
     sw.figs[name] = base64.b64encode(buf.getvalue()).decode()
 
 
-def _tab(rows, cols) -> str:
+def _cell(v) -> str:
+    v = "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+    if isinstance(v, (float, np.floating)):
+        return f"<td>{v:.4g}</td>"
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+        text = str(v)
+        return f'<td class="long">{html.escape(text)}</td>' if len(text) > 40 else f"<td>{html.escape(text)}</td>"
+    return f"<td>{v}</td>"
+
+
+def _tab(rows, cols, sortable: bool = False) -> str:
+    """A table in its own horizontally scrolling box (the page itself never scrolls sideways)."""
     head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-    body = ""
-    for r in rows:
-        cells = []
-        for c in cols:
-            v = r.get(c, "")
-            v = "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
-            cells.append(f"<td>{v:.4g}</td>" if isinstance(v, float) else f"<td>{html.escape(str(v))}</td>")
-        body += "<tr>" + "".join(cells) + "</tr>"
-    return f"<table><tr>{head}</tr>{body}</table>"
+    body = "".join("<tr>" + "".join(_cell(r.get(c, "")) for c in cols) + "</tr>" for r in rows)
+    cls = ' class="sortable"' if sortable else ""
+    return f'<div class="box"><table{cls}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>'
+
+
+def _details(title: str, rows, cols, note: str = "") -> str:
+    """A long per-run table, collapsed, sortable by a click on a column's header."""
+    note = f"<p>{note}</p>" if note else ""
+    return (f"<details><summary>{html.escape(title)} ({len(rows)} rows; click a header to sort)</summary>"
+            f"{note}{_tab(rows, cols, sortable=True)}</details>")
 
 
 def _img(sw: Sweep, name: str, caption: str) -> str:
@@ -535,61 +590,195 @@ def _img(sw: Sweep, name: str, caption: str) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
-def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "", lois: str = "") -> str:
+def _pm(v, se) -> str:
+    v, se = _num(v), _num(se)
+    if not math.isfinite(v):
+        return ""
+    return f"{v:.4g} ± {se:.2g}" if math.isfinite(se) else f"{v:.4g}"
+
+
+#: a few lines of inline script: click a header of a table of class "sortable" to sort by it
+_SORT_JS = """
+document.querySelectorAll('table.sortable th').forEach(function (th) {
+  th.addEventListener('click', function () {
+    var table = th.closest('table'), body = table.tBodies[0], col = th.cellIndex;
+    var up = th.getAttribute('data-order') !== 'up';
+    table.querySelectorAll('th').forEach(function (h) { h.removeAttribute('data-order'); });
+    th.setAttribute('data-order', up ? 'up' : 'down');
+    var key = function (row) {
+      var t = row.cells[col] ? row.cells[col].textContent.trim() : '';
+      var x = parseFloat(t);
+      return isNaN(x) ? t.toLowerCase() : x;
+    };
+    var rows = Array.prototype.slice.call(body.rows);
+    rows.sort(function (a, b) {
+      var x = key(a), y = key(b);
+      if (typeof x !== typeof y) { x = String(x); y = String(y); }
+      return (x < y ? -1 : x > y ? 1 : 0) * (up ? 1 : -1);
+    });
+    rows.forEach(function (r) { body.appendChild(r); });
+  });
+});
+"""
+
+_CSS = """
+body{font-family:sans-serif;max-width:1250px;margin:0 auto;padding:0 16px;line-height:1.4;overflow-wrap:anywhere}
+h2{border-bottom:1px solid #ccc;margin-top:2em}
+.box{overflow:auto;max-width:100%;max-height:34em;margin:6px 0;border:1px solid #eee}
+table{border-collapse:collapse;font-size:12px;overflow-wrap:normal}
+td,th{border:1px solid #ccc;padding:2px 6px;text-align:left;vertical-align:top;white-space:nowrap}
+td.long{white-space:normal;min-width:24em;max-width:48em}
+thead th{position:sticky;top:0;background:#f4f4f4}
+table.sortable th{cursor:pointer}
+th[data-order=up]::after{content:" \\25B2"}th[data-order=down]::after{content:" \\25BC"}
+figure{margin:10px 0}img{max-width:100%;height:auto}figcaption{font-size:13px;color:#333;max-width:70em}
+details{margin:8px 0}summary{cursor:pointer;font-weight:bold}
+.attention li{margin:2px 0}nav ol{columns:2;font-size:14px}
+"""
+
+#: the talk's columns of the per-run table of its section
+TALK_COLUMNS = ["run", "I", "xi", "xi_se", "xi_fit", "xi_range", "xi_status", "xi_over_xi_el", "xi_over_xi_el_se",
+                "a0", "a0_se", "theta0", "theta0_se", "PF_has_peak", "PF_tail_decay", "PF_tail_decay_se"]
+
+#: the sections of the page: (anchor, title), in order
+SECTIONS = [("summary", "Summary"), ("paper", "The paper: Macaulay & Rognon, two mechanisms"),
+            ("constants", "Fitted constants against the published ones"),
+            ("pointwise", "The data against the published laws at the measured I"),
+            ("talk", "The talk: Lois, correlations in granular flow"), ("lois", "Lois's measurements"),
+            ("errors", "Error against run time"), ("systematic", "Systematic error of the settings"),
+            ("engines", "Geometries and engines"), ("runs", "Runs"), ("provenance", "Provenance")]
+
+
+def _attention(sw: Sweep, systematic: list[dict]) -> list[str]:
+    """What a reader must not miss, one line each: lower-bound errors, fits not determined, runs
+    outside the convergence study, degraded steps, runs without a steady state."""
+    items = []
+    lb = []
+    for r in sw.rows:
+        names = [n.strip() for n in str(r.get("lower_bound_errors") or "").split(",") if n.strip()]
+        if names:
+            main = [n for n in names if n in MAIN or n in ("I", "P")]
+            more = len(names) - len(main)
+            lb.append(f"{r['run']}: " + ", ".join(main) + (f" and {more} more" if more else "")
+                      if main else f"{r['run']}: {len(names)} secondary observables")
+    if lb:
+        items.append("Errors that are lower bounds (no reblocking plateau; every name in the runs table, column "
+                     "lower_bound_errors): " + "; ".join(lb))
+    und = [f"{k} ({v.get('reason')})" for k, v in sw.fits.items() if not v.get("ok")]
+    if und:
+        items.append("Fits not determined (no ratio to the published constant): " + "; ".join(und))
     f0 = sw.f0()
-    f0_line = (f"f_0 = {_num(f0['f0']):.4g} ± {_num(f0['f0_se']):.2g} (slope {_num(f0['f0_slope']):.3g}), "
-               f"{f0['f0_status']}{': ' + str(f0['f0_reason']) if f0['f0_reason'] else ''}")
-    lb = [r for r in sw.rows if r.get("lower_bound_errors")]
-    lb_text = ("".join(f"<li>{html.escape(str(r['run']))}: {html.escape(str(r['lower_bound_errors']))}</li>" for r in lb)
-               or "<li>none</li>")
-    und = [f"{k}: {v.get('reason')}" for k, v in sw.fits.items() if not v.get("ok")]
-    und_text = "".join(f"<li>{html.escape(u)}</li>" for u in und) or "<li>none</li>"
+    if f0.get("f0_status") and f0["f0_status"] != "determined":
+        items.append(f"f_0 {f0['f0_status']}: {f0.get('f0_reason')}")
+    outside = sorted({r["run"] for r in systematic if not r.get("within_study")
+                      and not str(r.get("statement", "")).startswith("DEGRADED")})
+    if outside:
+        items.append("Runs outside the convergence study (their systematic error is not measured): " + ", ".join(outside))
+    degraded = [n for n, rf in sw.runs.items() if (rf.summary.get("stability") or {}).get("verdict") == "degraded"]
+    if degraded:
+        items.append("Runs at a degraded time step (numbers not trustworthy): " + ", ".join(degraded))
+    unsteady = [str(r["run"]) for r in sw.rows if str(r.get("steady_verdict") or "steady") != "steady"]
+    if unsteady:
+        items.append("Runs without a steady state (shown, not fitted): " + ", ".join(unsteady))
     fam = next((v for v in sw.fits.values() if v.get("runs_left_out")), None)
-    family_text = ("" if fam is None else
-                   f" The laws are fitted over one family, {html.escape(fam['family'])}; left out (see the engines "
-                   f"section): {html.escape(', '.join(fam['runs_left_out']))}.")
-    return f"""<!doctype html><html><head><meta charset="utf-8"><title>shearcell report</title>
-<style>body{{font-family:sans-serif;max-width:1100px;margin:auto}}table{{border-collapse:collapse;font-size:12px}}
-td,th{{border:1px solid #ccc;padding:2px 6px}}figure{{display:inline-block;margin:8px}}img{{max-width:100%}}</style>
+    if fam is not None:
+        items.append(f"Laws fitted over one family, {fam['family']}; left out: {', '.join(fam['runs_left_out'])}")
+    return items
+
+
+def _constants(sw: Sweep) -> list[dict]:
+    """The fitted constants with their verdicts, compact: one row per constant."""
+    out = []
+    for r in compare_published(sw.fits):
+        fit = sw.fits.get(r["law"], {})
+        chi2, n, npar = _num(fit.get("chi2_per_dof")), fit.get("n") or 0, len(fit.get("params") or {})
+        dof = n - npar
+        verdict = "determined" if fit.get("ok") else "not determined"
+        if fit.get("ok") and dof > 0 and math.isfinite(chi2) and chi2 > 1 + 2 * math.sqrt(2 / dof):
+            verdict += "; chi2/dof above 1 + 2 sqrt(2/dof): the law misses the points"
+        out.append({"law": r["law"], "constant": r["constant"], "fitted": _pm(r["value"], r["se"]),
+                    "published": r["published"], "ratio": _pm(r["ratio"], r["ratio_se"]),
+                    "chi2/dof": fit.get("chi2_per_dof"), "runs": n, "verdict": verdict})
+    return out
+
+
+def _summary_html(sw: Sweep, captions: dict, systematic: list[dict]) -> str:
+    I = sw.I[np.isfinite(sw.I)]
+    span = f", I from {I.min():.3g} to {I.max():.3g}" if len(I) else ""
+    f0 = sw.f0()
+    f0_line = (f"f_0 = {_pm(f0['f0'], f0['f0_se'])} (slope {_num(f0['f0_slope']):.3g}; {f0['f0_status']}): the one "
+               "f_0 of the table, the fits and every figure")
+    glance = [{"run": r.get("run"), "I": _pm(r.get("I"), r.get("I_se")), "mu": _pm(r.get("mu"), r.get("mu_se")),
+               "phi": _pm(r.get("phi"), r.get("phi_se")), "beta f": _pm(r.get("beta_f"), r.get("beta_f_se")),
+               "steady": str(r.get("steady_verdict") or "").split(" (")[0]} for r in sw.rows]
+    items = _attention(sw, systematic)
+    att = "".join(f"<li>{html.escape(i)}</li>" for i in items) or "<li>nothing</li>"
+    return (f'<p>{len(sw.rows)} runs{html.escape(span)}. Every value carries a standard '
+            "error from blocks sized by reblocking; fits are weighted by those errors; runs without a steady state "
+            f"are shown but not fitted. The sweep's {html.escape(f0_line)}.</p>"
+            + _img(sw, "summary_laws", captions["summary_laws"])
+            + "<h3>Fitted constants and their verdicts</h3>"
+            + _tab(_constants(sw), ["law", "constant", "fitted", "published", "ratio", "chi2/dof", "runs", "verdict"])
+            + f'<h3>Needs attention</h3><ul class="attention">{att}</ul>'
+            + "<h3>The runs</h3>" + _tab(glance, ["run", "I", "mu", "phi", "beta f", "steady"]))
+
+
+def _section(key: str, body: str) -> str:
+    if not body:
+        return ""
+    if key == "engines":            # engines_section carries its own heading
+        return f'<div id="{key}"></div>{body}'
+    return f'<h2 id="{key}">{html.escape(dict(SECTIONS)[key])}</h2>{body}'
+
+
+
+def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "", lois: str = "") -> str:
+    runs_cols = list(tables["runs"][0]) if tables["runs"] else []
+    body = {
+        "summary": None,
+        "paper": "".join(_img(sw, n, captions[n]) for n in ("fig1a_mu_of_I", "fig2a_f_of_A", "fig3a_beta_of_I")),
+        "constants": ("<p>A ratio is given only for a determined fit; the 95 % interval is from the weighted fit's "
+                      "covariance.</p>"
+                      + _tab(tables["published"], ["law", "constant", "value", "se", "ci95_low", "ci95_high", "published",
+                                                   "status", "ratio", "ratio_se", "expected", "ratio_to_expected"])
+                      + "".join(f"<p>{html.escape(r['constant'])}: {html.escape(r['note'])}</p>"
+                                for r in {r["constant"]: r for r in tables["published"] if r.get("note")}.values())),
+        "pointwise": ("<p>Each steady run's value over the published law at its measured I (no fitting).</p>"
+                      + _details("pointwise ratios", tables["pointwise"],
+                                 ["run", "I", "quantity", "value", "se", "published_law", "published_at_I", "ratio",
+                                  "ratio_se", "note"])),
+        "talk": "".join(_img(sw, n, captions[n]) for n in ("correlation_length", "xi_theta", "force_distribution"))
+                + _details("xi, xi(theta) and P(F) per run", sw.rows, TALK_COLUMNS),
+        "lois": lois,
+        "errors": ("".join(_img(sw, n, captions[n]) for n in ("error_vs_strain_all", "error_vs_cost", "sweep_cost"))
+                   + _details("run length for the target error", tables["run_length_for_target"],
+                              list(tables["run_length_for_target"][0]) if tables["run_length_for_target"] else [],
+                              "Sampled strain and shear-stage CPU seconds predicted to reach the target error, from "
+                              "the whole window's integrated autocorrelation time (SE = sqrt(2 tau_int var delta / "
+                              "strain)); CPU = the shear stage before the window plus the measured cost per strain; "
+                              "the compression is a fixed cost apart.")),
+        "systematic": _systematic_html(sw, tables["systematic"]),
+        "engines": extra,
+        "runs": _details("every run", tables["runs"], runs_cols),
+        "provenance": _details("provenance of every run", tables["provenance"],
+                               list(tables["provenance"][0]) if tables["provenance"] else []),
+    }
+    body["summary"] = _summary_html(sw, captions, tables["systematic"])
+    present = [k for k, _ in SECTIONS if body.get(k)]
+    toc = "".join(f'<li><a href="#{k}">{html.escape(dict(SECTIONS)[k])}</a></li>' for k in present)
+    sections = "\n".join(_section(k, body[k]) for k in present)
+    return f"""<!doctype html><html lang="en"><head><meta charset="utf-8"><title>shearcell report</title>
+<meta name="viewport" content="width=device-width, initial-scale=1"><style>{_CSS}</style>
 </head><body><h1>shearcell report</h1>
-<p>{len(sw.rows)} runs, read from the gathered sweep table. Every value carries a standard error from blocks sized
-by reblocking; fits are weighted by those errors with 95 % intervals from the fit covariance; runs without a
-steady state are shown but not fitted. The sweep's {html.escape(f0_line)}: the one f_0 of the table, the fits and
-every figure.{family_text}</p>
-<p>Errors that are lower bounds (no reblocking plateau):</p><ul>{lb_text}</ul>
-<h2>Runs</h2>{_tab(tables["runs"], list(tables["runs"][0]) if tables["runs"] else [])}
-{_systematic_html(sw, tables["systematic"])}
-<h2>The paper (Macaulay &amp; Rognon)</h2>
-{_img(sw, "fig1a_mu_of_I", captions["fig1a_mu_of_I"])}
-{_img(sw, "fig2a_f_of_A", captions["fig2a_f_of_A"])}
-{_img(sw, "fig3a_beta_of_I", captions["fig3a_beta_of_I"])}
-<h2>Fitted constants against the published ones</h2>
-<p>A ratio is given only for a determined fit. Fits not determined:</p><ul>{und_text}</ul>
-{_tab(tables["published"], ["law", "constant", "value", "se", "ci95_low", "ci95_high", "published", "status", "ratio",
-                             "ratio_se", "expected", "ratio_to_expected", "note"])}
-<h2>The data against the published laws at the measured I (no fitting)</h2>
-{_tab(tables["pointwise"], ["run", "I", "quantity", "value", "se", "published_law", "published_at_I", "ratio",
-                             "ratio_se", "note"])}
-<h2>The talk (Lois, Lemaitre &amp; Carlson)</h2>
-{_img(sw, "correlation_length", captions["correlation_length"])}
-{_img(sw, "xi_theta", captions["xi_theta"])}
-{_img(sw, "force_distribution", captions["force_distribution"])}
-{lois}
-<h2>Error against run time</h2>
-{_img(sw, "error_vs_strain_all", captions["error_vs_strain_all"])}
-{_img(sw, "error_vs_cost", captions["error_vs_cost"])}
-{_img(sw, "sweep_cost", captions["sweep_cost"])}
-<p>Sampled strain and shear-stage CPU seconds predicted to reach the target error, from the whole window's
-integrated autocorrelation time (SE = sqrt(2 tau_int var delta / strain)); CPU = the shear stage before the window
-plus the measured cost per strain; the compression is a fixed cost apart.</p>
-{_tab(tables["run_length_for_target"], list(tables["run_length_for_target"][0]) if tables["run_length_for_target"] else [])}
-{extra}
-<h2>Provenance</h2>{_tab(tables["provenance"], list(tables["provenance"][0]) if tables["provenance"] else [])}
+<nav><ol>{toc}</ol></nav>
+{sections}
+<script>{_SORT_JS}</script>
 </body></html>"""
 
 
 def _systematic_html(sw: Sweep, rows: list[dict]) -> str:
-    """The systematic error of each run's settings next to its statistical error."""
+    """The systematic error of each run's settings next to its statistical error: one row per run,
+    numbers in columns, one shared note (the per-run sentences are in systematic.csv)."""
     conv = sw.convergence
     src = (f"the convergence study {html.escape(conv['_path'])} ({html.escape(str(conv.get('command')))}, "
            f"{html.escape(str(conv.get('date')))})" if conv else "no convergence study (python bench/bench_convergence.py)")
@@ -598,13 +787,44 @@ def _systematic_html(sw: Sweep, rows: list[dict]) -> str:
     warn = (f"<p><b>Runs at a degraded step</b> (forced past the stable limit; shown only because their analysis "
             f"was explicitly accepted, their numbers are not trustworthy):</p><ul>{''.join(degraded)}</ul>"
             if degraded else "")
-    cols = ["run", "observable", "value", "se", "dt_over_tc", "kappa", "dt_shift", "dt_shift_se", "kappa_shift",
-            "kappa_shift_se", "within_study", "statement"]
-    return (f"<h2>Systematic error of the settings</h2><p>Statistical error (se: blocked standard error) beside the "
-            f"systematic error of the run's time step and stiffness, from {src}: the shift of each observable from "
-            "its dt -> 0 limit (the study's smallest step) and from its stiffest kappa, with the standard error of "
-            "that difference. A run whose settings or flow lie outside the study is marked OUTSIDE: its systematic "
-            f"error is not measured.</p>{warn}{_tab(rows, cols)}")
+    by_run: dict = {}
+    for r in rows:
+        by_run.setdefault(r["run"], []).append(r)
+    runs, settings = [], {}
+    for run, rs in by_run.items():
+        first = rs[0]
+        st = str(first.get("statement", ""))
+        reason = ""
+        if st.startswith("DEGRADED"):
+            where = "degraded step: not stated"
+        elif not first.get("within_study"):
+            where = "outside: not measured"
+            reason = st.removeprefix("OUTSIDE the convergence study: ").split(": the systematic error")[0]
+            prefix = "the flow differs from the study's ("
+            if reason.startswith(prefix) and reason.endswith(")"):
+                reason = reason[len(prefix):-1]
+        else:
+            where = "inside"
+        runs.append({"run": run, "dt/t_c": first.get("dt_over_tc"), "kappa": first.get("kappa"), "study": where,
+                     "differs from the study in": reason})
+        key = (first.get("dt_over_tc"), first.get("kappa"))
+        if key not in settings and not st.startswith("DEGRADED"):
+            settings[key] = [{"observable": r["observable"], "Δdt": _pm(r["dt_shift"], r["dt_shift_se"]),
+                              "Δκ": _pm(r["kappa_shift"], r["kappa_shift_se"]),
+                              "converged in κ": "" if not math.isfinite(_num(r["kappa_shift"])) else
+                              ("no" if "not converged in kappa" in str(r.get("statement", "")) else "yes")}
+                             for r in rs]
+    note = (f"<p>From {src}. Δdt: the shift of an observable from its dt → 0 limit (the study's smallest step); Δκ: "
+            "its shift from the study's stiffest κ; each ± the standard error of that difference, to be read beside "
+            "the run's statistical error (the runs table). A setting between two studied points gets the larger of "
+            "their shifts (a bound); \"converged in κ: no\" means the two stiffest κ still differ, so quote the "
+            "observable with κ. A run whose settings or flow lie outside the study has no measured systematic "
+            "error: the shifts of its settings are the study's, at the study's flow. Each run's sentence is in "
+            "systematic.csv.</p>")
+    shifts = "".join(f"<h3>Shifts at dt/t_c = {_num(x):.3g}, κ = {_num(k):g}</h3>"
+                     + _tab(t, ["observable", "Δdt", "Δκ", "converged in κ"]) for (x, k), t in settings.items())
+    return (f"{note}{warn}{shifts}<h3>Each run against the study</h3>"
+            + _tab(runs, ["run", "dt/t_c", "kappa", "study", "differs from the study in"], sortable=True))
 
 
 def build_report(rundirs, outdir: str | Path, target: dict | None = None, reference: str | None = None,
@@ -687,8 +907,7 @@ def lois_section(sw: Sweep, plt) -> str:
     if not (have_cw or have_xi or _has(sw, "a0") or _xi_el_not_determined(sw)):
         return ""
     nu, e = _x_nu(sw), sw.col("e")
-    parts = ["<h2>Lois's measurements</h2><p>Against nu: the imposed packing fraction, or the measured phi "
-             "of a pressure-controlled run.</p>"]
+    parts = ["<p>Against nu: the imposed packing fraction, or the measured phi of a pressure-controlled run.</p>"]
 
     def fig_done(fig, name, caption):
         _save(sw, fig, name, plt)
@@ -700,12 +919,12 @@ def lois_section(sw: Sweep, plt) -> str:
         a.errorbar(nu, sw.col("xi_over_xi_el"), yerr=sw.col("xi_over_xi_el_se"), fmt="none", ecolor="gray")
         fig.colorbar(sc, ax=a, label="e")
         a.axhline(1, color="gray", lw=0.5)
-        a.set_xlabel(r"$\nu$")
-        a.set_ylabel(r"$\xi/\xi_{el}$")
+        a.set_xlabel(r"$\nu$ (packing fraction)")
+        a.set_ylabel(r"$\xi/\xi_{el}$ (dimensionless)")
         sc = b.scatter(1 - e, sw.col("xi_over_xi_el"), c=nu, cmap="plasma", zorder=3)
         b.errorbar(1 - e, sw.col("xi_over_xi_el"), yerr=sw.col("xi_over_xi_el_se"), fmt="none", ecolor="gray")
         fig.colorbar(sc, ax=b, label=r"$\nu$")
-        b.set_xlabel("1 - e")
+        b.set_xlabel("1 - e (dimensionless)")
         b.axhline(1, color="gray", lw=0.5)
         _data(sw, "lois_xi", ["nu_imposed", "e", "xi", "xi_se", "xi_over_xi_el", "xi_over_xi_el_se", "xi_el_reference"])
         fig_done(fig, "lois_xi", f"xi/xi_el against nu (colour: e) and against 1 - e (colour: nu); reference run {sw.reference}")
@@ -716,7 +935,7 @@ def lois_section(sw: Sweep, plt) -> str:
         peak = np.array([_num(r.get("PF_peak_F_over_mean")) if r.get("PF_has_peak") in (True, "True", 1) else 0.0
                          for r in sw.rows])
         a.plot(nu, peak, "o")
-        a.set_xlabel(r"$\nu$")
+        a.set_xlabel(r"$\nu$ (packing fraction)")
         a.set_ylabel(r"peak of $P(F)$ at $F/\langle F\rangle$ (0: none)")
         order = np.argsort(nu)
         cmap = plt.get_cmap("plasma")
@@ -727,8 +946,8 @@ def lois_section(sw: Sweep, plt) -> str:
             lin = rf.pf["scale"] == "linear"
             b.plot(rf.pf["F_over_mean"][lin], rf.pf["P"][lin], "-", color=cmap(k / max(len(order) - 1, 1)),
                    label=f"nu = {nu[i]:.3g}, e = {e[i]:.2g}")
-        b.set_xlabel(r"$F/\langle F\rangle$")
-        b.set_ylabel(r"$P(F)$")
+        b.set_xlabel(r"$F/\langle F\rangle$ (dimensionless)")
+        b.set_ylabel(r"$P(F)$ (probability density)")
         b.legend(fontsize=6)
         _data(sw, "lois_pf_peak", ["nu_imposed", "e", "PF_has_peak", "PF_peak_F_over_mean", "PF_tail_decay"])
         fig_done(fig, "lois_pf_peak", "P(F): the peak (jamming signature) against nu, and P(F/<F>) of every run (linear axes)")
@@ -741,7 +960,7 @@ def lois_section(sw: Sweep, plt) -> str:
         b.axhline(TALK_THETA0_DEG, color="gray", ls=":", label=f"talk: {TALK_THETA0_DEG} deg")
         b.set_ylabel(r"$\theta_0$ (deg)")
         for ax in (a, b):
-            ax.set_xlabel(r"$\nu$")
+            ax.set_xlabel(r"$\nu$ (packing fraction)")
             ax.legend(fontsize=7)
         _data(sw, "lois_anisotropy", ["nu_imposed", "e", "a0", "a0_se", "theta0", "theta0_se"],
               {"talk_a0": TALK_A0, "talk_theta0_deg": TALK_THETA0_DEG})
@@ -764,7 +983,8 @@ def lois_section(sw: Sweep, plt) -> str:
         a.set_ylabel(r"$(p^s-p^{bc})/p^{bc}$")
         sw.errbar(b, nu, "z_I", r"$z_I$", color="k")
         sw.errbar(b, nu, "G", r"$G=\alpha(z_I-1)$", color="tab:blue")
-        b.set_xlabel(r"$\nu$")
+        b.set_xlabel(r"$\nu$ (packing fraction)")
+        b.set_ylabel(r"$z_I$, $G$ (dimensionless)")
         b.legend(fontsize=7)
         fig_done(fig, "lois_pressure_model", "pressure model: measured (p^s - p^bc)/p^bc against 2(G - G^(xi/xi_el))/(1 - G), "
                                              f"alpha = 1/D: {pm['status']} ({pm.get('reason', '')}); z_I and G against nu")
@@ -772,8 +992,9 @@ def lois_section(sw: Sweep, plt) -> str:
         alpha_text = f" alpha fitted: {html.escape(_const_text(fa, 'alpha'))}." if fa else ""
         tables += (f"<p>Pressure model: {html.escape(pm['status'])}: {html.escape(str(pm.get('reason', '')))}."
                    f"{alpha_text}</p>"
-                   + _tab(pm["runs"], ["run", "G", "xi_over_xi_el", "measured", "measured_se", "predicted",
-                                       "predicted_se", "residual_in_se"]))
+                   + _details("pressure model per run", pm["runs"], ["run", "G", "xi_over_xi_el", "measured",
+                                                                      "measured_se", "predicted", "predicted_se",
+                                                                      "residual_in_se"]))
         # kinetic theory
         fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
         sw.errbar(a, nu, "p_bc", r"$p^{bc}$", color="tab:red")
@@ -781,12 +1002,14 @@ def lois_section(sw: Sweep, plt) -> str:
         sw.errbar(a, nu, "p_c_enskog", r"Enskog collisional, measured $g_0$", color="tab:blue", fmt="s")
         a.plot(nu, sw.col("p_c_enskog_closed_form"), "x", color="tab:green", label="Enskog collisional, closed-form $g_0$")
         a.set_yscale("log")
+        a.set_ylabel(r"pressure (natural units: $d = \rho = 1$)")
         sw.errbar(b, nu, "tau", r"measured $s$", color="k")
         sw.errbar(b, nu, "s_enskog", r"elastic Enskog $s$, measured $g_0$", color="tab:blue", fmt="s")
         b.plot(nu, sw.col("s_enskog_closed_form"), "x", color="tab:green", label="closed-form $g_0$")
         b.set_yscale("log")
+        b.set_ylabel(r"shear stress $s$ (natural units: $d = \rho = 1$)")
         for ax in (a, b):
-            ax.set_xlabel(r"$\nu$")
+            ax.set_xlabel(r"$\nu$ (packing fraction)")
             ax.legend(fontsize=6)
         _data(sw, "lois_kinetic", ["nu_imposed", "e", "p_bc", "p_bc_se", "p_s_windows", "p_s_windows_se", "p_c_enskog",
                                    "p_c_enskog_se", "p_c_enskog_closed_form", "tau", "tau_se", "s_enskog", "s_enskog_se",
@@ -799,9 +1022,9 @@ def lois_section(sw: Sweep, plt) -> str:
                   "collisions": _num(r.get("chaos_n")), "binary_fraction": _num(r.get("binary_fraction")),
                   "e_measured_binary": _num(r.get("e_measured_binary"))} for r in sw.rows]
         write_rows(chaos, sw.outdir / "lois_molecular_chaos.csv")
-        tables += ("<p>Molecular chaos: KS test of the pre-collision normal velocities against the flux-weighted "
-                   "Maxwellian of the measured T (with the mean shear across a contact):</p>"
-                   + _tab(chaos, list(chaos[0]) if chaos else []))
+        tables += _details("Molecular chaos per run", chaos, list(chaos[0]) if chaos else [],
+                           "KS test of the pre-collision normal velocities against the flux-weighted Maxwellian of "
+                           "the measured T (with the mean shear across a contact).")
     mu, y, ye = stz_columns(sw.rows)
     if np.isfinite(y).sum() >= 1:
         fit = stz_fit(mu, y, ye)
@@ -811,14 +1034,16 @@ def lois_section(sw: Sweep, plt) -> str:
             g = np.linspace(np.nanmin(mu) * 0.9, np.nanmax(mu) * 1.1, 200)
             ax.plot(g, stz_law(g, *[fit["params"][k]["value"] for k in ("A", "kappa", "zeta")]),
                     "-" if fit.get("ok") else "--", label="STZ fit" + ("" if fit.get("ok") else " (not determined)"))
-        ax.set_xlabel(r"$\mu = s/p$")
-        ax.set_ylabel(r"$d\dot\gamma/\sqrt{T}$")
+        ax.set_xlabel(r"$\mu = s/p$ (dimensionless)")
+        ax.set_ylabel(r"$d\dot\gamma/\sqrt{T}$ (dimensionless)")
         ax.legend(fontsize=7)
         write_rows([{"constant": k, **v} for k, v in (fit.get("params") or {}).items()], sw.outdir / "lois_stz.csv")
-        fig_done(fig, "lois_stz", f"STZ flowing steady state: {fit['law']}; {fit['status']}"
-                                  + (f" ({fit.get('reason')})" if fit.get("reason") else ""))
-        tables += "<p>STZ constants (95 % intervals): " + html.escape(
-            "; ".join(_const_text(fit, k) for k in ("A", "kappa", "zeta"))) + "</p>"
+        fig_done(fig, "lois_stz", f"STZ flowing steady state: {fit['law']}; the constants below")
+        consts = [{"constant": k, "value": p["value"], "ci95_low": p["ci95"][0], "ci95_high": p["ci95"][1]}
+                  for k, p in (fit.get("params") or {}).items()]
+        verdict = fit.get("status", "not determined") + (f": {fit['reason']}" if fit.get("reason") else "")
+        tables += (f"<p>STZ constants (95 % intervals), {html.escape(verdict)}.</p>"
+                   + _tab(consts, ["constant", "value", "ci95_low", "ci95_high"]))
     return "\n".join(parts) + tables
 
 

@@ -366,12 +366,15 @@ def test_report_states_the_systematic_error_from_the_convergence_study(tmp_path)
         assert mu["within_study"] == "True" and float(mu["dt_shift"]) == pytest.approx(mu_shift)
         assert mu["statement"].startswith(f"at dt = t_c/50, mu is within {mu_shift:+.2g} ± ")
         assert "of its dt -> 0 limit (dt = t_c/200" in mu["statement"] and float(mu["se"]) > 0
-        assert html_escaped(mu["statement"]) in page
+        # the page holds the numbers in columns (one shared note); the sentences are in systematic.csv
+        assert f"{float(mu['dt_shift']):.4g} ± {float(mu['dt_shift_se']):.2g}" in page
+        assert html_escaped(mu["statement"]) not in page
         # Z, f and A are not converged in kappa by 1e6 (measured): said so
         assert "not converged in kappa" in rows[("default", "Z")]["statement"]
         dense = rows[("dense", "mu")]
         assert dense["within_study"] == "False" and dense["statement"].startswith(
             "OUTSIDE the convergence study: the flow differs from the study's (I = 0.05 (study: 0.1))")
+        assert "<td>I = 0.05 (study: 0.1)</td>" in page
         assert rows[("forced", "mu")]["statement"].startswith("DEGRADED step, numbers shown only because accepted")
         sweep = {r["run"]: r for r in csv.DictReader(open(rep / "sweep.csv"))}
         assert sweep["forced"]["step_verdict"] == "degraded" and sweep["default"]["step_verdict"] == "stable"
