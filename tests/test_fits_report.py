@@ -215,7 +215,8 @@ def test_report_contains_every_figure_and_table(small_sweep):
         assert (rep / f"{name}.png").stat().st_size > 5000, name
         assert (rep / f"{name}.svg").read_text().lstrip().startswith("<?xml"), name
         assert f'<figure id="{name}"><img alt="{name}" src="data:image/png;base64,' in page, name
-    assert "src=\"http" not in page and "<script" not in page      # self-contained
+    # self-contained: nothing fetched (the one script is inline, a few lines that sort tables)
+    assert "src=\"http" not in page and "<script src" not in page and "<link" not in page
     for table in ("published", "sweep", "provenance", "run_length_for_target", "error_vs_cost"):
         assert (rep / f"{table}.csv").stat().st_size > 50, table
     import csv
@@ -314,3 +315,72 @@ def test_report_shows_xi_over_xi_el_and_errors_against_run_time(small_sweep):
     prov = {r["run"]: r for r in csv.DictReader(open(rep / "provenance.csv"))}
     for r in prov.values():   # the compression is reported apart from the shear stage
         assert 0 < float(r["cpu_seconds_compression"]) < float(r["run_cpu_seconds"])
+
+
+# ---------------------------------------------------------------- the report in a real browser
+
+#: what the page reports to the test, evaluated in the page
+PAGE_FACTS = """(() => {
+  const summary = [];
+  for (let el = document.getElementById('summary').nextElementSibling; el && el.tagName !== 'H2';
+       el = el.nextElementSibling) summary.push(el.textContent);
+  return {scrollWidth: document.documentElement.scrollWidth,
+          images: [...document.images].map(i => [i.alt, i.complete, i.naturalWidth]),
+          summary: summary.join(' '),
+          toc: [...document.querySelectorAll('nav a')].map(a => a.getAttribute('href')),
+          ids: [...document.querySelectorAll('[id]')].map(e => e.id)};
+})()"""
+
+#: click the first header of the first sortable table twice; the first column's cells after each
+SORT_TWICE = """(() => {
+  const t = document.querySelector('table.sortable'), th = t.querySelector('th');
+  const col = () => [...t.tBodies[0].rows].map(r => r.cells[0].textContent);
+  th.click(); const up = col(); th.click(); return [up, col()];
+})()"""
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from browser import Browser
+    with Browser(width=1400, height=900) as b:
+        yield b
+
+
+def test_the_browser_check_sees_what_it_must(browser, tmp_path):
+    """On a hand-built page with a console error, a broken image and a wide block, the checks fire."""
+    page = tmp_path / "bad.html"
+    page.write_text('<!doctype html><html><body><div style="width:2000px">wide</div>'
+                    '<img alt="x" src="absent.png"><script>console.error("boom")</script></body></html>')
+    browser.open(page)
+    facts = browser.evaluate("({w: document.documentElement.scrollWidth, n: document.images[0].naturalWidth})")
+    errors = browser.errors()
+    assert facts["w"] > 1400 and facts["n"] == 0
+    assert any("boom" in e for e in errors) and any("absent.png" in e for e in errors)
+
+
+def test_report_renders_in_a_browser_at_1400_px(small_sweep, browser):
+    """The demo's report in headless Chromium: no console error, no horizontal scroll at 1400 px,
+    every image loads, the summary names every run, the contents link every section, long tables
+    sort; a full-page screenshot is kept as an artefact."""
+    import csv
+    rep = small_sweep / "out" / "report"
+    browser.open(rep / "index.html")
+    facts = browser.evaluate(PAGE_FACTS)
+    sorted_twice = browser.evaluate(SORT_TWICE)
+    opened = browser.evaluate("document.querySelectorAll('details').forEach(d => d.open = true), "
+                              "[document.querySelectorAll('details').length, document.documentElement.scrollWidth]")
+    browser.evaluate("1")                     # let late console messages arrive
+    shot = browser.screenshot(REPO / "tests" / "artifacts" / "report-1400px.png")
+    print(f"screenshot of the report at 1400 px: {shot}")
+    assert browser.errors() == []
+    assert facts["scrollWidth"] <= 1400
+    assert opened[0] >= 3 and opened[1] <= 1400          # the long tables scroll in their own boxes
+    assert len(facts["images"]) >= len(FIGURES)
+    assert all(complete and width > 0 for _, complete, width in facts["images"]), facts["images"]
+    runs = {r["run"] for r in csv.DictReader(open(small_sweep / "out" / "summary.csv"))}
+    assert len(runs) == 5 and all(run in facts["summary"] for run in runs)
+    assert "Needs attention" in facts["summary"] and "Fitted constants" in facts["summary"]
+    assert facts["toc"] and all(href[1:] in facts["ids"] for href in facts["toc"])
+    up, down = sorted_twice
+    assert up == sorted(up, key=str.lower) and down == up[::-1]
+    assert shot.stat().st_size > 50_000
