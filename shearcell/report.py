@@ -8,6 +8,13 @@ the same function that writes the table. It writes ``outdir/index.html`` (self-c
 figures embedded as PNG), every figure as PNG and SVG with its data as CSV, and the tables as
 CSV. Each figure and table is one function of the :class:`Sweep` (listed in ``FIGURE_FUNCTIONS``
 and ``TABLE_FUNCTIONS``), so one can be added without reading the others.
+
+The page leads with the answer (``_summary_html``: mu(I), phi(I) and mu against beta f beside the
+paper's laws, the fitted constants with their verdicts, one list of what needs attention, every
+run), then a table of contents and one section per ``SECTIONS`` entry, each with its figures
+first and its tables after; long per-run tables are collapsed (``<details>``) in their own
+scrolling box and sort by a click on a header (a few lines of inline script). Nothing is fetched:
+the page works offline. tests/test_fits_report.py renders it in headless Chromium.
 """
 from __future__ import annotations
 
@@ -624,7 +631,7 @@ document.querySelectorAll('table.sortable th').forEach(function (th) {
 _CSS = """
 body{font-family:sans-serif;max-width:1250px;margin:0 auto;padding:0 16px;line-height:1.4;overflow-wrap:anywhere}
 h2{border-bottom:1px solid #ccc;margin-top:2em}
-.box{overflow:auto;max-width:100%;max-height:34em;margin:6px 0;border:1px solid #eee}
+.box{overflow:auto;width:fit-content;max-width:100%;max-height:34em;margin:6px 0;border:1px solid #eee}
 table{border-collapse:collapse;font-size:12px;overflow-wrap:normal}
 td,th{border:1px solid #ccc;padding:2px 6px;text-align:left;vertical-align:top;white-space:nowrap}
 td.long{white-space:normal;min-width:24em;max-width:48em}
@@ -728,7 +735,7 @@ def _section(key: str, body: str) -> str:
         return ""
     if key == "engines":            # engines_section carries its own heading
         return f'<div id="{key}"></div>{body}'
-    return f'<h2 id="{key}">{html.escape(dict(SECTIONS)[key])}</h2>{body}'
+    return f'<h2 id="{key}">{html.escape(dict(SECTIONS)[key], quote=False)}</h2>{body}'
 
 
 
@@ -765,7 +772,7 @@ def _page(sw: Sweep, captions: dict, tables: dict, extra: str = "", lois: str = 
     }
     body["summary"] = _summary_html(sw, captions, tables["systematic"])
     present = [k for k, _ in SECTIONS if body.get(k)]
-    toc = "".join(f'<li><a href="#{k}">{html.escape(dict(SECTIONS)[k])}</a></li>' for k in present)
+    toc = "".join(f'<li><a href="#{k}">{html.escape(dict(SECTIONS)[k], quote=False)}</a></li>' for k in present)
     sections = "\n".join(_section(k, body[k]) for k in present)
     return f"""<!doctype html><html lang="en"><head><meta charset="utf-8"><title>shearcell report</title>
 <meta name="viewport" content="width=device-width, initial-scale=1"><style>{_CSS}</style>
