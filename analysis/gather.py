@@ -8,15 +8,14 @@ their errors carrying the beta-f_0 covariance (:func:`fits.f0_columns`).
 """
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 from .errors import AnalysisError
 from .collisions import table_columns as collision_columns
 from .fits import f0_columns
-from .integrity import check_outputs
-from .tables import check_summary, engine_cost, load_meta, write_rows
+from .results_api import Run, open_run, read_run
+from .tables import engine_cost, write_rows
 
 SCENE_COLUMNS = {
     "dimension": ("dimension",), "N": ("N",), "I_imposed": ("loading", "I"),
@@ -41,29 +40,15 @@ def _rel(row: dict, key: str) -> float:
 def read_analysis(folder: str | Path) -> tuple[dict, dict]:
     """(meta, summary) of a run directory or of an analysis of external dumps (``shearcell
     analyse --grains ... -o FOLDER``: no meta.json; what it knows of its origin is the summary's
-    provenance). The analysis must be complete (:func:`.outputs.check_outputs`)."""
-    folder = Path(folder)
-    path = folder / "summary.json"
-    if not path.exists() and not (folder / "meta.json").exists():
-        raise AnalysisError(f"{folder}: neither a run directory (no meta.json) nor an analysis (no summary.json)")
-    if path.exists():
-        check_outputs(folder)
-        s = json.loads(path.read_text())
-        if not (folder / "meta.json").exists() and s.get("source") == "dumps":
-            return {"name": s["run"], "status": "ok", "source": "dumps", "scene": {"dimension": s["dimension"]},
-                    "engine_version": "", "deck_sha256": "", "cpu_seconds": None, "wall_seconds": None,
-                    "mpi_ranks": None, "provenance": s.get("provenance")}, s
-    meta = load_meta(folder, accept_degraded=path.exists() and
-                     (json.loads(path.read_text()).get("stability") or {}).get("verdict") == "degraded")
-    if not path.exists():
-        raise AnalysisError(f"{folder}: no summary.json (run 'shearcell analyse {folder}' first)")
-    check_summary(folder, s)
-    return meta, s
+    provenance). The analysis must be complete (:func:`.integrity.check_outputs`). The reader is
+    :class:`.results_api.Run` (one reader of results)."""
+    return read_run(folder)
 
 
-def run_row(rundir: str | Path) -> dict:
-    rundir = Path(rundir)
-    meta, s = read_analysis(rundir)
+def run_row(rundir: str | Path | Run) -> dict:
+    run = rundir if isinstance(rundir, Run) else open_run(rundir)
+    rundir = run.folder
+    meta, s = run.meta, run.summary
     row = {"run": s["run"]}
     for col, p in SCENE_COLUMNS.items():
         row[col] = _get(meta["scene"], p)
@@ -105,11 +90,10 @@ def run_row(rundir: str | Path) -> dict:
     return {k: (math.nan if v is None else v) for k, v in row.items()}
 
 
-def _error_facts(rundir: Path) -> dict:
+def _error_facts(s: dict) -> dict:
     """A run's observables whose standard error is a lower bound (no reblocking plateau), and
     where its xi integral stops ("first zero", or "l_max": then xi depends on l_max), and whether
     xi is determined ("determined" or "not determined: <reason>"; "" without correlations)."""
-    s = json.loads((Path(rundir) / "summary.json").read_text())
     corr = s.get("correlation") or {}
     status = corr.get("xi_status") or ""
     if corr and not status:      # a summary written before the status was recorded
@@ -127,9 +111,10 @@ def gather(rundirs, csv_path: str | Path, reference: str | None = None) -> tuple
 
 def gather_rows(rundirs, reference: str | None = None) -> list[dict]:
     """The sweep table's rows (what :func:`gather` writes)."""
-    rows = [run_row(d) for d in rundirs]
-    for r, d in zip(rows, rundirs):
-        r.update(_error_facts(d))
+    runs = [open_run(d) for d in rundirs]
+    rows = [run_row(r) for r in runs]
+    for r, run in zip(rows, runs):
+        r.update(_error_facts(run.summary))
     if reference is not None:
         ref = next((r for r in rows if r["run"] == reference), None)
         if ref is None:

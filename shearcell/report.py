@@ -12,7 +12,6 @@ and ``TABLE_FUNCTIONS``), so one can be added without reading the others.
 from __future__ import annotations
 
 import base64
-import csv
 import html
 import io
 import json
@@ -26,7 +25,8 @@ import numpy as np
 from .analysis.errors import AnalysisError
 from .analysis.fits import (LAWS, PUBLISHED, PUBLISHED_LAWS, compare_published, pointwise_published,
                             sweep_fits)
-from .analysis.gather import gather_rows, read_analysis
+from .analysis.gather import gather_rows
+from .analysis.results_api import open_run, sweep_rows
 from .analysis.tables import write_rows
 
 MAIN = ["mu", "P_yy", "phi", "Z", "C", "beta", "A", "f", "xi"]
@@ -43,34 +43,7 @@ def _num(v) -> float:
 
 def load_table(path: str | Path) -> list[dict]:
     """Rows of a gathered table: the Parquet file (or the one beside a CSV), else the CSV."""
-    path = Path(path)
-    pq_path = path if path.suffix == ".parquet" else path.with_suffix(".parquet")
-    if pq_path.exists():
-        import pyarrow.parquet as pq
-        cols = pq.read_table(pq_path).to_pydict()
-        names = list(cols)
-        return [{k: cols[k][i] for k in names} for i in range(len(cols[names[0]]))] if names else []
-    if not path.exists():
-        raise AnalysisError(f"{path}: no sweep table (run 'shearcell gather' first)")
-    rows = []
-    with open(path, newline="") as fh:
-        for r in csv.DictReader(fh):
-            row = {}
-            for k, v in r.items():
-                if v in ("True", "False"):
-                    row[k] = v == "True"
-                else:
-                    x = _num(v)
-                    row[k] = x if (math.isfinite(x) or v in ("", "nan")) else v
-            rows.append(row)
-    return rows
-
-
-def _parquet(path: Path):
-    if not path.exists():
-        return None
-    import pyarrow.parquet as pq
-    return {k: np.asarray(v) for k, v in pq.read_table(path).to_pydict().items()}
+    return sweep_rows(path)
 
 
 @dataclass
@@ -87,9 +60,9 @@ class RunFiles:
 
     @classmethod
     def read(cls, d: Path) -> "RunFiles":
-        return cls(d, read_analysis(d)[0], json.loads((d / "summary.json").read_text()), _parquet(d / "frames.parquet"),
-                   _parquet(d / "correlation.parquet"), _parquet(d / "xi_theta.parquet"),
-                   _parquet(d / "force_distribution.parquet"), _parquet(d / "error_vs_strain.parquet"))
+        run = open_run(d)
+        return cls(d, run.meta, run.summary, run.arrays("frames"), run.arrays("correlation"), run.arrays("xi_theta"),
+                   run.arrays("force_distribution"), run.arrays("error_vs_strain"))
 
 
 @dataclass
