@@ -23,6 +23,7 @@ from .insitu_records import load_records
 from .integrity import file_record, provenance
 from .results import AnalysisResult, histogram_outputs
 from .readers import BadFrameWarning, DumpReader, FramePairs, PairingRestart, TruncatedDumpWarning
+from .trajectory import TRAJECTORY_SUFFIXES, TrajectoryReader, is_trajectory
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, error_vs_time, per_frame_derived, summarise
 from .tables import load_meta, run_provenance, timeseries_means
@@ -58,7 +59,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
             correlation: dict | None = None, force_distribution: bool = False,
             keep_step=None, skip_bad_frames: bool = False, allow_unmatched: bool = False,
             window: dict | None = None, dt: float | None = None, log: str | Path | None = None,
-            insitu: str | Path | None = None, insitu_steps=None) -> AnalysisResult:
+            insitu: str | Path | None = None, insitu_steps=None,
+            topology: str | Path | None = None) -> AnalysisResult:
     """Analyse grain and/or contact dumps (paths, lists or globs); see the module docstring.
 
     ``density`` overrides the grain density found from masses and radii; ``shear_rate`` is the
@@ -75,6 +77,10 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     their order, and a frame without a partner is an error unless ``allow_unmatched`` (a partner
     dropped as truncated or defective does not count). The contact columns' sign convention is
     checked (:func:`observables.convention_defect`).
+
+    ``grains`` may also be a trajectory that MDAnalysis reads (H5MD, TRR, ...; by its suffix,
+    :mod:`.trajectory`), with ``topology`` a LAMMPS data file giving the grains' radii and masses;
+    its frames are the same :class:`readers.Frame` objects, so everything downstream is shared.
 
     ``insitu``: an ``insitu.jsonl`` of the same run (:mod:`shearcell.insitu`) in place of the
     contact dumps: each grain frame's contact quantities come from the record of its step
@@ -107,8 +113,15 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if unknown:
         raise ValueError(f"unknown window keys {sorted(unknown)}")
     common = dict(columns=columns, dimension=dimension, skip_bad_frames=skip_bad_frames)
-    gr = DumpReader(grains, "atoms", GRAIN_REQUIRED, required3d=("z",), finite=GRAIN_USED,
-                    **common) if grains is not None else None
+    if is_trajectory(grains):
+        gr = TrajectoryReader(grains, topology, dimension=dimension, skip_bad_frames=skip_bad_frames,
+                              finite=GRAIN_USED, required=GRAIN_REQUIRED)
+    elif topology is not None:
+        raise AnalysisError(f"{topology}: a topology is for grain trajectories read through MDAnalysis "
+                            f"({', '.join(sorted(TRAJECTORY_SUFFIXES))}); LAMMPS dumps carry radius and mass themselves")
+    else:
+        gr = DumpReader(grains, "atoms", GRAIN_REQUIRED, required3d=("z",), finite=GRAIN_USED,
+                        **common) if grains is not None else None
     # with grain dumps, the contact geometry may be rebuilt from the positions (no dx dy dz)
     c_required = CONTACT_REQUIRED if grains is None else tuple(c for c in CONTACT_REQUIRED if c[0] != "d")
     cr = DumpReader(contacts, "entries", c_required, required3d=CONTACT_3D if grains is None else ("fnz", "ftz"),
@@ -290,6 +303,7 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "source": "dumps",
         "inputs": {"grains": [str(p) for p in gr.paths] if gr else [],
                    "contacts": [str(p) for p in cr.paths] if cr else [],
+                   **({"topology": [str(gr.topology)]} if isinstance(gr, TrajectoryReader) else {}),
                    **({"insitu": [str(insitu)]} if records is not None else {})},
         "dimension": D, "d": d, "rho": rho, "shear_rate": shear_rate,
         "assumed": assumed,
@@ -323,7 +337,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if hist is not None and hist.n:
         obs["PF_tail_decay"], summary["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
     summary["provenance"] = provenance(
-        [*(gr.paths if gr else []), *(cr.paths if cr else []), *([insitu] if records is not None else [])],
+        [*((gr.input_paths if isinstance(gr, TrajectoryReader) else gr.paths) if gr else []),
+         *(cr.paths if cr else []), *([insitu] if records is not None else [])],
         columns or {},
         {"dimension": {"value": D, "source": "--dimension" if dimension else "the dump columns"},
          "shear_rate": {"value": shear_rate, "source": rate_source or "velocity profile of each frame"},

@@ -519,13 +519,7 @@ class DumpReader:
         self.dimension = self.given_dimension
         seen: dict[int, str] = {}
         for path in self.paths:
-            if str(path).endswith(".bin"):
-                if self.kind != "atoms":
-                    raise DumpFormatError(f"{path}: dump local files are text in LAMMPS; binary is only for dump custom")
-                frames = self._binary_frames(path)
-            else:
-                frames = self._text_frames(path)
-            for f in frames:
+            for f in self._frames_of(path):
                 # the form is that of the file column that gives x (--columns x=xu reads unwrapped)
                 src = self.columns.get("x", "x").lstrip("-")
                 form = next((k for k, v in POSITION_FORMS.items() if v[0] == src and k != "wrapped"), None)
@@ -552,6 +546,15 @@ class DumpReader:
                     continue
                 seen[f.step] = f.path
                 yield f
+
+    def _frames_of(self, path: Path) -> Iterator[Frame]:
+        """The raw frames of one file (checked by ``__iter__``); a reader of another format
+        (:mod:`.trajectory`) overrides this."""
+        if str(path).endswith(".bin"):
+            if self.kind != "atoms":
+                raise DumpFormatError(f"{path}: dump local files are text in LAMMPS; binary is only for dump custom")
+            return self._binary_frames(path)
+        return self._text_frames(path)
 
     def _dimension_of(self, data: np.ndarray, index: dict, path, step, bounds=None, triclinic=False) -> int:
         """The set's dimension (see the class docstring); checks the 3D columns are present."""

@@ -30,7 +30,8 @@ properties:
       type: object
       additionalProperties: false
       properties:
-        grains: {type: string, minLength: 1, description: "dump custom file, list or glob"}
+        grains: {type: string, minLength: 1, description: "dump custom file, list or glob; or a trajectory read through MDAnalysis (.h5md, .trr, ...) with topology"}
+        topology: {type: string, minLength: 1, description: "LAMMPS data file (atom_style sphere): the grains' radii and masses, for a grains trajectory that is not a LAMMPS dump"}
         contacts: {type: string, minLength: 1, description: "dump local file or glob"}
         columns: {type: string, description: "canonical=name pairs, e.g. 'ftx=c_pc[5],fty=c_pc[6]'"}
         density: {type: number, exclusiveMinimum: 0}

@@ -19,4 +19,7 @@ dependencies:
       - tqdm==4.70.1
       - matplotlib==3.11.2
       - zstandard==0.25.0
+      - pandas==3.1.2
+      - MDAnalysis==2.11.0
+      - h5py==3.16.0
       - -e ..

@@ -25,7 +25,8 @@ def _cmd_analyse(args) -> int:
                       density=args.density, shear_rate=args.shear_rate, dimension=args.dimension,
                       name=Path(args.output).name, correlation=corr,
                       force_distribution=args.force_distribution, skip_bad_frames=args.skip_bad_frames,
-                      allow_unmatched=args.allow_unmatched, window=window, dt=args.dt, log=args.log)
+                      allow_unmatched=args.allow_unmatched, window=window, dt=args.dt, log=args.log,
+                      topology=args.topology)
         _collision_windows(args, res)
         out = Path(args.output)
     js, pq = res.write(out)
@@ -87,7 +88,10 @@ def add_analyse_parser(sub) -> None:
     a = sub.add_parser("analyse", help="micromechanics of a run directory or of existing dumps",
                        description="Analyse RUNDIR (written by 'shearcell run'), or existing dumps.")
     a.add_argument("rundir", nargs="?", help="run directory")
-    a.add_argument("--grains", help="dump custom file(s): path or quoted glob (text, .gz or .bin)")
+    a.add_argument("--grains", help="dump custom file(s): path or quoted glob (text, .gz or .bin); or a trajectory "
+                   "read through MDAnalysis (.h5md, .trr, ...) with --topology")
+    a.add_argument("--topology", help="LAMMPS data file (atom_style sphere) giving the grains' radii and masses, "
+                   "for a --grains trajectory that is not a LAMMPS dump")
     a.add_argument("--contacts", help="dump local file(s): path or quoted glob (text or .gz)")
     a.add_argument("-o", "--output", help="output folder (default: the run directory)")
     a.add_argument("--columns", help="canonical=name pairs, e.g. 'ftx=c_pc[5],fty=c_pc[6]'")

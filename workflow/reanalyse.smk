@@ -1,5 +1,7 @@
 # Re-analysis of existing LAMMPS dumps: one 'shearcell analyse' job per dump set listed in the
-# config, then one table and one report over all of them.
+# config, then one table and one report over all of them. A set's grains may also be a trajectory
+# read through MDAnalysis (H5MD, TRR, ...) with a 'topology' (a LAMMPS data file: radii, masses);
+# its contacts are still LAMMPS local dumps.
 #   snakemake --snakefile workflow/reanalyse.smk --configfile my-dumps.yaml --cores 2
 # Config: config/reanalyse.schema.yaml (example: config/reanalyse.yaml). Globs are expanded when
 # the workflow starts; a set is analysed again when one of its files changes.
@@ -23,7 +25,7 @@ FLAGS = {"skip_bad_frames": "--skip-bad-frames", "allow_unmatched": "--allow-unm
 
 def files_of(name):
     out = []
-    for key in ("grains", "contacts"):
+    for key in ("grains", "contacts", "topology"):
         spec = SETS[name].get(key)
         if spec:
             found = sorted(glob.glob(spec))
@@ -36,7 +38,7 @@ def files_of(name):
 def arguments(name):
     s = SETS[name]
     args = []
-    for key in ("grains", "contacts"):
+    for key in ("grains", "contacts", "topology"):
         if s.get(key):
             args += [f"--{key}", s[key]]
     for key, opt in OPTIONS.items():
