@@ -3,8 +3,9 @@
     python scripts/api_doc_numbers.py          # rewrite the block between the markers
     python scripts/api_doc_numbers.py --check  # exit 1 if the page differs from what this writes
 
-The block lies between ``<!-- numbers: begin -->`` and ``<!-- numbers: end -->``; its source is
-bench/results/readers.json (bench/bench_readers.py: read speeds against MDAnalysis and pandas).
+The block lies between ``<!-- numbers: begin -->`` and ``<!-- numbers: end -->``; its sources are
+bench/results/readers.json (bench/bench_readers.py: read speeds against MDAnalysis and pandas) and
+bench/results/trajectory.json (bench/bench_trajectory.py: the MDAnalysis trajectory path's cost).
 """
 from __future__ import annotations
 
@@ -24,7 +25,17 @@ def block() -> str:
     return (f"On a {own['MB']:.0f} MB LAMMPS text grain dump ({own['rows']:,} rows), the native reader parses "
             f"{own['MB_per_s_cpu']:.0f} MB per CPU second and MDAnalysis's LAMMPS dump reader "
             f"{mda['MB_per_s_cpu']:.0f}: the native reader is {r['ratios']['grains_text_vs_MDAnalysis']:.0f} times "
-            f"faster (`{r['command']}`, {r['date']}, bench/results/readers.json).")
+            f"faster (`{r['command']}`, {r['date']}, bench/results/readers.json).\n\n" + trajectory())
+
+
+def trajectory() -> str:
+    t = json.loads((REPO / "bench" / "results" / "trajectory.json").read_text())
+    by = {x["file"]: x for x in t["results"]}
+    nat, h5, trr = by["grains.bin"], by["grains.h5md"], by["grains.trr"]
+    return (f"A trajectory read through MDAnalysis costs more a frame than the native binary-dump reader on "
+            f"the same frames ({t['grains']} grains, {t['frames']} frames; {nat['ms_per_frame']:.2f} ms a frame): "
+            f"H5MD {h5['ms_per_frame']:.1f} ms ({h5['over_native']:.0f} times), TRR {trr['ms_per_frame']:.1f} ms "
+            f"({trr['over_native']:.0f} times) (`{t['command']}`, {t['date']}, bench/results/trajectory.json).")
 
 
 def page_with_block(text: str) -> str:
