@@ -374,7 +374,7 @@ class Run:
         return sorted(set(super().__dir__()) | set(self._table_names()))
 
     def __getattr__(self, name: str):
-        if name.startswith("_"):
+        if name.startswith("_") or "folder" not in self.__dict__:    # (a copy before its __init__)
             raise AttributeError(name)
         if name in CURVES or name in self._table_names():
             return self.table(name)
@@ -531,10 +531,6 @@ class Results:
         if not rows or "f0_status" not in rows[0]:
             raise MissingColumn(f"{self.path}: no column 'f0_status' (a table not written by shearcell gather)")
         return Fit.from_record("f(A)", f0_record(rows[0]), str(self.path))
-
-    def __dir__(self):
-        return sorted(set(super().__dir__()))
-
 
 def open_results(path: str | Path) -> Results:
     """A results folder (or its summary.parquet / summary.csv), read lazily (:class:`Results`)."""
