@@ -24,7 +24,7 @@ defaults:
 sweeps:
   - name: paper
     product:
-      loading.I: [0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5]
+      loading.I: [0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0]
 
 scenes:
   # binary-collision reference: nearly elastic, dilute, sheared at fixed volume
