@@ -134,6 +134,23 @@ def run_records(root: Path) -> list[dict]:
     return out
 
 
+def engine_niceness(root: Path) -> list[dict]:
+    """Niceness of every engine process running in a run folder under ``root`` (slurmd's, inherited)."""
+    out = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cwd = Path(os.readlink(proc / "cwd"))
+            cmd = (proc / "cmdline").read_bytes().split(b"\0")[0].decode(errors="replace")
+            stat = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if Path(cmd).name in ("lmp", "liggghts", "lmp_serial", "lmp_mpi") and root in cwd.parents:
+            out.append({"pid": int(proc.name), "run_folder": str(cwd.relative_to(root)), "nice": int(stat[16])})
+    return sorted(out, key=lambda r: r["run_folder"])
+
+
 def record(root: Path) -> dict:
     logs = job_logs(root)
     seen = {}
@@ -157,7 +174,7 @@ def record(root: Path) -> dict:
         r["simulate_jobs_elapsed_seconds"] = sum(j["elapsed_seconds"] or 0.0 for j in mine)
     return {"generated": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
             "command": "python scripts/job_record.py --root " + str(root),
-            "root": str(root), "jobs": jobs, "runs": runs}
+            "root": str(root), "engines_running": engine_niceness(root), "jobs": jobs, "runs": runs}
 
 
 def write(rec: dict, out: Path) -> None:

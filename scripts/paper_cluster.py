@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -136,6 +137,9 @@ def start(root: Path) -> None:
         "MpiDefault=pmi2",
         "MinJobAge=300",
         "KillWait=30",
+        # a job of an earlier life of the cluster is never started again behind a new workflow's back
+        "JobRequeue=0",
+        f"FirstJobId={_next_job_id(p['jobcomp'])}",
         "ReturnToService=2",
         "SchedulerType=sched/backfill",
         "AccountingStorageType=accounting_storage/none",
@@ -156,10 +160,22 @@ def start(root: Path) -> None:
     while time.monotonic() - t0 < 30:
         state = subprocess.run(["sinfo", "-h", "-o", "%T"], capture_output=True, text=True, env=env).stdout.strip()
         if state == "idle":
+            # jobs an earlier life left in the saved state: their engines are gone; the driver's
+            # workflow submits its own (the run folders' checkpoints carry the runs)
+            subprocess.run(["scancel", f"--partition={PARTITION}"], env=env, capture_output=True)
             print(f"cluster up: SLURM_CONF={p['conf']}  (partition {PARTITION}, node {host})")
             return
         time.sleep(0.3)
     raise SystemExit(f"the node did not become idle (state {state!r}); logs in {c / 'log'}")
+
+
+def _next_job_id(jobcomp: Path) -> int:
+    """One above every job id SLURM recorded so far (job ids stay unique if the state is lost)."""
+    try:
+        ids = [int(m) for m in re.findall(r"^JobId=(\d+)", jobcomp.read_text(), re.M)]
+    except OSError:
+        ids = []
+    return max(ids, default=0) + 1
 
 
 def stop_daemons(root: Path) -> None:
@@ -183,6 +199,8 @@ def snakemake_command(root: Path, configfile: str, targets: list[str] | None) ->
             "--directory", str(root), "--configfile", str(REPO / configfile),
             "--config", f"mpi_ranks={RANKS}", f"max_runtime={MAX_RUNTIME}",
             "--workflow-profile", str(REPO / "profiles" / "slurm"), "--jobs", "2",
+            # a run out of attempts does not stop the others (the next round resumes it)
+            "--keep-going",
             "--default-resources", f"slurm_partition={PARTITION}", "runtime=30", "mem_mb=1000"]
 
 

@@ -1,0 +1,150 @@
+"""scripts/validation_record.py on a real tiny sweep: the page's numbers are the gathered table's.
+
+Two of the three runs of a config are run (real LAMMPS through the Snakefile), the third is left
+missing; the record must name it, show each complete run's values as the table holds them, the
+published laws at the measured I as computed here independently, and the verdicts by the stated rule.
+"""
+import csv
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from conftest import REPO
+
+SWEEP = {
+    "results": "results/tiny",
+    "defaults": {
+        "dimension": 2, "N": 200, "seed": 3,
+        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
+        "loading": {"protocol": "pressure"},
+        "strain": {"compression": 8, "preparation": 1.0, "transient": 0.2, "sampling": 1.0},
+        "output": {"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
+        "observables": ["rheology", "structure", "decomposition", "accelerations", "correlations",
+                        "force_distribution"],
+        "correlation": {"l_max": 3.0, "dl": 0.25, "sectors": 4},
+    },
+    "sweeps": [{"name": "tiny", "product": {"loading.I": [0.05, 0.2, 0.4]}}],
+}
+DONE = ["tiny-I0.05", "tiny-I0.2"]
+
+
+def mu_pub(I):
+    return 0.26 + (0.88 - 0.26) / (0.29 / I + 1)
+
+
+PUB = {"mu": mu_pub, "phi": lambda I: 0.81 - 0.29 * I, "Z": lambda I: 4.0 - 3.7 * I ** 0.21,
+       "C": lambda I: 0.46 - 0.25 * math.exp(-I / 0.29), "A": lambda I: 11 * I,
+       "beta": lambda I: mu_pub(I) / (1.1 + 11 * I), "f_minus_A": lambda I: 1.1, "alpha_l": lambda I: 0.72}
+HEADINGS = {"mu": "μ(I)", "phi": "φ(I)", "Z": "Z(I)", "C": "C(I)", "beta": "β(I)", "A": "A(I)",
+            "f_minus_A": "f(A)/f₀: (f − A)/f₀", "alpha_l": "α_l"}
+
+
+@pytest.fixture(scope="module")
+def record(tmp_path_factory):
+    root = tmp_path_factory.mktemp("validation")
+    (root / "sweep.yaml").write_text(yaml.safe_dump(SWEEP))
+    env = dict(os.environ, XDG_CACHE_HOME=str(root / "cache"))
+    r = subprocess.run(["timeout", "-s", "INT", "900", "nice", "-n", "10", "snakemake",
+                        *[f"results/tiny/runs/{n}/summary.json" for n in DONE],
+                        "--snakefile", str(REPO / "Snakefile"), "--directory", str(root),
+                        "--configfile", str(root / "sweep.yaml"), "--cores", "2"],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr[-4000:]
+    out, data = root / "docs" / "validation.md", root / "docs" / "validation"
+    r = subprocess.run([sys.executable, str(REPO / "scripts" / "validation_record.py"), "--root", str(root),
+                        "--config", str(root / "sweep.yaml"), "--finite-size", str(root / "none.yaml"),
+                        "--paper3d", str(root / "none.yaml"), "--out", str(out), "--data", str(data),
+                        "--jobs", str(root / "none.json")], capture_output=True, text=True, cwd=root)
+    assert r.returncode == 0, r.stderr[-4000:]
+    table = {row["run"]: row for row in csv.DictReader(open(data / "paper" / "summary.csv"))}
+    return root, out.read_text(), table, data
+
+
+def section(page: str, heading: str) -> list[list[str]]:
+    """The rows of the first table under '### heading'."""
+    part = page.split(f"### {heading}\n", 1)[1]
+    rows = []
+    for line in part.splitlines()[1:]:
+        if line.startswith("#"):
+            break
+        if line.startswith("| ") and not line.startswith("| run |"):
+            rows.append([c.strip() for c in line.strip("|").split("|")])
+    return rows
+
+
+def pm(text: str) -> tuple[float, float]:
+    m = re.fullmatch(r"(\S+) ± (\S+)", text)
+    assert m, text
+    return float(m.group(1)), float(m.group(2))
+
+
+def same(shown: float, value: float, digits: int) -> bool:
+    """shown is value printed to `digits` significant digits."""
+    return shown == float(f"{value:.{digits}g}")
+
+
+def test_missing_runs_are_named_and_only_complete_runs_are_gathered(record):
+    root, page, table, _ = record
+    assert "**2 of 3 runs of" in page
+    assert "- `tiny-I0.4`: not started" in page
+    assert set(table) == set(DONE)
+
+
+def test_every_value_ratio_and_verdict_is_the_tables(record):
+    _, page, table, _ = record
+    seen = 0
+    for key, heading in HEADINGS.items():
+        rows = section(page, heading)
+        assert {r[0] for r in rows} == set(DONE), key
+        for run, I_txt, measured, pub, ratio, verdict, *rest in rows:
+            row = table[run]
+            I = float(row["I"])
+            assert same(float(I_txt), I, 4)
+            v, se = pm(measured)
+            assert same(v, float(row[key]), 4) and same(se, float(row[key + "_se"]), 2), (key, run)
+            assert same(float(pub), PUB[key](I), 4), (key, run)        # the law, computed here
+            r, r_se = pm(ratio)
+            want = float(row[key]) / PUB[key](I)
+            assert same(r, want, 4), (key, run, r, want)
+            # the stated rule: agrees when |r - 1| <= tolerance + 2 se_r (se_r >= se/law)
+            tol = {"mu": 0.05, "phi": 0.02, "Z": 0.10, "C": 0.05, "beta": 0.10, "A": 0.10, "f_minus_A": 0.05,
+                   "alpha_l": 0.10}[key]
+            assert r_se >= float(f"{float(row[key + '_se']) / PUB[key](I):.2g}") * (1 - 1e-9)
+            if abs(want - 1) > tol + 2 * r_se * 1.01:
+                assert verdict == "disagrees", (key, run)
+            elif abs(want - 1) < tol + 2 * r_se * 0.99:
+                assert verdict == "agrees", (key, run)
+            seen += 1
+    assert seen == len(HEADINGS) * len(DONE)
+
+
+def test_xi_pf_cost_and_constants_come_from_the_runs(record):
+    root, page, table, data = record
+    for run, I_txt, xi, *_ in section(page, "ξ(I)"):
+        if xi != "—":
+            v, se = pm(xi)
+            assert same(v, float(table[run]["xi"]), 4) and same(se, float(table[run]["xi_se"]), 2)
+    for run, I_txt, peak, at, tail, verdict in section(page, "P(F)"):
+        assert peak == table[run]["PF_has_peak"]
+        assert verdict == ("agrees (no peak)" if peak == "False" else "disagrees (a peak: the jamming signature)")
+    cost = page.split("## Cost\n", 1)[1].split("\n## ", 1)[0]
+    for run in DONE:
+        meta = json.loads((root / "results" / "tiny" / "runs" / run / "meta.json").read_text())
+        line = next(ln for ln in cost.splitlines() if ln.startswith(f"| {run} |"))
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert same(float(cells[4]), meta["cpu_seconds"], 4)
+    # two runs cannot fix the three constants of mu(I): said so, no ratio
+    consts = {r["constant"]: r for r in csv.DictReader(open(data / "constants.csv"))}
+    if "mu_0" in consts:
+        assert consts["mu_0"]["status"].startswith("not determined") and consts["mu_0"]["ratio"] == ""
+    for fig in ("ratios.png", "fig1a_mu_of_I.png", "force_distribution.png"):
+        p = data / "figures" / fig
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size < 150_000, fig
+        assert f"](validation/figures/{fig})" in page
+    assert "## How to resume" in page and "python scripts/paper_cluster.py start" in page
