@@ -214,13 +214,18 @@ def drive(root: Path) -> None:
     p["log"].mkdir(parents=True, exist_ok=True)
     env = env_of(root)
     done = json.loads(p["stages"].read_text()) if p["stages"].exists() else {}
-    current = {"proc": None}
+    current = {"proc": None, "stop": False}
 
     def on_signal(signum, frame):
-        if current["proc"] is not None and current["proc"].poll() is None:
-            current["proc"].send_signal(signal.SIGINT)       # Snakemake cancels its jobs on SIGINT
-            current["proc"].wait()
-        raise SystemExit(1)
+        # only forward (Snakemake cancels its jobs on SIGINT) and flag: waiting here would deadlock
+        # with the Popen.wait() this interrupts
+        current["stop"] = True
+        proc = current["proc"]
+        if proc is not None and proc.returncode is None:
+            try:
+                os.kill(proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
@@ -240,6 +245,9 @@ def drive(root: Path) -> None:
                                                        cwd=root)
                     rc = current["proc"].wait()
                 print(f"{_stamp()} stage {name} round {round_}: exit {rc}", file=log, flush=True)
+                if current["stop"]:
+                    print(f"{_stamp()} stopped by a signal", file=log, flush=True)
+                    return
                 rec = done.setdefault(name, {"rounds": []})
                 rec["rounds"].append({"round": round_, "log": str(out), "exit": rc, "end": _stamp()})
                 if rc == 0:
@@ -249,7 +257,10 @@ def drive(root: Path) -> None:
                 tmp.replace(p["stages"])
                 if rc == 0:
                     break
-                time.sleep(30)
+                for _ in range(30):
+                    if current["stop"]:
+                        return
+                    time.sleep(1)
         print(f"{_stamp()} every stage done", file=log, flush=True)
 
 
@@ -277,6 +288,24 @@ def status(root: Path) -> None:
         print("".join(p["driver_log"].read_text().splitlines(keepends=True)[-6:]))
 
 
+def leftovers(root: Path) -> list[int]:
+    """Processes still working in ``root`` (a cancelled job's batch script can outlive its job
+    under proctrack/linuxproc), other than this one and the daemons."""
+    skip = {os.getpid(), *(pid for pid in daemons(root).values() if pid)}
+    out = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit() or int(proc.name) in skip:
+            continue
+        try:
+            cwd = Path(os.readlink(proc / "cwd"))
+            state = (proc / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z" and (cwd == root or root in cwd.parents):
+            out.append(int(proc.name))
+    return out
+
+
 def stop(root: Path) -> None:
     pid = _alive(paths(root)["driver_pid"])
     if pid:
@@ -287,7 +316,14 @@ def stop(root: Path) -> None:
             time.sleep(0.5)
     if all(daemons(root).values()):
         subprocess.run(["scancel", f"--partition={PARTITION}"], env=env_of(root), capture_output=True)
+        time.sleep(35)                          # KillWait: the engines checkpoint on SIGTERM
     stop_daemons(root)
+    for pid in leftovers(root):
+        print(f"stopping leftover process {pid} in {root}")
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
 
 
 def main(argv=None) -> None:
