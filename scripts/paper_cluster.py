@@ -43,12 +43,16 @@ NICE = 19
 MAX_RUNTIME = 30
 RANKS = 1
 
-#: (name, config file, targets or None for the whole workflow), run in this order. The paper's
-#: cheap points first so that a partial record has them early.
+#: (name, config file, targets or None for the whole workflow), run in this order: the cheap points
+#: first (the paper's I >= 0.02, then the finite-size check at I = 0.1 and 0.5), so that a partial
+#: record answers the high-I questions (mu_2, I_0, mu at I = 0.5) early; then the long runs.
 STAGES = [
     ("paper-short", "config/paper.yaml",
      [f"results/paper/runs/{r}/summary.json" for r in
       ("paper-el", "paper-I1", "paper-I0.5", "paper-I0.2", "paper-I0.1", "paper-I0.05", "paper-I0.02")]),
+    ("finite-size-short", "config/finite-size.yaml",
+     [f"results/finite-size/runs/{r}/summary.json" for r in
+      ("fs-N2000-I0.5", "fs-N2000-I0.1", "short-I0.5", "short-I0.1", "fs-N8000-I0.5", "fs-N8000-I0.1")]),
     ("paper", "config/paper.yaml", None),
     ("finite-size", "config/finite-size.yaml", None),
     ("paper3d", "config/paper3d.yaml", None),
@@ -229,6 +233,7 @@ def drive(root: Path) -> None:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    started_one = False
     with open(p["driver_log"], "a") as log:
         for name, configfile, targets in STAGES:
             if done.get(name, {}).get("status") == "complete":
@@ -236,6 +241,12 @@ def drive(root: Path) -> None:
             if not (REPO / configfile).exists():
                 print(f"{_stamp()} stage {name}: {configfile} not in {REPO}, skipped", file=log, flush=True)
                 continue
+            if started_one:
+                # between stages nothing runs: start again from the file, so that edits of this
+                # script (the stage list) take effect without cancelling a job
+                log.flush()
+                os.execv(sys.executable, [sys.executable, __file__, "--root", str(root), "drive", "--foreground"])
+            started_one = True
             for round_ in range(1, MAX_ROUNDS + 1):
                 out = p["log"] / f"{name}-round{round_:02d}-{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}.log"
                 cmd = snakemake_command(root, configfile, targets)
