@@ -252,12 +252,12 @@ def plan_rows(state: dict) -> list[dict]:
             for n, s in state["runs"].items()]
 
 
-def companion_compare(state: dict, base_rows: list[dict]) -> list[dict]:
-    """Each complete finite-size run against the paper run at the same I (N = 4000, 10 strain)."""
+def companion_compare(state: dict, base_rows: list[dict], base_N: int) -> list[dict]:
+    """Each complete finite-size run against the paper run at the same imposed I (the paper's N)."""
     if not state["complete"]:
         return []
     rows = gather_rows(list(state["complete"].values()))
-    base = {round(_num(r.get("I_imposed")), 12): r for r in base_rows if r.get("N") == 4000}
+    base = {round(_num(r.get("I_imposed")), 12): r for r in base_rows if r.get("N") == base_N}
     out = []
     for r in rows:
         b = base.get(round(_num(r.get("I_imposed")), 12))
@@ -429,7 +429,8 @@ def render(ctx: dict) -> str:
     for q in dis:
         ps = [p for p in points if p["quantity"] == q and p["verdict"] == "disagrees"]
         L += [f"- **{q}** at I = " + ", ".join(sig(p["I"], 3) for p in ps) + ": ratios "
-              + ", ".join(fmt(p["ratio"], p["ratio_se"], 3) for p in ps) + ". " + EXPLANATION.get(q, UNEXPLAINED)]
+              + ", ".join(fmt(p["ratio"], p["ratio_se"], 3) for p in ps) + ". " + EXPLANATION.get(q, UNEXPLAINED)
+              + _size_evidence(q, ps, ctx)]
     L += ["", f"Nothing was tuned to the published numbers: the scene is the one of `{ctx['config']}`, fixed before "
           "any of these runs.", ""]
     L += ["## Figures", ""]
@@ -471,12 +472,14 @@ def render(ctx: dict) -> str:
         L += [f"### {label}: `{comp['config']}`", "", comp["purpose"], "",
               f"`shearcell plan {comp['config']}`: {len(cst['runs'])} runs, "
               f"{sig(sum(p['plan_cpu_seconds'] for p in comp['plan']) / 3600, 3)} CPU hours on one rank per run; "
-              f"{len(cst['complete'])} complete. Queued behind the paper sweep on the same cluster.", "",
+              f"{len(cst['complete'])} complete. On the same cluster, in the order of the stages under "
+              "'How to resume'.", "",
               _table(["run", "D", "N", "I", "sampled strain", "plan CPU s", "status"],
                      [[p["run"], str(p["dimension"]), str(p["N"]), sig(p["I"]), sig(p["sampling_strain"]),
                        sig(p["plan_cpu_seconds"]), p["status"]] for p in comp["plan"]])]
         if cmp_rows:
-            L += [f"Differences from the paper run at the same I (N = 4000, 10 strain sampled), in units of the combined "
+            L += [f"Differences from the paper run at the same imposed I (N = {ctx['base_N']}, "
+                  f"{sig(ctx['base_strain'], 3)} strain sampled), in units of the combined "
                   f"error; **exceeds** when |Δ| > {SIGMAS:g} σ. Table: `{ctx['data']}/{comp['slug']}.csv`.", "",
                   _table(["run", "reference", "quantity", "value", "reference", "Δ", "Δ/σ", ""],
                          [[c["run"], c["reference"], c["quantity"], fmt(c["value"], c["se"]),
@@ -485,6 +488,22 @@ def render(ctx: dict) -> str:
                           for c in cmp_rows])]
     L += [RESUME.format(root=ctx["root"]), ""]
     return "\n".join(L)
+
+
+def _size_evidence(q: str, ps: list[dict], ctx: dict) -> str:
+    """What the finite-size and run-length runs at the same imposed I say about a disagreeing quantity."""
+    key = {"f_minus_A": "f"}.get(q, q)
+    fs = next((c for label, c in ctx["companions"] if c and c["slug"] == "finite-size"), None)
+    if fs is None or not fs["compare"]:
+        return ""
+    runs = {p["run"] for p in ps}
+    out = []
+    for c in fs["compare"]:
+        if c["reference"] in runs and c["quantity"] == key:
+            what = f"N = {c['N']}" if c["N"] != 4000 else f"{sig(c['sampled_strain'], 3)} strain sampled"
+            out.append(f"{what} at I = {sig(c['I_imposed'], 3)}: Δ{key} = {fmt(c['difference'], c['difference_se'], 3)} "
+                       f"({'exceeds' if c['exceeds_errors'] else 'within'} {SIGMAS:g} σ)")
+    return (" Finite-size and run-length runs: " + "; ".join(out) + ".") if out else ""
 
 
 EXPLANATION = {
@@ -508,14 +527,19 @@ its checkpoints in `incomplete/`), `log/` (the driver's log and one Snakemake lo
 ```
 cd <checkout> && export PATH=$PWD/.venv/bin:$PATH
 python scripts/paper_cluster.py start    # munge, slurmctld, slurmd (nice -n 19); cancels jobs of an earlier life
-python scripts/paper_cluster.py drive    # background: paper (cheap points first), finite-size, paper3d
+python scripts/paper_cluster.py drive    # background: the stages below, in order
 python scripts/paper_cluster.py status   # daemons, queue, the driver's last lines
 ```
 
-Each stage is `snakemake --workflow-profile profiles/slurm --configfile config/<sweep>.yaml --config
-mpi_ranks=1 max_runtime=30 --jobs 2` in `{root}`: one-rank jobs of at most 30 minutes, each run resumed
-from its last checkpoint by the next job (Snakemake's `--rerun-incomplete`; a round that stops is
-started again by the driver). Then, to refresh this page:
+The stages (`STAGES` in scripts/paper_cluster.py; `stages.json` says which are complete): the paper's
+runs at I ≥ 0.02 and its reference, the finite-size check at I = 0.1 and 0.5, the rest of the paper
+sweep (I ≤ 0.01: the long runs), the rest of the finite-size check, the 3D sweep. Each stage is
+`snakemake --workflow-profile profiles/slurm --configfile config/<sweep>.yaml --config mpi_ranks=1
+max_runtime=30 --jobs 2 --keep-going` in `{root}`: one-rank jobs (two fill the node's two CPUs) whose
+time limit is the plan's prediction × 2 + 10 minutes, at most 30, so the long runs span many jobs,
+each resumed from the last checkpoint by the next (Snakemake's `--rerun-incomplete`; a round whose run
+ran out of attempts is started again by the driver). slurmd runs under `nice -n 19`, so every engine
+does. Then, to refresh this page:
 
 ```
 python scripts/job_record.py --root {root} -o docs/validation/jobs.json
@@ -591,7 +615,8 @@ def build(root: Path, config: Path, out: Path, data: Path, jobs: Path | None, co
             comps.append((label, None))
             continue
         cst = sweep_state(root, path)
-        cmp_rows = companion_compare(cst, rows) if slug == "finite-size" else []
+        cmp_rows = (companion_compare(cst, rows, state["config"]["defaults"]["N"]) if slug == "finite-size"
+                    else [])
         plan = plan_rows(cst)
         write_rows(plan, data / f"{slug}-plan.csv")
         if cmp_rows:
@@ -604,6 +629,8 @@ def build(root: Path, config: Path, out: Path, data: Path, jobs: Path | None, co
            "table": _rel(table) if table else "(no complete run yet)",
            "generated": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
            "command": "python scripts/validation_record.py --root " + str(root),
+           "base_N": state["config"]["defaults"]["N"],
+           "base_strain": state["config"]["defaults"]["strain"]["sampling"],
            "scene_text": _scene_text(state["config"]), "preflight": preflight(state),
            "plan_total": sum(plan_scene(s, 1).cpu_seconds for s in state["runs"].values())}
     text = render(ctx)

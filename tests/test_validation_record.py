@@ -32,6 +32,9 @@ SWEEP = {
     "sweeps": [{"name": "tiny", "product": {"loading.I": [0.05, 0.2, 0.4]}}],
 }
 DONE = ["tiny-I0.05", "tiny-I0.2"]
+# the finite-size companion: half N at one of the sweep's I (run), and one more point (not run)
+FS = {**SWEEP, "results": "results/tiny-fs",
+      "sweeps": [{"name": "fs", "product": {"N": [100], "loading.I": [0.05, 0.4]}}]}
 
 
 def mu_pub(I):
@@ -56,9 +59,16 @@ def record(tmp_path_factory):
                         "--configfile", str(root / "sweep.yaml"), "--cores", "2"],
                        capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr[-4000:]
+    (root / "fs.yaml").write_text(yaml.safe_dump(FS))
+    r = subprocess.run(["timeout", "-s", "INT", "900", "nice", "-n", "10", "snakemake",
+                        "results/tiny-fs/runs/fs-N100-I0.05/summary.json",
+                        "--snakefile", str(REPO / "Snakefile"), "--directory", str(root),
+                        "--configfile", str(root / "fs.yaml"), "--cores", "2"],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr[-4000:]
     out, data = root / "docs" / "validation.md", root / "docs" / "validation"
     r = subprocess.run([sys.executable, str(REPO / "scripts" / "validation_record.py"), "--root", str(root),
-                        "--config", str(root / "sweep.yaml"), "--finite-size", str(root / "none.yaml"),
+                        "--config", str(root / "sweep.yaml"), "--finite-size", str(root / "fs.yaml"),
                         "--paper3d", str(root / "none.yaml"), "--out", str(out), "--data", str(data),
                         "--jobs", str(root / "none.json")], capture_output=True, text=True, cwd=root)
     assert r.returncode == 0, r.stderr[-4000:]
@@ -148,3 +158,28 @@ def test_xi_pf_cost_and_constants_come_from_the_runs(record):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size < 150_000, fig
         assert f"](validation/figures/{fig})" in page
     assert "## How to resume" in page and "python scripts/paper_cluster.py start" in page
+
+
+def test_the_finite_size_run_is_compared_with_the_sweep_run_at_its_I(record):
+    root, page, table, data = record
+    comp = page.split("### Finite-size and run-length check: ", 1)[1].split("\n## ", 1)[0]
+    assert "2 runs" in comp and "1 complete" in comp
+    rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in comp.splitlines()
+            if ln.startswith("| fs-N100-I0.05 | tiny-I0.05 |")]
+    shown = {r[2] for r in rows}       # xi only where both runs have one
+    assert {"mu", "phi", "Z", "C", "beta", "A", "f", "alpha_l"} <= shown <= {"mu", "phi", "Z", "C", "beta", "A", "f",
+                                                                           "alpha_l", "xi"}
+    assert len(list(csv.DictReader(open(data / "finite-size.csv")))) == len(rows)
+    small = json.loads((root / "results" / "tiny-fs" / "runs" / "fs-N100-I0.05" / "summary.json").read_text())
+    for run, ref, q, value, refv, diff, z, flag in rows:
+        v, se = pm(value)
+        ob = small["observables"][q]
+        assert same(v, ob["value"], 4) and same(se, ob["se"], 2), q
+        rv, rse = pm(refv)
+        assert same(rv, float(table["tiny-I0.05"][q]), 4), q
+        want = ob["value"] - float(table["tiny-I0.05"][q])
+        sd = math.hypot(ob["se"], float(table["tiny-I0.05"][q + "_se"]))
+        d, dse = pm(diff)
+        assert same(d, want, 4) and same(dse, sd, 2), q
+        assert (flag == "**exceeds**") == (abs(want) > 2 * sd), q
+    assert "| fs-N100-I0.4 | 2 | 100 | 0.4 |" in comp and "not started" in comp
