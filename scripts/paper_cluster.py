@@ -45,8 +45,8 @@ RANKS = 1
 
 #: (name, config file, targets or None for the whole workflow), run in this order: the cheap points
 #: first (the paper's five cheapest runs, its other I >= 0.02, then the finite-size check at I = 0.1
-#: and 0.5), so that a partial
-#: record answers the high-I questions (mu_2, I_0, mu at I = 0.5) early; then the long runs.
+#: and 0.5), so that a partial record answers the high-I questions (mu_2, I_0, mu at I = 0.5)
+#: early; then the long runs.
 STAGES = [
     ("paper-first", "config/paper.yaml",
      [f"results/paper/runs/{r}/summary.json"
