@@ -130,7 +130,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     corr = corr_r.corr if corr_r is not None else None
     hist = hist_r.hist if hist_r is not None else None
     if not rows:
-        raise AnalysisError(f"{name}: no frames to analyse"
+        gave = "; ".join(f"{r.paths[0]}{' ...' if len(r.paths) > 1 else ''}: {r.frames_read} frame(s) read, "
+                         f"{len(r.dropped)} dropped" for r in (gr, cr) if r is not None)
+        raise AnalysisError(f"{name}: no frames to analyse ({gave})"
                             + (" (no grain and contact frames share a timestep)" if gr and cr and not window
                                else " in the selected window" if window else ""))
     keys = [k for k in rows[0]]

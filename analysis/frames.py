@@ -280,12 +280,13 @@ class FrameLoop:
         parts = []
         if gr is not None and cr is not None and not self.allow_unmatched:
             lost = {"grains": {d.step for d in cr.dropped}, "contacts": {d.step for d in gr.dropped}}
-            for side, other, reader in (("grains", "contact", gr), ("contacts", "grain", cr)):
+            def files(reader):
+                return f"{reader.paths[0]}{' ...' if len(reader.paths) > 1 else ''}"
+            for side, other, reader, partner in (("grains", "contact", gr, cr), ("contacts", "grain", cr, gr)):
                 steps = sorted(s for s in pairs.unmatched_steps[side] if self.in_window(s) and s not in lost[side])
                 if steps:
-                    parts.append(f"{len(steps)} {side[:-1]} frame(s) of {reader.paths[0]}"
-                                 f"{' ...' if len(reader.paths) > 1 else ''} have no {other} frame of the same "
-                                 f"timestep (timesteps {_steps(steps)})")
+                    parts.append(f"{len(steps)} {side[:-1]} frame(s) of {files(reader)} have no {other} frame of "
+                                 f"the same timestep in {files(partner)} (timesteps {_steps(steps)})")
         if self.records is not None:
             lost = {d.step for d in gr.dropped}
             alone = {"grain": sorted(self._seen - set(self.records)),

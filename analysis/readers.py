@@ -564,11 +564,13 @@ class DumpReader:
         self.dropped: list[Dropped] = []
         self.bytes_read = 0
         self._largest = 0   # the most rows of a complete frame read so far
+        self.frames_read = 0   # frames yielded by the last pass
 
     def __iter__(self) -> Iterator[Frame]:
         self.dropped, self.bytes_read = [], 0
         self.dimension = self.given_dimension
         seen: dict[int, str] = {}
+        self.frames_read = 0
         for path in self.paths:
             if str(path).endswith(".bin"):
                 if self.kind != "atoms":
@@ -602,6 +604,7 @@ class DumpReader:
                     self.dropped.append(Dropped(f.path, f.step, why))
                     continue
                 seen[f.step] = f.path
+                self.frames_read += 1
                 yield f
 
     def _dimension_of(self, data: np.ndarray, index: dict, path, step, bounds=None, triclinic=False) -> int:

@@ -79,12 +79,30 @@ MAX_BYTES = 256 * 1024
 MAX_ALIASES = 64
 MAX_DEPTH = 32
 MAX_NODES = 200_000
+#: YAML events (scalars, starts and ends of mappings and sequences) of one file: the largest config
+#: of this project has 701 (config/stability.yaml); parsing 10^5 takes minutes on a loaded machine
+MAX_EVENTS = 20_000
+#: libyaml's parser for the event scan when PyYAML has it (same events, much faster)
+_EventLoader = getattr(yaml, "CSafeLoader", _Loader)
 
 
 def _limits(text: str, source: str) -> None:
-    """Refuse deep nesting and many aliases from the event stream (before anything is composed)."""
+    """Refuse deep nesting, many values and many aliases from the event stream (before anything is
+    composed); libyaml's scan first, PyYAML's where libyaml stops (its messages are PyYAML's)."""
+    try:
+        _scan(text, source, _EventLoader)
+    except yaml.YAMLError:
+        if _EventLoader is _Loader:
+            raise
+        _scan(text, source, _Loader)
+
+
+def _scan(text: str, source: str, loader) -> None:
     depth = aliases = 0
-    for ev in yaml.parse(text, Loader=_Loader):
+    for count, ev in enumerate(yaml.parse(text, Loader=loader)):
+        if count >= MAX_EVENTS:
+            raise SceneError(f"{source}: line {ev.start_mark.line + 1}: more than {MAX_EVENTS} values; a scene "
+                             "or config is a short text file")
         if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > MAX_DEPTH:

@@ -178,7 +178,7 @@ def test_unmatched_frames_are_an_error_unless_allowed(run, tmp_path):
     del ls[heads[4]:heads[5]]
     (tmp_path / "c.txt").write_text("".join(ls))
     with pytest.raises(AnalysisError, match=rf"1 grain frame\(s\) of .*g.txt have no contact frame of the same "
-                                            rf"timestep \(timesteps {gone}\); give --allow-unmatched"):
+                                            rf"timestep in .*c.txt \(timesteps {gone}\); give --allow-unmatched"):
         analyse(run / "g.txt", tmp_path / "c.txt")
     s = analyse(run / "g.txt", tmp_path / "c.txt", allow_unmatched=True).summary
     assert s["frames"]["unmatched"] == {"grains": 1, "contacts": 0}
