@@ -67,6 +67,14 @@ def _construct_mapping(loader, node, deep=False):
 
 _Loader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
 
+if hasattr(yaml, "CSafeLoader"):   # the same loader on libyaml's parser (fast); PyYAML's gives the messages
+    class _CLoader(yaml.CSafeLoader):
+        pass
+    _CLoader.yaml_implicit_resolvers = _Loader.yaml_implicit_resolvers
+    _CLoader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
+else:   # pragma: no cover - PyYAML without libyaml
+    _CLoader = _Loader
+
 
 def _yaml_map(loader, node):
     data: dict = {}
@@ -81,9 +89,8 @@ MAX_DEPTH = 32
 MAX_NODES = 200_000
 #: YAML events (scalars, starts and ends of mappings and sequences) of one file: the largest config
 #: of this project has 701 (config/stability.yaml); parsing 10^5 takes minutes on a loaded machine
-MAX_EVENTS = 20_000
-#: libyaml's parser for the event scan when PyYAML has it (same events, much faster)
-_EventLoader = getattr(yaml, "CSafeLoader", _Loader)
+MAX_EVENTS = 10_000
+_EventLoader = _CLoader
 
 
 def _limits(text: str, source: str) -> None:
@@ -135,6 +142,18 @@ def _expanded_size(node, source: str) -> None:
             stack.extend((c, False) for c in children if id(c) not in size)
 
 
+def _compose(text: str, source: str, loader_class) -> Any:
+    loader = loader_class(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_size(node, source)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
 def load_yaml(path: str | Path) -> Any:
     """Read a scene or config file safely: at most MAX_BYTES, UTF-8, nesting, aliases and their
     expansion limited, no repeated key, every number finite, every string on one line. YAML
@@ -156,15 +175,12 @@ def load_yaml(path: str | Path) -> Any:
     source = str(path)
     try:
         _limits(text, source)
-        loader = _Loader(text)
         try:
-            node = loader.get_single_node()
-            if node is None:
-                return None
-            _expanded_size(node, source)
-            data = loader.construct_document(node)
-        finally:
-            loader.dispose()
+            data = _compose(text, source, _CLoader)
+        except yaml.YAMLError:
+            if _CLoader is _Loader:
+                raise
+            data = _compose(text, source, _Loader)   # PyYAML's message (libyaml's are terser)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark else ""
