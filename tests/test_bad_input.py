@@ -1,6 +1,7 @@
 """Crafted dumps: every defect is refused naming the file and the line or timestep, or handled by a
 stated rule that the summary counts. The corpus is built from one small real run (a fixture)."""
 import json
+import re
 import struct
 import subprocess
 
@@ -601,3 +602,39 @@ def test_analyse_output_refuses_a_folder_of_the_users_files(run, tmp_path):
     r = analyse_into(empty)
     assert r.returncode == 1 and "(mine.csv)" in r.stderr
     assert analyse_into(tmp_path / "new").returncode == 0
+
+
+#: address space of the CLI in the test below: enough for the analysis of the fixture (checked), far
+#: below what a count of 10^9 atoms would ask (10^9 rows x 13 columns x 8 bytes = 104 GB)
+CLI_ADDRESS_SPACE = 2 << 30
+
+
+@pytest.mark.parametrize("suffix", [".txt", ".gz", ".bin"])
+def test_cli_under_an_address_space_limit_refuses_a_billion_atoms(run, tmp_path, suffix):
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (CLI_ADDRESS_SPACE, CLI_ADDRESS_SPACE))
+
+    def cli(grains, out):
+        return subprocess.run(["shearcell", "analyse", "--grains", str(grains), "--contacts", str(run / "c.txt"),
+                               "-o", str(out)], capture_output=True, text=True, preexec_fn=limit)
+    if suffix == ".bin":
+        raw = bytearray((run / "grains.bin").read_bytes())
+        start, _, _ = _binary_offsets(bytes(raw))[2]
+        (magic,) = struct.unpack_from("<q", raw, start)
+        struct.pack_into("<q", raw, start + 8 + -magic + 8 + 8, 10 ** 9)
+        (tmp_path / "g.bin").write_bytes(bytes(raw))
+        path, expected = tmp_path / "g.bin", r"g.bin: timestep \d+: the atom count 1000000000 needs"
+    else:
+        ls = lines(run / "g.txt")
+        k = _count_line(ls, 2)
+        ls[k] = f"{10 ** 9}\n"
+        path = _write(tmp_path / f"g{suffix}", "".join(ls))
+        expected = rf"g{suffix}: line {k + 1}: timestep \d+: NUMBER OF ATOMS = 1000000000, but the frame has"
+    intact = cli(run / ("grains.bin" if suffix == ".bin" else "g.txt"), tmp_path / "ok")
+    assert intact.returncode == 0, intact.stderr[-2000:]
+    r = cli(path, tmp_path / "out")
+    assert r.returncode == 1 and "Traceback" not in r.stderr and "MemoryError" not in r.stderr, r.stderr[-2000:]
+    assert re.search(expected, r.stderr), r.stderr
+    assert not (tmp_path / "out").exists()
