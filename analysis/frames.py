@@ -42,15 +42,16 @@ from .readers import (BadFrameWarning, Dropped, DumpReader, Frame, FramePairs, P
 BOX_TOLERANCE = 1e-5
 
 
-def box_difference(a, b) -> str | None:
-    """How the box of contact frame b differs from that of grain frame a (None: the same box)."""
+def box_difference(a, b, grains: str = "the grain frame") -> str | None:
+    """How the box of contact frame b differs from that of grain frame a (None: the same box);
+    ``grains`` names the grain frame in the message."""
     D = a.dimension
     names = ("xlo", "ylo", "lx", "ly", "xy") + (("zlo", "lz", "xz", "yz") if D == 3 else ())
     scale = max(abs(getattr(a, k)) for k in names) or 1.0
     diff = [k for k in names if not abs(getattr(a, k) - getattr(b, k)) <= BOX_TOLERANCE * scale]
     if not diff:
         return None
-    return ("its box differs from the grain frame's: " + ", ".join(
+    return (f"its box differs from that of {grains}: " + ", ".join(
         f"{k} = {getattr(b, k)!r} (grain frame: {getattr(a, k)!r})" for k in diff))
 
 
@@ -66,8 +67,9 @@ def pair_defect(frame: "PairedFrame") -> str | None:
     g, it = frame.grains, frame.interactions
     box_of_grains = frame.grain_frame.box if frame.grain_frame is not None else None
     box_of_contacts = frame.contact_frame.box if frame.contact_frame is not None else None
+    grains = f"the grain frame in {frame.grain_frame.path}" if frame.grain_frame is not None else ""
     if box_of_grains is not None and box_of_contacts is not None:
-        why = box_difference(box_of_grains, box_of_contacts)
+        why = box_difference(box_of_grains, box_of_contacts, grains)
         if why:
             return why
     if it is None:
@@ -78,7 +80,7 @@ def pair_defect(frame: "PairedFrame") -> str | None:
     listed = f"{it.n} contact rows, every force zero" if it.n else "no contact rows"
     if g is not None and g.f is not None and np.any(g.f):
         fmax = float(np.max(np.linalg.norm(g.f, axis=1)))
-        return (f"{listed}, but the grain frame's grains carry forces (largest |f| = {fmax:.6g}): "
+        return (f"{listed}, but the grains of {grains} carry forces (largest |f| = {fmax:.6g}): "
                 "a contact dump emptied or cut would give a wrong stress")
     if g is None or g.v is None or g.mass is None:
         return (f"{listed} and {'no grain frame' if g is None else 'no grain velocities and masses'}: "

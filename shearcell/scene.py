@@ -165,7 +165,8 @@ def load_yaml(path: str | Path) -> Any:
     except OSError as exc:
         raise SceneError(f"{path}: cannot read ({exc.strerror})") from None
     if len(raw) > MAX_BYTES:
-        raise SceneError(f"{path}: larger than {MAX_BYTES // 1024} KiB; a scene or config is a short text file")
+        raise SceneError(f"{path}: {path.stat().st_size} bytes, larger than {MAX_BYTES // 1024} KiB; a scene or "
+                         "config is a short text file")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -181,10 +182,14 @@ def load_yaml(path: str | Path) -> Any:
             if _CLoader is _Loader:
                 raise
             data = _compose(text, source, _Loader)   # PyYAML's message (libyaml's are terser)
+    except yaml.reader.ReaderError as exc:   # a character YAML does not allow, before any token
+        line = text[:exc.position].count("\n") + 1
+        raise SceneError(f"{path}: line {line}: character #x{exc.character:04x} is not allowed in YAML "
+                         "(scenes and configs are printable UTF-8 text)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark else ""
-        raise SceneError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        where = f" line {mark.line + 1}:" if mark else ""
+        raise SceneError(f"{path}:{where} not valid YAML ({getattr(exc, 'problem', exc)})") from None
     check_values(data, source)
     return data
 

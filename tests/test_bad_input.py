@@ -546,9 +546,9 @@ def _taller(fr):
     (_zero_forces, False, "\\d+ contact rows, every force zero and no grain frame: no stress at all "
                           "\\(P = 0, so mu = tau/P is undefined\\)"),
     (_emptied, False, "no contact rows and no grain frame: no stress at all"),
-    (_zero_forces, True, "\\d+ contact rows, every force zero, but the grain frame's grains carry forces"),
-    (_emptied, True, "no contact rows, but the grain frame's grains carry forces \\(largest \\|f\\| = "),
-    (_taller, True, "its box differs from the grain frame's: ly = "),
+    (_zero_forces, True, "\\d+ contact rows, every force zero, but the grains of the grain frame in .*g.txt carry forces"),
+    (_emptied, True, "no contact rows, but the grains of the grain frame in .*g.txt carry forces \\(largest \\|f\\| = "),
+    (_taller, True, "its box differs from that of the grain frame in .*g.txt: ly = "),
 ])
 def test_contact_frame_without_stress_or_of_another_box(run, tmp_path, capsys, edit, with_grains, expected):
     """Never a ZeroDivisionError nor a silently changed number: refused naming file, timestep and

@@ -78,7 +78,7 @@ def test_frames_in_an_order_the_pairing_cannot_follow_are_read_again_from_the_st
 def test_a_frame_without_a_partner_is_refused_unless_allowed_and_counted_either_way(tmp_path):
     g, c = readers(tmp_path, [0, 100, 200], [0, 200])
     with pytest.raises(AnalysisError, match=r"1 grain frame\(s\) of .*g.txt have no contact frame of the same "
-                                            r"timestep \(timesteps 100\)"):
+                                            r"timestep in .*c.txt \(timesteps 100\)"):
         FrameLoop(g, c, name="t").run([Recorder()])
     g, c = readers(tmp_path, [0, 100, 200], [0, 200])
     rec = Recorder()

@@ -60,7 +60,7 @@ FUZZ = settings(max_examples=EXAMPLES or 12, derandomize=True, deadline=None, da
 #: the per-frame numbers compared with the unmutated input's
 KEYS = ("N", "V", "n_pairs", "phi", "P", "P_yy", "tau", "mu", "T", "Z", "d_mean", "s_a")
 #: a place in a file, as the messages name it
-PLACE = re.compile(r"line \d+|timesteps? -?\d+|step -?\d+|byte \d+|row \d+|frame|field|'[\w.]+'|\bkey\b")
+PLACE = re.compile(r"line \d+|timesteps? -?\d+|step -?\d+|byte \d+|row \d+|frame|field|'[\w.]+'|\bkey\b|\d+ bytes")
 SHEAR_RATE = 0.1
 
 
@@ -510,3 +510,31 @@ def test_an_empty_grain_dump_is_named(corpus, tmp_path):
         with pytest.raises(ShearcellError, match=r"g.txt") as exc:
             analyse(tmp_path / "g.txt", corpus["dir"] / "c.txt", allow_unmatched=unmatched)
         assert "c.txt" in str(exc.value)
+
+
+def test_a_grain_box_changed_names_the_grain_file(corpus, tmp_path):
+    """Found by the fuzzer: a grain frame's box changed in the binary dump was refused naming only
+    the contact file."""
+    raw = bytearray((corpus["dir"] / "grains.bin").read_bytes())
+    at = binary_fields(bytes(raw))[0]["box"][0]
+    (v,) = struct.unpack_from("<d", raw, at)
+    struct.pack_into("<d", raw, at, v - 1.5)
+    (tmp_path / "g.bin").write_bytes(bytes(raw))
+    with pytest.raises(ShearcellError, match=r"c.txt: timestep \d+: its box differs from that of the grain frame "
+                                             r"in .*g.bin: xlo = "):
+        analyse(tmp_path / "g.bin", corpus["dir"] / "c.txt")
+
+
+@pytest.mark.parametrize("junk, expected", [
+    ("\x00", r"scene.yaml: line 3: character #x0000 is not allowed in YAML"),
+    (None, r"scene.yaml: \d+ bytes, larger than 256 KiB"),
+])
+def test_a_scene_with_a_nul_byte_or_too_large_names_line_or_size(tmp_path, junk, expected):
+    """Found by the fuzzer: a NUL character gave 'scene.yaml:: not valid YAML (...)' (no line), and a
+    file over the size limit named no size."""
+    text = yaml.safe_dump(scene_dict(), sort_keys=False)
+    lines = text.splitlines(keepends=True)
+    text = "".join(lines[:2] + [lines[2][:3] + junk + lines[2][3:]] + lines[3:]) if junk else text + "#" * (300 << 10)
+    write_text(tmp_path / "scene.yaml", text)
+    with pytest.raises(ShearcellError, match=expected):
+        Scene.from_file(tmp_path / "scene.yaml")

@@ -43,7 +43,7 @@ CASES = {
     # name: (file bytes, expected message after "shearcell: error: <path>")
     "alias_bomb": (bomb(9, 10), r": line \d+: more than 64 aliases \(\*name\)"),
     "alias_bomb_few_aliases": (bomb(6, 10), r": line \d+: aliases expand this to more than 200000 values"),
-    "huge": (BASE + "# " + "x" * (50 << 20) + "\n", r": larger than 256 KiB; a scene or config is a short text file"),
+    "huge": (BASE + "# " + "x" * (50 << 20) + "\n", r": \d+ bytes, larger than 256 KiB; a scene or config is a short text file"),
     "deep": (BASE + "extra: " + "[" * 50000 + "]" * 50000 + "\n", r": line \d+: nested more than 32 levels deep"),
     "latin1": (BASE.replace("seed: 7", "seed: 7  # caf\xe9").encode("latin-1"),
                r": line \d+: byte b'\\xe9' is not UTF-8 \(scenes and configs are UTF-8 text\)"),
