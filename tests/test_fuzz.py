@@ -45,7 +45,7 @@ from shearcell.check import check_scene
 from shearcell.deck import render
 from shearcell.plan import job_resources
 from shearcell.run import run_deck
-from shearcell.scene import Scene, check_workflow_configfiles, load_yaml
+from shearcell.scene import Scene, check_workflow_configfiles, load_config
 from shearcell.sweep import expand_config
 from shearcell.volume import output_volume
 
@@ -471,13 +471,13 @@ TINY = {
 @given(st.data())
 @FUZZ
 def test_fuzz_workflow_configs(tmp_path_factory, data):
-    """A workflow config, mutated: the workflows' check (check_workflow_configfiles, what the
-    Snakefile runs first) and the sweep's expansion refuse it naming the file, or take it."""
+    """A workflow config, mutated: what the Snakefile does with it (load_config, then the sweep's
+    expansion) and the reanalysis workflow's check refuse it naming the file, or take it."""
     path = write_text(tmp_path_factory.mktemp("w") / "config.yaml", data.draw(yaml_mutation(TINY), label="config"))
 
     def run():
         check_workflow_configfiles([str(path)])
-        for s in expand_config(load_yaml(path), str(path)).values():
+        for s in expand_config(load_config([str(path)]), str(path)).values():
             check_scene(s)
         return "taken"
     judge(run, ["config.yaml"])
