@@ -42,15 +42,16 @@ from .readers import (BadFrameWarning, Dropped, DumpReader, Frame, FramePairs, P
 BOX_TOLERANCE = 1e-5
 
 
-def box_difference(a, b) -> str | None:
-    """How the box of contact frame b differs from that of grain frame a (None: the same box)."""
+def box_difference(a, b, grains: str = "the grain frame") -> str | None:
+    """How the box of contact frame b differs from that of grain frame a (None: the same box);
+    ``grains`` names the grain frame in the message."""
     D = a.dimension
     names = ("xlo", "ylo", "lx", "ly", "xy") + (("zlo", "lz", "xz", "yz") if D == 3 else ())
     scale = max(abs(getattr(a, k)) for k in names) or 1.0
     diff = [k for k in names if not abs(getattr(a, k) - getattr(b, k)) <= BOX_TOLERANCE * scale]
     if not diff:
         return None
-    return ("its box differs from the grain frame's: " + ", ".join(
+    return (f"its box differs from that of {grains}: " + ", ".join(
         f"{k} = {getattr(b, k)!r} (grain frame: {getattr(a, k)!r})" for k in diff))
 
 
@@ -66,8 +67,9 @@ def pair_defect(frame: "PairedFrame") -> str | None:
     g, it = frame.grains, frame.interactions
     box_of_grains = frame.grain_frame.box if frame.grain_frame is not None else None
     box_of_contacts = frame.contact_frame.box if frame.contact_frame is not None else None
+    grains = f"the grain frame in {frame.grain_frame.path}" if frame.grain_frame is not None else ""
     if box_of_grains is not None and box_of_contacts is not None:
-        why = box_difference(box_of_grains, box_of_contacts)
+        why = box_difference(box_of_grains, box_of_contacts, grains)
         if why:
             return why
     if it is None:
@@ -78,7 +80,7 @@ def pair_defect(frame: "PairedFrame") -> str | None:
     listed = f"{it.n} contact rows, every force zero" if it.n else "no contact rows"
     if g is not None and g.f is not None and np.any(g.f):
         fmax = float(np.max(np.linalg.norm(g.f, axis=1)))
-        return (f"{listed}, but the grain frame's grains carry forces (largest |f| = {fmax:.6g}): "
+        return (f"{listed}, but the grains of {grains} carry forces (largest |f| = {fmax:.6g}): "
                 "a contact dump emptied or cut would give a wrong stress")
     if g is None or g.v is None or g.mass is None:
         return (f"{listed} and {'no grain frame' if g is None else 'no grain velocities and masses'}: "
@@ -280,12 +282,13 @@ class FrameLoop:
         parts = []
         if gr is not None and cr is not None and not self.allow_unmatched:
             lost = {"grains": {d.step for d in cr.dropped}, "contacts": {d.step for d in gr.dropped}}
-            for side, other, reader in (("grains", "contact", gr), ("contacts", "grain", cr)):
+            def files(reader):
+                return f"{reader.paths[0]}{' ...' if len(reader.paths) > 1 else ''}"
+            for side, other, reader, partner in (("grains", "contact", gr, cr), ("contacts", "grain", cr, gr)):
                 steps = sorted(s for s in pairs.unmatched_steps[side] if self.in_window(s) and s not in lost[side])
                 if steps:
-                    parts.append(f"{len(steps)} {side[:-1]} frame(s) of {reader.paths[0]}"
-                                 f"{' ...' if len(reader.paths) > 1 else ''} have no {other} frame of the same "
-                                 f"timestep (timesteps {_steps(steps)})")
+                    parts.append(f"{len(steps)} {side[:-1]} frame(s) of {files(reader)} have no {other} frame of "
+                                 f"the same timestep in {files(partner)} (timesteps {_steps(steps)})")
         if self.records is not None:
             lost = {d.step for d in gr.dropped}
             alone = {"grain": sorted(self._seen - set(self.records)),

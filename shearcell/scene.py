@@ -67,6 +67,14 @@ def _construct_mapping(loader, node, deep=False):
 
 _Loader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
 
+if hasattr(yaml, "CSafeLoader"):   # the same loader on libyaml's parser (fast); PyYAML's gives the messages
+    class _CLoader(yaml.CSafeLoader):
+        pass
+    _CLoader.yaml_implicit_resolvers = _Loader.yaml_implicit_resolvers
+    _CLoader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
+else:   # pragma: no cover - PyYAML without libyaml
+    _CLoader = _Loader
+
 
 def _yaml_map(loader, node):
     data: dict = {}
@@ -79,12 +87,29 @@ MAX_BYTES = 256 * 1024
 MAX_ALIASES = 64
 MAX_DEPTH = 32
 MAX_NODES = 200_000
+#: YAML events (scalars, starts and ends of mappings and sequences) of one file: the largest config
+#: of this project has 701 (config/stability.yaml); parsing 10^5 takes minutes on a loaded machine
+MAX_EVENTS = 10_000
+_EventLoader = _CLoader
 
 
 def _limits(text: str, source: str) -> None:
-    """Refuse deep nesting and many aliases from the event stream (before anything is composed)."""
+    """Refuse deep nesting, many values and many aliases from the event stream (before anything is
+    composed); libyaml's scan first, PyYAML's where libyaml stops (its messages are PyYAML's)."""
+    try:
+        _scan(text, source, _EventLoader)
+    except yaml.YAMLError:
+        if _EventLoader is _Loader:
+            raise
+        _scan(text, source, _Loader)
+
+
+def _scan(text: str, source: str, loader) -> None:
     depth = aliases = 0
-    for ev in yaml.parse(text, Loader=_Loader):
+    for count, ev in enumerate(yaml.parse(text, Loader=loader)):
+        if count >= MAX_EVENTS:
+            raise SceneError(f"{source}: line {ev.start_mark.line + 1}: more than {MAX_EVENTS} values; a scene "
+                             "or config is a short text file")
         if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > MAX_DEPTH:
@@ -117,6 +142,18 @@ def _expanded_size(node, source: str) -> None:
             stack.extend((c, False) for c in children if id(c) not in size)
 
 
+def _compose(text: str, source: str, loader_class) -> Any:
+    loader = loader_class(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_size(node, source)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
 def load_yaml(path: str | Path) -> Any:
     """Read a scene or config file safely: at most MAX_BYTES, UTF-8, nesting, aliases and their
     expansion limited, no repeated key, every number finite, every string on one line. YAML
@@ -128,7 +165,8 @@ def load_yaml(path: str | Path) -> Any:
     except OSError as exc:
         raise SceneError(f"{path}: cannot read ({exc.strerror})") from None
     if len(raw) > MAX_BYTES:
-        raise SceneError(f"{path}: larger than {MAX_BYTES // 1024} KiB; a scene or config is a short text file")
+        raise SceneError(f"{path}: {path.stat().st_size} bytes, larger than {MAX_BYTES // 1024} KiB; a scene or "
+                         "config is a short text file")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -138,19 +176,20 @@ def load_yaml(path: str | Path) -> Any:
     source = str(path)
     try:
         _limits(text, source)
-        loader = _Loader(text)
         try:
-            node = loader.get_single_node()
-            if node is None:
-                return None
-            _expanded_size(node, source)
-            data = loader.construct_document(node)
-        finally:
-            loader.dispose()
+            data = _compose(text, source, _CLoader)
+        except yaml.YAMLError:
+            if _CLoader is _Loader:
+                raise
+            data = _compose(text, source, _Loader)   # PyYAML's message (libyaml's are terser)
+    except yaml.reader.ReaderError as exc:   # a character YAML does not allow, before any token
+        line = text[:exc.position].count("\n") + 1
+        raise SceneError(f"{path}: line {line}: character #x{exc.character:04x} is not allowed in YAML "
+                         "(scenes and configs are printable UTF-8 text)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark else ""
-        raise SceneError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        where = f" line {mark.line + 1}:" if mark else ""
+        raise SceneError(f"{path}:{where} not valid YAML ({getattr(exc, 'problem', exc)})") from None
     check_values(data, source)
     return data
 
