@@ -6,7 +6,8 @@ For every complete adaptive run folder (default: those bench_adaptive.py left in
 bench/out/adaptive), each check recorded in meta.json is done again on the run's time series cut
 at that check's step (shearcell/adaptive.py ``check``: the same function on the same lines), its
 process CPU time measured, and its verdict compared with the recorded one (they must agree: the
-check is a pure function of the lines).
+check is a pure function of the lines). Also: which targets were still unmet at each run's
+last check before its end, and why (no plateau, or an error above its target).
 """
 from __future__ import annotations
 
@@ -37,10 +38,22 @@ def main() -> None:
             cpu.append(time.process_time() - t0)
             same.append(again["met"] == c["met"] and all(
                 again["observables"][k]["rel_se"] == r["rel_se"] for k, r in c["observables"].items()))
-        rows.append({"run": d.name, "checks": len(cpu), "check_cpu_seconds": sum(cpu), "each": cpu,
+        # what held the run back at its last check before the end: each unmet target, and why
+        checks = meta["adaptive"]["checks"]
+        held = {}
+        if len(checks) >= 2:
+            for k, r in checks[-2]["observables"].items():
+                if not r["met"]:
+                    held[k] = "no plateau" if not r["plateau"] else "error above target"
+        rows.append({"run": d.name, "held_back_by": held, "checks": len(cpu), "check_cpu_seconds": sum(cpu), "each": cpu,
                      "engine_cpu_seconds": meta["cpu_seconds"], "fraction_of_engine": sum(cpu) / meta["cpu_seconds"],
                      "verdicts_reproduced": all(same)})
-    record("adaptive_checks", {"runs": rows,
+    reasons: dict = {}
+    for r in rows:
+        for k, why in r["held_back_by"].items():
+            reasons.setdefault(k, {}).setdefault(why, 0)
+            reasons[k][why] += 1
+    record("adaptive_checks", {"runs": rows, "held_back_by": reasons,
                                "check_cpu_seconds": sum(r["check_cpu_seconds"] for r in rows),
                                "engine_cpu_seconds": sum(r["engine_cpu_seconds"] for r in rows),
                                "all_reproduced": all(r["verdicts_reproduced"] for r in rows)})

@@ -73,7 +73,9 @@ def checks_section(r: dict) -> list[str]:
     return [f"The checks themselves (`{r['command']}`: each one done again on the same lines, CPU time measured) cost "
             f"{r['check_cpu_seconds']:.1f} CPU s over these runs, {100 * r['check_cpu_seconds'] / r['engine_cpu_seconds']:.1f} % "
             f"of their {r['engine_cpu_seconds']:.0f} engine CPU s; every verdict was reproduced: "
-            f"{'yes' if r['all_reproduced'] else 'no'}."]
+            f"{'yes' if r['all_reproduced'] else 'no'}. At each run's last check before its end, the targets still unmet: "
+            + ("; ".join(f"{k}: " + ", ".join(f"{why} in {n}" for why, n in v.items()) for k, v in r.get("held_back_by", {}).items())
+               or "none") + f" (of {len(r['runs'])} runs)."]
 
 
 def calibrate_section(r: dict) -> list[str]:
