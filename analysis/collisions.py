@@ -3,10 +3,10 @@
 Pure functions of a sequence of frames (grains and contacts at the same timesteps) sampled every
 k engine steps with k dt well under the contact time t_c (the scene's ``collisions`` windows:
 ``decks/lammps/shear.lmp.j2`` writes ``collisions.grains.txt`` and ``collisions.contacts.txt``
-only when the scene asks for the observable ``collisions``). Symbols as in PHYSICS.md, section
+only when the scene asks for the observable ``collisions``). Symbols as in docs/physics.md, section
 "Kinetic theory, pressure model and STZ (Lois)".
 
-Definitions (stated choices where PHYSICS.md and the talk are silent):
+Definitions (stated choices where docs/physics.md and the talk are silent):
 
 - A pair (i, j) is in contact in a frame when it is a row of that frame's contact dump (overlap
   > 0). An **onset** is a pair in contact at frame f and not at frame f-1 of the same window; an
@@ -27,7 +27,7 @@ Definitions (stated choices where PHYSICS.md and the talk are silent):
 - Sigma_bc_ab = -(1/V) sum_onsets F^bc_a R_b with R = sigma_ij sigma_hat the centre-to-centre
   vector at contact (sigma_ij = r_i + r_j, the hard-sphere limit; the same sign convention as the
   contact stress: tension positive). p^bc = -(Sigma_bc_xx + Sigma_bc_yy)/2 and p^s the same of
-  the measured contact stress sigma^c of the window's frames (PHYSICS.md's P, in the shear plane).
+  the measured contact stress sigma^c of the window's frames (docs/physics.md's P, in the shear plane).
 - Soft grains: during a contact |x_i - x_j| < sigma_ij, so even for strictly binary collisions
   p^s = p^bc (1 - <(2/pi) delta_max/sigma>), with delta_max = g/omega_0 (omega_0 = sqrt(k_n/m_ij),
   undamped) averaged with the impulse as weight; given k_n, that estimate is reported beside the

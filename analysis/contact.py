@@ -1,4 +1,4 @@
-"""Linear spring-dashpot contact law (LAMMPS ``gran/hooke[/history]``), in the symbols of PHYSICS.md.
+"""Linear spring-dashpot contact law (LAMMPS ``gran/hooke[/history]``), in the symbols of docs/physics.md.
 
 Natural units: mean diameter d = 1, material density rho = 1, stress unit = the imposed P
 (at fixed packing fraction, the stress unit in which kappa is given). In D dimensions

@@ -1,4 +1,4 @@
-"""Force correlations and distributions (Lois, Lemaitre & Carlson; PHYSICS.md).
+"""Force correlations and distributions (Lois, Lemaitre & Carlson; docs/physics.md).
 
 Each interaction is one point: its contact point r_k (on grain id1) and its force magnitude F_k
 (normal part by default, total with ``force="total"``). Per frame, with F_bar and var(F) of that
@@ -796,6 +796,6 @@ def correlation_results(corr: ForceCorrelation) -> tuple[dict, dict, dict]:
                                       "xi_se": np.array([se_in_blocks(col, nb) for col in ps["xi_theta"].T])}
         else:
             info["grain_centred"] = {**part, "definition": "each grain with a contact carries the sum of its "
-                                     "contact force magnitudes at its centre (PHYSICS.md, C_g)"}
+                                     "contact force magnitudes at its centre (docs/physics.md, C_g)"}
             curves["grain_correlation"] = cols
     return obs, info, curves

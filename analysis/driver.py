@@ -373,7 +373,7 @@ STRESS_KEYS = ("mu", "P", "P_yy", "tau", "sigma_yx")
 
 def _contact_stress_only(obs: dict, table: dict, missing: dict) -> None:
     """Without the kinetic stress the stress observables are the contact stress's: named
-    mu_c, P_c, ... (never mu), in the summary and the frames table (PHYSICS.md, Errors)."""
+    mu_c, P_c, ... (never mu), in the summary and the frames table (docs/physics.md, Errors)."""
     for k in STRESS_KEYS:
         if k in obs:
             o = obs.pop(k)

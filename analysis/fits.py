@@ -1,6 +1,6 @@
 """Rheology fits across a sweep, weighted by the runs' standard errors, with 95 % intervals.
 
-Laws (PHYSICS.md / the paper): mu(I) = mu_0 + (mu_2 - mu_0)/(I_0/I + 1); phi(I) = phi_0 - b I;
+Laws (docs/physics.md / the paper): mu(I) = mu_0 + (mu_2 - mu_0)/(I_0/I + 1); phi(I) = phi_0 - b I;
 Z(I) = Z_0 - a I^b; C(I) = C_inf - c exp(-I/I_c); A(I) = k I (through zero); alpha_l constant
 (weighted mean). Z(I) is bounded (Z_0 <= 12, 0.02 <= b <= 1) so that a sweep whose Z hardly varies
 cannot run off to an unphysical power law; a parameter that ends on such a bound is not
@@ -26,25 +26,25 @@ import math
 import numpy as np
 from scipy.optimize import curve_fit
 
-PUBLISHED = {  # Macaulay & Rognon, 2D (PHYSICS.md)
+PUBLISHED = {  # Macaulay & Rognon, 2D (docs/physics.md)
     "mu_0": 0.26, "mu_2": 0.88, "I_0": 0.29, "alpha_l": 0.72, "f_0": 1.1, "A_slope": 11.0,
     "Z_0": 4.0, "Z_a": 3.7, "Z_b": 0.21, "phi_0": 0.81, "phi_slope": 0.29,
     "C_inf": 0.46, "C_c": 0.25, "I_c": 0.29,
 }
 
-#: what the published constants mean for a comparison (PHYSICS.md)
+#: what the published constants mean for a comparison (docs/physics.md)
 CAVEATS = {
     "alpha_l": "the published 0.72 contradicts the paper's own definition (l from the grain centre to "
                "the contact point): geometry gives about 0.36, the only value consistent with the "
                "paper's other fits; compare with the expected 0.36",
     "f_0": "published with the slope of f against A fixed at 1 (f = f_0 + A); the slope is fitted here",
-    "A_slope": "A, Z, f and beta depend on kappa, e and the contact definition (PHYSICS.md: A near 24 I "
+    "A_slope": "A, Z, f and beta depend on kappa, e and the contact definition (docs/physics.md: A near 24 I "
                "with this contact model)",
-    "Z_0": "Z depends on kappa, e and the contact definition (PHYSICS.md)",
-    "Z_a": "Z depends on kappa, e and the contact definition (PHYSICS.md)",
-    "Z_b": "Z depends on kappa, e and the contact definition (PHYSICS.md)",
+    "Z_0": "Z depends on kappa, e and the contact definition (docs/physics.md)",
+    "Z_a": "Z depends on kappa, e and the contact definition (docs/physics.md)",
+    "Z_b": "Z depends on kappa, e and the contact definition (docs/physics.md)",
 }
-EXPECTED = {"alpha_l": (0.36, "geometry of l from the grain centre to the contact point (PHYSICS.md)")}
+EXPECTED = {"alpha_l": (0.36, "geometry of l from the grain centre to the contact point (docs/physics.md)")}
 
 
 def mu_law(I, mu_0, mu_2, I_0):
@@ -127,7 +127,7 @@ NOT_DESCRIBED = "the model does not describe the data within their errors"
 
 
 def scatter(chi2_per_dof: float, dof: int) -> dict:
-    """The scatter verdict of a weighted fit (PHYSICS.md, Errors). For data that the model
+    """The scatter verdict of a weighted fit (docs/physics.md, Errors). For data that the model
     describes within their (Gaussian) errors, chi^2/dof has mean 1 and standard deviation
     sqrt(2/dof). Rule: chi^2/dof > 1 + sqrt(2/dof) says :data:`NOT_DESCRIBED`, and the parameter
     errors are scaled by the Birge ratio sqrt(chi^2/dof) (so are the intervals and every ratio

@@ -1,7 +1,7 @@
 """Sweep tables: one row per run from each run's summary.json, as CSV and Parquet.
 
 Beside each run's own numbers, xi/xi_el against a named reference run: xi_g of the run over
-xi_el = xi_g of the reference (the grain-centred correlation length, PHYSICS.md; first-order
+xi_el = xi_g of the reference (the grain-centred correlation length, docs/physics.md; first-order
 propagated error, the two runs independent; NaN with ``xi_over_xi_el_status`` "not determined:
 ..." unless both xi_g are "determined"), and the sweep's f_0 (:func:`fits.f0_fit`, the one definition:
 the weighted line f = f_0 + s A through the steady runs) with each run's mu^s = beta f_0 and nu^s,
@@ -139,7 +139,7 @@ def apply_reference(rows: list[dict], reference: str) -> None:
         raise AnalysisError(f"reference run {reference!r} is not among the gathered runs")
     if not ref.get("xi_g_status"):
         raise AnalysisError(f"reference run {reference!r} has no xi_g: it needs the 'correlations' observable")
-    # xi_el is xi_g of the binary-collision reference (PHYSICS.md): the contact-point xi of
+    # xi_el is xi_g of the binary-collision reference (docs/physics.md): the contact-point xi of
     # isolated collisions is 0/0, the grain-centred one is about a diameter
     ref_steady = ref.get("steady", True) in (True, "True", "true", 1)
     if not ref_steady:     # the reference state must be a steady state, or xi_el is not its length

@@ -1,6 +1,6 @@
 """Kinetic theory at the Enskog level for 2D disks and 3D spheres, and the radial distribution at contact.
 
-Symbols (PHYSICS.md): nu packing fraction, T = <|u|^2>/D the granular temperature (a velocity
+Symbols (docs/physics.md): nu packing fraction, T = <|u|^2>/D the granular temperature (a velocity
 variance; m T plays the part of k_B T), rho the material density (mass density of the flow
 rho nu), d the grain diameter, e the normal restitution, g0 the radial distribution function at
 contact, gamma_dot the shear rate. Natural units d = 1, rho = 1.

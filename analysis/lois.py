@@ -1,7 +1,7 @@
 """Lois's constitutive tests across the runs of a sweep: the pressure model and the STZ steady state.
 
 Rows are those of the gathered sweep table (one per run; columns as ``shearcell gather`` writes
-them). Runs without a steady state are left out. Symbols as in PHYSICS.md ("Kinetic theory,
+them). Runs without a steady state are left out. Symbols as in docs/physics.md ("Kinetic theory,
 pressure model and STZ (Lois)").
 
 - Pressure model: (p^s - p^bc)/p^bc = 2 (G - G^r)/(1 - G), G = alpha (z - 1), r = xi/xi_el,
@@ -68,7 +68,7 @@ def _verdict(dist: float) -> str:
 
 
 def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
-    """The pressure model against the runs, with a verdict (module docstring, PHYSICS.md).
+    """The pressure model against the runs, with a verdict (module docstring, docs/physics.md).
 
     Per steady run with ``pressure_excess`` and ``z_I``: the bound 2G/(1 - G) (G = alpha (z - 1),
     alpha = 1/D, error from z's) beside the measured ratio, the distance (measured - bound) in

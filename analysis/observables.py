@@ -1,6 +1,6 @@
 """Observables of one frame: pure functions of a grain frame and/or a contact frame.
 
-Conventions (PHYSICS.md): Cauchy stress, tension positive, sigma_ab = (1/V) sum_contacts F_a l_b
+Conventions (docs/physics.md): Cauchy stress, tension positive, sigma_ab = (1/V) sum_contacts F_a l_b
 + sigma^kin_ab; each interaction gives two contacts, one on each grain, with F the force on that
 grain and l the branch vector from its centre to the contact point x_g + (r_g - delta/2) n.
 LAMMPS's ``pair/local`` rows give dx = x_i - x_j (minimum image, i = id1) and the force on i,
@@ -163,7 +163,7 @@ def contacts(g: Grains, it: Interactions) -> Contacts:
 def grain_loads(g: Grains, it: Interactions, force: str = "normal") -> tuple[np.ndarray, np.ndarray]:
     """(centres (m, D), F_g (m)) of the m grains with at least one contact, F_g the sum of the
     force magnitudes of its contacts (normal part, or ``force`` "total"): the points and weights
-    of the grain-centred correlation C_g (PHYSICS.md). Units: the dump's."""
+    of the grain-centred correlation C_g (docs/physics.md). Units: the dump's."""
     F = it.Fn if force == "normal" else it.F
     mag = np.linalg.norm(F, axis=1)
     rows = np.concatenate([_rows(g, it.i_id, "id1"), _rows(g, it.j_id, "id2")])
@@ -219,9 +219,9 @@ def kinetic_stress(g: Grains, u: np.ndarray) -> np.ndarray:
 
 
 def rattlers(n_grains: int, i_row: np.ndarray, j_row: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
-    """(contacts per grain z_g, rattler mask): rattlers have fewer than D + 1 contacts (PHYSICS.md).
+    """(contacts per grain z_g, rattler mask): rattlers have fewer than D + 1 contacts (docs/physics.md).
 
-    One pass, as PHYSICS.md defines them (not the iterative pruning used for jammed packings).
+    One pass, as docs/physics.md defines them (not the iterative pruning used for jammed packings).
     """
     z = np.bincount(i_row, minlength=n_grains) + np.bincount(j_row, minlength=n_grains)
     return z, z < D + 1

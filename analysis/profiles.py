@@ -1,8 +1,8 @@
 """Profiles across the gap of the walls geometry: pure functions of one frame's arrays.
 
 Bins are slabs [e_k, e_k+1) in y of the wall area A (L_x in 2D, L_x L_z in 3D), so a bin's volume
-is A (e_k+1 - e_k). Conventions as PHYSICS.md (Cauchy stress, tension positive; each interaction
-gives two contacts, F on and l from each grain). Choices (stated here, PHYSICS.md is silent):
+is A (e_k+1 - e_k). Conventions as docs/physics.md (Cauchy stress, tension positive; each interaction
+gives two contacts, F on and l from each grain). Choices (stated here, docs/physics.md is silent):
 
 - packing fraction phi(y): each grain's exact share of its area (volume) inside each slab
   (circle segments in 2D, spherical caps in 3D), so that sum_k phi_k V_k is the grains' total

@@ -13,7 +13,7 @@ series in ``blocks``. Products carry the covariance of their factors (same block
 beta A. f_0 (hence mu^s, nu^s) is a sweep quantity, fitted once over the runs by
 :func:`fits.f0_fit` in ``shearcell gather``; a single run reports f - A.
 
-Normalisations (PHYSICS.md): d = mean grain diameter of the frames, rho = material density,
+Normalisations (docs/physics.md): d = mean grain diameter of the frames, rho = material density,
 n_c d^D, P d^(D-1), a_i = P/(rho d), I = gamma_dot d sqrt(rho/P).
 """
 from __future__ import annotations

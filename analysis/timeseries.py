@@ -2,7 +2,7 @@
 
 Columns (stresses from LAMMPS's pressure on the flow-corrected temperature, compression
 positive): step time strain xy lx ly Pxx Pyy Pxy P tau mu phi T overlap_max, with
-tau = -P_xy (= sigma_yx, PHYSICS.md) and P = (P_xx + P_yy)/2. ``strain`` is the nominal strain
+tau = -P_xy (= sigma_yx, docs/physics.md) and P = (P_xx + P_yy)/2. ``strain`` is the nominal strain
 gamma_dot * time since the start of shear; the true shear rate is measured here from the tilt.
 """
 from __future__ import annotations
@@ -129,7 +129,7 @@ def restart_effect(ts: TimeSeries, setup_steps, columns=("Pyy", "mu"), lines: in
     """Does a run setup (a segment boundary or a resume from a checkpoint) disturb the flow?
 
     Every ``run`` command recomputes the forces at its setup, where the Lees-Edwards velocity of
-    ghost images is not yet applied (ENGINES.md), and a resume starts from a restart file. For
+    ghost images is not yet applied (docs/engine-facts.md), and a resume starts from a restart file. For
     each setup step inside the series, the mean of the ``lines`` lines after it is compared with
     the series mean, in units of the spread of all means of ``lines`` consecutive lines (their
     standard deviation); Z = mean of those deviations x sqrt(number of setups) is ~N(0, 1) when

@@ -14,7 +14,7 @@ rebuilt from the grain frame by the minimum image in x (and z)). In each frame:
 
 The core is the set of bins farther than a margin from both surfaces: ``walls.core_margin`` from the
 scene, else found from the time-averaged phi profile (:func:`profiles.core_from_phi`, tolerance
-max(PHI_TOLERANCE, 3 standard errors of each bin), at least 2 d). In the core (PHYSICS.md definitions): phi, sigma, P, tau, mu, Z (contacts
+max(PHI_TOLERANCE, 3 standard errors of each bin), at least 2 d). In the core (docs/physics.md definitions): phi, sigma, P, tau, mu, Z (contacts
 on core grains over core grains), C (Pearson of F_y and l_x over the contacts on core grains), the
 local shear rate gdot (mass-weighted linear fit of the core's v_x profile) and I = gdot d sqrt(rho/P);
 when the scene asks for them (opt-in, as every observable), f and beta ('decomposition': F_y and l_x
@@ -132,7 +132,7 @@ def core_values(rec: dict, core: np.ndarray, D: int) -> dict:
 
 
 def pooled_core(per: list[dict], D: int) -> dict:
-    """f, beta and A of a run of frames' core values (PHYSICS.md, as analysis/summary.py):
+    """f, beta and A of a run of frames' core values (docs/physics.md, as analysis/summary.py):
     f = dF_y / (P d^(D-1)), beta = (dl_x / d) n_c d^D C, A = delta_a / (P / (rho d)), with dF_y,
     dl_x, C pooled over the core's contacts and delta_a over its grains' |a| (all frames), P, n_c,
     d, rho the frames' means."""
@@ -276,7 +276,7 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
 
 
 #: walls.json's core quantities that are the Lees-Edwards summary's observables of the same name
-#: (PHYSICS.md definitions), measured in the core: the sweep table's columns for walls runs
+#: (docs/physics.md definitions), measured in the core: the sweep table's columns for walls runs
 CORE_OBSERVABLES = ("mu", "I", "phi", "Z", "C", "P", "P_yy", "tau", "gamma_dot", "f", "beta", "A", "PF_tail_decay")
 #: per-frame core series whose drift over the window makes a walls run not steady
 STEADY_SERIES = ("mu", "P_yy", "phi", "gap")

@@ -10,7 +10,7 @@ the contact dump is still written). Then, in this process, interleaved ``--repea
 from ``grains.bin``) and on a copy of it without ``insitu.jsonl`` (the dump path: ``contacts.txt``
 parsed). Figures: process time of each call (the smaller of the repeats), their ratio, the bytes
 each read, and how far apart their observables are (this scene is damped, e = 0.5: the dumped pair
-forces are re-evaluated with end-of-step velocities, ~0.1 %, ENGINES.md; the in-situ ones are the
+forces are re-evaluated with end-of-step velocities, ~0.1 %, docs/engine-facts.md; the in-situ ones are the
 force computation's, so a relative difference of that order is expected in the force moments).
 ``--correlations`` adds the observables 'correlations' and 'force_distribution' (default
 settings): the in-situ run then also computes the shell sums and P(F) counts (the callback's own

@@ -42,7 +42,7 @@ sweeps:
 
 scenes:
   # binary-collision reference: nearly elastic, dilute, sheared at fixed volume, the same grains
-  # (PHYSICS.md's definition of xi_el). Contacts are rare there, so it is sheared 10x faster,
+  # (docs/physics.md's definition of xi_el). Contacts are rare there, so it is sheared 10x faster,
   # longer, and sampled every 0.005 strain (2008 frames). Measured (bench/bench_xi_el.py,
   # README "Lois's measurements"): its xi is NOT DETERMINED - the forces of elastic grains are
   # uncorrelated within the errors (C(l) within 2.2 se of 0, se 0.02-0.05, at l = 0.5-1.5 d

@@ -1,5 +1,5 @@
 # The paper's sweep at full scale (Macaulay & Rognon, 2D): about 4000 disks, I from 1e-3 to 0.5,
-# kappa = 1e4, e = 0.5, mu_p = 0.5 (the usual choices that give mu_0 ~ 0.26; PHYSICS.md), plus the
+# kappa = 1e4, e = 0.5, mu_p = 0.5 (the usual choices that give mu_0 ~ 0.26; docs/physics.md), plus the
 # binary-collision reference state (elastic, dilute, same grains) for xi/xi_el.
 # Meant for a cluster: `shearcell plan config/paper.yaml` prints each run's steps and CPU time.
 #   snakemake --configfile config/paper.yaml --cores N   (or --executor slurm ...)

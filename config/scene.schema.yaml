@@ -3,7 +3,7 @@ $id: "scene.schema.yaml"
 title: shearcell scene
 description: >
   One granular shear cell. Natural units: mean diameter d = 1, grain density rho = 1, stress unit P.
-  Symbols as in PHYSICS.md.
+  Symbols as in docs/physics.md.
 type: object
 additionalProperties: false
 required: [dimension, N, contact, loading]
@@ -111,7 +111,7 @@ properties:
     description: "'lees-edwards' (default: periodic simple shear in a tilting box) or 'walls' (plane shear between rough walls of frozen grains, periodic in x (and z), top wall driven)"
     enum: [lees-edwards, walls]
   walls:
-    description: "settings of geometry 'walls' (PHYSICS.md symbols; lengths in d); filled with defaults for geometry 'walls' only"
+    description: "settings of geometry 'walls' (docs/physics.md symbols; lengths in d); filled with defaults for geometry 'walls' only"
     type: object
     additionalProperties: false
     properties:

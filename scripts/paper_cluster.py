@@ -10,8 +10,8 @@ Everything lives under one folder outside any checkout (``--root``, default /roo
 ``cluster/`` (munge key and socket, slurm.conf, spool, state, pid and daemon logs, ``jobcomp.txt``:
 one line per finished job, written by SLURM's jobcomp/filetxt), ``results/<sweep>/`` (the run
 folders; a run that outlives its job checkpoints and the next job resumes it), ``log/`` (one
-Snakemake log per round). The launch recipe is that of tests/slurm_cluster.py (see ../shared HPC
-facts there) with three differences: fixed folder, slurmd started under ``nice -n 19`` so that every
+Snakemake log per round). The launch recipe is that of tests/slurm_cluster.py (see docs/engine-facts.md for the SLURM
+facts) with three differences: fixed folder, slurmd started under ``nice -n 19`` so that every
 job inherits the lowest CPU priority, and a job-completion file as the record of what SLURM did.
 
 The driver runs each stage's Snakemake through the project's SLURM profile (profiles/slurm), with

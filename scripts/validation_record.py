@@ -46,7 +46,7 @@ DEFAULT_ROOT = Path("/root/shearcell-paper")
 #: relative tolerance of each comparison with a published law. A point agrees when its ratio to the
 #: law is within the tolerance of 1 to within two standard errors: |r - 1| <= tol + 2 se_r.
 #: phi, mu, C and f - A: "within a few per cent" is what a correct implementation gives
-#: (PHYSICS.md); Z, beta, A and alpha_l depend on kappa, e and the contact definition, so 10 %.
+#: (docs/physics.md); Z, beta, A and alpha_l depend on kappa, e and the contact definition, so 10 %.
 TOLERANCE = {"mu": 0.05, "phi": 0.02, "Z": 0.10, "C": 0.05, "beta": 0.10, "A": 0.10, "f_minus_A": 0.05,
              "alpha_l": 0.10, "a0": 0.25}
 SIGMAS = 2.0
@@ -65,7 +65,7 @@ QUANTITIES = [  # (key, heading, published law in words)
     ("beta", "β(I)", "μ(I)/(f₀ + A(I)) with the published μ(I), f₀ = 1.1 and A = 11 I (μ = β f, f = f₀ + A)"),
     ("A", "A(I)", "11 I"),
     ("f_minus_A", "f(A)/f₀: (f − A)/f₀", "f = f₀ + A with f₀ = 1.1 (Eq. 6), i.e. (f − A)/f₀ = 1"),
-    ("alpha_l", "α_l", "0.72 (the paper); 0.36 expected from its own definition (PHYSICS.md)"),
+    ("alpha_l", "α_l", "0.72 (the paper); 0.36 expected from its own definition (docs/physics.md)"),
 ]
 BETA_TEXT = "mu_pub(I)/(1.1 + 11 I)"
 COMPARE_KEYS = ("mu", "phi", "Z", "C", "beta", "A", "f", "alpha_l", "xi")
@@ -382,7 +382,7 @@ def render(ctx: dict) -> str:
           f"|ratio − 1| ≤ tolerance + {SIGMAS:g} × its error, else **disagrees**. Tolerances: "
           + ", ".join(f"{SYMBOL[k]} {100 * v:g} %" for k, v in TOLERANCE.items() if k != "a0")
           + " (φ, μ, C and f − A: 'within a few per cent' is what a correct implementation gives at the usual contact "
-            "choices; Z, β, A and α_l depend on κ, e and the contact definition; PHYSICS.md). Table: "
+            "choices; Z, β, A and α_l depend on κ, e and the contact definition; docs/physics.md). Table: "
           f"`{ctx['data']}/pointwise.csv`.", ""]
     for q, heading, law in QUANTITIES:
         ps = [p for p in points if p["quantity"] == q]
@@ -508,8 +508,8 @@ def _size_evidence(q: str, ps: list[dict], ctx: dict) -> str:
 
 EXPLANATION = {
     "alpha_l": "Expected: the published 0.72 contradicts the paper's own definition (l from the grain centre to the "
-               "contact point gives about 0.36 d, the only value consistent with its other fits; PHYSICS.md).",
-    "A": "A depends on κ, e and the contact definition (PHYSICS.md: A near 24 I with this contact model, against the "
+               "contact point gives about 0.36 d, the only value consistent with its other fits; docs/physics.md).",
+    "A": "A depends on κ, e and the contact definition (docs/physics.md: A near 24 I with this contact model, against the "
          "paper's 11 I; the paper does not give its κ, e or contact law).",
     "Z": "Z depends on κ and the contact definition (an overlap δ > 0 counts as a contact here; the paper does not give "
          "its κ or contact threshold).",

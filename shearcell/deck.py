@@ -24,7 +24,7 @@ from .walls import LIGGGHTS_GUARD_CHUNK, walls_packing
 
 #: largest dt / t_c (smallest pair) a deck may be rendered with
 DT_OVER_TC_LIMIT = 0.1
-#: LAMMPS refuses a ``run`` of more steps (ENGINES.md): no segment is longer
+#: LAMMPS refuses a ``run`` of more steps (docs/engine-facts.md): no segment is longer
 MAX_RUN_STEPS = 2 ** 31 - 1
 #: the barostat period is never shorter than this many mean contact times
 PDAMP_MIN_TC = 20.0
@@ -36,7 +36,7 @@ BAROSTAT_OMEGA_DT = 0.5
 #: ... and N dt at most this fraction of the contact time scale the step resolves
 BAROSTAT_STEP_FRACTION = 0.1
 BAROSTAT_EVERY_MAX = 1000
-#: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
+#: neighbour skin in units of d (docs/engine-facts.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
 #: size ratio d_max/d_min above which neighbour lists are built per size collection (neighbor multi)
 MULTI_SIZE_RATIO = 3.0
@@ -207,7 +207,7 @@ def _deck_parameters(scene: Scene, allow_unsafe_dt: bool) -> dict:
     every_ts = scene.interval_steps("timeseries_every")
     steps_shear = steps_prep + steps_transient + steps_sample
     # one run command per MAX_RUN_STEPS (each run's setup recomputes the forces without the
-    # ghosts' Lees-Edwards velocity: ENGINES.md), checkpoints written during the run
+    # ghosts' Lees-Edwards velocity: docs/engine-facts.md), checkpoints written during the run
     segment_steps = MAX_RUN_STEPS
     n_segments = -(-steps_shear // segment_steps)
     every_checkpoint = min(MAX_RUN_STEPS, max(1, scene.steps_for_strain(scene.data["output"]["checkpoint_every"])))

@@ -41,7 +41,7 @@ Conventions and limits (this round):
   and counts equal the dump path's exactly (tests/test_insitu_scene.py).
 - the pair forces are re-evaluated at post_force, with the half-step velocities the force
   computation itself used, so with damping the in-situ contact stress equals LAMMPS's virial
-  exactly while the dump's (end-of-step velocities, ENGINES.md) is off by ~0.1 %; without damping
+  exactly while the dump's (end-of-step velocities, docs/engine-facts.md) is off by ~0.1 %; without damping
   both agree to round-off.
 - serial only (one MPI rank): the reduction across ranks would need mpi4py.
 - the wheel has no PYTHON package (no ``fix python/invoke``), hence ``fix external``.

@@ -19,7 +19,7 @@ w = 0.1 / 0.03); phi is nu at fixed volume, phi_ref under pressure. A neighbour-
 C_NEIGH0 + C_NEIGH1 phi/phi_ref per grain, and B r builds come a step: r is the streaming
 motion's rate (the top grains move by gamma_dot L_y dt a step; a rebuild comes every skin/2 of
 travel), B = 2 its measured ratio to the builds. Compression: a constant per dimension and
-protocol. ``--np`` divides wall time by ranks x 0.9 (ENGINES.md: 1.8x on 2 free cores).
+protocol. ``--np`` divides wall time by ranks x 0.9 (docs/engine-facts.md: 1.8x on 2 free cores).
 
 The collision windows (observable 'collisions') add a separate term,
 :func:`collision_window_cost`: engine CPU, analysis CPU and text written, per grain and window

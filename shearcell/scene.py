@@ -328,7 +328,7 @@ def _check_loading(loading: dict, source: str) -> None:
 
 def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
     """Engine and geometry go together: LIGGGHTS only between walls (it cannot do Lees-Edwards:
-    ENGINES.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
+    docs/engine-facts.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
     geometry, engine = data.get("geometry", "lees-edwards"), data["engine"]
     if engine == "liggghts" and geometry != "walls":
         raise SceneError(f"{source}: field 'engine' = 'liggghts' with field 'geometry' = {geometry!r}: LIGGGHTS "

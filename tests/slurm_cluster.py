@@ -3,7 +3,7 @@
 Everything lives under one folder: a private munge key and socket, slurm.conf, spool, state,
 pid and log files. ``SLURM_CONF`` in :attr:`SlurmCluster.env` points the client commands at it.
 The Debian packages are installed by ``scripts/install-slurm.sh`` (``make test`` runs it).
-Facts this relies on are in ../shared/HPC.md (munge's socket folder must be world-executable;
+Facts this relies on are in docs/engine-facts.md (munge's socket folder must be world-executable;
 proctrack/linuxproc and task/none; CR_Core; MinJobAge above the status-check delay).
 """
 from __future__ import annotations

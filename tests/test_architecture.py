@@ -152,3 +152,14 @@ def test_the_reader_sees_imports():
     assert ROOT / "analysis" / "readers.py" in g[driver]
     assert ROOT / "analysis" / "driver.py" in g[ROOT / "shearcell" / "cli_analyse.py"]
     assert ROOT / "shearcell" / "deck.py" in g[ROOT / "Snakefile"]
+
+
+def test_nothing_points_outside_the_repository():
+    """The physics contract and the engine facts the code cites are in docs/ (no path outside)."""
+    import subprocess
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    outside = re.compile(r"\.\./shared|(?<![\w/])(?:PHYSICS|ENGINES|HPC)\.md")
+    found = [f"{f}:{n}" for f in files if (ROOT / f).suffix in (".py", ".smk", ".j2", ".cpp", ".yaml", ".md", ".sh")
+             or f in ("Snakefile", "Makefile")
+             for n, line in enumerate((ROOT / f).read_text(errors="replace").splitlines(), 1) if outside.search(line)]
+    assert not found, f"references outside the repository: {found[:10]}"

@@ -159,7 +159,7 @@ def test_every_variant_runs_in_lammps(D, protocol, frictional, tmp_path):
     expected = ["id1", "id2", "dx", "dy"] + (["dz"] if D == 3 else []) + ["fnx", "fny"] + \
         (["fnz"] if D == 3 else []) + ["ftx", "fty"] + (["ftz"] if D == 3 else [])
     assert head == expected
-    # 2D grains are disks (ENGINES.md: without density/disc LAMMPS gives them sphere masses)
+    # 2D grains are disks (docs/engine-facts.md: without density/disc LAMMPS gives them sphere masses)
     from shearcell.analysis.readers import DumpReader
     f = next(iter(DumpReader(tmp_path / "grains.bin")))
     r = f["radius"]

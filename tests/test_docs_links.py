@@ -5,9 +5,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 LINK = re.compile(r"\]\(([^)\s]+)\)")
-#: pages written in parallel branches of this round; drop a name once its page is merged
-PENDING = {"correlations.md", "bad-input.md", "cluster.md", "contact-laws.md", "api.md", "adaptive.md",
-           "validation.md"}
+#: pages linked before they exist (none)
+PENDING: set = set()
 
 
 def _links():

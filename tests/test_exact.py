@@ -110,7 +110,7 @@ run             1
 
 
 def test_damped_run_is_exact_at_a_run_setup_step(tmp_path):
-    """Damped contacts: exact at the setup of a 'run 1' under 'xy erate' (ENGINES.md), and off
+    """Damped contacts: exact at the setup of a 'run 1' under 'xy erate' (docs/engine-facts.md), and off
     by about 0.1 % at an ordinary step, because pair/local re-evaluates the damping force."""
     s = exact_scene(2, e=0.5)
     run_deck(render(s), s, tmp_path)

@@ -20,7 +20,7 @@ from conftest import scene_dict
 AXES = "xyz"
 # the contact quantities of the per-frame record (no velocities in the in-situ one): geometry and
 # counts, exact whatever the damping; forces, exact only without damping (with damping the dump's
-# pair/local re-evaluates it with end-of-step velocities, ENGINES.md; the in-situ one is the
+# pair/local re-evaluates it with end-of-step velocities, docs/engine-facts.md; the in-situ one is the
 # force computation's, as the virial test shows)
 GEOMETRY_KEYS = ["V", "n_pairs", "N_c", "n_c", "N", "d_mean", "phi", "n_m", "Z", "Z_nr", "rattler_fraction"] \
     + [f"s_{p}{m}" for p in ("Fyl", "Fxl") for m in ("b", "b2")]

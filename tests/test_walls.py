@@ -175,7 +175,7 @@ def walls_runs(tmp_path_factory):
 
 @pytest.mark.parametrize("engine", ["lammps", "liggghts"])
 def test_core_decomposition_closes_mu(walls_runs, engine):
-    # PHYSICS.md: mu = beta f + n_c <F_y><l_x>/P + kinetic part; in a dense core the mean term
+    # docs/physics.md: mu = beta f + n_c <F_y><l_x>/P + kinetic part; in a dense core the mean term
     # vanishes by symmetry and the kinetic part is a few per cent at I ~ 0.1
     res = walls_runs[engine][2]
     bf = res["beta"]["value"] * res["f"]["value"]

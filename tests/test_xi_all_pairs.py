@@ -97,7 +97,7 @@ def all_pairs(frames, l_max, points="points", weights="F"):
 
 
 def brute_xi(dist, prod, dl, n_min=corr.MIN_PAIRS):
-    """PHYSICS.md's xi written out on the pair list: shells of width dl from the first that holds
+    """docs/physics.md's xi written out on the pair list: shells of width dl from the first that holds
     a pair, each short of n_min joined to the next (a short last one to the one before); a shell
     is at the mean distance of its pairs, with C the mean product; sum l C w / sum C w up to the
     first shell with C <= 0. None when C has no zero."""

@@ -63,7 +63,7 @@ def test_a_short_yade_run_is_read_by_the_projects_readers(tmp_path):
     assert len(contacts) >= 3 and set(stress) == {c.step for c in contacts} == set(grains)
     for cf in contacts:
         V, yade_sigma = stress[cf.step]
-        # independent: sigma = -(1/V) sum_pairs F_1 (x) (x_1 - x_2)  (PHYSICS.md, tension positive)
+        # independent: sigma = -(1/V) sum_pairs F_1 (x) (x_1 - x_2)  (docs/physics.md, tension positive)
         F = np.stack([cf["fnx"] + cf["ftx"], cf["fny"] + cf["fty"], cf["fnz"] + cf["ftz"]], axis=1)
         dx = np.stack([cf["dx"], cf["dy"], cf["dz"]], axis=1)
         mine = -np.einsum("ka,kb->ab", F, dx) / V
