@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import json
 import math
 import numbers
 from dataclasses import dataclass
@@ -163,12 +164,13 @@ class Deck:
 
 def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     """Every number and switch of the deck, derived from the scene (natural units): computed once
-    per scene (check, plan, the walls deck and the rendering share it; a scene is immutable),
-    handed out as a copy that the caller may change."""
+    per scene and content (check, plan, the walls deck and the rendering share it), handed out as a
+    copy that the caller may change."""
     cache = scene.__dict__.setdefault("_deck_parameters", {})
-    if allow_unsafe_dt not in cache:
-        cache[allow_unsafe_dt] = _deck_parameters(scene, allow_unsafe_dt)
-    return copy.deepcopy(cache[allow_unsafe_dt])
+    key = (allow_unsafe_dt, json.dumps(scene.data, sort_keys=True, default=str))   # a changed scene: new numbers
+    if key not in cache:
+        cache[key] = _deck_parameters(scene, allow_unsafe_dt)
+    return copy.deepcopy(cache[key])
 
 
 def _deck_parameters(scene: Scene, allow_unsafe_dt: bool) -> dict:

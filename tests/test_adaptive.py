@@ -112,7 +112,10 @@ def _checks_consistent(meta: dict, ts: TimeSeries) -> None:
     a, dv = meta["adaptive"], meta["derived"]
     steps = ts["step"].astype(int)
     assert (np.diff(steps) == dv["every_ts"]).all()
-    assert steps[-1] == dv["step_end"] == a["checks"][-1]["step"]
+    # to the run's last step: its last line is the last multiple of every_ts (the cap, where a run
+    # ends at it, need not be one)
+    assert dv["step_end"] == a["checks"][-1]["step"]
+    assert dv["step_end"] - dv["every_ts"] < steps[-1] <= dv["step_end"]
     stops = [int(s["command"][s["command"].index("step_stop") + 1]) for s in meta["sessions"]]
     assert [c["step"] for c in a["checks"]] == stops[:len(a["checks"])]
     assert [c["next_stop_step"] for c in a["checks"][:-1]] == stops[1:len(a["checks"])]

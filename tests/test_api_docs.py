@@ -88,7 +88,8 @@ def test_the_page_runs_and_shows_what_the_workflow_stored(results, capsys):
         want = pq.read_table(d / f"{key}.parquet").to_pandas()
         assert ns[name].equals(want), name
         assert ns[name].attrs["source"] == str(d / f"{key}.parquet")
-    assert sorted(ns["run"].curves) == ["correlation", "error_vs_strain", "force_distribution", "xi_theta"]
+    assert sorted(ns["run"].curves) == ["correlation", "correlation_shells", "error_vs_strain", "force_distribution",
+                                        "grain_correlation", "xi_theta"]
     # the time series is timeseries.txt's columns
     ts = np.loadtxt(d / "timeseries.txt", ndmin=2)
     assert ns["ts"].shape == ts.shape and np.array_equal(ns["ts"].to_numpy(), ts)

@@ -178,9 +178,12 @@ def test_deck_parameters_are_computed_once_per_scene_and_handed_out_as_copies(mo
     monkeypatch.setattr(deck_module, "_deck_parameters", lambda s, a: calls.append(a) or real(s, a))
     scene = Scene.from_dict(scene_dict())
     first = deck_module.deck_parameters(scene)
+    first_steps = first["steps_shear"]
     first["steps_shear"] = -1                    # a caller's change stays its own
     render(scene)
     plan_scene(scene)
     check_scene(scene)                           # asks for the unchecked numbers: one more
     assert calls == [False, True]
     assert deck_module.deck_parameters(scene)["steps_shear"] > 0
+    scene.data["strain"]["sampling"] *= 2        # a scene changed in place gets its own numbers
+    assert deck_module.deck_parameters(scene)["steps_shear"] > first_steps and calls == [False, True, False]
