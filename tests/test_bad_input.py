@@ -563,7 +563,7 @@ def test_contact_frame_without_stress_or_of_another_box(run, tmp_path, capsys, e
     assert "dropped: " in capsys.readouterr().err
     ref = analyse(g, run / "c.txt", keep_step=lambda t: t != step)
     assert list(s.table["step"]) == list(ref.table["step"])
-    for k in ("P", "mu", "tau"):
+    for k in ("P", "mu", "tau") if with_grains else ("P_c", "mu_c", "tau_c"):   # contacts alone: the contact stress
         np.testing.assert_array_equal(s.table[k], ref.table[k])
 
 
