@@ -79,13 +79,17 @@ def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
     be tested" only when no run has the two measured numbers.
     """
     use = _steady(rows)
-    per, chi2, n, left_out = [], 0.0, 0, []
+    per, chi2, n, left_out, skipped = [], 0.0, 0, [], []
     el = xi_el_not_determined(rows)                                   # a sweep-wide fact
+    unsteady = [str(r.get("run")) for r in rows if r not in use]
     for row in use:
         y, ye = _num(row.get("pressure_excess")), _num(row.get("pressure_excess_se"))
         z, ze = _num(row.get("z_I")), np.nan_to_num(_num(row.get("z_I_se")))
         Dr = _num(row.get("dimension")) if D is None else D
         if not all(map(math.isfinite, (y, ye, z, Dr))):
+            missing = [k for k, v in (("pressure_excess", y), ("its standard error", ye), ("z_I", z),
+                                      ("the dimension", Dr)) if not math.isfinite(v)]
+            skipped.append(f"{row.get('run')}: missing {', '.join(missing)}")
             continue
         alpha = 1.0 / int(Dr)
         G = alpha * (z - 1)
@@ -126,8 +130,10 @@ def pressure_model_test(rows: list[dict], D: int | None = None) -> dict:
                     "prediction 2 (G - G^(xi/xi_el))/(1 - G)")}
     bounds = [p for p in per if math.isfinite(p["bound_distance_in_se"])]
     if not bounds:
-        out.update(status="cannot be tested", reason="no steady run has pressure_excess and z_I with G < 1 "
-                   "(observable 'collisions')")
+        why = "; ".join(skipped + ([f"not steady or not of the fitted family: {', '.join(unsteady)}"] if unsteady else []))
+        out.update(status="cannot be tested", reason="no steady run has pressure_excess with its standard error and "
+                   "z_I with G < 1 (observable 'collisions'; a standard error needs at least 4 collision windows)"
+                   + (f": {why}" if why else ""))
         return out
     worst_b = max(bounds, key=lambda p: p["bound_distance_in_se"])
     parts = [f"bound: {len(bounds)} runs, the largest excess over 2G/(1 - G) is {worst_b['bound_distance_in_se']:.1f} "

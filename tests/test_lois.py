@@ -284,13 +284,19 @@ def test_dilute_elastic_gas_binary_collision_pressure_and_enskog(tmp_path):
         "loading": {"protocol": "volume", "nu": 0.3, "gamma_dot": 0.5},
         "strain": {"compression": 5, "preparation": 16, "transient": 0, "sampling": 4},
         "output": {"timeseries_every": 0.05}, "observables": ["collisions", "correlations"],
+        "correlation": {"l_max": 3.0, "dl": 0.05, "sectors": 0},
         "collisions": {"windows": 2, "duration": 100, "every": 0.2}})
     run_scene(scene, tmp_path)
     res = analyse_rundir(tmp_path)
     o, c = res.summary["observables"], res.summary["collisions"]
-    # the binary-collision state's xi (xi_el) is not determined here: no number, the reason said
+    # the binary-collision state's contact-point xi is 0/0 (an isolated collision has no partner
+    # contact): no number, the reason said; its grain-centred xi_g is about one diameter (xi_el)
     assert o["xi"]["status"] == "not determined" and math.isnan(o["xi"]["value"])
     assert res.summary["correlation"]["xi_status"].startswith("not determined: ")
+    # xi_g here: one merged shell of 800 pairs before C_g's zero at 1.4 d, so not determined (the
+    # rule needs 3); the reason says so
+    assert o["xi_g"]["status"] == "not determined" and "too few shells" in o["xi_g"]["reason"]
+    assert 1.0 < res.summary["correlation"]["grain_centred"]["first_zero"] < 2.0
     f = c["facts"]
     assert f["frames"] == 2 * (100 * 50 // 10 + 1) and f["onsets"] > 1000
     assert f["binary_fraction"] > 0.5
@@ -321,9 +327,15 @@ def test_dilute_elastic_gas_binary_collision_pressure_and_enskog(tmp_path):
     page = build_report([tmp_path], tmp_path / "report", reference=res.summary["run"]).read_text()
     assert "Lois's measurements" in page and (tmp_path / "report" / "lois_kinetic.png").exists()
     assert "lois_pressure_model" in page and "Molecular chaos" in page
-    # this run as the reference: xi/xi_el and the pressure model say xi_el is not determined
-    assert "xi/xi_el: not determined: xi_el not determined" in page
-    assert "Pressure model: not tested: xi_el not determined" in page
+    # the pressure model: never "not tested"; with 2 windows the measured ratio has no standard
+    # error (it needs 4), and the page says so rather than drawing a verdict
+    import html as html_
+    import re
+    pm = [html_.unescape(t) for t in re.findall(r"Pressure model: ([^<]*)", page)]
+    assert pm and not pm[0].startswith("not tested"), pm
+    assert pm[0].split(":")[0] in ("accepted", "rejected", "cannot be tested"), pm
+    if not res.summary["steady_state"]["steady"]:       # this short heated gas drifts: no verdict, and why
+        assert pm[0].startswith("cannot be tested") and "not steady" in pm[0], pm
 
 
 def test_dilute_elastic_gas_in_3d(tmp_path):
