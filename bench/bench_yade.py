@@ -1,7 +1,10 @@
 """YADE against LAMMPS in the Lees-Edwards geometry at controlled P_yy (3D, equal grains: the only
 grains whose contact law YADE gives exactly, docs/contact-laws.md).
 
-    python bench/bench_yade.py [--N 300] [--sampling 10] [--I 0.1] [--e 0.5] [--table]
+    python bench/bench_yade.py [--N 200] [--sampling 6] [--I 0.1] [--e 1] [--table]
+
+YADE refuses e < 1 in this geometry (shearcell/yade.py: its spring-dashpot law's Lees-Edwards
+sign); --force-viscel runs such a scene anyway, to measure what that law gives.
 
 LAMMPS: the scene run by shearcell (fix pyy/barostat on P_yy, analysis/driver.py via the run
 folder). YADE: decks/yade/shear.py.j2 rendered from the same scene's deck parameters and the same
@@ -33,8 +36,8 @@ from shearcell.yade import analyse_yade, run_yade  # noqa: E402
 KEYS = ("mu", "phi", "P_yy", "Z", "C", "beta", "f", "A")
 
 
-def yade_observables(scene: Scene, folder: Path) -> dict:
-    info = run_yade(scene, folder)
+def yade_observables(scene: Scene, folder: Path, force: bool = False) -> dict:
+    info = run_yade(scene, folder, force=force)
     obs = analyse_yade(folder, info).summary["observables"]
     return {"observables": {k: {"mean": obs[k]["value"], "se": obs[k]["se"]} for k in KEYS if k in obs},
             "plateau": {k: obs[k].get("plateau") for k in KEYS if k in obs},
@@ -57,12 +60,13 @@ def run_lammps(scene: Scene, folder: Path) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--N", type=int, default=300)
-    ap.add_argument("--sampling", type=float, default=10.0)
+    ap.add_argument("--N", type=int, default=200)
+    ap.add_argument("--sampling", type=float, default=6.0)
     ap.add_argument("--I", type=float, default=0.1)
-    ap.add_argument("--e", type=float, default=0.5)
+    ap.add_argument("--e", type=float, default=1.0)
     ap.add_argument("--only", choices=["yade", "lammps"], default=None)
     ap.add_argument("--table", action="store_true", help="only rewrite the docs table from the results")
+    ap.add_argument("--force-viscel", action="store_true", help="run a scene with e < 1 despite the refusal")
     args = ap.parse_args()
     if args.table:
         write_table()
@@ -77,7 +81,7 @@ def main() -> None:
     tag = f"N{args.N}-I{args.I:g}-e{args.e:g}"
     runs = {}
     if args.only != "lammps":
-        runs["yade"] = yade_observables(scene, OUT / "yade" / f"yade-{tag}")
+        runs["yade"] = yade_observables(scene, OUT / "yade" / f"yade-{tag}", args.force_viscel)
     if args.only != "yade":
         runs["lammps"] = run_lammps(scene, OUT / "yade" / f"lammps-{tag}")
     doc = {"scene": data, "runs": runs}
@@ -103,6 +107,8 @@ def write_table() -> None:
             continue
         sc = doc["scene"]
         name = f"N = {sc['N']}, I = {sc['loading']['I']:g}, e = {sc['contact']['e']:g}"
+        if sc["contact"]["e"] < 1:
+            name += " (ViscElPhys: refused)"
         la, ya = doc["runs"]["lammps"], doc["runs"]["yade"]
         for k, a in doc["agreement"].items():
             out.append(f"| {name} | {k} | {la['observables'][k]['mean']:.4g} ± {la['observables'][k]['se']:.2g} | "

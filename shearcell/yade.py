@@ -3,7 +3,9 @@ whose contact law it gives exactly (docs/contact-laws.md), with its own pressure
 
 What YADE can express: equal grains (``polydispersity.width: 0``: its normal dashpot is one
 constant, not gamma_n m_eff), 3D (no disks), ``limit_damping: true`` (its normal force is never
-attractive), no tangential dashpot with friction (it caps only the spring, as LIGGGHTS).
+attractive), no tangential dashpot with friction (it caps only the spring, as LIGGGHTS); and in
+the sheared periodic cell elastic grains only (e = 1): its spring-dashpot law gets the
+Lees-Edwards image velocity's sign wrong, its spring-only law (CundallStrack) does not.
 :func:`yade_refusals` names each field that breaks one of these. The pressure control is
 PeriTriaxController, a stiffness servo on the contact part of sigma_yy (the kinetic part is not
 seen), not fix nph's barostat: a different control whose effect is measured
@@ -46,16 +48,22 @@ def yade_refusals(scene: Scene) -> list[str]:
         out.append(f"{src}: field 'dimension' = 2: YADE has spheres only (no disk inertia or disk masses)")
     if scene.width > 0:
         out.append(f"{src}: field 'polydispersity.width' = {scene.width:g}: YADE's normal dashpot is one constant for "
-                   "every pair, not gamma_n m_eff, so only equal grains get the scene's law (two of the smallest "
-                   "grains rebound with e = 0.44 in YADE against 0.64 in LAMMPS at e = 0.5: "
-                   "bench/results/contact_laws.json); set polydispersity.width: 0")
-    if not c["limit_damping"]:
+                   "every pair, not gamma_n m_eff (two of the smallest grains rebound with e = 0.44 in YADE against "
+                   "0.64 in LAMMPS at e = 0.5: bench/results/contact_laws.json), and its spring-only law's k_n depends "
+                   "on the radii, so only equal grains get the scene's law; set polydispersity.width: 0")
+    if not c["limit_damping"] and c["e"] < 1:
         out.append(f"{src}: field 'contact.limit_damping' = false: YADE's normal force is never attractive "
                    "(it gives limit_damping: true only)")
     if float(c["mu_p"]) > 0 and float(c["gammat_over_gamman"]) > 0:
         out.append(f"{src}: field 'contact.gammat_over_gamman' = {c['gammat_over_gamman']:g}: YADE caps only the "
                    "tangential spring at mu_p |F_n| and adds the dashpot below the cap (LAMMPS caps the sum); "
                    "set contact.gammat_over_gamman: 0")
+    if scene.geometry == "lees-edwards" and c["e"] < 1:
+        out.append(f"{src}: field 'contact.e' = {c['e']:g}: YADE 2023.02a's only linear spring-dashpot law "
+                   "(Law2_ScGeom_ViscElPhys_Basic) adds the Lees-Edwards image velocity with the wrong sign: a "
+                   "contact across the sheared boundary slides at v_1 - v_2 + gamma_dot L_y instead of - gamma_dot "
+                   "L_y (measured, tests/test_yade.py); its spring-only law (CundallStrack) is right, so the YADE "
+                   "deck takes elastic grains only; set contact.e: 1")
     if scene.protocol != "pressure":
         out.append(f"{src}: field 'loading.protocol' = {scene.protocol!r}: the YADE deck holds P_yy (protocol "
                    "'pressure') only")
@@ -69,23 +77,24 @@ def yade_version() -> str:
     return lines[-1].strip() if lines else "Yade (unknown version)"
 
 
-def render_yade(scene: Scene, version: str = "2023.02a") -> str:
-    """The YADE deck of a scene (refused with :class:`YadeRefusal` if YADE cannot give it)."""
+def render_yade(scene: Scene, version: str = "2023.02a", force: bool = False) -> str:
+    """The YADE deck of a scene (refused with :class:`YadeRefusal` if YADE cannot give it, unless
+    ``force``: only to measure what a refused law gives, bench/bench_yade.py)."""
     problems = yade_refusals(scene)
-    if problems:
+    if problems and not force:
         raise YadeRefusal("; ".join(problems))
     p = deck_parameters(scene)
     p.update(yade_version=version, compress_max_rate=COMPRESS_MAX_RATE / scene.t_i)
     return _environment("yade").get_template("shear.py.j2").render(**p)
 
 
-def run_yade(scene: Scene, folder: str | Path, version: str | None = None) -> dict:
+def run_yade(scene: Scene, folder: str | Path, version: str | None = None, force: bool = False) -> dict:
     """Render, write grains.json and run the YADE deck in ``folder``; returns yade.json's record
     (CPU seconds, steps, atoms, version) and the deck parameters the analysis needs."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     version = version or yade_version()
-    text = render_yade(scene, version)
+    text = render_yade(scene, version, force)
     (folder / "in.shear.py").write_text(text)
     pk = make_packing(scene.N, 3, scene.d_min, scene.d_max, scene.mean_grain_volume, int(scene.data["seed"]))
     tmp = folder / "grains.json.tmp"

@@ -249,11 +249,24 @@ def test_yade_dashpot_is_one_constant_so_unequal_pairs_differ(tmp_path):
     assert abs(got["yade"] - got["lammps"]) > 2 * E_TOL * got["lammps"]
 
 
-def test_yade_sliding_caps_the_spring(tmp_path):
-    """Tangential dashpot off: YADE's spring grows by k_t v_t dt a step from the contact's first
-    evaluation (LAMMPS's run-setup step adds none: one step earlier, the same law) and is capped at
-    mu_p |F_n| exactly."""
-    scene = law_scene(3)
+def test_yade_elastic_collision_is_lammps_s(tmp_path):
+    """e = 1: YADE's spring-only law (CundallStrack, the one its Lees-Edwards deck uses) and LAMMPS
+    give the same elastic rebound."""
+    scene = law_scene(3, e=1.0)
+    out = {engine: collide(engine, scene, tmp_path / engine)[0] for engine in ("lammps", "yade")}
+    assert out["lammps"] == pytest.approx(1.0, abs=1e-3)
+    assert out["yade"] == pytest.approx(out["lammps"], rel=1e-10)
+
+
+@pytest.mark.parametrize("e", [0.5, 1.0])
+def test_yade_sliding_caps_the_spring(tmp_path, e):
+    """Tangential dashpot off (e = 0.5: ViscElPhys; e = 1: CundallStrack): YADE's spring grows by
+    k_t v_t dt a step from the contact's first evaluation (LAMMPS's run-setup step adds none: one
+    step earlier, the same law) and is capped at mu_p |F_n| exactly. CundallStrack's ScGeom
+    (avoidGranularRatcheting, its default) scales the centres' relative velocity by
+    alpha = (r_1 + r_2)/(r_1 + r_2 - delta): 1 + 1e-3 here, 1 + 1e-4 at a contact carrying P d^2."""
+    scene = law_scene(3, e=e)
+    alpha = 1.0 / (1.0 - DELTA0) if e == 1.0 else 1.0
     c = scene.contact
     steps = sliding_steps(scene)
     n = np.arange(steps + 1)
@@ -261,7 +274,7 @@ def test_yade_sliding_caps_the_spring(tmp_path):
     Fn, Ft = by_id(fr, "fx")[:, 0], by_id(fr, "fy")[:, 0]
     cap = c.mu_p * c.k_n * DELTA0
     assert Fn == pytest.approx(np.full(len(n), -c.k_n * DELTA0), rel=1e-9)
-    assert np.abs(Ft) == pytest.approx(np.minimum(c.k_t * (n + 1) * VT * scene.dt, cap), rel=1e-9, abs=1e-12)
+    assert np.abs(Ft) == pytest.approx(np.minimum(alpha * c.k_t * (n + 1) * VT * scene.dt, cap), rel=1e-9, abs=1e-12)
     assert np.all(np.abs(Ft) <= cap * (1 + 1e-12)) and np.isclose(abs(Ft[-1]), cap, rtol=1e-12)
 
 

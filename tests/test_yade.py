@@ -14,7 +14,7 @@ from shearcell.yade import YadeRefusal, analyse_yade, render_yade, run_yade, yad
 from conftest import scene_dict
 
 EXACT = dict(dimension=3, N=100, seed=5, polydispersity={"width": 0.0},
-             contact={"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5, "gammat_over_gamman": 0.0},
+             contact={"kappa": 1.0e4, "e": 1.0, "mu_p": 0.5, "gammat_over_gamman": 0.0},
              loading={"protocol": "pressure", "I": 0.1},
              strain={"compression": 20, "preparation": 0.3, "transient": 0.1, "sampling": 0.4},
              output={"timeseries_every": 0.01, "grains_every": 0.05, "contacts_every": 0.05},
@@ -25,20 +25,78 @@ def yade_scene(**over) -> Scene:
     return Scene.from_dict(scene_dict(**{**EXACT, **over}), "yade.yaml")
 
 
+DAMPED = {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5, "gammat_over_gamman": 0.0}
+
+
 @pytest.mark.parametrize("over, field", [
     ({"dimension": 2}, "field 'dimension' = 2"),
     ({"polydispersity": {"width": 0.2}}, "field 'polydispersity.width' = 0.2"),
-    ({"contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5, "gammat_over_gamman": 0.0, "limit_damping": False}},
-     "field 'contact.limit_damping' = false"),
-    ({"contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5}}, "field 'contact.gammat_over_gamman' = 0.5"),
+    ({"contact": DAMPED}, "field 'contact.e' = 0.5"),
+    ({"contact": {**DAMPED, "limit_damping": False}}, "field 'contact.limit_damping' = false"),
+    ({"contact": {**DAMPED, "gammat_over_gamman": 0.5}}, "field 'contact.gammat_over_gamman' = 0.5"),
     ({"loading": {"protocol": "volume", "nu": 0.55, "gamma_dot": 0.1}}, "field 'loading.protocol' = 'volume'"),
 ])
 def test_scenes_yade_cannot_give_exactly_are_refused_by_field(over, field):
     scene = yade_scene(**over)
     problems = yade_refusals(scene)
-    assert len(problems) == 1 and field in problems[0]
+    assert any(field in p for p in problems)
     with pytest.raises(YadeRefusal, match=field.replace("(", r"\(")):
         render_yade(scene)
+
+
+LE_PAIR = """import math
+{law}
+O.periodic = True
+O.cell.hSize = Matrix3(6, 0, 0, 0, 6, 0, 0, 0, 6)
+O.materials.append(CONTACT_MATERIAL)
+O.bodies.append(sphere((3, 0.4995, 3), 0.5, material=CONTACT_MATERIAL))
+O.bodies.append(sphere((3, 5.5005, 3), 0.5, material=CONTACT_MATERIAL))
+O.cell.velGrad = Matrix3(0, {gd!r}, 0, 0, 0, 0, 0, 0, 0)
+O.cell.homoDeform = 0
+for b in O.bodies:
+    b.state.vel = Vector3({gd!r} * b.state.pos[1], 0, 0)
+    b.state.blockedDOFs = "xyzXYZ"
+P0 = [Vector3(b.state.pos) for b in O.bodies]
+def hold():
+    for b, p in zip(O.bodies, P0):
+        b.state.pos = p
+out = open("shear.txt", "w")
+def rec():
+    for i in O.interactions:
+        if i.isReal:
+            out.write("%d %r\\n" % (O.iter, -i.phys.shearForce[0]))
+O.dt = {dt!r}
+O.engines = [ForceResetter(), InsertionSortCollider([Bo1_Sphere_Aabb()]), CONTACT_LOOP,
+             PyRunner(command="rec()", iterPeriod=1, initRun=True), NewtonIntegrator(damping=0.0),
+             PyRunner(command="hold()", iterPeriod=1, initRun=True)]
+O.run(10, True)
+out.close()
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("e", [0.5, 1.0])
+def test_yade_lees_edwards_image_velocity(tmp_path, e):
+    """Two grains touching across the sheared y boundary of a periodic cell (cell 6 d, velGrad xy =
+    gamma_dot, both on the mean flow, positions held): the contact point slides at gamma_dot times
+    the centres' y distance (0.999 d), so the spring grows by k_t gamma_dot 0.999 dt a step. The
+    spring-only law (e = 1, CundallStrack) does; the spring-dashpot law (e < 1, ViscElPhys) adds
+    the image's velocity with the wrong sign and grows at k_t gamma_dot (0.4995 - 5.5005 - 6) dt:
+    why the YADE Lees-Edwards deck refuses e < 1."""
+    import subprocess
+    from shearcell.deck import contact_law_lines
+    from shearcell.engine import yade_binary
+    # no cap within the ten steps (mu_p = 100)
+    scene = Scene.from_dict(scene_dict(dimension=3, contact={**DAMPED, "e": e, "mu_p": 100.0}), "pair.yaml")
+    gd, dt = 0.2, 1.0e-4
+    (tmp_path / "pair.py").write_text(LE_PAIR.format(law=contact_law_lines(scene, "yade"), gd=gd, dt=dt))
+    binary, env = yade_binary()
+    subprocess.run([binary, "-n", "-x", "pair.py"], cwd=tmp_path, env=env, check=True, capture_output=True, timeout=300)
+    rows = np.loadtxt(tmp_path / "shear.txt", ndmin=2)
+    slope = abs(np.diff(rows[:, 1]).mean())
+    kt = scene.contact.k_t
+    right, wrong = kt * gd * 0.999 * dt, kt * gd * abs(0.4995 - 5.5005 - 6.0) * dt
+    assert slope == pytest.approx(right if e == 1.0 else wrong, rel=0.02)
 
 
 def test_yade_deck_holds_the_scenes_law_and_control():
@@ -46,8 +104,10 @@ def test_yade_deck_holds_the_scenes_law_and_control():
     assert yade_refusals(scene) == []
     text = render_yade(scene)
     c = scene.contact
-    assert f"kn={2 * c.k_n!r}" in text and "cs=0.0" in text and f"math.atan({c.mu_p!r})" in text
-    assert f"cn={2 * c.gamma_n * c.m_eff(1.0, 1.0)!r}" in text
+    # elastic grains: the spring-only law, young = 2 k_n for two equal spheres, poisson = k_t/k_n
+    assert f"young={2 * c.k_n!r}" in text and f"poisson={c.kt_over_kn!r}" in text
+    assert "Law2_ScGeom_FrictPhys_CundallStrack()" in text and "ViscEl" not in text.split("import time")[1]
+    assert f"math.atan({c.mu_p!r})" in text
     assert "PeriTriaxController(stressMask=7" in text and "control.stressMask = 2" in text
     assert f"GAMMA_DOT = {scene.gamma_dot!r}" in text and "NewtonIntegrator(damping=0.0)" in text
 
