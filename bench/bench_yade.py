@@ -78,7 +78,7 @@ def main() -> None:
             "output": {"timeseries_every": 0.01, "grains_every": 0.1, "contacts_every": 0.1},
             "observables": ["rheology", "structure", "decomposition", "accelerations"]}
     scene = Scene.from_dict(data, "yade-vs-lammps")
-    tag = f"N{args.N}-I{args.I:g}-e{args.e:g}"
+    tag = f"N{args.N}-I{args.I:g}-e{args.e:g}" + (f"-s{args.sampling:g}" if args.sampling != 6.0 else "")
     runs = {}
     if args.only != "lammps":
         runs["yade"] = yade_observables(scene, OUT / "yade" / f"yade-{tag}", args.force_viscel)
@@ -106,7 +106,8 @@ def write_table() -> None:
         if "agreement" not in doc:
             continue
         sc = doc["scene"]
-        name = f"N = {sc['N']}, I = {sc['loading']['I']:g}, e = {sc['contact']['e']:g}"
+        name = (f"N = {sc['N']}, I = {sc['loading']['I']:g}, e = {sc['contact']['e']:g}, "
+                f"{sc['strain']['sampling']:g} strain")
         if sc["contact"]["e"] < 1:
             name += " (ViscElPhys: refused)"
         la, ya = doc["runs"]["lammps"], doc["runs"]["yade"]

@@ -20,8 +20,11 @@ from conftest import scene_dict
 WALLS = dict(geometry="walls", N=300, seed=11, loading={"protocol": "pressure", "I": 0.1},
              # the tangential dashpot off: the one frictional law both engines give alike (docs/contact-laws.md)
              contact={"gammat_over_gamman": 0.0},
-             strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 4},
-             output={"timeseries_every": 0.02, "grains_every": 0.1, "contacts_every": 0.1},
+             # 16 strain units: LIGGGHTS's core takes a few strain units longer to reach the steady
+             # shear rate (core I 0.076 against LAMMPS's 0.113 over the first 4, measured), and f over 4
+             # strain units differed by 3.8 SE; frames 0.2 strain apart (reblocking plateaus)
+             strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 16},
+             output={"timeseries_every": 0.05, "grains_every": 0.2, "contacts_every": 0.2},
              observables=["rheology", "decomposition", "accelerations", "force_distribution"],
              walls={"core_margin": 3.0})
 

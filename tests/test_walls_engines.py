@@ -1,6 +1,6 @@
 """The same walls scenes in LAMMPS and in LIGGGHTS, with the one frictional law both engines give
-alike (tangential dashpot off: docs/contact-laws.md): the core's mu, phi, P, Z, C and I agree within
-3 combined standard errors, on three scenes (2D at two restitutions, 3D), and every error compared
+alike (tangential dashpot off: docs/contact-laws.md): the core's mu, phi, P, Z, C, I, f and beta agree
+within 3 combined standard errors, on three scenes (2D at two restitutions, 3D), and every error compared
 comes from a reblocking plateau (not a lower bound). Engine CPU time of the six runs: about 250 s
 (measured: 18/27 s, 21/31 s and 61/95 s LAMMPS/LIGGGHTS; largest difference 2.4 SE, 3D phi)."""
 from __future__ import annotations
@@ -19,7 +19,7 @@ BASE = dict(geometry="walls", seed=11, loading={"protocol": "pressure", "I": 0.1
             # frames 0.2 strain apart over 16-20 strain: reblocking reaches its plateau for every compared
             # quantity (frames 0.1 apart over 24 strain left phi's error a lower bound; measured)
             output={"timeseries_every": 0.05, "grains_every": 0.2, "contacts_every": 0.2},
-            observables=["rheology", "structure"], walls={"core_margin": 3.0})
+            observables=["rheology", "structure", "decomposition"], walls={"core_margin": 3.0})
 SCENES = {
     "2d-e0.5": dict(dimension=2, N=300, contact={"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5, "gammat_over_gamman": 0.0},
                     strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 20}),
@@ -29,7 +29,7 @@ SCENES = {
                     walls={"core_margin": 2.0},
                     strain={"compression": 30, "preparation": 0.5, "transient": 0.5, "sampling": 16}),
 }
-KEYS = ("mu", "phi", "P", "Z", "C", "I")
+KEYS = ("mu", "phi", "P", "Z", "C", "I", "f", "beta")
 
 
 def scene_of(name: str, engine: str) -> Scene:
