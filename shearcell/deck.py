@@ -6,6 +6,7 @@ LAMMPS (which has a ``shell`` command). The deck contains only what the scene's 
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import math
 import numbers
@@ -23,7 +24,7 @@ from .walls import LIGGGHTS_GUARD_CHUNK, walls_packing
 
 #: largest dt / t_c (smallest pair) a deck may be rendered with
 DT_OVER_TC_LIMIT = 0.1
-#: LAMMPS refuses a ``run`` of more steps (ENGINES.md): no segment is longer
+#: LAMMPS refuses a ``run`` of more steps (docs/engine-facts.md): no segment is longer
 MAX_RUN_STEPS = 2 ** 31 - 1
 #: the barostat period is never shorter than this many mean contact times
 PDAMP_MIN_TC = 20.0
@@ -35,10 +36,8 @@ BAROSTAT_OMEGA_DT = 0.5
 #: ... and N dt at most this fraction of the contact time scale the step resolves
 BAROSTAT_STEP_FRACTION = 0.1
 BAROSTAT_EVERY_MAX = 1000
-#: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
+#: neighbour skin in units of d (docs/engine-facts.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
-#: random sequential insertion: the box holds N grains of the largest size at most at this fraction
-PHI_INSERT_LARGEST = {2: 0.35, 3: 0.2}
 #: size ratio d_max/d_min above which neighbour lists are built per size collection (neighbor multi)
 MULTI_SIZE_RATIO = 3.0
 #: refused above: omega_0 dt and gamma_n dt of the smallest pair (2 pi x the t_c limit; contact.py)
@@ -163,7 +162,16 @@ class Deck:
 
 
 def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
-    """Every number and switch of the deck, derived from the scene (natural units)."""
+    """Every number and switch of the deck, derived from the scene (natural units): computed once
+    per scene (check, plan, the walls deck and the rendering share it; a scene is immutable),
+    handed out as a copy that the caller may change."""
+    cache = scene.__dict__.setdefault("_deck_parameters", {})
+    if allow_unsafe_dt not in cache:
+        cache[allow_unsafe_dt] = _deck_parameters(scene, allow_unsafe_dt)
+    return copy.deepcopy(cache[allow_unsafe_dt])
+
+
+def _deck_parameters(scene: Scene, allow_unsafe_dt: bool) -> dict:
     c = scene.contact
     ratio = scene.dt / c.t_c_min
     omega0_dt, gamma_n_dt = c.omega_0_max * scene.dt, c.gamma_n * scene.dt
@@ -185,6 +193,11 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     steps_prep = scene.steps_for_strain(strain["preparation"])
     steps_transient = scene.steps_for_strain(strain["transient"])
     steps_sample = max(1, scene.steps_for_strain(strain["sampling"]))
+    # an adaptive run (target_error) is rendered to its cap; each session stops at step_stop
+    adaptive = bool(scene.data.get("target_error"))
+    steps_sample_min = steps_sample
+    if adaptive:
+        steps_sample = max(steps_sample, scene.steps_for_strain(strain["sampling_max"]))
     steps_compress = max(1, int(round(strain["compression"] * scene.t_i / scene.dt)))
     if steps_compress > MAX_RUN_STEPS:
         raise DeckError(
@@ -194,7 +207,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     every_ts = scene.interval_steps("timeseries_every")
     steps_shear = steps_prep + steps_transient + steps_sample
     # one run command per MAX_RUN_STEPS (each run's setup recomputes the forces without the
-    # ghosts' Lees-Edwards velocity: ENGINES.md), checkpoints written during the run
+    # ghosts' Lees-Edwards velocity: docs/engine-facts.md), checkpoints written during the run
     segment_steps = MAX_RUN_STEPS
     n_segments = -(-steps_shear // segment_steps)
     every_checkpoint = min(MAX_RUN_STEPS, max(1, scene.steps_for_strain(scene.data["output"]["checkpoint_every"])))
@@ -232,7 +245,7 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
         steps_sample=steps_sample, steps_shear=steps_shear,
         step_sample0=steps_compress + steps_prep + steps_transient + 1,
         step_end=steps_compress + steps_shear, segment_steps=segment_steps, n_segments=n_segments,
-        every_checkpoint=every_checkpoint,
+        every_checkpoint=every_checkpoint, adaptive=adaptive, steps_sample_min=steps_sample_min,
         every_ts=every_ts, every_thermo=max(every_ts, 10 * every_ts),
         every_guard=int(g["every"]), every_overlap=10 * int(g["every"]), every_grains=every_grains, every_contacts=every_contacts,
         T_max=float(g["temperature_factor"]) * T_scale, overlap_max=float(g["overlap_max"]),
@@ -247,6 +260,9 @@ def deck_parameters(scene: Scene, allow_unsafe_dt: bool = False) -> dict:
     names = (["dx", "dy", "dz", "fnx", "fny", "fnz", "ftx", "fty", "ftz"] if D == 3
              else ["dx", "dy", "fnx", "fny", "ftx", "fty"])
     params.update(collision_windows(scene, params))
+    over = interval_refusals(scene, params)
+    if over and not allow_unsafe_dt:
+        raise DeckError(over[0])
     params["contact_colnames"] = " ".join(f"colname {i + 3} {n}" for i, n in enumerate(names))
     params["contact_columns"] = ["id1", "id2", *names]
     xyz = ("x", "y", "z")[:D]
@@ -319,6 +335,35 @@ def collision_windows(scene: Scene, p: dict) -> dict:
             "cw_frames": n_w * (steps // every + 1),
             "cw_grain_columns": " ".join(["id", "radius", "mass", *("xyz"[:scene.dimension]),
                                           *("v" + a for a in "xyz"[:scene.dimension])])}
+
+
+#: the deck's integer arguments that are step counts or output intervals, and the scene field each
+#: comes from (LAMMPS reads them as 32-bit integers: "Integer ... out of range" after compression)
+DECK_INTEGERS = {
+    "every_ts": "output.timeseries_every", "every_thermo": "output.timeseries_every",
+    "every_grains": "output.grains_every", "every_contacts": "output.contacts_every",
+    "every_checkpoint": "output.checkpoint_every", "every_guard": "guards.every",
+    "every_overlap": "guards.every", "barostat_every": "loading.pdamp",
+    "steps_compress": "strain.compression",
+    "cw_every": "collisions.every", "cw_steps": "collisions.duration", "cw_gap": "collisions.windows",
+}
+
+
+def interval_refusals(scene: Scene, params: dict) -> list[str]:
+    """Why a step count or output interval of the deck cannot be given to LAMMPS (above 2^31 - 1
+    steps), each naming the scene field it comes from; empty if all fit."""
+    out = []
+    for key, field in DECK_INTEGERS.items():
+        v = params.get(key)
+        if isinstance(v, int) and not isinstance(v, bool) and v > MAX_RUN_STEPS:
+            value = scene.data
+            for part in field.split("."):
+                value = value.get(part, {}) if isinstance(value, dict) else {}
+            given = f" = {value:g}" if isinstance(value, (int, float)) else ""
+            out.append(f"{scene.source}: field '{field}'{given} is {v} steps of dt = {scene.dt:.6g} "
+                       f"({key} of the deck), more than LAMMPS takes ({MAX_RUN_STEPS}); give a smaller "
+                       f"{field.split('.')[-1]}")
+    return out
 
 
 def step_excess(dt_over_tc: float, omega0_dt: float, gamma_n_dt: float) -> list[tuple[str, float, float]]:

@@ -67,6 +67,14 @@ def _construct_mapping(loader, node, deep=False):
 
 _Loader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
 
+if hasattr(yaml, "CSafeLoader"):   # the same loader on libyaml's parser (fast); PyYAML's gives the messages
+    class _CLoader(yaml.CSafeLoader):
+        pass
+    _CLoader.yaml_implicit_resolvers = _Loader.yaml_implicit_resolvers
+    _CLoader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
+else:   # pragma: no cover - PyYAML without libyaml
+    _CLoader = _Loader
+
 
 def _yaml_map(loader, node):
     data: dict = {}
@@ -79,12 +87,29 @@ MAX_BYTES = 256 * 1024
 MAX_ALIASES = 64
 MAX_DEPTH = 32
 MAX_NODES = 200_000
+#: YAML events (scalars, starts and ends of mappings and sequences) of one file: the largest config
+#: of this project has 701 (config/stability.yaml); parsing 10^5 takes minutes on a loaded machine
+MAX_EVENTS = 10_000
+_EventLoader = _CLoader
 
 
 def _limits(text: str, source: str) -> None:
-    """Refuse deep nesting and many aliases from the event stream (before anything is composed)."""
+    """Refuse deep nesting, many values and many aliases from the event stream (before anything is
+    composed); libyaml's scan first, PyYAML's where libyaml stops (its messages are PyYAML's)."""
+    try:
+        _scan(text, source, _EventLoader)
+    except yaml.YAMLError:
+        if _EventLoader is _Loader:
+            raise
+        _scan(text, source, _Loader)
+
+
+def _scan(text: str, source: str, loader) -> None:
     depth = aliases = 0
-    for ev in yaml.parse(text, Loader=_Loader):
+    for count, ev in enumerate(yaml.parse(text, Loader=loader)):
+        if count >= MAX_EVENTS:
+            raise SceneError(f"{source}: line {ev.start_mark.line + 1}: more than {MAX_EVENTS} values; a scene "
+                             "or config is a short text file")
         if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > MAX_DEPTH:
@@ -117,6 +142,18 @@ def _expanded_size(node, source: str) -> None:
             stack.extend((c, False) for c in children if id(c) not in size)
 
 
+def _compose(text: str, source: str, loader_class) -> Any:
+    loader = loader_class(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_size(node, source)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
 def load_yaml(path: str | Path) -> Any:
     """Read a scene or config file safely: at most MAX_BYTES, UTF-8, nesting, aliases and their
     expansion limited, no repeated key, every number finite, every string on one line. YAML
@@ -128,7 +165,8 @@ def load_yaml(path: str | Path) -> Any:
     except OSError as exc:
         raise SceneError(f"{path}: cannot read ({exc.strerror})") from None
     if len(raw) > MAX_BYTES:
-        raise SceneError(f"{path}: larger than {MAX_BYTES // 1024} KiB; a scene or config is a short text file")
+        raise SceneError(f"{path}: {path.stat().st_size} bytes, larger than {MAX_BYTES // 1024} KiB; a scene or "
+                         "config is a short text file")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -138,21 +176,32 @@ def load_yaml(path: str | Path) -> Any:
     source = str(path)
     try:
         _limits(text, source)
-        loader = _Loader(text)
         try:
-            node = loader.get_single_node()
-            if node is None:
-                return None
-            _expanded_size(node, source)
-            data = loader.construct_document(node)
-        finally:
-            loader.dispose()
+            data = _compose(text, source, _CLoader)
+        except yaml.YAMLError:
+            if _CLoader is _Loader:
+                raise
+            data = _compose(text, source, _Loader)   # PyYAML's message (libyaml's are terser)
+    except yaml.reader.ReaderError as exc:   # a character YAML does not allow, before any token
+        line = text[:exc.position].count("\n") + 1
+        raise SceneError(f"{path}: line {line}: character #x{exc.character:04x} is not allowed in YAML "
+                         "(scenes and configs are printable UTF-8 text)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark else ""
-        raise SceneError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        where = f" line {mark.line + 1}:" if mark else ""
+        raise SceneError(f"{path}:{where} not valid YAML ({getattr(exc, 'problem', exc)})") from None
     check_values(data, source)
     return data
+
+
+def check_workflow_configfiles(paths) -> None:
+    """Read again, with :func:`load_yaml`, every config file a workflow was given (Snakemake's
+    ``workflow.configfiles``: ``--configfile`` and the ``configfile:`` directive), which Snakemake
+    reads with a loader that lets a repeated key take the last value and expands aliases when the
+    schema validation prints a value. A SceneError names the file and line; the config itself is
+    Snakemake's (this only refuses)."""
+    for path in paths:
+        load_yaml(path)
 
 
 def check_values(data: Any, source: str) -> None:
@@ -227,6 +276,30 @@ def validate(data: Any, source: str, schema_name: str = "scene") -> dict:
     return data
 
 
+def load_config(paths: str | Path | list, overrides: dict | None = None) -> dict:
+    """A sweep config read by :func:`load_yaml` (1e4 is a number; a repeated key is refused) and
+    validated against the config schema, defaults filled. Several files: each later one updates
+    the earlier ones, mapping by mapping (as Snakemake's ``--configfile a b``), then ``overrides``
+    (Snakemake's ``--config key=value``). The one loader of every config: the CLI and the Snakefile."""
+    files = [paths] if isinstance(paths, (str, Path)) else list(paths)
+    data: dict = {}
+
+    def update(base: dict, over: dict) -> None:
+        for k, v in over.items():
+            if isinstance(v, dict) and isinstance(base.get(k), dict):
+                update(base[k], v)
+            else:
+                base[k] = copy.deepcopy(v)
+
+    for f in files:
+        one = load_yaml(f)
+        if not isinstance(one, dict):
+            raise SceneError(f"{f}: expected a mapping of fields, got {type(one).__name__}")
+        update(data, one)
+    update(data, dict(overrides or {}))
+    return validate(data, ", ".join(map(str, files)) or "<config>", "config")
+
+
 def _check_loading(loading: dict, source: str) -> None:
     proto = loading["protocol"]
     given = {k for k in ("I", "gamma_dot", "nu") if k in loading}
@@ -255,7 +328,7 @@ def _check_loading(loading: dict, source: str) -> None:
 
 def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
     """Engine and geometry go together: LIGGGHTS only between walls (it cannot do Lees-Edwards:
-    ENGINES.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
+    docs/engine-facts.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
     geometry, engine = data.get("geometry", "lees-edwards"), data["engine"]
     if engine == "liggghts" and geometry != "walls":
         raise SceneError(f"{source}: field 'engine' = 'liggghts' with field 'geometry' = {geometry!r}: LIGGGHTS "
@@ -325,6 +398,33 @@ def _check_insitu(data: dict, source: str) -> None:
                          "output.insitu")
 
 
+def _check_target_error(data: dict, source: str) -> None:
+    """target_error (adaptive run length) needs its cap, strain.sampling_max, at least
+    strain.sampling, and the Lees-Edwards LAMMPS deck; collision windows are placed in a sampling
+    stage of known length, so they do not go with it."""
+    strain = data["strain"]
+    if "target_error" not in data:
+        if "sampling_max" in strain:
+            raise SceneError(f"{source}: field 'strain.sampling_max' is the cap of an adaptive run; it needs "
+                             "field 'target_error' (e.g. target_error: {mu: 0.02}), or remove it")
+        return
+    if "sampling_max" not in strain:
+        raise SceneError(f"{source}: field 'target_error' needs field 'strain.sampling_max' (the largest "
+                         "sampling strain, where the run ends whether or not the targets are met)")
+    if strain["sampling_max"] < strain["sampling"]:
+        raise SceneError(f"{source}: field 'strain.sampling_max' = {strain['sampling_max']:g} is below "
+                         f"'strain.sampling' = {strain['sampling']:g} (the least strain sampled before the "
+                         "first check); expected sampling <= sampling_max")
+    if data["engine"] != "lammps" or data.get("geometry", "lees-edwards") != "lees-edwards":
+        raise SceneError(f"{source}: field 'target_error' needs the LAMMPS Lees-Edwards deck (engine lammps, "
+                         f"geometry lees-edwards), not engine {data['engine']!r} with geometry "
+                         f"{data.get('geometry', 'lees-edwards')!r}")
+    if "collisions" in data["observables"]:
+        raise SceneError(f"{source}: field 'target_error' with observable 'collisions': the collision "
+                         "windows are spread over a sampling stage of known length; give a fixed "
+                         "strain.sampling for such a scene (remove target_error and strain.sampling_max)")
+
+
 def insitu_rank_refusal(scene: "Scene", ranks: int) -> str | None:
     """Why a scene with output.insitu cannot run on ``ranks`` MPI ranks (None if it can)."""
     if not scene.insitu or ranks == 1:
@@ -354,6 +454,7 @@ class Scene:
         _check_walls_observables(data, source)
         _check_contact_law(data, source)
         _check_insitu(data, source)
+        _check_target_error(data, source)
         return cls(data, source)
 
     @classmethod
@@ -477,6 +578,11 @@ class Scene:
     @property
     def needs_grain_forces(self) -> bool:
         return bool(self.observables & FORCE_OBSERVABLES)
+
+    @property
+    def target_error(self) -> dict[str, float]:
+        """{observable: relative standard error} of an adaptive run ({} for a fixed length)."""
+        return dict(self.data.get("target_error", {}))
 
     def steps_for_strain(self, strain: float) -> int:
         """Steps needed to shear by ``strain`` at the true rate gamma_dot."""
