@@ -174,3 +174,47 @@ def test_a_job_stopped_by_its_time_limit_is_resumed_by_the_next(cluster, tmp_pat
     inside = {s for s in meta["restarts"] if lo <= s < d["step_end"]}
     assert inside and inside <= set(a["run_setups"]["setup_steps"])
     assert a["run_setups"]["matters"] is False, a["run_setups"]
+
+
+ADAPTIVE = {
+    "results": "out",
+    "max_runtime": 2,                 # two-minute jobs (a job's start takes a share): an extension may outlast one
+    "defaults": {
+        "dimension": 2, "N": 800, "seed": 5,
+        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
+        "loading": {"protocol": "pressure", "I": 0.1},
+        "strain": {"compression": 5, "preparation": 1.0, "transient": 1.0, "sampling": 2, "sampling_max": 30},
+        "output": {"timeseries_every": 0.01, "checkpoint_every": 1.0},
+        "observables": ["rheology"],
+        "target_error": {"mu": 0.015},
+    },
+    "scenes": [{"name": "adaptive"}],
+}
+
+
+def test_an_adaptive_run_extends_in_batch_jobs_and_says_what_ended_it(cluster, tmp_path):
+    r = snakemake(tmp_path, ADAPTIVE, cluster.env, *on_cluster(cluster), timeout=1500)
+    assert r.returncode == 0, r.stderr[-3000:]
+    run = tmp_path / "out" / "runs" / "adaptive"
+    meta = json.loads((run / "meta.json").read_text())
+    a = meta["adaptive"]
+    assert a["ended_by"] in ("targets", "cap") and len(a["checks"]) >= 1
+    if a["ended_by"] == "targets":
+        assert all(r["met"] and r["rel_se"] <= a["targets"][k] for k, r in a["reached"].items())
+    else:
+        assert meta["derived"]["step_end"] == a["cap_step_end"] and a["unmet"]
+    # every session ran inside a batch job; each one after the first resumed the previous one's
+    # checkpoint, and a job cut by its time limit was continued to the stop planned before it
+    sessions = meta["sessions"]
+    assert all(s["walltime_seconds"] and s["walltime_seconds"] <= 120 for s in sessions)
+    assert meta["restarts"] == [s["resumed_from_step"] for s in sessions[1:]]
+    stop = [int(s["command"][s["command"].index("step_stop") + 1]) for s in sessions]
+    for prev, nxt, stop_prev, stop_next in zip(sessions, sessions[1:], stop, stop[1:]):
+        if prev["outcome"] == "interrupted":
+            assert stop_next == stop_prev and nxt["resumed_from_step"] == prev["checkpoint_step"]
+        else:
+            assert prev["outcome"] == "paused" and nxt["resumed_from_step"] == stop_prev
+    ts = np.loadtxt(run / "timeseries.txt")[:, 0].astype(int)
+    assert (np.diff(ts) == meta["derived"]["every_ts"]).all()
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["run_length"]["mode"] == "adaptive" and summary["run_length"]["ended_by"] == a["ended_by"]
