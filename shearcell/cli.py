@@ -109,7 +109,8 @@ def _cmd_plan(args) -> int:
     plans = plan_config(runs, ranks, cal)
     print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s}")
     for p in plans:
-        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} {p.wall_seconds:10.0f}")
+        cap = "  (adaptive: at most, at strain.sampling_max)" if runs[p.name].target_error else ""
+        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} {p.wall_seconds:10.0f}{cap}")
     total = sum(p.cpu_seconds for p in plans)
     print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run")
     return 0

@@ -108,3 +108,30 @@ def test_a_broken_calibration_is_ignored_with_a_warning(tmp_path, monkeypatch, c
     p = deck_parameters(s)
     assert plan.plan_scene(s, calibration=cal).cpu_seconds == pytest.approx(
         base.cpu_seconds + s.N * p["steps_shear"] * plan.shear_cost(s) * 1e-6 + 0.5)
+
+
+def test_plan_prices_with_the_stored_calibration_and_says_so(tmp_path):
+    import json
+    import os
+    import subprocess
+    import yaml
+    cache = tmp_path / "cache"
+    env = dict(os.environ, XDG_CACHE_HOME=str(cache))
+    import socket
+    path = cache / "shearcell" / f"calibration-{socket.gethostname()}.json"
+    path.parent.mkdir(parents=True)
+    rec = {"version": 1, "date": "2026-12-21T12:00:00+0000", "factors": {"2": {"shear": 3.0, "compression": 2.0}},
+           "startup_cpu_seconds": 1.0}
+    path.write_text(json.dumps(rec))
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({"defaults": scene_dict(N=1000), "sweeps": [{"name": "a", "product": {"loading.I": [0.1]}}]}))
+    out = subprocess.run(["shearcell", "plan", str(cfg)], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "priced with this machine's calibration of 2026-12-21" in out.stdout and str(path) in out.stdout
+    s = Scene.from_dict({**scene_dict(N=1000), "name": "a-I0.1", "loading": {"protocol": "pressure", "I": 0.1}})
+    row = next(line for line in out.stdout.splitlines() if line.startswith("a-I0.1"))
+    assert float(row.split()[4]) == pytest.approx(plan.plan_scene(s, calibration=rec).cpu_seconds, abs=0.5)
+    plain = subprocess.run(["shearcell", "plan", str(cfg), "--no-calibration"], capture_output=True, text=True, env=env)
+    row = next(line for line in plain.stdout.splitlines() if line.startswith("a-I0.1"))
+    assert "calibration" not in plain.stdout
+    assert float(row.split()[4]) == pytest.approx(plan.plan_scene(s).cpu_seconds, abs=0.5)
