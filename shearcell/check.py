@@ -22,9 +22,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .analysis import measured
 from .deck import (DT_OVER_TC_LIMIT, MAX_RUN_STEPS, DeckError, MULTI_SIZE_RATIO, STEP_LIMIT, deck_parameters,
-                   jamming_packing, jamming_refusal, step_excess, step_refusals)
-from .plan import PARALLEL_EFFICIENCY, box_height, compress_cost, shear_cost
+                   interval_refusals, jamming_packing, jamming_refusal, step_excess, step_refusals)
+from .plan import PARALLEL_EFFICIENCY, box_height, compress_cost, engine_memory_mb, shear_cost
 from .scene import Scene
 
 #: below this kappa grains are soft: overlaps ~ 1/kappa d change the rheology
@@ -47,7 +48,7 @@ COLLISION_OVERLAP = 5.0
 #: (friction does not raise it monotonically: sticking contacts store energy in their springs)
 #: (the scatter between neighbouring nu, ~ 0.2 at e <= 0.1 where grains cluster, exceeds the blocked
 #: standard errors, ~ 0.05)
-I_MAX_MEASURED = {0.9: 0.83, 0.5: 2.26, 0.1: 3.77, 1.0e-6: 4.31}
+I_MAX_MEASURED = {float(e): float(v) for e, v in measured.load("imax")["I_max_envelope_by_e"].items()}
 #: a pressure-controlled I above this factor times the bound is refused (for what N, kappa, width
 #: and dimension may shift, not measured); above I_MAX_WARN times it, a warning
 I_MAX_REFUSE, I_MAX_WARN = 1.2, 0.8
@@ -61,10 +62,6 @@ def i_max_bound(e: float) -> float:
     return I_MAX_MEASURED[max(below)] if below else I_MAX_MEASURED[min(I_MAX_MEASURED)]
 
 
-#: memory per rank: MEMORY_BASE_MB + N/ranks x MEMORY_PER_GRAIN_KB, fitted to LAMMPS's own
-#: "Per MPI rank memory allocation" of the shear stage at N = 1000 and 30 000 (with dumps)
-MEMORY_BASE_MB = {2: 11.7, 3: 11.9}
-MEMORY_PER_GRAIN_KB = {2: 0.23, 3: 0.47}
 
 
 class CheckRefused(DeckError):
@@ -114,6 +111,8 @@ class CheckReport:
             rows.append(("loading.I, bound of I_max for this e", f"{n['I']:g}, {n['I_max_bound']:.3g}"))
         if n.get("barostat_every") is not None:
             rows.append(("barostat acts every (steps)", f"{n['barostat_every']}  (plugin fix pyy/barostat)"))
+        if n.get("output_bytes") is not None:
+            rows.append(("predicted output (limit)", f"{n['output_bytes'] / 1e9:.3g} GB ({n['output_limit_gb']:g} GB)"))
         if n.get("phi_J") is not None:
             rows.append(("nu, jamming packing phi_J", f"{n['nu']:g}, {n['phi_J']:.3f}"))
         lines += [f"  {k:42s} {v}" for k, v in rows]
@@ -153,8 +152,9 @@ def _segments(steps: int) -> int:
     return max(1, math.ceil(steps / MAX_RUN_STEPS))
 
 
-def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
-    """Preflight numbers, warnings and refusals of a validated scene (runs nothing)."""
+def check_scene(scene: Scene, ranks: int = 1, max_output_gb: float | None = None) -> CheckReport:
+    """Preflight numbers, warnings and refusals of a validated scene (runs nothing).
+    ``max_output_gb`` overrides the scene's limit of its predicted output (:mod:`.volume`)."""
     c = scene.contact
     D, N = scene.dimension, scene.N
     # the deck's own numbers, even for a scene that will be refused
@@ -164,7 +164,7 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
     c_shear = shear_cost(scene)
     cpu = N * (p["steps_compress"] * compress_cost(scene) + p["steps_shear"] * c_shear) * 1e-6
     wall = cpu / (1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY)
-    memory = MEMORY_BASE_MB[D] + N / ranks * MEMORY_PER_GRAIN_KB[D] / 1024.0
+    memory = engine_memory_mb(scene, ranks)
     L = box_height(scene)
     numbers = dict(
         t_c_min=c.t_c_min, t_c_mean=c.t_c_mean, dt=scene.dt, dt_over_tc=scene.dt / c.t_c_min,
@@ -188,7 +188,7 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
         sampling_max=float(scene.data["strain"].get("sampling_max", scene.data["strain"]["sampling"])),
     )
     report = CheckReport(scene.source if scene.source != "<scene>" else scene.name, numbers)
-    report.refusals += step_refusals(scene)
+    report.refusals += step_refusals(scene) + interval_refusals(scene, p)
     jam = jamming_refusal(scene)
     if jam:
         report.refusals.append(jam)
@@ -211,6 +211,7 @@ def check_scene(scene: Scene, ranks: int = 1) -> CheckReport:
                 f"{I_MAX_REFUSE * b:.3g}, or study the dilute flow at fixed packing: protocol 'volume' with "
                 "loading.nu and loading.gamma_dot")
     report.warnings += _warnings(scene, numbers)
+    _output_volume(scene, report, max_output_gb)
     if scene.geometry == "walls":
         from .walls import walls_warnings
         report.warnings += walls_warnings(scene, report.scene)
@@ -268,3 +269,14 @@ def _warnings(scene: Scene, n: dict) -> list[str]:
         out.append(f"{src}: {n['steps_total']} steps exceed LAMMPS's limit of {MAX_RUN_STEPS} per run: "
                    f"the run is split into {n['run_segments_compress'] + n['run_segments_shear']} segments")
     return out
+
+
+def _output_volume(scene: Scene, report: CheckReport, limit_gb: float | None) -> None:
+    """The predicted output (:func:`.volume.output_volume`) in the numbers; a refusal past the limit."""
+    from .volume import output_limit_gb, output_volume, volume_refusal
+    volume = output_volume(scene)
+    limit = output_limit_gb(scene, limit_gb)
+    report.numbers.update(output_bytes=volume["total_bytes"], output_limit_gb=limit, output_volume=volume)
+    why = volume_refusal(scene, volume, limit, report.scene)
+    if why:
+        report.refusals.append(why)

@@ -64,9 +64,9 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .scene import load_yaml
+    from .scene import load_config
     from .sweep import expand_config
-    runs = expand_config(load_yaml(args.config), args.config)
+    runs = expand_config(load_config(args.config), args.config)
     for name, s in runs.items():
         extra = f"I = {s.inertial_number:g}" if s.inertial_number else f"nu = {s.data['loading']['nu']:g}"
         print(f"{name}\t{s.dimension}D N = {s.N} {extra}")
@@ -87,9 +87,9 @@ def _cmd_tabulate(args) -> int:
 
 def _cmd_plan(args) -> int:
     from .plan import plan_config
-    from .scene import load_yaml
+    from .scene import load_config
     from .sweep import expand_config
-    cfg = load_yaml(args.config)
+    cfg = load_config(args.config)
     runs = expand_config(cfg, args.config)
     ranks = args.np or int(cfg.get("mpi_ranks", 1))
     from .calibrate import calibrate, calibration_path, load_calibration
@@ -107,12 +107,14 @@ def _cmd_plan(args) -> int:
             print(f"priced with this machine's calibration of {cal['date']} ({calibration_path()}; "
                   "'shearcell plan --calibrate' measures it again)")
     plans = plan_config(runs, ranks, cal)
-    print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s}")
+    print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s} {'output GB':>10s}")
     for p in plans:
         cap = "  (adaptive: at most, at strain.sampling_max)" if runs[p.name].target_error else ""
-        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} {p.wall_seconds:10.0f}{cap}")
+        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} "
+              f"{p.wall_seconds:10.0f} {p.output_bytes / 1e9:10.3g}{cap}")
     total = sum(p.cpu_seconds for p in plans)
-    print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run")
+    print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run, "
+          f"about {sum(p.output_bytes for p in plans) / 1e9:.3g} GB of output")
     return 0
 
 
@@ -138,7 +140,7 @@ def _cmd_check(args) -> int:
     from .scene import Scene
     refused = False
     for path in args.scenes:
-        report = check_scene(Scene.from_file(path), ranks=args.np)
+        report = check_scene(Scene.from_file(path), ranks=args.np, max_output_gb=args.max_output_gb)
         print(report.format())
         refused |= report.refused
     if refused:
@@ -150,6 +152,8 @@ def _add_check_parser(sub) -> None:
     c = sub.add_parser("check", help="preflight: time step, stability bounds, steps, cost; refuses what cannot work")
     c.add_argument("scenes", nargs="+")
     c.add_argument("--np", type=int, default=1, help="MPI ranks for the wall-time and memory estimate")
+    c.add_argument("--max-output-gb", type=float, help="largest predicted output a scene may write, GB "
+                   "(default: the scene's output.max_gb, else 50)")
     c.set_defaults(func=_cmd_check)
 
 

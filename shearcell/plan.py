@@ -30,24 +30,27 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .analysis import measured
 from .deck import SKIN, deck_parameters
 from .scene import Scene
 
-# fitted by bench/bench_plan.py (bench/results/plan.json, "fitted", 2026-12-16, the every-N barostat
-# as control 'barostat'); 3D 'nph' from the previous fit (fix nph was then the barostat), 3D 'rate'
-# scaled from 2D by the same 3D/2D ratio
-C_FLOOR = {2: 0.0220, 3: 0.0289}
-C_CONTROL = {(2, "barostat"): 0.0073, (2, "nph"): 0.0253, (2, "rate"): 0.0045,
-             (3, "barostat"): 0.0213, (3, "nph"): 0.0412, (3, "rate"): 0.0073}
-C_PAIR_NB = {2: 0.0088, 3: 0.0169}
-C_PAIR_CONTACTS = {2: 0.0195, 3: 0.0308}
-C_NEIGH0 = {2: 0.0331, 3: 0.153}
-C_NEIGH1 = {2: 0.177, 3: 0.864}
-BUILDS_PER_R = {2: 2.04, 3: 2.20}
+# fitted by bench/bench_plan.py: read from bench/results/plan.json ("fitted", the every-N barostat
+# as control 'barostat'); 3D 'nph' is not in that fit: it is the previous fit's (fix nph was then
+# the barostat), and 3D 'rate' is 2D 'rate' scaled by the 3D/2D ratio of 'nph'
+_FIT = {int(D): f for D, f in measured.load("plan")["fitted"].items()}
+C_FLOOR = {D: f["C_FLOOR"] for D, f in _FIT.items()}
+C_CONTROL = {(D, c): v for D, f in _FIT.items() for c, v in f["C_CONTROL"].items()}
+C_CONTROL.setdefault((3, "nph"), 0.0412)
+C_CONTROL.setdefault((3, "rate"), C_CONTROL[(2, "rate")] * C_CONTROL[(3, "nph")] / C_CONTROL[(2, "nph")])
+C_PAIR_NB = {D: f["C_PAIR_NB"] for D, f in _FIT.items()}
+C_PAIR_CONTACTS = {D: f["C_PAIR_CONTACTS"] for D, f in _FIT.items()}
+C_NEIGH0 = {D: f["C_NEIGH0"] for D, f in _FIT.items()}
+C_NEIGH1 = {D: f["C_NEIGH1"] for D, f in _FIT.items()}
+BUILDS_PER_R = {D: f["BUILDS_PER_R"] for D, f in _FIT.items()}
 PHI_REF = {2: 0.8, 3: 0.58}
 CONTACT_WIDTH = {2: 0.1, 3: 0.03}
 N_EXPONENT = {2: 0.05, 3: 0.09}   # from bench/bench_scale.py (N = 10^3 to 10^5)
-C_COMPRESS = {(2, "pressure"): 0.0680, (3, "pressure"): 0.121, (2, "volume"): 0.0297, (3, "volume"): 0.0349}
+C_COMPRESS = {(D, p): f[f"C_COMPRESS_{p.upper()}"] for D, f in _FIT.items() for p in ("pressure", "volume")}
 PARALLEL_EFFICIENCY = 0.9
 
 
@@ -62,6 +65,8 @@ class Plan:
     ranks: int
     #: the collision windows' share (:func:`collision_window_cost`); cpu_seconds includes the engine's
     collision_windows: dict | None = None
+    #: predicted bytes of the run's data files (:func:`shearcell.volume.output_volume`)
+    output_bytes: float = 0.0
 
 
 #: the collision windows' cost per grain and window frame, measured by bench/bench_collisions.py
@@ -142,8 +147,9 @@ def plan_scene(scene: Scene, ranks: int = 1, calibration: dict | None = None) ->
     cw = collision_window_cost(scene, p)
     cpu += cw["cpu_seconds"]
     speedup = 1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY
+    from .volume import output_volume
     return Plan(scene.name, scene.N, steps, cpu / (steps * scene.N) * 1e6, cpu, cpu / speedup, ranks,
-                collision_windows=cw)
+                collision_windows=cw, output_bytes=output_volume(scene)["total_bytes"])
 
 
 def plan_config(runs: dict[str, Scene], ranks: int = 1, calibration: dict | None = None) -> list[Plan]:
@@ -154,10 +160,25 @@ def plan_config(runs: dict[str, Scene], ranks: int = 1, calibration: dict | None
 #: on this project's machines: bench/bench_plan.py), at most the config's max_runtime
 RUNTIME_SAFETY = 2.0
 RUNTIME_SLACK_MINUTES = 10
-#: memory: LAMMPS ~2 kB per granular grain (atoms, neighbour lists, contact history) + a base
-#: per rank; the analysis ~3 kB per grain of one frame (frames stream) + correlations + a base
-MEM_BASE_MB, MEM_PER_RANK_MB, MEM_PER_GRAIN_KB = 300, 150, 2.0
+#: the one memory model of a run. The engine, per rank: ENGINE_BASE_MB + N/ranks x
+#: ENGINE_PER_GRAIN_KB, fitted to LAMMPS's own "Per MPI rank memory allocation" of the shear stage
+#: at N = 1000 and 30 000 (with dumps); :func:`engine_memory_mb`.
+ENGINE_BASE_MB = {2: 11.7, 3: 11.9}
+ENGINE_PER_GRAIN_KB = {2: 0.23, 3: 0.47}
+#: a batch job asks for its processes (Python and shearcell: MEM_BASE_MB; each MPI rank's process
+#: beyond LAMMPS's own allocation: MEM_PER_RANK_MB) plus MEM_SAFETY times the engine's
+#: allocation (what LAMMPS does not count: dump buffers, reallocation peaks)
+MEM_BASE_MB, MEM_PER_RANK_MB, MEM_SAFETY = 300, 150, 4.0
+#: the analysis: ~3 kB per grain of one frame (frames stream) + correlations + a base
 ANALYSIS_BASE_MB, ANALYSIS_PER_GRAIN_KB = 500, 3.0
+#: disk beyond the predicted data files: log, restart files, deck, plugin
+DISK_SLACK_MB = 100
+
+
+def engine_memory_mb(scene: Scene, ranks: int = 1) -> float:
+    """The engine's predicted allocation per rank, MB (LAMMPS's own count)."""
+    D = scene.dimension
+    return ENGINE_BASE_MB[D] + scene.N / ranks * ENGINE_PER_GRAIN_KB[D] / 1024.0
 
 
 def job_resources(scene: Scene, ranks: int = 1, max_runtime_minutes: int = 1440) -> dict:
@@ -171,10 +192,12 @@ def job_resources(scene: Scene, ranks: int = 1, max_runtime_minutes: int = 1440)
     need = math.ceil(RUNTIME_SAFETY * plan.wall_seconds / 60.0) + RUNTIME_SLACK_MINUTES
     runtime = min(need, max_runtime_minutes)
     attempts = math.ceil(need / max_runtime_minutes) + 1
-    mem = MEM_BASE_MB + MEM_PER_RANK_MB * ranks + scene.N * MEM_PER_GRAIN_KB / 1024.0
+    mem = MEM_BASE_MB + ranks * (MEM_PER_RANK_MB + MEM_SAFETY * engine_memory_mb(scene, ranks))
     return {
         "simulate": {"runtime": runtime, "mem_mb": math.ceil(mem), "tasks": ranks,
-                     "attempts": attempts, "predicted_wall_seconds": plan.wall_seconds},
+                     "attempts": attempts, "predicted_wall_seconds": plan.wall_seconds,
+                     # the run's data files (predicted) and DISK_SLACK_MB for the rest
+                     "disk_mb": math.ceil(plan.output_bytes / 1e6) + DISK_SLACK_MB},
         "analyse": {"runtime": max(10, math.ceil(runtime / 10)), "tasks": 1,
                     "mem_mb": math.ceil(ANALYSIS_BASE_MB + scene.N * ANALYSIS_PER_GRAIN_KB / 1024.0)},
     }
