@@ -1,7 +1,7 @@
 """This machine's engine cost, measured: ``shearcell plan --calibrate``.
 
 The constants of :mod:`shearcell.plan` were fitted on the project's machines. A calibration runs
-:data:`SCENES` (small, short, representative: 2D and 3D under the every-N barostat, 2D at fixed
+:data:`SCENES` (small, short, representative: 2D and 3D under the every-N barostat and at fixed
 volume) through ``shearcell run`` in a temporary folder, in well under a minute of CPU, and reads
 from each log the engine's CPU seconds per atom-step of the compression and of the shear stage
 (LAMMPS's loop time times its "% CPU use": CPU time, not wall time) and the CPU the engine process
@@ -39,6 +39,8 @@ SCENES = {
     "2D-N800-I0.1-barostat": {"dimension": 2, "N": 800, "loading": {"protocol": "pressure", "I": 0.1}},
     "2D-N800-nu0.7-volume": {"dimension": 2, "N": 800, "loading": {"protocol": "volume", "nu": 0.7, "gamma_dot": 0.1}},
     "3D-N500-I0.2-barostat": {"dimension": 3, "N": 500, "loading": {"protocol": "pressure", "I": 0.2},
+                              "strain": {**_STRAIN, "sampling": 0.4}},
+    "3D-N400-nu0.45-volume": {"dimension": 3, "N": 400, "loading": {"protocol": "volume", "nu": 0.45, "gamma_dot": 0.1},
                               "strain": {**_STRAIN, "sampling": 0.4}},
 }
 VERSION = 1

@@ -81,8 +81,8 @@ def test_calibration_prices_an_unseen_scene_within_30_percent_of_its_engine_cpu(
     assert load_calibration() == rec
     # small real runs: well under a CPU minute
     assert 0 < rec["cpu_seconds"] < 60 and set(rec["runs"]) == set(SCENES)
-    assert {"2", "3", "2-pressure", "2-volume", "3-pressure"} <= set(rec["factors"])
-    # unseen: another N, I, packing, and fixed-volume 3D (priced by the 3D factor)
+    assert {"2", "3", "2-pressure", "2-volume", "3-pressure", "3-volume"} <= set(rec["factors"])
+    # unseen: another N, I, packing fraction and shear rate
     for name, over in {"2D-N1400-I0.04": dict(N=1400, loading={"protocol": "pressure", "I": 0.04},
                                                strain={"compression": 8, "preparation": 0.2, "transient": 0.1, "sampling": 0.2}),
                        "3D-N400-nu0.55": dict(dimension=3, N=400, loading={"protocol": "volume", "nu": 0.55, "gamma_dot": 0.2},
