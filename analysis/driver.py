@@ -16,14 +16,15 @@ import numpy as np
 
 from .errors import AnalysisError
 from .collisions import attach_collisions, collision_results
-from .correlations import ForceCorrelation, ForceHistogram, clipped_l_max, correlation_results, max_range
-from .observables import CONVENTION_MIN_PAIRS, convention_defect, frame_record, with_contact_record
+from .correlations import SUM_KEYS, ForceCorrelation, ForceHistogram, correlation_results
+from .observables import CONVENTION_MIN_PAIRS, convention_defect, frame_record, grain_loads, with_contact_record
 from . import lammps_log
 from .insitu_records import load_records
 from .integrity import file_record, provenance
 from .results import AnalysisResult, histogram_outputs
 from .readers import DumpReader
 from .frames import FrameLoop, GeometryWarning, PairedFrame, pair_defect, step_window
+from .trajectory import TRAJECTORY_SUFFIXES, TrajectoryReader, is_trajectory
 from .stats import drift, transient_end
 from .summary import Context, choose_blocks, error_vs_time, per_frame_derived, summarise
 from .tables import load_meta, run_provenance, timeseries_means
@@ -48,7 +49,8 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
             correlation: dict | None = None, force_distribution: bool = False,
             keep_step=None, skip_bad_frames: bool = False, allow_unmatched: bool = False,
             window: dict | None = None, dt: float | None = None, log: str | Path | None = None,
-            insitu: str | Path | None = None, insitu_steps=None) -> AnalysisResult:
+            insitu: str | Path | None = None, insitu_steps=None,
+            topology: str | Path | None = None) -> AnalysisResult:
     """Analyse grain and/or contact dumps (paths, lists or globs); see the module docstring.
 
     ``density`` overrides the grain density found from masses and radii; ``shear_rate`` is the
@@ -65,6 +67,10 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     their order, and a frame without a partner is an error unless ``allow_unmatched`` (a partner
     dropped as truncated or defective does not count). The contact columns' sign convention is
     checked (:func:`observables.convention_defect`).
+
+    ``grains`` may also be a trajectory that MDAnalysis reads (H5MD, TRR, ...; by its suffix,
+    :mod:`.trajectory`), with ``topology`` a LAMMPS data file giving the grains' radii and masses;
+    its frames are the same :class:`readers.Frame` objects, so everything downstream is shared.
 
     ``insitu``: an ``insitu.jsonl`` of the same run (:mod:`shearcell.insitu`) in place of the
     contact dumps: each grain frame's contact quantities come from the record of its step
@@ -97,8 +103,15 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     if unknown:
         raise ValueError(f"unknown window keys {sorted(unknown)}")
     common = dict(columns=columns, dimension=dimension, skip_bad_frames=skip_bad_frames)
-    gr = DumpReader(grains, "atoms", GRAIN_REQUIRED, required3d=("z",), finite=GRAIN_USED,
-                    **common) if grains is not None else None
+    if is_trajectory(grains):
+        gr = TrajectoryReader(grains, topology, dimension=dimension, skip_bad_frames=skip_bad_frames,
+                              finite=GRAIN_USED, required=GRAIN_REQUIRED)
+    elif topology is not None:
+        raise AnalysisError(f"{topology}: a topology is for grain trajectories read through MDAnalysis "
+                            f"({', '.join(sorted(TRAJECTORY_SUFFIXES))}); LAMMPS dumps carry radius and mass themselves")
+    else:
+        gr = DumpReader(grains, "atoms", GRAIN_REQUIRED, required3d=("z",), finite=GRAIN_USED,
+                        **common) if grains is not None else None
     # with grain dumps, the contact geometry may be rebuilt from the positions (no dx dy dz)
     c_required = CONTACT_REQUIRED if grains is None else tuple(c for c in CONTACT_REQUIRED if c[0] != "d")
     cr = DumpReader(contacts, "entries", c_required, required3d=CONTACT_3D if grains is None else ("fnz", "ftz"),
@@ -130,7 +143,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     corr = corr_r.corr if corr_r is not None else None
     hist = hist_r.hist if hist_r is not None else None
     if not rows:
-        raise AnalysisError(f"{name}: no frames to analyse"
+        gave = "; ".join(f"{r.paths[0]}{' ...' if len(r.paths) > 1 else ''}: {r.frames_read} frame(s) read, "
+                         f"{len(r.dropped)} dropped" for r in (gr, cr) if r is not None)
+        raise AnalysisError(f"{name}: no frames to analyse ({gave})"
                             + (" (no grain and contact frames share a timestep)" if gr and cr and not window
                                else " in the selected window" if window else ""))
     keys = [k for k in rows[0]]
@@ -163,11 +178,15 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     blocks = choose_blocks(table)
     obs, missing = summarise(table, ctx)
     table.update(per_frame_derived(table, ctx))   # snapshot f, A, C, beta for the frames table
+    contact_only = "stress_has_kinetic" in table and not np.any(table["stress_has_kinetic"])
+    if contact_only:
+        _contact_stress_only(obs, table, missing)
     summary = {
         "run": name,
         "source": "dumps",
         "inputs": {"grains": [str(p) for p in gr.paths] if gr else [],
                    "contacts": [str(p) for p in cr.paths] if cr else [],
+                   **({"topology": [str(gr.topology)]} if isinstance(gr, TrajectoryReader) else {}),
                    **({"insitu": [str(insitu)]} if records is not None else {})},
         "dimension": D, "d": d, "rho": rho, "shear_rate": shear_rate,
         "assumed": assumed,
@@ -177,6 +196,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         "window": {"step_first": int(table["step"][0]), "step_last": int(table["step"][-1]),
                    "selection": dict(window)},
         "observables": obs,
+        "stress": ("contact stress only: the kinetic part is missing (no grain velocities), so mu_c, P_c "
+                   "and P_yy_c are the contact stress's, not mu, P and P_yy" if contact_only else
+                   "contact + kinetic (velocities relative to each frame's measured flow profile)"),
         "not_computed": missing,
         "blocks": blocks,
         "cost": {"analysis_cpu_seconds": time.process_time() - t0,
@@ -196,12 +218,13 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
         missing["correlations"] = "needs contact frames"
     # xi's error against run length only where xi is determined
     xi_ok = corr is not None and obs.get("xi", {}).get("status") == "determined"
-    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr if xi_ok else None)
+    ev, summary["error_prediction"] = error_vs_time(table, ctx, corr if xi_ok else None, reported=obs)
     curves = {"error_vs_strain": ev, **xi_curves}
     if hist is not None and hist.n:
         obs["PF_tail_decay"], summary["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
     summary["provenance"] = provenance(
-        [*(gr.paths if gr else []), *(cr.paths if cr else []), *([insitu] if records is not None else [])],
+        [*((gr.input_paths if isinstance(gr, TrajectoryReader) else gr.paths) if gr else []),
+         *(cr.paths if cr else []), *([insitu] if records is not None else [])],
         columns or {},
         {"dimension": {"value": D, "source": "--dimension" if dimension else "the dump columns"},
          "shear_rate": {"value": shear_rate, "source": rate_source or "velocity profile of each frame"},
@@ -283,15 +306,18 @@ class _Correlations:
         corr = self.corr
         if fr.record is not None:
             try:
+                _set_diameter(corr, fr.grains)
                 corr.frames.append(_shell_sums(corr, fr.record, fr.box, fr.step, self.assumed))
             except AnalysisError as exc:
                 raise InsituUnusable(f"{self.insitu}: timestep {fr.step}: {exc}") from None
         elif fr.interactions is not None:
             if fr.grains is None or fr.grains.radius is None:
                 raise AnalysisError("force correlations need contact points: grain dumps with radii")
-            it = fr.interactions
+            g, it = fr.grains, fr.interactions
+            _set_diameter(corr, g)
             _fit_range(corr, fr.box, fr.step, self.assumed)
-            corr.frame(fr.contacts.point, it.Fn if corr.force == "normal" else it.F, fr.box)
+            corr.frame(fr.contacts.point, it.Fn if corr.force == "normal" else it.F, fr.box,
+                       grains=grain_loads(g, it, corr.force))
         else:
             return
         self._steps.append(fr.step)
@@ -341,20 +367,40 @@ class _ForceDistribution:
             if s in self._kept:
                 self._add(self._kept[s])
 
+#: the stress observables that are the contact stress's alone without grain velocities
+STRESS_KEYS = ("mu", "P", "P_yy", "tau", "sigma_yx")
+
+
+def _contact_stress_only(obs: dict, table: dict, missing: dict) -> None:
+    """Without the kinetic stress the stress observables are the contact stress's: named
+    mu_c, P_c, ... (never mu), in the summary and the frames table (docs/physics.md, Errors)."""
+    for k in STRESS_KEYS:
+        if k in obs:
+            o = obs.pop(k)
+            obs[k + "_c"] = {**o, "note": "; ".join(x for x in (o.get("note"), "contact stress only: the kinetic "
+                                                                 "part is missing") if x)}
+        if k in table:
+            table[k + "_c"] = table.pop(k)
+    missing["mu"] = ("the kinetic stress is missing (contacts without grain velocities): mu_c = tau_c/P_c is the "
+                     "contact stress's, which is not mu")
+
+
+def _set_diameter(corr, g) -> None:
+    """The correlation's length unit: the mean diameter d of the first frame's grains (l_max, dl,
+    l and xi are in d)."""
+    if corr.frames or g is None or g.radius is None or not len(g.radius):
+        return
+    corr.d = float(2 * np.mean(g.radius))
+
 
 def _fit_range(corr, box, step: int, assumed: dict) -> None:
     """The correlation range this frame allows: clipped at the first frame if it must be."""
-    clipped = clipped_l_max(corr.l_max, corr.dl, box)
-    if clipped is None:
-        return
-    if corr.frames:
-        raise AnalysisError(
-            f"step {step}: the box's smallest half height {max_range(box):g} "
-            f"fell below the correlation l_max {corr.l_max:g} used so far; "
-            "give a smaller l_max")
-    assumed["l_max"] = (f"l_max clipped from {corr.l_max:g} to {clipped:g} "
-                        f"(half the smallest box height is {max_range(box):g})")
-    corr.l_max = clipped
+    try:
+        note = corr.fit_range(box, first=not corr.frames)
+    except ValueError as exc:
+        raise AnalysisError(f"step {step}: {exc}") from None
+    if note:
+        assumed["l_max"] = note
 
 
 def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
@@ -365,8 +411,10 @@ def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
         raise AnalysisError("no correlation shell sums in the record"
                             + (f" ({cs['error']})" if cs else " (the run did not compute them)"))
     _fit_range(corr, box, step, assumed)
-    want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode")}
+    want = {k: getattr(corr, k) for k in ("l_max", "dl", "sectors", "force", "unnormalised", "mode", "d")}
     have = {k: cs.get(k) for k in want}
+    if have["d"] is not None and want["d"] and abs(have["d"] / want["d"] - 1) < 1e-9:
+        have["d"] = want["d"]           # the same mean diameter, computed from the same radii
     if have != want:
         raise AnalysisError(f"correlation sums made with {have}, this analysis uses {want}")
     # the box of their minimum images must be the frame's (the tilt up to whole flips)
@@ -380,7 +428,9 @@ def _shell_sums(corr, record: dict, box, step: int, assumed: dict) -> dict:
         raise AnalysisError(f"correlation sums made in a box {cs.get('box')} that is not the frame's "
                             f"({box.lx!r}, {box.ly!r}, xy {box.xy!r}): the box changed after the force "
                             "computation (control 'rate')")
-    return {k: np.asarray(cs[k], dtype=float) for k in ("s", "cnt", "V", "raw", "ss", "sc") if k in cs}
+    if "gs" not in cs or "r" not in cs:
+        raise AnalysisError("correlation sums without the grain-centred ones (a record of an older version)")
+    return {k: np.asarray(cs[k], dtype=float) for k in SUM_KEYS if k in cs}
 
 
 def _force_counts(hist, record: dict, corr) -> tuple | None:

@@ -182,7 +182,9 @@ def check_scene(scene: Scene, ranks: int = 1, max_output_gb: float | None = None
         nu=float(scene.data["loading"]["nu"]) if scene.protocol == "volume" else None,
         phi_J=jamming_packing(D, scene.width) if scene.protocol == "volume" else None,
         I=scene.inertial_number, I_max_bound=i_max_bound(c.e),
-        barostat_every=p["barostat_every"] if scene.protocol == "pressure" and p["control"] == "barostat" else None,
+        # walls scenes have no barostat (the top wall carries the load)
+        barostat_every=(p["barostat_every"] if scene.geometry != "walls" and scene.protocol == "pressure"
+                        and p["control"] == "barostat" else None),
         target_error=scene.target_error or None,
         sampling_min=float(scene.data["strain"]["sampling"]),
         sampling_max=float(scene.data["strain"].get("sampling_max", scene.data["strain"]["sampling"])),

@@ -28,20 +28,25 @@ def _cmd_analyse(args) -> int:
                       density=args.density, shear_rate=args.shear_rate, dimension=args.dimension,
                       name=Path(args.output).name, correlation=corr,
                       force_distribution=args.force_distribution, skip_bad_frames=args.skip_bad_frames,
-                      allow_unmatched=args.allow_unmatched, window=window, dt=args.dt, log=args.log)
+                      allow_unmatched=args.allow_unmatched, window=window, dt=args.dt, log=args.log,
+                      topology=args.topology)
         _collision_windows(args, res)
         out = Path(args.output)
     js, pq = res.write(out)
     s = res.summary
     obs = s["observables"]
-    show = [k for k in ("mu", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "a0") if k in obs]
+    show = [k for k in ("mu", "mu_c", "I", "phi", "Z", "C", "beta", "f", "A", "xi", "xi_fit", "xi_g", "a0") if k in obs]
     print(f"{js} and {pq}: {s['frames']['read']} frames ({s['frames']['dropped']} dropped)"
           + (f"; observables of the {s['region']}" if s.get("observables_from") == "core" else ""))
     if (s.get("stability") or {}).get("verdict") == "degraded":
         print(f"  DEGRADED, accepted on request: {s['stability']['reason']}")
     for k in show:
         note = f"  ({obs[k]['note']})" if obs[k].get("note") else ""
-        print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}{note}")
+        status = obs[k].get("status")
+        status = f"  [{status}]" if status and status != "determined" else ""
+        print(f"  {k:5s} = {obs[k]['value']:.6g} +- {obs[k]['se']:.2g}{status}{note}")
+    if "mu_c" in obs:
+        print("  mu_c is the contact stress's tau_c/P_c: the kinetic part is missing (no grain velocities), so it is not mu")
     if (s.get("correlation") or {}).get("warning"):
         print(f"  xi: {s['correlation']['warning']}")
     if "force_distribution" in s:
@@ -90,7 +95,10 @@ def add_analyse_parser(sub) -> None:
     a = sub.add_parser("analyse", help="micromechanics of a run directory or of existing dumps",
                        description="Analyse RUNDIR (written by 'shearcell run'), or existing dumps.")
     a.add_argument("rundir", nargs="?", help="run directory")
-    a.add_argument("--grains", help="dump custom file(s): path or quoted glob (text, .gz or .bin)")
+    a.add_argument("--grains", help="dump custom file(s): path or quoted glob (text, .gz or .bin); or a trajectory "
+                   "read through MDAnalysis (.h5md, .trr, ...) with --topology")
+    a.add_argument("--topology", help="LAMMPS data file (atom_style sphere) giving the grains' radii and masses, "
+                   "for a --grains trajectory that is not a LAMMPS dump")
     a.add_argument("--contacts", help="dump local file(s): path or quoted glob (text or .gz)")
     a.add_argument("-o", "--output", help="output folder (default: the run directory)")
     a.add_argument("--columns", help="canonical=name pairs, e.g. 'ftx=c_pc[5],fty=c_pc[6]'")

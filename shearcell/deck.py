@@ -24,7 +24,7 @@ from .walls import LIGGGHTS_GUARD_CHUNK, walls_packing
 
 #: largest dt / t_c (smallest pair) a deck may be rendered with
 DT_OVER_TC_LIMIT = 0.1
-#: LAMMPS refuses a ``run`` of more steps (ENGINES.md): no segment is longer
+#: LAMMPS refuses a ``run`` of more steps (docs/engine-facts.md): no segment is longer
 MAX_RUN_STEPS = 2 ** 31 - 1
 #: the barostat period is never shorter than this many mean contact times
 PDAMP_MIN_TC = 20.0
@@ -36,7 +36,7 @@ BAROSTAT_OMEGA_DT = 0.5
 #: ... and N dt at most this fraction of the contact time scale the step resolves
 BAROSTAT_STEP_FRACTION = 0.1
 BAROSTAT_EVERY_MAX = 1000
-#: neighbour skin in units of d (ENGINES.md: 0.2 d gave no dangerous builds)
+#: neighbour skin in units of d (docs/engine-facts.md: 0.2 d gave no dangerous builds)
 SKIN = 0.2
 #: size ratio d_max/d_min above which neighbour lists are built per size collection (neighbor multi)
 MULTI_SIZE_RATIO = 3.0
@@ -207,7 +207,7 @@ def _deck_parameters(scene: Scene, allow_unsafe_dt: bool) -> dict:
     every_ts = scene.interval_steps("timeseries_every")
     steps_shear = steps_prep + steps_transient + steps_sample
     # one run command per MAX_RUN_STEPS (each run's setup recomputes the forces without the
-    # ghosts' Lees-Edwards velocity: ENGINES.md), checkpoints written during the run
+    # ghosts' Lees-Edwards velocity: docs/engine-facts.md), checkpoints written during the run
     segment_steps = MAX_RUN_STEPS
     n_segments = -(-steps_shear // segment_steps)
     every_checkpoint = min(MAX_RUN_STEPS, max(1, scene.steps_for_strain(scene.data["output"]["checkpoint_every"])))
@@ -223,6 +223,9 @@ def _deck_parameters(scene: Scene, allow_unsafe_dt: bool) -> dict:
         seed=int(scene.data["seed"]), d_min=scene.d_min, d_max=scene.d_max,
         kappa=c.kappa, e=c.e, e_small=e_small, e_large=e_large, mu_p=c.mu_p,
         kt_over_kn=c.kt_over_kn, frictional=c.frictional,
+        tangential_damping=c.gamma_t > 0.0,
+        # YADE's one normal dashpot constant: gamma_n m_eff of two mean grains
+        cn=c.gamma_n * c.m_eff(1.0, 1.0),
         kn=c.k_n, kt=c.k_t, gamma_n=c.gamma_n, gamma_t=c.gamma_t,
         dt=scene.dt, dt_over_tc=ratio, t_c=c.t_c_min, gamma_dot=scene.gamma_dot,
         omega0_dt=omega0_dt, gamma_n_dt=gamma_n_dt,
@@ -463,6 +466,16 @@ def walls_parameters(scene, allow_unsafe_dt: bool = False) -> dict:
     p["contact_fields"] = " ".join(f"c_pair_gran[{k}]" for k in range(1, 10))
     p["grain_format"] = " ".join(["%d"] + ["%.17g"] * (len(cols) - 1))
     return p
+
+
+def contact_law_lines(scene: Scene, engine: str | None = None) -> str:
+    """The contact-law commands of the scene's decks in ``engine`` (default: the scene's), as the
+    production templates include them (``decks/<engine>/contact.lmp.j2``): the conformance decks
+    of tests/test_contact_law.py run exactly these lines."""
+    params = deck_parameters(scene)
+    engine = engine or scene.engine
+    name = "contact.py.j2" if engine == "yade" else "contact.lmp.j2"
+    return _environment(engine).get_template(name).render(**params)
 
 
 def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = None) -> Deck:

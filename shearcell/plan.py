@@ -19,7 +19,7 @@ w = 0.1 / 0.03); phi is nu at fixed volume, phi_ref under pressure. A neighbour-
 C_NEIGH0 + C_NEIGH1 phi/phi_ref per grain, and B r builds come a step: r is the streaming
 motion's rate (the top grains move by gamma_dot L_y dt a step; a rebuild comes every skin/2 of
 travel), B = 2 its measured ratio to the builds. Compression: a constant per dimension and
-protocol. ``--np`` divides wall time by ranks x 0.9 (ENGINES.md: 1.8x on 2 free cores).
+protocol. ``--np`` divides wall time by ranks x 0.9 (docs/engine-facts.md: 1.8x on 2 free cores).
 
 The collision windows (observable 'collisions') add a separate term,
 :func:`collision_window_cost`: engine CPU, analysis CPU and text written, per grain and window
@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from .analysis import measured
 from .deck import SKIN, deck_parameters
 from .scene import Scene
+from .volume import collision_window_cost, output_volume
 
 # fitted by bench/bench_plan.py: read from bench/results/plan.json ("fitted", the every-N barostat
 # as control 'barostat'); 3D 'nph' is not in that fit: it is the previous fit's (fix nph was then
@@ -67,22 +68,6 @@ class Plan:
     collision_windows: dict | None = None
     #: predicted bytes of the run's data files (:func:`shearcell.volume.output_volume`)
     output_bytes: float = 0.0
-
-
-#: the collision windows' cost per grain and window frame, measured by bench/bench_collisions.py
-#: (bench/results/collisions.json, 2D N = 1000, 304 frames: 1.75 us engine CPU against the same
-#: run without windows, 4.0 us analysis CPU, 127.7 kB per 1000 grains of text)
-CW_ENGINE_US, CW_ANALYSIS_US, CW_BYTES_PER_GRAIN = 1.75, 4.0, 127.7
-
-
-def collision_window_cost(scene: Scene, params: dict) -> dict:
-    """Engine CPU seconds, analysis CPU seconds, bytes and frames of a scene's collision windows
-    (all 0 without the observable), from the deck's own window frame count ``cw_frames``."""
-    frames = int(params.get("cw_frames", 0)) if params.get("collisions") else 0
-    grain_frames = scene.N * frames
-    return {"frames": frames, "cpu_seconds": grain_frames * CW_ENGINE_US * 1e-6,
-            "analysis_cpu_seconds": grain_frames * CW_ANALYSIS_US * 1e-6,
-            "bytes": grain_frames * CW_BYTES_PER_GRAIN}
 
 
 def packing_fraction(scene: Scene) -> float:
@@ -147,7 +132,6 @@ def plan_scene(scene: Scene, ranks: int = 1, calibration: dict | None = None) ->
     cw = collision_window_cost(scene, p)
     cpu += cw["cpu_seconds"]
     speedup = 1.0 if ranks == 1 else ranks * PARALLEL_EFFICIENCY
-    from .volume import output_volume
     return Plan(scene.name, scene.N, steps, cpu / (steps * scene.N) * 1e6, cpu, cpu / speedup, ranks,
                 collision_windows=cw, output_bytes=output_volume(scene)["total_bytes"])
 

@@ -587,9 +587,9 @@ class Run:
             if watch is not None:
                 watch()
         out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=housekeeping, **grace)
-        self._walltime_left = None if walltime is None else walltime - out.wall_seconds
         if watch is not None and watch.left_when_stopped is not None:
             session["slurm_time_left_at_stop"] = watch.left_when_stopped
+        self._walltime_left = None if walltime is None else walltime - out.wall_seconds
         log_text = (w / log_name).read_text(errors="replace") if (w / log_name).exists() else ""
         # the children's CPU covers serial and mpirun ranks; srun's ranks only appear in the log
         in_log = cpu_seconds_in_log(log_text)

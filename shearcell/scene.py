@@ -67,6 +67,14 @@ def _construct_mapping(loader, node, deep=False):
 
 _Loader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
 
+if hasattr(yaml, "CSafeLoader"):   # the same loader on libyaml's parser (fast); PyYAML's gives the messages
+    class _CLoader(yaml.CSafeLoader):
+        pass
+    _CLoader.yaml_implicit_resolvers = _Loader.yaml_implicit_resolvers
+    _CLoader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: _yaml_map(loader, node))
+else:   # pragma: no cover - PyYAML without libyaml
+    _CLoader = _Loader
+
 
 def _yaml_map(loader, node):
     data: dict = {}
@@ -79,12 +87,29 @@ MAX_BYTES = 256 * 1024
 MAX_ALIASES = 64
 MAX_DEPTH = 32
 MAX_NODES = 200_000
+#: YAML events (scalars, starts and ends of mappings and sequences) of one file: the largest config
+#: of this project has 701 (config/stability.yaml); parsing 10^5 takes minutes on a loaded machine
+MAX_EVENTS = 10_000
+_EventLoader = _CLoader
 
 
 def _limits(text: str, source: str) -> None:
-    """Refuse deep nesting and many aliases from the event stream (before anything is composed)."""
+    """Refuse deep nesting, many values and many aliases from the event stream (before anything is
+    composed); libyaml's scan first, PyYAML's where libyaml stops (its messages are PyYAML's)."""
+    try:
+        _scan(text, source, _EventLoader)
+    except yaml.YAMLError:
+        if _EventLoader is _Loader:
+            raise
+        _scan(text, source, _Loader)
+
+
+def _scan(text: str, source: str, loader) -> None:
     depth = aliases = 0
-    for ev in yaml.parse(text, Loader=_Loader):
+    for count, ev in enumerate(yaml.parse(text, Loader=loader)):
+        if count >= MAX_EVENTS:
+            raise SceneError(f"{source}: line {ev.start_mark.line + 1}: more than {MAX_EVENTS} values; a scene "
+                             "or config is a short text file")
         if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > MAX_DEPTH:
@@ -117,6 +142,18 @@ def _expanded_size(node, source: str) -> None:
             stack.extend((c, False) for c in children if id(c) not in size)
 
 
+def _compose(text: str, source: str, loader_class) -> Any:
+    loader = loader_class(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_size(node, source)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
 def load_yaml(path: str | Path) -> Any:
     """Read a scene or config file safely: at most MAX_BYTES, UTF-8, nesting, aliases and their
     expansion limited, no repeated key, every number finite, every string on one line. YAML
@@ -128,7 +165,8 @@ def load_yaml(path: str | Path) -> Any:
     except OSError as exc:
         raise SceneError(f"{path}: cannot read ({exc.strerror})") from None
     if len(raw) > MAX_BYTES:
-        raise SceneError(f"{path}: larger than {MAX_BYTES // 1024} KiB; a scene or config is a short text file")
+        raise SceneError(f"{path}: {path.stat().st_size} bytes, larger than {MAX_BYTES // 1024} KiB; a scene or "
+                         "config is a short text file")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -138,19 +176,20 @@ def load_yaml(path: str | Path) -> Any:
     source = str(path)
     try:
         _limits(text, source)
-        loader = _Loader(text)
         try:
-            node = loader.get_single_node()
-            if node is None:
-                return None
-            _expanded_size(node, source)
-            data = loader.construct_document(node)
-        finally:
-            loader.dispose()
+            data = _compose(text, source, _CLoader)
+        except yaml.YAMLError:
+            if _CLoader is _Loader:
+                raise
+            data = _compose(text, source, _Loader)   # PyYAML's message (libyaml's are terser)
+    except yaml.reader.ReaderError as exc:   # a character YAML does not allow, before any token
+        line = text[:exc.position].count("\n") + 1
+        raise SceneError(f"{path}: line {line}: character #x{exc.character:04x} is not allowed in YAML "
+                         "(scenes and configs are printable UTF-8 text)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark else ""
-        raise SceneError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        where = f" line {mark.line + 1}:" if mark else ""
+        raise SceneError(f"{path}:{where} not valid YAML ({getattr(exc, 'problem', exc)})") from None
     check_values(data, source)
     return data
 
@@ -289,7 +328,7 @@ def _check_loading(loading: dict, source: str) -> None:
 
 def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
     """Engine and geometry go together: LIGGGHTS only between walls (it cannot do Lees-Edwards:
-    ENGINES.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
+    docs/engine-facts.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
     geometry, engine = data.get("geometry", "lees-edwards"), data["engine"]
     if engine == "liggghts" and geometry != "walls":
         raise SceneError(f"{source}: field 'engine' = 'liggghts' with field 'geometry' = {geometry!r}: LIGGGHTS "
@@ -303,6 +342,46 @@ def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
                          "LIGGGHTS 3.8's fix nve/sphere gives 2D grains the inertia of disks (m r^2/2; "
                          "measured, tests/test_liggghts.py) and has no sphere option in 2D; "
                          "set walls.inertia: disk, or engine: lammps")
+
+
+#: observables a walls run cannot give: its analysis (analysis/walls.py) computes the core's
+#: rheology, structure, decomposition, accelerations and P(F) only; LIGGGHTS has no virial dump,
+#: and the collision windows and the force correlations are written for the Lees-Edwards box
+WALLS_UNSUPPORTED = {
+    "collisions": "the fine-resolution collision windows are a Lees-Edwards deck feature",
+    "correlations": "C(l) and xi need the minimum image of the sheared periodic box; the walls analysis has no core-restricted correlation",
+    "virial_check": "the virial dump is a Lees-Edwards LAMMPS deck feature (LIGGGHTS has none)",
+}
+
+
+def _check_walls_observables(data: dict, source: str) -> None:
+    """A walls scene refuses the observables its analysis cannot compute (they would give nothing)."""
+    if data.get("geometry", "lees-edwards") != "walls":
+        return
+    bad = [o for o in data["observables"] if o in WALLS_UNSUPPORTED]
+    if bad:
+        why = "; ".join(f"'{o}': {WALLS_UNSUPPORTED[o]}" for o in bad)
+        raise SceneError(f"{source}: field 'observables' asks for {', '.join(repr(o) for o in bad)} with geometry "
+                         f"'walls', which cannot compute {'it' if len(bad) == 1 else 'them'} ({why}); remove "
+                         f"{'it' if len(bad) == 1 else 'them'}, or use geometry 'lees-edwards'")
+
+
+def _check_contact_law(data: dict, source: str) -> None:
+    """The contact law must mean one thing in every engine (docs/contact-laws.md).
+
+    LIGGGHTS 3.8's ``tangential history`` compares only the tangential spring with mu_p |F_n| and
+    adds the whole dashpot while the spring is below it (|F_t| reached 1.39 mu_p |F_n| in a sliding
+    test); LAMMPS's gran/hooke/history caps spring plus dashpot. With friction, the two agree only
+    with the tangential dashpot off, so LIGGGHTS refuses a frictional scene that has one.
+    """
+    c = data["contact"]
+    if data["engine"] == "liggghts" and float(c["mu_p"]) > 0 and float(c["gammat_over_gamman"]) > 0:
+        raise SceneError(
+            f"{source}: field 'contact.gammat_over_gamman' = {c['gammat_over_gamman']:g} with engine 'liggghts' and "
+            f"contact.mu_p = {c['mu_p']:g}: LIGGGHTS 3.8 caps only the tangential spring at mu_p |F_n| and adds the "
+            "whole tangential dashpot below the cap (|F_t| up to 1.39 mu_p |F_n| measured), while LAMMPS caps spring "
+            "plus dashpot, so the scene's law has no exact LIGGGHTS form; set contact.gammat_over_gamman: 0 "
+            "(tangential dashpot off: the same law in both engines), or engine: lammps")
 
 
 def _check_insitu(data: dict, source: str) -> None:
@@ -372,6 +451,8 @@ class Scene:
         data = validate(data, source)
         _check_loading(data["loading"], source)
         _check_geometry(data, given_walls, source)
+        _check_walls_observables(data, source)
+        _check_contact_law(data, source)
         _check_insitu(data, source)
         _check_target_error(data, source)
         return cls(data, source)

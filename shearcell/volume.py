@@ -10,7 +10,7 @@ Every file is frames x rows x bytes a row (+ a header a frame):
   (the short runs of bench/results/output_volume.json have a third to a half of it);
 - time series (text): a line every ``output.timeseries_every`` of the whole run (walls) or of the
   shear stages (Lees-Edwards);
-- collision windows: :func:`shearcell.plan.collision_window_cost`.
+- collision windows: :func:`collision_window_cost`.
 
 Bytes a row are measured on this project's runs by bench/bench_output_volume.py
 (bench/results/output_volume.json, which also holds the prediction of each run against the sizes
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 
+from .analysis import measured
 from .scene import Scene
 
 #: contact pairs per grain: half the isostatic coordination number (4 in 2D, 6 in 3D)
@@ -38,6 +39,25 @@ TIMESERIES_ROW_BYTES = 300
 MAX_OUTPUT_GB = 50.0
 
 
+#: the collision windows' cost per grain and window frame, measured by bench/bench_collisions.py
+#: and read from bench/results/collisions.json (2D N = 1000: engine CPU against the same run
+#: without windows, analysis CPU, bytes of text)
+_CW = measured.load("collisions")
+CW_ENGINE_US = 1e6 * _CW["extra_cpu_seconds_per_frame_and_grain"]
+CW_ANALYSIS_US = 1e6 * _CW["analysis_cpu_seconds_per_frame_and_grain"]
+CW_BYTES_PER_GRAIN = _CW["bytes_per_frame"] / _CW["scene"]["N"]
+
+
+def collision_window_cost(scene: Scene, params: dict) -> dict:
+    """Engine CPU seconds, analysis CPU seconds, bytes and frames of a scene's collision windows
+    (all 0 without the observable), from the deck's own window frame count ``cw_frames``."""
+    frames = int(params.get("cw_frames", 0)) if params.get("collisions") else 0
+    grain_frames = scene.N * frames
+    return {"frames": frames, "cpu_seconds": grain_frames * CW_ENGINE_US * 1e-6,
+            "analysis_cpu_seconds": grain_frames * CW_ANALYSIS_US * 1e-6,
+            "bytes": grain_frames * CW_BYTES_PER_GRAIN}
+
+
 def _frames(first: int, last: int, every: int) -> int:
     """Steps that are multiples of ``every`` in [first, last] (LAMMPS writes a dump at those)."""
     every = max(1, every)
@@ -48,7 +68,6 @@ def output_volume(scene: Scene) -> dict:
     """{file: {"frames", "rows_per_frame", "bytes_per_row", "bytes", "format"}, ..., "total_bytes"}:
     the predicted size of every data file of the scene's run, from the deck's own numbers (no run)."""
     from .deck import deck_parameters, walls_parameters
-    from .plan import collision_window_cost
     walls = scene.geometry == "walls"
     p = walls_parameters(scene, True) if walls else deck_parameters(scene, allow_unsafe_dt=True)
     D = scene.dimension

@@ -49,7 +49,7 @@ def test_deck_contains_what_the_scene_needs(D, protocol, frictional):
     assert has(text, r"nph/sphere .* disc|nve/sphere disc") == (D == 2)
     # tangential history only with friction
     assert has(text, r"^pair_style gran/hooke/history ") == frictional
-    assert has(text, r"^pair_style gran/hooke \$") == (not frictional)
+    assert has(text, r"^pair_style gran/hooke \d") == (not frictional)
     # pressure controller only under the pressure protocol: by default the barostat acting every
     # N steps (the project's plugin, loaded from the run folder) beside nve/sphere; with control
     # 'nph' LAMMPS's fix nph every step, which integrates the grains itself; with control 'rate'
@@ -107,7 +107,7 @@ def test_deck_values_are_validated_numbers_only():
     # the parameter block (everything before 'units') defines variables as plain numbers
     cmds = commands(text)
     block = [c for c in cmds[:cmds.index("units lj")] if not c.startswith("if ")]
-    assert len(block) > 20
+    assert len(block) > 15
     for c in block:
         name, style, value = c.split()[1:]
         assert c.startswith("variable ") and style in ("equal", "index"), c
@@ -159,7 +159,7 @@ def test_every_variant_runs_in_lammps(D, protocol, frictional, tmp_path):
     expected = ["id1", "id2", "dx", "dy"] + (["dz"] if D == 3 else []) + ["fnx", "fny"] + \
         (["fnz"] if D == 3 else []) + ["ftx", "fty"] + (["ftz"] if D == 3 else [])
     assert head == expected
-    # 2D grains are disks (ENGINES.md: without density/disc LAMMPS gives them sphere masses)
+    # 2D grains are disks (docs/engine-facts.md: without density/disc LAMMPS gives them sphere masses)
     from shearcell.analysis.readers import DumpReader
     f = next(iter(DumpReader(tmp_path / "grains.bin")))
     r = f["radius"]
