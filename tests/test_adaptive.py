@@ -80,7 +80,7 @@ def test_a_series_without_a_plateau_is_not_met_and_asks_for_twice_the_window():
 
 
 ADAPTIVE = scene_dict(strain={"compression": 15, "preparation": 0.5, "transient": 0.5, "sampling": 1,
-                              "sampling_max": 12},
+                              "sampling_max": 30},
                       output={"timeseries_every": 0.01, "checkpoint_every": 0.5},
                       target_error={"mu": 0.04, "phi": 0.003})
 
@@ -112,7 +112,9 @@ def _checks_consistent(meta: dict, ts: TimeSeries) -> None:
     a, dv = meta["adaptive"], meta["derived"]
     steps = ts["step"].astype(int)
     assert (np.diff(steps) == dv["every_ts"]).all()
-    assert steps[-1] == dv["step_end"] == a["checks"][-1]["step"]
+    assert dv["step_end"] == a["checks"][-1]["step"]
+    # the stops are on the time-series grid; the cap need not be
+    assert steps[-1] == dv["step_end"] if dv["step_end"] < a["cap_step_end"] else 0 <= dv["step_end"] - steps[-1] < dv["every_ts"]
     stops = [int(s["command"][s["command"].index("step_stop") + 1]) for s in meta["sessions"]]
     assert [c["step"] for c in a["checks"]] == stops[:len(a["checks"])]
     assert [c["next_stop_step"] for c in a["checks"][:-1]] == stops[1:len(a["checks"])]
@@ -136,7 +138,7 @@ def test_adaptive_run_ends_when_every_target_is_met(tmp_path):
     assert last["observables"]["mu"]["value"] == pytest.approx(win["tau"].mean() / win["P"].mean(), rel=1e-12)
     assert last["observables"]["phi"]["value"] == pytest.approx(win["phi"].mean(), rel=1e-12)
     # the run stopped before its cap, and its record says how far it went
-    assert dv_strain(meta) < 12 and meta["sampling_strain"][2] == pytest.approx(1.0 + a["sampled_strain"])
+    assert dv_strain(meta) < 30 and meta["sampling_strain"][2] == pytest.approx(1.0 + a["sampled_strain"])
     assert meta["sampling_strain"][2] == pytest.approx(float(ts["strain"][-1]), abs=0.011)
     assert (tmp_path / "final.restart").exists() and not (tmp_path / "incomplete").exists()
     res = analyse_rundir(tmp_path)
@@ -227,7 +229,7 @@ def test_a_sweep_config_makes_its_runs_adaptive_through_defaults():
         p = render(s).params
         assert s.target_error == {"mu": 0.04, "phi": 0.003} and p["adaptive"]
         # the deck runs to the cap; the first check comes after strain.sampling
-        assert p["steps_sample"] == s.steps_for_strain(12) and p["steps_sample_min"] == s.steps_for_strain(1)
+        assert p["steps_sample"] == s.steps_for_strain(30) and p["steps_sample_min"] == s.steps_for_strain(1)
         assert "variable step_stop          index" in render(s).text
     # a fixed-length scene's deck has none of it
     fixed = Scene.from_dict(scene_dict())
