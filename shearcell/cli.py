@@ -109,8 +109,9 @@ def _cmd_plan(args) -> int:
     plans = plan_config(runs, ranks, cal)
     print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s} {'output GB':>10s}")
     for p in plans:
+        cap = "  (adaptive: at most, at strain.sampling_max)" if runs[p.name].target_error else ""
         print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} "
-              f"{p.wall_seconds:10.0f} {p.output_bytes / 1e9:10.3g}")
+              f"{p.wall_seconds:10.0f} {p.output_bytes / 1e9:10.3g}{cap}")
     total = sum(p.cpu_seconds for p in plans)
     print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run, "
           f"about {sum(p.output_bytes for p in plans) / 1e9:.3g} GB of output")
