@@ -25,7 +25,10 @@ from shearcell.scene import Scene  # noqa: E402
 
 
 def main() -> None:
-    folders = [Path(a) for a in sys.argv[1:]] or sorted((OUT / "adaptive").glob("*-adaptive"))
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("folders", nargs="*", type=Path, help="complete adaptive run folders (default: bench/out/adaptive)")
+    folders = ap.parse_args().folders or sorted((OUT / "adaptive").glob("*-adaptive"))
     rows = []
     for d in folders:
         meta = json.loads((d / "meta.json").read_text())

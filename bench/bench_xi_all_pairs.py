@@ -49,6 +49,8 @@ def _obs(o: dict) -> dict:
 
 
 def main() -> None:
+    import argparse
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()
     out = {}
     base = OUT / "xi_all_pairs"
     for name, over in RUNS.items():
