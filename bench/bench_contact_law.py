@@ -46,6 +46,8 @@ def scene(D: int, **contact) -> Scene:
 
 
 def main() -> None:
+    import argparse
+    argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0]).parse_args()
     rows = []
     for D in (2, 3):
         for ld in (False, True):

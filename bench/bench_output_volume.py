@@ -77,6 +77,8 @@ def measure(D: int, N: int, folder: Path) -> dict:
 
 
 def main() -> None:
+    import argparse
+    argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0]).parse_args()
     runs = [measure(2, 300, OUT / "output_volume" / "2d"), measure(3, 400, OUT / "output_volume" / "3d")]
     from shearcell.volume import output_volume
     for r in runs:
