@@ -344,7 +344,9 @@ def sweep_fits(rows: list[dict]) -> dict:
             out[name]["runs_with_lower_bound_errors"] = lower_bounds(yk)
             out[name]["family"], out[name]["runs_left_out"] = family_name, left_out
         else:
-            out[name] = {"ok": False, "status": "not determined", "reason": f"no {xk} in the runs", "n": 0}
+            why = (f"no steady run to fit ({len(family)} run(s) of the family, none in a steady state)"
+                   if not steady else f"no {xk} in the runs")
+            out[name] = {"ok": False, "status": "not determined", "reason": why, "n": 0}
     if rows and "f0" in rows[0]:
         out["f(A)"] = f0_record(rows[0])
     else:

@@ -97,7 +97,8 @@ def test_the_page_runs_and_shows_what_the_workflow_stored(results, capsys):
     assert ns["xi_fit"]["xi_fit"].value == s["observables"]["xi_fit"]["value"]
     fits = json.loads((results / "report" / "fits.json").read_text())
     assert ns["mu_I"].status == fits["mu(I)"]["status"] == "not determined"
-    assert ns["mu_I"].reason == fits["mu(I)"]["reason"] and "usable runs for 3 parameters" in ns["mu_I"].reason
+    assert ns["mu_I"].reason == fits["mu(I)"]["reason"]
+    assert "usable runs for 3 parameters" in ns["mu_I"].reason or "no steady run to fit" in ns["mu_I"].reason
     assert ns["f0"].status == df["f0_status"][0]
     assert "frames.parquet: no column 'mu_typo' (the file has step" in ns["message"]
     out = capsys.readouterr().out
