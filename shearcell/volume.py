@@ -26,14 +26,15 @@ from .scene import Scene
 
 #: contact pairs per grain: half the isostatic coordination number (4 in 2D, 6 in 3D)
 PAIRS_PER_GRAIN = {2: 2.0, 3: 3.0}
-#: a %.17g float with its separator, at most (bench/results/output_volume.json: 24)
-TEXT_FLOAT_BYTES = 24
-#: bytes of a frame's header, rounded up from the measured (binary dump custom of LAMMPS 2025 with
-#: units and column names: 193 to 201; text: 336 to 346)
-BINARY_HEADER_BYTES = 256
-TEXT_HEADER_BYTES = 400
-#: a time-series line (16 numbers, %.17g and %g mixed; 283 measured on average)
-TIMESERIES_ROW_BYTES = 300
+_RUNS = measured.load("output_volume")["runs"]
+#: a %.17g float with its separator, at most (as measured)
+TEXT_FLOAT_BYTES = max(r["text_bytes_per_float_max"] for r in _RUNS)
+#: bytes of a frame's header, the largest measured rounded up to 64 (binary dump custom of LAMMPS
+#: with units and column names; text)
+BINARY_HEADER_BYTES = 64 * math.ceil(max(r["binary_header_bytes_per_frame"] for r in _RUNS) / 64)
+TEXT_HEADER_BYTES = 64 * math.ceil(max(r["text_header_bytes_per_frame"] for r in _RUNS) / 64)
+#: a time-series line (16 numbers, %.17g and %g mixed), the largest mean measured
+TIMESERIES_ROW_BYTES = max(r["timeseries_bytes_per_row"] for r in _RUNS)
 #: a scene predicted to write more than this is refused unless ``output.max_gb`` (or ``shearcell
 #: check --max-output-gb``) raises it
 MAX_OUTPUT_GB = 50.0
