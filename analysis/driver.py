@@ -151,7 +151,9 @@ def analyse(grains=None, contacts=None, *, columns: dict | None = None, density:
     keys = [k for k in rows[0]]
     for r in rows[1:]:
         if list(r) != keys:
-            raise AnalysisError(f"{name}: step {r['step']}: columns differ from the first frame's")
+            files = " and ".join(f"{x.paths[0]}{' ...' if len(x.paths) > 1 else ''}" for x in (gr, cr) if x is not None)
+            raise AnalysisError(f"{files}: timestep {r['step']}: the frame's quantities ({', '.join(sorted(set(keys) ^ set(r)))} "
+                                f"in one of the two only) differ from the first frame's: files of another kind of dump?")
     table = {k: np.array([r[k] for r in rows]) for k in keys}
     D = (gr or cr).dimension
     if strain_of_step is not None:

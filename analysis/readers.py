@@ -651,6 +651,7 @@ class DumpReader:
 
     def _text_frames(self, path: Path) -> Iterator[Frame]:
         s = _LineStream(path)
+        first_names = None   # the columns of the file's first frame
         item_count = "NUMBER OF ATOMS" if self.kind == "atoms" else "NUMBER OF ENTRIES"
         item_body = "ATOMS" if self.kind == "atoms" else "ENTRIES"
         try:
@@ -686,6 +687,7 @@ class DumpReader:
                         elif item.startswith(item_body):
                             names = item.split()[1:]
                             _check_names(names, f"{path}: line {s.line}", f"ITEM: {item_body} header")
+                            header_line = s.line
                             break
                         elif item.startswith(("NUMBER OF", "ATOMS", "ENTRIES")):
                             raise DumpFormatError(
@@ -699,10 +701,17 @@ class DumpReader:
                     if step is None or n is None or bounds is None:
                         raise DumpFormatError(f"{path}: line {s.line}: frame header lacks TIMESTEP, "
                                               f"{item_count} or BOX BOUNDS")
-                    index, negated = _resolve(names, self.columns, self.required, str(path), step)
-                    bad = (f"{item_count} = {n} (expected a count >= 0)" if n < 0 else
-                           f"{item_count} = {n} (expected at most {MAX_ID}: atom ids are integers below 2^31)"
-                           if self.kind == "atoms" and n > MAX_ID else None)
+                    bad, at = None, count_line
+                    if first_names is None:
+                        first_names = names
+                    elif names != first_names:   # LAMMPS writes every frame of a dump with the same columns
+                        bad, at = (f"its ITEM: {item_body} header ({' '.join(names)}) differs from the file's "
+                                   f"first frame's ({' '.join(first_names)})"), header_line
+                    if bad is None:
+                        index, negated = _resolve(names, self.columns, self.required, str(path), step)
+                        bad = (f"{item_count} = {n} (expected a count >= 0)" if n < 0 else
+                               f"{item_count} = {n} (expected at most {MAX_ID}: atom ids are integers below 2^31)"
+                               if self.kind == "atoms" and n > MAX_ID else None)
                     first = s.line + 1
                     if bad is None:
                         try:
@@ -711,7 +720,7 @@ class DumpReader:
                             bad = (f"{item_count} = {n}, but the frame has {short.rows} rows before the "
                                    f"'ITEM:' line at line {short.line}")
                     if bad is not None:
-                        msg = f"{path}: line {count_line}: timestep {step}: {bad}"
+                        msg = f"{path}: line {at}: timestep {step}: {bad}"
                         if not self.skip_bad_frames:
                             raise DumpFormatError(msg + " (--skip-bad-frames drops such frames and counts them)")
                         warnings.warn(f"dropped: {msg}", BadFrameWarning, stacklevel=3)
@@ -873,6 +882,7 @@ class DumpReader:
         """Frames of a LAMMPS binary ``dump custom``; every record length is checked against
         what the header allows and what the file holds before anything is allocated."""
         size = os.path.getsize(path)
+        first_names = None   # the columns of the file's first frame
         with open(path, "rb") as fh:
             def read(n: int, what: str, limit: int) -> bytes:
                 if not 0 <= n <= limit:
@@ -952,9 +962,16 @@ class DumpReader:
                     raise DumpFormatError(f"{path}: step {step}: {len(names)} column names for {size_one} columns")
                 _check_names(names, f"{path}: timestep {step}", "column names")
                 got = sum(len(x) for x in parts)
-                if got != natoms * size_one:   # the chunks were read: the next frame can still be
+                if first_names is None:
+                    first_names = names
+                why = None
+                if names != first_names:   # the chunks were read: the next frame can still be
+                    why = (f"its column names ({' '.join(names)}) differ from the file's first frame's "
+                           f"({' '.join(first_names)})")
+                elif got != natoms * size_one:
                     why = (f"the atom count {natoms} needs {natoms} x {size_one} = {natoms * size_one} values, "
                            f"but the frame's chunks hold {got}")
+                if why is not None:
                     if not self.skip_bad_frames:
                         raise DumpFormatError(f"{path}: timestep {step}: {why} (--skip-bad-frames drops such "
                                               "frames and counts them)")

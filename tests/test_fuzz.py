@@ -538,3 +538,42 @@ def test_a_scene_with_a_nul_byte_or_too_large_names_line_or_size(tmp_path, junk,
     write_text(tmp_path / "scene.yaml", text)
     with pytest.raises(ShearcellError, match=expected):
         Scene.from_file(tmp_path / "scene.yaml")
+
+
+@pytest.mark.parametrize("src, item, old, new", [
+    ("c.txt", b"ITEM: ENTRIES", b"dx", b"vx2"),     # one frame's contacts rebuilt from positions: P off by 4e-6
+    ("g.txt", b"ITEM: ATOMS", b"radius", b"vx2"),   # 'dumps: step N: columns differ' named no file
+])
+def test_a_frame_with_other_columns_than_the_first_is_refused_or_dropped(corpus, tmp_path, src, item, old, new):
+    """Found by the fuzzer: a frame whose header has other columns than the file's first frame."""
+    d = corpus["dir"]
+    ls = (d / src).read_bytes().split(b"\n")
+    heads = [i for i, x in enumerate(ls) if x.startswith(item)]
+    ls[heads[1]] = ls[heads[1]].replace(b" " + old + b" ", b" " + new + b" ")
+    (tmp_path / src).write_bytes(b"\n".join(ls))
+    g, c = (tmp_path / src, d / "c.txt") if src == "g.txt" else (d / "g.txt", tmp_path / src)
+    step = int(ls[heads[1] - 7])
+    with pytest.raises(ShearcellError, match=rf"{src}: line {heads[1] + 1}: timestep {step}: its {item.decode()} "
+                                             rf"header \(.*\) differs from the file's first frame's"):
+        analyse(g, c, shear_rate=SHEAR_RATE)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = analyse(g, c, shear_rate=SHEAR_RATE, skip_bad_frames=True)
+    assert [x["step"] for x in res.summary["frames"]["dropped_detail"]] == [step]
+    assert check_numbers(res, corpus["rows"], False) == "dropped"
+
+
+def test_files_of_a_glob_with_other_quantities_name_the_files(corpus, tmp_path):
+    """The same across the files of a glob (each with its own first frame): refused naming the files."""
+    ls = (corpus["dir"] / "g.txt").read_bytes().split(b"\n")[:-1]
+    fr = frames_of(ls)
+    for k, (a, b) in enumerate(fr[:2]):
+        part = ls[a:b]
+        if k == 1:   # no mass: no density, no kinetic stress from this file's frame
+            names = part[8].split()[2:]
+            j = names.index(b"mass")
+            part = part[:8] + [b"ITEM: ATOMS " + b" ".join(names[:j] + names[j + 1:])] + [
+                b" ".join(x.split()[:j] + x.split()[j + 1:]) for x in part[9:]]
+        (tmp_path / f"g.{k}.txt").write_bytes(b"\n".join(part) + b"\n")
+    with pytest.raises(ShearcellError, match=r"g.0.txt \.\.\. and .*c.txt: timestep \d+: the frame's quantities"):
+        analyse(str(tmp_path / "g.*.txt"), corpus["dir"] / "c.txt", shear_rate=SHEAR_RATE, allow_unmatched=True)
