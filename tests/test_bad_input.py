@@ -563,7 +563,9 @@ def test_contact_frame_without_stress_or_of_another_box(run, tmp_path, capsys, e
     assert "dropped: " in capsys.readouterr().err
     ref = analyse(g, run / "c.txt", keep_step=lambda t: t != step)
     assert list(s.table["step"]) == list(ref.table["step"])
-    for k in ("P", "mu", "tau"):
+    keys = [k for k in ("P", "mu", "tau", "sigc_xx", "sigc_xy", "sigc_yy", "n_pairs") if k in ref.table]
+    assert "sigc_xy" in keys
+    for k in keys:
         np.testing.assert_array_equal(s.table[k], ref.table[k])
 
 
