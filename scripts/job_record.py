@@ -23,7 +23,7 @@ import os
 import re
 import subprocess
 import time
-from datetime import datetime
+from datetime import datetime, timezone
 from pathlib import Path
 
 DEFAULT_ROOT = Path("/root/shearcell-paper")
@@ -107,7 +107,20 @@ def _limit_minutes(text: str):
     return s / 60.0 if s is not None else text
 
 
-def run_records(root: Path) -> list[dict]:
+def _simulate_limit(run_dir: Path, sessions: list[dict], max_runtime: int) -> float | None:
+    """The time limit (minutes) the workflow gives this run's simulate jobs (shearcell.plan.job_resources)."""
+    from shearcell.analysis.errors import ShearcellError
+    from shearcell.plan import job_resources
+    from shearcell.scene import Scene
+    try:
+        scene = Scene.from_file(run_dir / "scene.yaml")
+    except (ShearcellError, OSError, ValueError):     # no scene, or one this version refuses: no limit
+        return None
+    ranks = max([s.get("mpi_ranks") or 1 for s in sessions] or [1])
+    return float(job_resources(scene, ranks, max_runtime)["simulate"]["runtime"])
+
+
+def run_records(root: Path, max_runtime: int = 30) -> list[dict]:
     out = []
     for meta_path in sorted(root.glob("results/*/runs/*/meta.json")) + sorted(
             root.glob("results/*/runs/*/incomplete/meta.json")):
@@ -130,6 +143,8 @@ def run_records(root: Path) -> list[dict]:
             "cpu_seconds": sum(s.get("cpu_seconds", 0.0) for s in sessions),
             "restarts": meta.get("restarts", []),
             "steps": (meta.get("derived") or {}).get("step_end"),
+            "session_starts": [s.get("started") for s in sessions],
+            "simulate_limit_minutes": _simulate_limit(run_dir, sessions, max_runtime),
         })
     return out
 
@@ -151,7 +166,32 @@ def engine_niceness(root: Path) -> list[dict]:
     return sorted(out, key=lambda r: r["run_folder"])
 
 
-def record(root: Path) -> dict:
+def _utc_naive(text: str):
+    """A session's start ('2026-12-21T13:37:03+0000') or SLURM's time (local, here UTC) as naive UTC."""
+    try:
+        t = datetime.fromisoformat(text.replace("+0000", "+00:00"))
+    except (ValueError, AttributeError):
+        return None
+    return t.astimezone(timezone.utc).replace(tzinfo=None) if t.tzinfo else t
+
+
+def sessions_by_job(jobs: list[dict], runs: list[dict]) -> dict[str, str]:
+    """job id -> run, for jobs whose Snakemake log is gone (the plugin deletes a successful job's
+    log unless told not to): the one run that started an engine session during the job and whose
+    simulate jobs get the job's time limit (an analysis job, whose limit differs, starts none)."""
+    out = {}
+    for j in jobs:
+        a, b = _utc_naive(j.get("start")), _utc_naive(j.get("end")) or datetime.utcnow()
+        if a is None:
+            continue
+        hits = {r["run"] for r in runs for t in r["session_starts"]
+                if t and a <= _utc_naive(t) <= b and r.get("simulate_limit_minutes") == j.get("time_limit_minutes")}
+        if len(hits) == 1:
+            out[j["job_id"]] = hits.pop()
+    return out
+
+
+def record(root: Path, max_runtime: int = 30) -> dict:
     logs = job_logs(root)
     seen = {}
     for j in finished_jobs(root) + live_jobs(root):
@@ -163,7 +203,11 @@ def record(root: Path) -> dict:
         j["rule"], j["run"] = info.get("rule", ""), info.get("run", "")
         j["sweep"] = ""
         jobs.append(j)
-    runs = run_records(root)
+    runs = run_records(root, max_runtime)
+    by_session = sessions_by_job([j for j in jobs if not j["rule"]], runs)
+    for j in jobs:
+        if not j["rule"] and j["job_id"] in by_session:
+            j["rule"], j["run"] = "simulate (from the run's sessions; log deleted)", by_session[j["job_id"]]
     sweep_of = {r["run"]: r["sweep"] for r in runs}
     for j in jobs:
         j["sweep"] = sweep_of.get(j["run"], "")
@@ -196,10 +240,12 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", type=Path, default=DEFAULT_ROOT)
     ap.add_argument("-o", "--out", type=Path, default=Path("docs/validation/jobs.json"))
+    ap.add_argument("--max-runtime", type=int, default=30,
+                    help="the workflow's max_runtime in minutes (scripts/paper_cluster.py: 30)")
     a = ap.parse_args(argv)
     if not a.root.is_dir():
         raise SystemExit(f"{a.root}: no such folder (the cluster's root, see scripts/paper_cluster.py)")
-    rec = record(a.root.resolve())
+    rec = record(a.root.resolve(), a.max_runtime)
     write(rec, a.out)
     print(f"{a.out}: {len(rec['jobs'])} jobs, {len(rec['runs'])} runs")
 

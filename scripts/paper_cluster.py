@@ -209,6 +209,8 @@ def snakemake_command(root: Path, configfile: str, targets: list[str] | None) ->
             "--workflow-profile", str(REPO / "profiles" / "slurm"), "--jobs", "2",
             # a run out of attempts does not stop the others (the next round resumes it)
             "--keep-going",
+            # the job logs say which job was which run (scripts/job_record.py)
+            "--slurm-keep-successful-logs",
             "--default-resources", f"slurm_partition={PARTITION}", "runtime=30", "mem_mb=1000"]
 
 

@@ -450,7 +450,7 @@ def render(ctx: dict) -> str:
           "the prediction of `shearcell plan` for the same scene and ranks; CPU hours per point; the analysis's CPU "
           f"seconds. Table: `{ctx['data']}/cost.csv`.", "",
           _table(["run", "N", "ranks", "plan CPU s", "run CPU s", "run/plan", "CPU h", "analysis CPU s", "wall s",
-                  "jobs (sessions)", "restarts"],
+                  "engine sessions", "restarts"],
                  [[c["run"], str(c["N"]), str(c["ranks"]), sig(c["plan_cpu_seconds"]), sig(c["run_cpu_seconds"]),
                    sig(c["run_over_plan"], 3), sig(c["cpu_hours"], 3), sig(c["analysis_cpu_seconds"], 3),
                    sig(c["wall_seconds"]), str(c["sessions"]), str(c["restarts"])] for c in cost])]
@@ -531,9 +531,10 @@ python scripts/paper_cluster.py drive    # background: the stages below, in orde
 python scripts/paper_cluster.py status   # daemons, queue, the driver's last lines
 ```
 
-The stages (`STAGES` in scripts/paper_cluster.py; `stages.json` says which are complete): the paper's
-runs at I ≥ 0.02 and its reference, the finite-size check at I = 0.1 and 0.5, the rest of the paper
-sweep (I ≤ 0.01: the long runs), the rest of the finite-size check, the 3D sweep. Each stage is
+The stages (`STAGES` in scripts/paper_cluster.py; `stages.json` says which are complete): the
+paper's five cheapest runs (I = 1, 0.5, 0.2, 0.1 and the reference), its other runs at I ≥ 0.02,
+the finite-size check at I = 0.1 and 0.5, the rest of the paper sweep (I ≤ 0.01: the long runs),
+the rest of the finite-size check, the 3D sweep. Each stage is
 `snakemake --workflow-profile profiles/slurm --configfile config/<sweep>.yaml --config mpi_ranks=1
 max_runtime=30 --jobs 2 --keep-going` in `{root}`: one-rank jobs (two fill the node's two CPUs) whose
 time limit is the plan's prediction × 2 + 10 minutes, at most 30, so the long runs span many jobs,

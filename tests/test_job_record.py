@@ -4,7 +4,11 @@ states, wall time and resumes exactly."""
 import json
 import sys
 
-from conftest import REPO
+import yaml
+
+from conftest import REPO, SMALL
+from shearcell.plan import job_resources
+from shearcell.scene import Scene
 
 sys.path.insert(0, str(REPO / "scripts"))
 import job_record  # noqa: E402
@@ -30,6 +34,11 @@ def test_jobs_and_runs_from_slurm_logs_and_run_folders(tmp_path):
         LINE.format(id=3, state="COMPLETED", limit=19, start="2026-12-21T13:54:11", end="2026-12-21T14:03:11", code=0),
         LINE.format(id=4, state="COMPLETED", limit=10, start="2026-12-21T14:03:20", end="2026-12-21T14:04:00", code=0),
         LINE.format(id=2, state="CANCELLED", limit=30, start="2026-12-21T13:36:48", end="2026-12-21T13:55:44", code=0),
+        # no job log (the plugin deleted it): p-c's simulate job, by its limit and its session's start;
+        # an analysis job at the same time (another limit) stays unnamed
+        LINE.format(id=5, state="COMPLETED", limit="{limit_c}", start="2026-12-21T14:44:57", end="2026-12-21T14:51:37",
+                    code=0),
+        LINE.format(id=6, state="COMPLETED", limit=1, start="2026-12-21T14:44:57", end="2026-12-21T14:51:37", code=0),
     ]) + "\n")
     for jid, rule, run in ((1, RULE, "p-a"), (3, RULE, "p-a"), (4, "analyse", "p-a"), (2, RULE, "p-b")):
         d = root / ".snakemake" / "slurm_logs" / f"rule_{rule}" / run
@@ -47,9 +56,23 @@ def test_jobs_and_runs_from_slurm_logs_and_run_folders(tmp_path):
         "status": "interrupted", "derived": {"step_end": 2251561},
         "sessions": [session(1, "interrupted", None, 1100.0, 200.0)]}))
 
+    c = root / "results" / "p" / "runs" / "p-c"
+    c.mkdir(parents=True)
+    (c / "scene.yaml").write_text(yaml.safe_dump(dict(SMALL, name="p-c")))
+    limit_c = job_resources(Scene.from_file(c / "scene.yaml"), 1, 30)["simulate"]["runtime"]
+    assert limit_c != 1
+    comp = root / "cluster" / "jobcomp.txt"
+    comp.write_text(comp.read_text().replace("{limit_c}", str(limit_c)))
+    (c / "meta.json").write_text(json.dumps({
+        "status": "ok", "derived": {}, "sessions": [dict(session(1, "done", None, 400.0, 80.0),
+                                                         started="2026-12-21T14:45:38+0000")]}))
+
     rec = job_record.record(root)
     jobs = {j["job_id"]: j for j in rec["jobs"]}
-    assert [j["job_id"] for j in rec["jobs"]] == ["1", "2", "3", "4"]           # numeric order
+    assert [j["job_id"] for j in rec["jobs"]] == ["1", "2", "3", "4", "5", "6"]      # numeric order
+    assert jobs["5"]["run"] == "p-c" and jobs["5"]["rule"].startswith("simulate")
+    assert jobs["6"]["run"] == "" and jobs["6"]["rule"] == ""
+    assert {r["run"]: r for r in rec["runs"]}["p-c"]["simulate_jobs"] == 1
     assert jobs["1"]["state"] == "FAILED" and jobs["1"]["time_limit_minutes"] == 19
     assert jobs["1"]["elapsed_seconds"] == 17 * 60 + 17 and jobs["1"]["exit_code"] == "1:0"
     assert (jobs["4"]["rule"], jobs["4"]["run"], jobs["4"]["sweep"]) == ("analyse", "p-a", "p")
@@ -68,5 +91,5 @@ def test_jobs_and_runs_from_slurm_logs_and_run_folders(tmp_path):
     job_record.write(rec, out)
     assert json.loads(out.read_text())["runs"] == json.loads(json.dumps(rec["runs"]))
     lines = out.with_suffix(".csv").read_text().splitlines()
-    assert lines[0] == ",".join(job_record.JOB_FIELDS) and len(lines) == 5
+    assert lines[0] == ",".join(job_record.JOB_FIELDS) and len(lines) == 7
     assert not list(out.parent.glob("*.tmp"))
