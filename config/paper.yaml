@@ -27,8 +27,11 @@ sweeps:
       loading.I: [0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0]
 
 scenes:
-  # binary-collision reference: nearly elastic, dilute, sheared at fixed volume
+  # binary-collision reference: nearly elastic, dilute, sheared at fixed volume. Its contacts are
+  # few (binary collisions), so its contact frames are 25 times denser than the sweep's: at 0.05 the
+  # fullest correlation shell held 106 pairs of the 800 that xi needs (docs/validation.md)
   - name: paper-el
     contact: {kappa: 1.0e+4, e: 0.99, mu_p: 0.5}
     loading: {protocol: volume, nu: 0.3, gamma_dot: 0.1}
     strain: {compression: 5, preparation: 2, transient: 2, sampling: 10}
+    output: {timeseries_every: 0.01, grains_every: 0.05, contacts_every: 0.002}
