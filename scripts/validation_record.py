@@ -198,12 +198,14 @@ def sweep_state(root: Path, config_path: Path) -> dict:
     cfg = load_yaml(config_path)
     runs = expand_config(cfg, _rel(config_path))
     res = root / cfg.get("results", "results")
-    complete, missing = {}, {}
+    complete, missing, stale = {}, {}, []
     for name, scene in runs.items():
         d = res / "runs" / name
         try:
             meta, summary = read_analysis(d)
             complete[name] = d
+            if (d / "scene.yaml").read_text() != scene.to_yaml():
+                stale.append(name)
             continue
         except (ShearcellError, OSError, ValueError):
             pass
@@ -223,7 +225,8 @@ def sweep_state(root: Path, config_path: Path) -> dict:
             missing[name] = f"{m.get('status', '?')} after {len(sessions)} job(s){frac}"
         else:
             missing[name] = "not started"
-    return {"config": cfg, "runs": runs, "results": res, "complete": complete, "missing": missing}
+    return {"config": cfg, "runs": runs, "results": res, "complete": complete, "missing": missing,
+            "stale": stale}
 
 
 def cost_rows(state: dict, rows: list[dict]) -> list[dict]:
@@ -375,6 +378,16 @@ def render(ctx: dict) -> str:
             "missing runs arrive."), ""]
     if st["missing"]:
         L += ["Missing runs:", ""] + [f"- `{n}`: {why}" for n, why in st["missing"].items()] + [""]
+    if st["stale"]:
+        L += ["Complete runs whose scene is no longer the config's (shown below as they are; the workflow redoes "
+              "them): " + ", ".join(f"`{n}`" for n in st["stale"]) + ".", ""]
+    unsteady = [r for r in rows if r.get("steady", True) not in (True, "True", "true", 1)]
+    if unsteady:
+        L += ["Complete runs without a steady state (left out of every comparison and fit below; the reference "
+              "state needs none):", "",
+              _table(["run", "I imposed", "I measured", "φ", "μ", "verdict"],
+                     [[str(r["run"]), sig(r.get("I_imposed")), fmt(r.get("I"), r.get("I_se")), fmt(r.get("phi"), r.get("phi_se")),
+                       fmt(r.get("mu"), r.get("mu_se")), str(r.get("steady_verdict"))] for r in unsteady])]
     L += ["Scene: " + ctx["scene_text"], "", ctx["preflight"], "",
           "## Observables against the published laws", "",
           "Each steady run's value (± its standard error) beside the published law at the run's measured I, "
