@@ -28,10 +28,10 @@ sweeps:
 
 scenes:
   # binary-collision reference: nearly elastic, dilute, sheared at fixed volume. Its contacts are
-  # few (binary collisions), so its contact frames are 25 times denser than the sweep's: at 0.05 the
-  # fullest correlation shell held 106 pairs of the 800 that xi needs (docs/validation.md)
+  # few (binary collisions): over 10 strain the fullest correlation shell held 106 pairs of the 800
+  # that xi needs (docs/validation.md), so it samples 80 strain (contact frames are taken with the
+  # grain frames, so denser contact frames alone do not add any)
   - name: paper-el
     contact: {kappa: 1.0e+4, e: 0.99, mu_p: 0.5}
     loading: {protocol: volume, nu: 0.3, gamma_dot: 0.1}
-    strain: {compression: 5, preparation: 2, transient: 2, sampling: 10}
-    output: {timeseries_every: 0.01, grains_every: 0.05, contacts_every: 0.002}
+    strain: {compression: 5, preparation: 2, transient: 2, sampling: 80}
