@@ -38,7 +38,7 @@ from shearcell.analysis.fits import (PUBLISHED, PUBLISHED_LAW_TEXT, PUBLISHED_LA
 from shearcell.analysis.gather import gather_rows, read_analysis  # noqa: E402
 from shearcell.analysis.tables import write_rows  # noqa: E402
 from shearcell.plan import plan_scene  # noqa: E402
-from shearcell.scene import load_yaml  # noqa: E402
+from shearcell.scene import Scene, load_yaml  # noqa: E402
 from shearcell.sweep import expand_config  # noqa: E402
 
 DEFAULT_ROOT = Path("/root/shearcell-paper")
@@ -204,7 +204,8 @@ def sweep_state(root: Path, config_path: Path) -> dict:
         try:
             meta, summary = read_analysis(d)
             complete[name] = d
-            if (d / "scene.yaml").read_text() != scene.to_yaml():
+            # the scene that ran (meta.json), not scene.yaml, which the workflow rewrites first
+            if Scene.from_dict(meta["scene"], str(d / "meta.json")).to_yaml() != scene.to_yaml():
                 stale.append(name)
             continue
         except (ShearcellError, OSError, ValueError):
