@@ -14,7 +14,7 @@ rebuilt from the grain frame by the minimum image in x (and z)). In each frame:
 
 The core is the set of bins farther than a margin from both surfaces: ``walls.core_margin`` from the
 scene, else found from the time-averaged phi profile (:func:`profiles.core_from_phi`, tolerance
-max(PHI_TOLERANCE, 3 standard errors of each bin), at least 2 d). In the core (PHYSICS.md definitions): phi, sigma, P, tau, mu, Z (contacts
+max(PHI_TOLERANCE, 3 standard errors of each bin), at least 2 d). In the core (docs/physics.md definitions): phi, sigma, P, tau, mu, Z (contacts
 on core grains over core grains), C (Pearson of F_y and l_x over the contacts on core grains), the
 local shear rate gdot (mass-weighted linear fit of the core's v_x profile) and I = gdot d sqrt(rho/P);
 when the scene asks for them (opt-in, as every observable), f and beta ('decomposition': F_y and l_x
@@ -38,7 +38,8 @@ from .errors import AnalysisError
 from .observables import contacts as contacts_of, grain_volumes, grains_from_frame, interactions_from_frame
 from .profiles import core_from_phi, frame_profiles, linear_rate, slab_shares
 from .correlations import ForceHistogram
-from .readers import DumpReader, FramePairs
+from .frames import FrameLoop
+from .readers import DumpReader
 from .results import AnalysisResult, histogram_outputs, jsonable
 from .stats import blocking
 
@@ -131,7 +132,7 @@ def core_values(rec: dict, core: np.ndarray, D: int) -> dict:
 
 
 def pooled_core(per: list[dict], D: int) -> dict:
-    """f, beta and A of a run of frames' core values (PHYSICS.md, as analysis/summary.py):
+    """f, beta and A of a run of frames' core values (docs/physics.md, as analysis/summary.py):
     f = dF_y / (P d^(D-1)), beta = (dl_x / d) n_c d^D C, A = delta_a / (P / (rho d)), with dF_y,
     dl_x, C pooled over the core's contacts and delta_a over its grains' |a| (all frames), P, n_c,
     d, rho the frames' means."""
@@ -172,6 +173,22 @@ def analyse_walls(rundir: str | Path, core_margin: float | str | None = "scene")
     return _measure(rundir, core_margin)[0]
 
 
+class _WallsFrames:
+    """Reduction of the frame loop: :func:`walls_frame` of every sampled frame, in time order."""
+
+    def __init__(self, walls: dict, n_bins: int, D: int, force_distribution: bool):
+        self.args = (walls, n_bins, D, force_distribution)
+
+    def prepare(self) -> None:
+        self._by_step: dict[int, dict] = {}
+
+    def frame(self, fr) -> None:
+        self._by_step[fr.step] = walls_frame(fr.grain_frame, fr.contact_frame, *self.args)
+
+    def conclude(self, steps: list[int]) -> None:
+        self.frames = [self._by_step[s] for s in steps]
+
+
 def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> tuple[dict, list[dict], np.ndarray, dict]:
     """(:func:`analyse_walls`'s result, each sampled frame's core values, their timesteps, curve tables)."""
     rundir = Path(rundir)
@@ -189,8 +206,11 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
     step0 = meta["derived"]["step_sample0"] - 1
     wanted = set(scene.get("observables", []))
     pf = "force_distribution" in wanted and cr is not None
-    frames = [walls_frame(g, c, walls, n_bins, D, pf) for g, c in FramePairs(gr, cr) if g is not None
-              and g.step >= step0]
+    reduction = _WallsFrames(walls, n_bins, D, pf)
+    loop = FrameLoop(gr, cr, name=str(rundir), in_window=lambda step: step >= step0, allow_unmatched=True)
+    report = loop.run([reduction])
+    loop.conclude([reduction], sorted(report.steps))
+    frames = reduction.frames
     if len(frames) < 4:
         raise AnalysisError(f"{rundir}: {len(frames)} sampled frames; at least 4 are needed")
     mean_y = np.mean([f["y"] - f["y_bottom"] for f in frames], axis=0)
@@ -215,13 +235,13 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
             x = np.array([p[key] for p in per])
             b = blocking(x)
             se_blocks = _block_se(x)
-            result[key] = {"mean": b.mean, "se": max(b.se, se_blocks), "se_reblocking": b.se,
+            result[key] = {"value": b.mean, "se": max(b.se, se_blocks), "se_reblocking": b.se,
                            "se_blocks": se_blocks, "plateau": b.plateau}
     if "moments" in per[0]:
         mom = np.array([p["moments"] for p in per])
         blocks = np.array_split(mom, N_BLOCKS_C)
         cb = [pearson(b.sum(axis=0)) for b in blocks if len(b)]
-        result["C"] = {"mean": pearson(mom.sum(axis=0)), "se": float(np.std(cb, ddof=1) / math.sqrt(len(cb))),
+        result["C"] = {"value": pearson(mom.sum(axis=0)), "se": float(np.std(cb, ddof=1) / math.sqrt(len(cb))),
                        "plateau": None}
     # opt-in (the scene's observables): f, beta ('decomposition'), A ('accelerations'), each with
     # the spread of N_BLOCKS_C contiguous blocks of frames as its error
@@ -232,7 +252,7 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
         blocks = [pooled_core(b, D) for b in np.array_split(np.array(per, dtype=object), N_BLOCKS_C) if len(b)]
         for k in sorted(keys & set(whole)):
             vals = [b[k] for b in blocks]
-            result[k] = {"mean": whole[k], "se": float(np.std(vals, ddof=1) / math.sqrt(len(vals))), "plateau": None}
+            result[k] = {"value": whole[k], "se": float(np.std(vals, ddof=1) / math.sqrt(len(vals))), "plateau": None}
     if pf:          # P(F/<F>) of the pairs whose contact point lies in the core (analysis/correlations.py)
         hist = ForceHistogram()
         for f in frames:
@@ -240,7 +260,7 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
             hist.add(f["pair_F"][inside][core[f["pair_bin"][inside]]])
         if hist.n:
             tail, result["force_distribution"], curves["force_distribution"] = histogram_outputs(hist)
-            result["PF_tail_decay"] = {"mean": tail["value"], "se": tail["se"], "plateau": tail["plateau"],
+            result["PF_tail_decay"] = {"value": tail["value"], "se": tail["se"], "plateau": tail["plateau"],
                                        "note": tail["note"]}
     sig = np.mean([f["sigV"] / f["V"][:, None, None] for f in frames], axis=0)
     P_prof = -(sig[:, 0, 0] + sig[:, 1, 1]) / 2
@@ -256,7 +276,7 @@ def _measure(rundir: str | Path, core_margin: float | str | None = "scene") -> t
 
 
 #: walls.json's core quantities that are the Lees-Edwards summary's observables of the same name
-#: (PHYSICS.md definitions), measured in the core: the sweep table's columns for walls runs
+#: (docs/physics.md definitions), measured in the core: the sweep table's columns for walls runs
 CORE_OBSERVABLES = ("mu", "I", "phi", "Z", "C", "P", "P_yy", "tau", "gamma_dot", "f", "beta", "A", "PF_tail_decay")
 #: per-frame core series whose drift over the window makes a walls run not steady
 STEADY_SERIES = ("mu", "P_yy", "phi", "gap")
@@ -287,7 +307,7 @@ def walls_analysis(rundir: str | Path):
     for k in CORE_OBSERVABLES:
         if k in res:
             v = res[k]
-            obs[k] = {"value": v["mean"], "se": v["se"], "plateau": v.get("plateau")}
+            obs[k] = {"value": v["value"], "se": v["se"], "plateau": v.get("plateau")}
             if v.get("note"):
                 obs[k]["note"] = v["note"]
             elif v.get("plateau") is False:
@@ -351,7 +371,7 @@ def main(argv=None) -> int:
             return 1
         out = Path(run) / "walls.json"
         res = json.loads(out.read_text())
-        core = ", ".join(f"{k} = {res[k]['mean']:.4g} +- {res[k]['se']:.2g}" for k in ("mu", "phi", "Z", "C", "I")
+        core = ", ".join(f"{k} = {res[k]['value']:.4g} +- {res[k]['se']:.2g}" for k in ("mu", "phi", "Z", "C", "I")
                          if k in res)
         print(f"{out}: {res['engine']} ({res['inertia']} inertia), core {res['core_margin']:.3g} d from each wall "
               f"({res['core_margin_from']}): {core}")

@@ -3,7 +3,7 @@ $id: "scene.schema.yaml"
 title: shearcell scene
 description: >
   One granular shear cell. Natural units: mean diameter d = 1, grain density rho = 1, stress unit P.
-  Symbols as in PHYSICS.md.
+  Symbols as in docs/physics.md.
 type: object
 additionalProperties: false
 required: [dimension, N, contact, loading]
@@ -70,7 +70,20 @@ properties:
       compression: {type: number, exclusiveMinimum: 0, maximum: 1.0e+4, default: 20, description: "compression time in inertial times t_i (before shear)"}
       preparation: {type: number, minimum: 0, maximum: 1.0e+4, default: 1, description: "strain sheared before recording"}
       transient: {type: number, minimum: 0, maximum: 1.0e+4, default: 1, description: "recorded strain that analysis discards"}
-      sampling: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, default: 4, description: "strain of the sampling window"}
+      sampling: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, default: 4, description: "strain of the sampling window; with target_error, the least strain sampled before the first check"}
+      sampling_max: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, description: "with target_error (required there): the largest sampling strain, where the run ends whether or not the targets are met"}
+  target_error:
+    description: "adaptive run length: relative standard errors to reach, e.g. {mu: 0.02, phi: 0.002}; the run samples strain.sampling, then extends until every one is met (blocked, with a plateau, in a steady window) or strain.sampling_max is reached (docs/adaptive.md)"
+    type: object
+    minProperties: 1
+    additionalProperties: false
+    properties:
+      mu: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of mu = <tau>/<P>, 0 < x <= 1"}
+      phi: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of the packing fraction phi, 0 < x <= 1"}
+      P_yy: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of P_yy, 0 < x <= 1"}
+      P: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of P = (P_xx + P_yy)/2, 0 < x <= 1"}
+      tau: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of the shear stress tau, 0 < x <= 1"}
+      T: {type: number, exclusiveMinimum: 0, maximum: 1, description: "relative standard error of the granular temperature T, 0 < x <= 1"}
   output:
     description: "sampling intervals, in strain"
     type: object
@@ -81,6 +94,7 @@ properties:
       grains_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.05, description: "strain between grain frames"}
       contacts_every: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.05, description: "strain between contact frames"}
       checkpoint_every: {type: number, exclusiveMinimum: 0, maximum: 1.0e+5, default: 1, description: "strain between checkpoints (the shear stage runs in segments of this strain, each ending with a restart file; never more than 2^31-1 steps)"}
+      max_gb: {type: number, exclusiveMinimum: 0, maximum: 1.0e+6, description: "largest predicted output of the run, in GB (grain and contact dumps, time series; shearcell check shows the prediction); a scene predicted to write more is refused; default 50"}
       insitu: {type: boolean, description: "true: the contact sums of every contact frame are also computed inside the run (LAMMPS's Python module, one MPI rank only; insitu.jsonl), and the analysis reads them instead of parsing contacts.txt (kept for re-analysis); default false"}
   timestep:
     description: "time step"
@@ -97,7 +111,7 @@ properties:
     description: "'lees-edwards' (default: periodic simple shear in a tilting box) or 'walls' (plane shear between rough walls of frozen grains, periodic in x (and z), top wall driven)"
     enum: [lees-edwards, walls]
   walls:
-    description: "settings of geometry 'walls' (PHYSICS.md symbols; lengths in d); filled with defaults for geometry 'walls' only"
+    description: "settings of geometry 'walls' (docs/physics.md symbols; lengths in d); filled with defaults for geometry 'walls' only"
     type: object
     additionalProperties: false
     properties:

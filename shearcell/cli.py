@@ -49,6 +49,13 @@ def _cmd_run(args) -> int:
     print(f"{args.output}: ok, {meta['engine_version']}, {meta['mpi_ranks']} rank(s) ({meta['launcher']}), "
           f"{meta['cpu_seconds']:.1f} CPU s, {meta['wall_seconds']:.1f} wall s in "
           f"{len(meta['sessions'])} session(s){resumed}")
+    a = meta.get("adaptive")
+    if a:
+        reached = ", ".join(f"{k} {r['rel_se']:.3g} (target {r['target']:g})" for k, r in a["reached"].items())
+        why = ("every target met" if a["ended_by"] == "targets" else
+               f"the cap strain.sampling_max = {a['sampling_max_strain']:g} reached; unmet: {', '.join(a['unmet'])}")
+        print(f"{args.output}: adaptive length: sampled strain {a['sampled_strain']:.3g}, ended by {why}; "
+              f"relative errors {reached}")
     st = meta.get("stability") or {}
     if st.get("verdict") == "degraded":
         print(f"{args.output}: {st['reason']}; 'shearcell analyse' refuses its numbers "
@@ -57,9 +64,9 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .scene import load_yaml
+    from .scene import load_config
     from .sweep import expand_config
-    runs = expand_config(load_yaml(args.config), args.config)
+    runs = expand_config(load_config(args.config), args.config)
     for name, s in runs.items():
         extra = f"I = {s.inertial_number:g}" if s.inertial_number else f"nu = {s.data['loading']['nu']:g}"
         print(f"{name}\t{s.dimension}D N = {s.N} {extra}")
@@ -80,17 +87,33 @@ def _cmd_tabulate(args) -> int:
 
 def _cmd_plan(args) -> int:
     from .plan import plan_config
-    from .scene import load_yaml
+    from .scene import load_config
     from .sweep import expand_config
-    cfg = load_yaml(args.config)
+    cfg = load_config(args.config)
     runs = expand_config(cfg, args.config)
     ranks = args.np or int(cfg.get("mpi_ranks", 1))
-    plans = plan_config(runs, ranks)
-    print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s}")
+    from .calibrate import calibrate, calibration_path, load_calibration
+    cal = None
+    if args.calibrate:
+        cal = calibrate()
+        print(f"calibrated this machine ({cal['host']}): {cal['cpu_seconds']:.1f} engine CPU s in "
+              f"{cal['wall_seconds']:.0f} wall s, load average {cal['load_average']['before'][0]:.1f}; "
+              f"factors (measured / model) " + ", ".join(
+                  f"{D}D shear {f['shear']:.2f} compression {f['compression']:.2f}" for D, f in cal["factors"].items())
+              + f"; stored in {calibration_path()}")
+    elif not args.no_calibration:
+        cal = load_calibration()
+        if cal:
+            print(f"priced with this machine's calibration of {cal['date']} ({calibration_path()}; "
+                  "'shearcell plan --calibrate' measures it again)")
+    plans = plan_config(runs, ranks, cal)
+    print(f"{'run':40s} {'N':>7s} {'steps':>12s} {'us/atom-step':>12s} {'CPU s':>10s} {'wall s':>10s} {'output GB':>10s}")
     for p in plans:
-        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} {p.wall_seconds:10.0f}")
+        print(f"{p.name:40s} {p.N:7d} {p.steps:12d} {p.us_per_atom_step:12.4f} {p.cpu_seconds:10.0f} "
+              f"{p.wall_seconds:10.0f} {p.output_bytes / 1e9:10.3g}")
     total = sum(p.cpu_seconds for p in plans)
-    print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run")
+    print(f"{len(plans)} runs, {total:.0f} CPU seconds ({total / 3600:.2f} CPU hours) at {ranks} rank(s) per run, "
+          f"about {sum(p.output_bytes for p in plans) / 1e9:.3g} GB of output")
     return 0
 
 
@@ -116,7 +139,7 @@ def _cmd_check(args) -> int:
     from .scene import Scene
     refused = False
     for path in args.scenes:
-        report = check_scene(Scene.from_file(path), ranks=args.np)
+        report = check_scene(Scene.from_file(path), ranks=args.np, max_output_gb=args.max_output_gb)
         print(report.format())
         refused |= report.refused
     if refused:
@@ -128,6 +151,8 @@ def _add_check_parser(sub) -> None:
     c = sub.add_parser("check", help="preflight: time step, stability bounds, steps, cost; refuses what cannot work")
     c.add_argument("scenes", nargs="+")
     c.add_argument("--np", type=int, default=1, help="MPI ranks for the wall-time and memory estimate")
+    c.add_argument("--max-output-gb", type=float, help="largest predicted output a scene may write, GB "
+                   "(default: the scene's output.max_gb, else 50)")
     c.set_defaults(func=_cmd_check)
 
 
@@ -179,6 +204,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plan", help="predicted steps and CPU time of each run of a config")
     pl.add_argument("config")
     pl.add_argument("--np", type=int, default=0, help="MPI ranks per run (default: the config's)")
+    pl.add_argument("--calibrate", action="store_true",
+                    help="first measure this machine's engine cost (small real runs, well under a CPU "
+                         "minute), store it per host under $XDG_CACHE_HOME/shearcell, price with it")
+    pl.add_argument("--no-calibration", action="store_true",
+                    help="price with the model's constants alone, even when a calibration is stored")
     pl.set_defaults(func=_cmd_plan)
 
     rp = sub.add_parser("report", help="HTML report with the paper's figures, fits and errors against cost")

@@ -37,16 +37,16 @@ import time
 from pathlib import Path
 
 from . import __version__
+from .check import I_MAX_MEASURED
 from .deck import Deck, render
-from .engine import (Outcome, choose_launcher, engine_binary, find_executable, launch_prefix,  # noqa: F401
-                     supervise)
+from .engine import (STOP_FILE, Outcome, choose_launcher, engine_binary, launch_prefix, supervise)
+from .analysis import lammps_log
 from .analysis.errors import ShearcellError
 from .analysis.integrity import OWN_FILES, file_record, own_files, record_own_files
 from .outputs import join_files, strictly_increasing, truncate_binary_dump, truncate_text_dump
 from .packing import make_packing
 from .scene import Scene
 
-ENGINE = "lammps"
 WORK = "incomplete"
 #: exit status of ``shearcell run`` for a run stopped with a checkpoint (resubmit to resume)
 EXIT_INTERRUPTED = 75
@@ -68,8 +68,8 @@ GUARD_REASONS = {
     "guard_height_high": "box height L_y/L_y(shear start) = {value} exceeded {height_ratio_max:g} "
                          "(the flow dilutes without limit: under an imposed P simple shear has a steady state "
                          "only below the largest inertial number I_max of these grains, measured at fixed volume "
-                         "(0.83 at e = 0.9, 2.26 at e = 0.5, 3.77 at e = 0.1, 4.31 at e = 1e-6: "
-                         "bench/results/imax.json); above it P grows as the flow dilutes and the barostat dilutes "
+                         "(" + ", ".join(f"{v:.3g} at e = {e:g}" for e, v in sorted(I_MAX_MEASURED.items(), reverse=True))
+                         + ": bench/results/imax.json); above it P grows as the flow dilutes and the barostat dilutes "
                          "it further; study dilute flows at fixed packing: protocol 'volume' with loading.nu)",
     "guard_height_low": "box height L_y/L_y(shear start) = {value} fell below {height_ratio_min:g} "
                         "(pressure control lost: the box is collapsing)",
@@ -110,6 +110,13 @@ def engine_version(log_text: str) -> str | None:
 def mpi_ranks_in_log(log_text: str) -> int | None:
     m = re.search(r"on (\d+) procs? for", log_text)
     return int(m.group(1)) if m else None
+
+
+def cpu_seconds_in_log(log_text: str) -> float:
+    """CPU seconds of every rank in the engine's run loops, from its own timing: the sum over run
+    commands of 'Loop time' x procs x 'CPU use' (what ranks started by srun cost: they are not
+    children of this process, so its resource usage does not see them)."""
+    return sum(lp.cpu_seconds_all_ranks for lp in lammps_log.loops(log_text))
 
 
 def failure_reason(log_text: str, params: dict) -> str | None:
@@ -207,6 +214,35 @@ def parse_slurm_time(text: str) -> float | None:
         return None
     d, h, mi, s = (int(g) if g else 0 for g in m.groups())
     return ((d * 24 + h) * 60 + mi) * 60 + s
+
+
+#: seconds between two readings of the time left in a SLURM job while the engine runs
+SLURM_POLL_SECONDS = 15.0
+
+
+class SlurmLimitWatch:
+    """Asks the engine to checkpoint and stop (the stop file) once SLURM's time left, read again
+    every SLURM_POLL_SECONDS, is down to ``margin`` seconds: a limit shortened after the start
+    (``scontrol update JobId=N TimeLimit=...``) is met with a checkpoint at the step reached, before
+    SLURM's SIGTERM. The deck's ``timer timeout`` only knows the limit at the start."""
+
+    def __init__(self, stop_file: Path, margin: float):
+        self.stop_file, self.margin = stop_file, margin
+        self.last = time.monotonic()
+        self.left_when_stopped: float | None = None
+
+    def __call__(self) -> None:
+        now = time.monotonic()
+        if self.left_when_stopped is not None or now - self.last < SLURM_POLL_SECONDS:
+            return
+        self.last = now
+        left = walltime_from_slurm()
+        if left is not None and left <= self.margin:
+            self.left_when_stopped = left
+            try:
+                self.stop_file.touch()
+            except OSError:
+                pass
 
 
 def _checkpoints(work: Path) -> list[int]:
@@ -494,6 +530,13 @@ class Run:
         n = len(meta["sessions"]) + 1
         var = {"resume": resume, "session": n, "walltime": 0,
                "dump_first": max(p["step_sample0"], resume + 1)}
+        if p.get("adaptive"):                   # target_error: shearcell/adaptive.py
+            from . import adaptive
+            stop = adaptive.session_stop(self, meta, resume)
+            if stop is None:
+                adaptive.end_here(self, meta, resume, lambda m: _write_json(w / "meta.json", m))
+                return self._finalise(meta)
+            var["step_stop"] = stop
         if resume:
             var["k_first"] = (resume - p["steps_compress"]) // p["segment_steps"] + 1
             var["ly_shear0_resumed"] = float((w / "shear_start.txt").read_text().split()[0])
@@ -512,8 +555,9 @@ class Run:
             lmp, env = liggghts_binary()
         else:
             lmp, env = engine_binary()
-        if self.launcher == "serial":
-            # inside a SLURM step (srun --mpi=pmi2) a serial engine must not try to join its PMI
+        if self.launcher != "srun":
+            # inside a SLURM step (srun --mpi=pmi2) a serial engine (or mpirun's ranks, which get
+            # their own) must not try to join its PMI
             env = {k: v for k, v in env.items() if not k.startswith(("PMI_", "PMIX_", "PMI2_"))}
         if self.insitu:
             lmp = [sys.executable, "-m", "shearcell.insitu"]
@@ -535,9 +579,22 @@ class Run:
         # LIGGGHTS's deck cannot see a stop request (no fix halt) and has no checkpoint to write:
         # it is killed at once rather than after the grace time
         grace = {"grace": 0.0} if self.scene.engine == "liggghts" else {}
-        out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=lambda: prune_checkpoints(w), **grace)
+        watch = (SlurmLimitWatch(w / STOP_FILE, walltime_margin(walltime))
+                 if walltime is not None and os.environ.get("SLURM_JOB_ID") else None)
+
+        def housekeeping():
+            prune_checkpoints(w)
+            if watch is not None:
+                watch()
+        out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=housekeeping, **grace)
+        if watch is not None and watch.left_when_stopped is not None:
+            session["slurm_time_left_at_stop"] = watch.left_when_stopped
+        self._walltime_left = None if walltime is None else walltime - out.wall_seconds
         log_text = (w / log_name).read_text(errors="replace") if (w / log_name).exists() else ""
-        session.update(returncode=out.returncode, cpu_seconds=out.cpu_seconds,
+        # the children's CPU covers serial and mpirun ranks; srun's ranks only appear in the log
+        in_log = cpu_seconds_in_log(log_text)
+        session.update(returncode=out.returncode, cpu_seconds=max(out.cpu_seconds, in_log),
+                       cpu_seconds_children=out.cpu_seconds, cpu_seconds_log=in_log,
                        wall_seconds=out.wall_seconds, engine_version=engine_version(log_text),
                        mpi_ranks_in_log=mpi_ranks_in_log(log_text))
         prune_checkpoints(w)
@@ -552,6 +609,12 @@ class Run:
         if done:
             session["outcome"] = "done"
             return self._finalise(meta)
+        if re.search(r"^SHEARCELL-PAUSED", log_text, re.M) and out.returncode == 0 and not out.killed:
+            # an adaptive run's planned stop: the next session checks the targets, then extends or ends
+            session["outcome"] = "paused"
+            meta["status"] = "extending"
+            _write_json(w / "meta.json", meta)
+            return self._session(meta, timeout, self._walltime_left)
         reason = None
         if out.timed_out:
             reason = (f"the run exceeded its time limit of {timeout:g} s and was killed "
@@ -610,12 +673,15 @@ class Run:
             launcher=self.launcher,
             cpu_seconds=sum(s.get("cpu_seconds", 0.0) for s in sessions),
             wall_seconds=sum(s.get("wall_seconds", 0.0) for s in sessions),
-            sampling_strain=_sampling_strain(self.scene),
+            sampling_strain=_sampling_strain(self.scene) if not self.deck.params.get("adaptive") else None,
             outputs=self.deck.outputs,
             restarts=[s["resumed_from_step"] for s in sessions if s.get("resumed_from_step")],
             scene_sha256=file_record(w / "scene.yaml")["sha256"],
             files={n: file_record(w / n) for n in names},
         )
+        if self.deck.params.get("adaptive"):
+            from .adaptive import at_finalise
+            meta["sampling_strain"] = at_finalise(self, meta)
         from .check import step_verdict
         meta["stability"] = step_verdict(self.deck.params)     # 'degraded' runs are refused by the analysis
         meta.pop("interruption", None)

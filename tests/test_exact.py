@@ -9,7 +9,8 @@ from shearcell.analysis.observables import (contact_stress, contacts, grains_fro
                                             interactions_from_frame, stress_from_contacts)
 from shearcell.analysis.readers import DumpReader
 from shearcell.deck import render
-from shearcell.run import find_executable, run_deck
+from shearcell.engine import find_executable
+from shearcell.run import run_deck
 from shearcell.scene import Scene
 
 from conftest import scene_dict
@@ -109,7 +110,7 @@ run             1
 
 
 def test_damped_run_is_exact_at_a_run_setup_step(tmp_path):
-    """Damped contacts: exact at the setup of a 'run 1' under 'xy erate' (ENGINES.md), and off
+    """Damped contacts: exact at the setup of a 'run 1' under 'xy erate' (docs/engine-facts.md), and off
     by about 0.1 % at an ordinary step, because pair/local re-evaluates the damping force."""
     s = exact_scene(2, e=0.5)
     run_deck(render(s), s, tmp_path)
