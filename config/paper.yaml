@@ -27,8 +27,11 @@ sweeps:
       loading.I: [0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0]
 
 scenes:
-  # binary-collision reference: nearly elastic, dilute, sheared at fixed volume
+  # binary-collision reference: nearly elastic, dilute, sheared at fixed volume. Its contacts are
+  # few (binary collisions): over 10 strain the fullest correlation shell held 106 pairs of the 800
+  # that xi needs (docs/validation.md), so it samples 80 strain (contact frames are taken with the
+  # grain frames, so denser contact frames alone do not add any)
   - name: paper-el
     contact: {kappa: 1.0e+4, e: 0.99, mu_p: 0.5}
     loading: {protocol: volume, nu: 0.3, gamma_dot: 0.1}
-    strain: {compression: 5, preparation: 2, transient: 2, sampling: 10}
+    strain: {compression: 5, preparation: 2, transient: 2, sampling: 80}
