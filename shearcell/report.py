@@ -535,6 +535,12 @@ def _finite(x):
 def _save(sw: Sweep, fig, name: str, plt) -> None:
     from matplotlib.ticker import NullFormatter
     for a in fig.axes:
+        # a log axis with nothing positive to show (a sweep whose runs lack that quantity) is
+        # drawn linear rather than failing the whole report
+        lim = a.dataLim
+        for scale, hi, setter in ((a.get_xscale, lim.x1, a.set_xscale), (a.get_yscale, lim.y1, a.set_yscale)):
+            if scale() == "log" and not (np.isfinite(hi) and hi > 0):
+                setter("linear")
         if a.get_xscale() == "log":
             a.xaxis.set_minor_formatter(NullFormatter())
     fig.tight_layout()
