@@ -38,7 +38,7 @@ from shearcell.analysis.fits import (PUBLISHED, PUBLISHED_LAW_TEXT, PUBLISHED_LA
 from shearcell.analysis.gather import gather_rows, read_analysis  # noqa: E402
 from shearcell.analysis.tables import write_rows  # noqa: E402
 from shearcell.plan import plan_scene  # noqa: E402
-from shearcell.scene import load_yaml  # noqa: E402
+from shearcell.scene import Scene, load_yaml  # noqa: E402
 from shearcell.sweep import expand_config  # noqa: E402
 
 DEFAULT_ROOT = Path("/root/shearcell-paper")
@@ -198,12 +198,15 @@ def sweep_state(root: Path, config_path: Path) -> dict:
     cfg = load_yaml(config_path)
     runs = expand_config(cfg, _rel(config_path))
     res = root / cfg.get("results", "results")
-    complete, missing = {}, {}
+    complete, missing, stale = {}, {}, []
     for name, scene in runs.items():
         d = res / "runs" / name
         try:
             meta, summary = read_analysis(d)
             complete[name] = d
+            # the scene that ran (meta.json), not scene.yaml, which the workflow rewrites first
+            if Scene.from_dict(meta["scene"], str(d / "meta.json")).to_yaml() != scene.to_yaml():
+                stale.append(name)
             continue
         except (ShearcellError, OSError, ValueError):
             pass
@@ -223,7 +226,8 @@ def sweep_state(root: Path, config_path: Path) -> dict:
             missing[name] = f"{m.get('status', '?')} after {len(sessions)} job(s){frac}"
         else:
             missing[name] = "not started"
-    return {"config": cfg, "runs": runs, "results": res, "complete": complete, "missing": missing}
+    return {"config": cfg, "runs": runs, "results": res, "complete": complete, "missing": missing,
+            "stale": stale}
 
 
 def cost_rows(state: dict, rows: list[dict]) -> list[dict]:
@@ -375,6 +379,16 @@ def render(ctx: dict) -> str:
             "missing runs arrive."), ""]
     if st["missing"]:
         L += ["Missing runs:", ""] + [f"- `{n}`: {why}" for n, why in st["missing"].items()] + [""]
+    if st["stale"]:
+        L += ["Complete runs whose scene is no longer the config's (shown below as they are; the workflow redoes "
+              "them): " + ", ".join(f"`{n}`" for n in st["stale"]) + ".", ""]
+    unsteady = [r for r in rows if r.get("steady", True) not in (True, "True", "true", 1)]
+    if unsteady:
+        L += ["Complete runs without a steady state (left out of every comparison and fit below; the reference "
+              "state needs none):", "",
+              _table(["run", "I imposed", "I measured", "φ", "μ", "verdict"],
+                     [[str(r["run"]), sig(r.get("I_imposed")), fmt(r.get("I"), r.get("I_se")), fmt(r.get("phi"), r.get("phi_se")),
+                       fmt(r.get("mu"), r.get("mu_se")), str(r.get("steady_verdict"))] for r in unsteady])]
     L += ["Scene: " + ctx["scene_text"], "", ctx["preflight"], "",
           "## Observables against the published laws", "",
           "Each steady run's value (± its standard error) beside the published law at the run's measured I, "
@@ -450,7 +464,7 @@ def render(ctx: dict) -> str:
           "the prediction of `shearcell plan` for the same scene and ranks; CPU hours per point; the analysis's CPU "
           f"seconds. Table: `{ctx['data']}/cost.csv`.", "",
           _table(["run", "N", "ranks", "plan CPU s", "run CPU s", "run/plan", "CPU h", "analysis CPU s", "wall s",
-                  "jobs (sessions)", "restarts"],
+                  "engine sessions", "restarts"],
                  [[c["run"], str(c["N"]), str(c["ranks"]), sig(c["plan_cpu_seconds"]), sig(c["run_cpu_seconds"]),
                    sig(c["run_over_plan"], 3), sig(c["cpu_hours"], 3), sig(c["analysis_cpu_seconds"], 3),
                    sig(c["wall_seconds"]), str(c["sessions"]), str(c["restarts"])] for c in cost])]
@@ -531,9 +545,10 @@ python scripts/paper_cluster.py drive    # background: the stages below, in orde
 python scripts/paper_cluster.py status   # daemons, queue, the driver's last lines
 ```
 
-The stages (`STAGES` in scripts/paper_cluster.py; `stages.json` says which are complete): the paper's
-runs at I ≥ 0.02 and its reference, the finite-size check at I = 0.1 and 0.5, the rest of the paper
-sweep (I ≤ 0.01: the long runs), the rest of the finite-size check, the 3D sweep. Each stage is
+The stages (`STAGES` in scripts/paper_cluster.py; `stages.json` says which are complete): the
+paper's five cheapest runs (I = 1, 0.5, 0.2, 0.1 and the reference), its other runs at I ≥ 0.02,
+the finite-size check at I = 0.1 and 0.5, the rest of the paper sweep (I ≤ 0.01: the long runs),
+the rest of the finite-size check, the 3D sweep. Each stage is
 `snakemake --workflow-profile profiles/slurm --configfile config/<sweep>.yaml --config mpi_ranks=1
 max_runtime=30 --jobs 2 --keep-going` in `{root}`: one-rank jobs (two fill the node's two CPUs) whose
 time limit is the plan's prediction × 2 + 10 minutes, at most 30, so the long runs span many jobs,
