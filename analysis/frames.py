@@ -46,7 +46,9 @@ def box_difference(a, b, grains: str = "the grain frame") -> str | None:
     """How the box of contact frame b differs from that of grain frame a (None: the same box);
     ``grains`` names the grain frame in the message."""
     D = a.dimension
-    names = ("xlo", "ylo", "lx", "ly", "xy") + (("zlo", "lz", "xz", "yz") if D == 3 else ())
+    # the box's shape and tilt: everything the analysis sees is invariant under a shift of the
+    # origin (a trajectory written relative to the box's lower corner has xlo = 0)
+    names = ("lx", "ly", "xy") + (("lz", "xz", "yz") if D == 3 else ())
     scale = max(abs(getattr(a, k)) for k in names) or 1.0
     diff = [k for k in names if not abs(getattr(a, k) - getattr(b, k)) <= BOX_TOLERANCE * scale]
     if not diff:

@@ -79,7 +79,9 @@ def compare(a_dir, b_dir, rel):
     for k, v in a["observables"].items():
         w = b["observables"][k]
         assert close(v["value"], w["value"], v.get("se"), rel), (k, v["value"], w["value"])
-        assert close(v.get("se"), w.get("se"), v.get("se"), rel), (k, v.get("se"), w.get("se"))
+        # an error, like its value, to the stated tolerance of max(|value|, se): a float32 input moves
+        # the per-frame values by ~1e-7 of themselves, and so their blocked spread by more of itself
+        assert close(v.get("se"), w.get("se"), v["value"], rel), (k, v.get("se"), w.get("se"))
         if v["value"] is not None:
             worst = max(worst, abs(v["value"] - w["value"]) / max(abs(v["value"]), abs(v.get("se") or 0), 1e-300))
     assert set(a["not_computed"]) == set(b["not_computed"])
