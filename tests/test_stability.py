@@ -102,8 +102,10 @@ def test_unstable_step_and_jamming_are_refused_naming_the_field(tmp_path):
 
 def test_a_scene_beyond_two_to_the_31_steps_is_counted_in_segments():
     # kappa = 1e7 at I = 1e-6: about 1e11 steps per unit strain
+    # (every output interval within the engine's limit too: issue 27's interval refusals)
     s = Scene.from_dict(scene_dict(contact={"kappa": 1e7}, loading={"protocol": "pressure", "I": 1e-6},
-                                   strain={"preparation": 0, "transient": 0, "sampling": 0.1}))
+                                   strain={"preparation": 0, "transient": 0, "sampling": 0.1},
+                                   output={"timeseries_every": 1e-4, "grains_every": 1e-3, "contacts_every": 1e-3}))
     r = check_scene(s)
     n = r.numbers
     assert n["steps_shear"] > MAX_RUN_STEPS
