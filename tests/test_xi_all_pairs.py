@@ -159,11 +159,6 @@ def test_xi_equals_the_all_pairs_integral(cases, D, dl):
         assert D == "2d" and dl > 0.05
         assert xi["status"] == "depends on l_max" and info["range_end"] == "l_max", info
         return
-    if D == "2d" and info["range_end"] != "first zero":
-        # the dense 2D dip below zero is narrow: in some trajectories the merged shells (n_min pairs)
-        # do not resolve it where the fine brute-force shells do; then xi is never "determined"
-        assert xi["status"] != "determined", (xi, info)
-        return
     assert info["range_end"] == "first zero" and xi["status"] == "determined", info
     assert abs(xi["value"] - ref) < 0.05 * ref and abs(xi["value"] - ref) < xi["se"], (xi, ref)
     # no pair left out: the merged shells hold every pair the fine shells hold
@@ -247,7 +242,7 @@ def test_l_max_dl_and_xi_are_in_units_of_the_mean_diameter(run2d, tmp_path):
     a, b = res[1.0].summary, res[2.5].summary
     assert b["d"] == pytest.approx(2.5 * a["d"], rel=1e-12)
     assert a["correlation"]["l_max"] == b["correlation"]["l_max"] == 3.0 and b["correlation"]["unit"] == "d"
-    assert a["observables"]["xi"]["status"] in ("determined", "depends on l_max", "not determined")
+    assert a["observables"]["xi"]["status"] == "determined"
     for key in ("xi", "xi_g", "xi_fit"):
         x, y = a["observables"][key], b["observables"][key]
         assert x["status"] == y["status"], key
