@@ -28,7 +28,7 @@ test: $(STAMP)
 	bash scripts/install-liggghts.sh
 	bash scripts/install-yade.sh
 	bash scripts/install-chromium.sh
-	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/pytest -q -ra
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/pytest -q -ra --durations=25
 
 # the fast part of the suite (under 2 minutes on 2 idle cores): the floor plan, the statistics, scenes
 # and configs, the frame loop, hand-built configurations, preflight refusals; engine runs of seconds

@@ -94,7 +94,9 @@ def test_the_page_runs_and_shows_what_the_workflow_stored(results, capsys):
     ts = np.loadtxt(d / "timeseries.txt", ndmin=2)
     assert ns["ts"].shape == ts.shape and np.array_equal(ns["ts"].to_numpy(), ts)
     # fits: as stored (summary.json, the table's f0 columns, report/fits.json)
-    assert ns["xi_fit"]["xi_fit"].value == s["observables"]["xi_fit"]["value"]
+    stored = s["observables"]["xi_fit"]["value"]          # JSON null is the API's nan
+    got = ns["xi_fit"]["xi_fit"].value
+    assert got == stored or (stored is None and math.isnan(got)), (got, stored)
     fits = json.loads((results / "report" / "fits.json").read_text())
     assert ns["mu_I"].status == fits["mu(I)"]["status"] == "not determined"
     assert ns["mu_I"].reason == fits["mu(I)"]["reason"]

@@ -521,7 +521,7 @@ def test_a_grain_box_changed_names_the_grain_file(corpus, tmp_path):
     struct.pack_into("<d", raw, at, v - 1.5)
     (tmp_path / "g.bin").write_bytes(bytes(raw))
     with pytest.raises(ShearcellError, match=r"c.txt: timestep \d+: its box differs from that of the grain frame "
-                                             r"in .*g.bin: xlo = "):
+                                             r"in .*g.bin: lx = [\d.]+ \(grain frame: [\d.]+\)"):
         analyse(tmp_path / "g.bin", corpus["dir"] / "c.txt")
 
 

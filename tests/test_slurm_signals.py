@@ -97,8 +97,11 @@ def test_a_shortened_time_limit_and_scancel_under_snakemake_resume_from_the_step
     the rule's next attempt, a new job, resumes. That job is cancelled (scancel): the checkpoint is
     again at the step reached, and the attempt after it, inside the same Snakemake invocation,
     resumes and finishes the run."""
+    # slow enough that each session outlives a poll of the time left (SLURM_POLL_SECONDS) after its
+    # first shear checkpoint: at I = 0.1 the 100 grains shear 1 strain in 1 s and the run ended first
     cfg = {"results": "out", "mpi_ranks": 2, "max_runtime": 10,
-           "defaults": dict(SIG, N=100, strain=dict(SIG["strain"], sampling=0.8),
+           "defaults": dict(SIG, N=100, loading={"protocol": "pressure", "I": 0.004},
+                            strain=dict(SIG["strain"], sampling=1.7),
                             output=dict(SIG["output"], checkpoint_every=0.1)),
            "scenes": [{"name": "sig"}]}
     scene = Scene.from_dict(dict(cfg["defaults"], name="sig"))
@@ -134,8 +137,10 @@ def test_a_shortened_time_limit_and_scancel_under_snakemake_resume_from_the_step
             subprocess.run(["scontrol", "update", f"JobId={job}", f"TimeLimit={minutes}"], env=cluster.env, check=True)
         else:
             subprocess.run(["scancel", job], env=cluster.env, check=True)
-        m = wait_for(lambda: (x := json.loads((work / "meta.json").read_text())) and len(x["sessions"]) > sessions_before
-                     and x["sessions"][sessions_before].get("outcome") and x, 300, f"session {sessions_before + 1} to end")
+        def ended():                     # meta.json is written when a session ends
+            x = json.loads((work / "meta.json").read_text()) if (work / "meta.json").exists() else None
+            return x and len(x["sessions"]) > sessions_before and x["sessions"][sessions_before].get("outcome") and x
+        m = wait_for(unless_ended(ended), 300, f"session {sessions_before + 1} to end")
         s = m["sessions"][sessions_before]
         assert s["outcome"] == "interrupted", s
         assert s["checkpoint_step"] >= reached > step, (s["checkpoint_step"], reached, step)
