@@ -95,6 +95,23 @@ def write_outputs(folder: str | Path, files: dict[str, Callable[[Path], None]]) 
     return manifest
 
 
+def remove_analysis(folder: str | Path) -> list[str]:
+    """Remove the analysis in ``folder``: its manifest first (from then on the folder holds no
+    complete analysis), then the files the manifest lists. Returns the names removed."""
+    folder = Path(folder)
+    manifest = folder / ANALYSIS_MANIFEST
+    try:
+        listed = list(json.loads(manifest.read_text()).get("files", {}))
+    except (OSError, ValueError, AttributeError):
+        listed = []
+    removed = []
+    for name in [ANALYSIS_MANIFEST, *listed]:
+        if "/" not in name and (folder / name).is_file():
+            (folder / name).unlink()
+            removed.append(name)
+    return removed
+
+
 def check_outputs(folder: str | Path) -> dict:
     """The manifest of a complete analysis in ``folder``; AnalysisError naming what is wrong."""
     folder = Path(folder)

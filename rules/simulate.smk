@@ -4,8 +4,6 @@
 # meta.json there, and the next attempt resumes from its checkpoint).
 
 RUN_FILES = ["meta.json", "in.shear", "grains.data", "log.lammps", "shear_start.txt"]
-#: the declared outputs of rule analyse (rules/summary.smk)
-ANALYSIS_FILES = ["manifest.json", "summary.json", "frames.parquet"]     # the manifest (written last) first
 
 
 def run_files(name):
@@ -57,11 +55,12 @@ for _outputs, _names in GROUPS.items():
             **MPI,
         # new attempts are new jobs (each with its own time limit), never a retry inside a job
         retries: 0 if workflow.remote_exec else max(RESOURCES[n]["simulate"]["attempts"] for n in _names) - 1
+        # Snakemake reruns a job whose shell or params changed, deleting its outputs first: here that
+        # would throw a finished simulation away. So they hold only what the run is (the scene, its
+        # folder, the time limit), and shearcell run itself removes the analysis of a run that is
+        # gone (Snakemake deleted its meta.json): that analysis is out of date from then on.
         params:
             rundir=lambda w: f"{RES}/runs/{w.run}",
             timeout=f"--timeout {config['timeout']}" if config["timeout"] else "",
-            # the analysis of the run this job replaces (its meta.json is gone): stale from now on
-            stale=lambda w: [f"{RES}/runs/{w.run}/{f}" for f in ANALYSIS_FILES],
         shell:
-            "rm -f {params.stale:q} && "
             "shearcell run {input} -o {params.rundir} --np {resources.tasks} {params.timeout}"

@@ -211,6 +211,9 @@ def snakemake_command(root: Path, configfile: str, targets: list[str] | None) ->
             "--keep-going",
             # the job logs say which job was which run (scripts/job_record.py)
             "--slurm-keep-successful-logs",
+            # only a changed scene reruns a simulation: an edit of the workflow's rules (a shell
+            # line, a param) must not delete hours of finished runs (docs/cluster.md)
+            "--rerun-triggers", "mtime", "input",
             "--default-resources", f"slurm_partition={PARTITION}", "runtime=30", "mem_mb=1000"]
 
 
@@ -256,6 +259,10 @@ def drive(root: Path) -> None:
             for round_ in range(1, MAX_ROUNDS + 1):
                 out = p["log"] / f"{name}-round{round_:02d}-{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}.log"
                 cmd = snakemake_command(root, configfile, targets)
+                if not leftovers(root):
+                    # nothing else works here: a lock left by a Snakemake that was killed (the machine
+                    # stopped) is stale, and would refuse every round
+                    subprocess.run([*cmd, "--unlock"], env=env, cwd=root, capture_output=True)
                 print(f"{_stamp()} stage {name} round {round_}: {' '.join(cmd)} > {out}", file=log, flush=True)
                 with open(out, "w") as fh:
                     current["proc"] = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env,

@@ -42,7 +42,7 @@ from .deck import Deck, render
 from .engine import (STOP_FILE, Outcome, choose_launcher, engine_binary, launch_prefix, supervise)
 from .analysis import lammps_log
 from .analysis.errors import ShearcellError
-from .analysis.integrity import OWN_FILES, file_record, own_files, record_own_files
+from .analysis.integrity import OWN_FILES, file_record, own_files, record_own_files, remove_analysis
 from .outputs import join_files, strictly_increasing, truncate_binary_dump, truncate_text_dump
 from .packing import make_packing
 from .scene import Scene
@@ -439,6 +439,10 @@ class Run:
             meta = f.meta()
             meta["already_complete"] = True
             return meta
+        if f.meta() is None:
+            # no complete run here (a workflow job replacing the run deleted it, or it never was):
+            # an analysis left in DIR is of a run that is gone, and must not be reported
+            remove_analysis(f.path)
         f.work.mkdir(exist_ok=True)
         lock = open(f.work / ".lock", "w")
         try:
