@@ -16,21 +16,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, record  # noqa: E402
+from common import DISKS_DECK_HEAD, OUT, record  # noqa: E402
 
-DECK = """
-units lj
-dimension 2
-atom_style sphere
-boundary p p p
-comm_modify vel yes
-region box prism 0 {L} 0 {L} -0.5 0.5 5.0 0 0
-create_box 1 box
-create_atoms 1 random {N} 99 NULL
-variable d atom 0.8+0.4*random(0,1,7)
-set group all diameter v_d
-set group all density/disc 1.0
-pair_style gran/hooke/history 1000 285 5 2.5 0.5 1
+DECK = DISKS_DECK_HEAD.replace("{tilt}", "5.0") + """pair_style gran/hooke/history 1000 285 5 2.5 0.5 1
 pair_coeff * *
 timestep 0.0001
 fix e2d all enforce2d

@@ -19,21 +19,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests"))
-from common import OUT, record  # noqa: E402
+from common import DISKS_DECK_HEAD, OUT, record  # noqa: E402
 
-DECK = """
-units lj
-dimension 2
-atom_style sphere
-boundary p p p
-comm_modify vel yes
-region box prism 0 {L} 0 {L} -0.5 0.5 0 0 0
-create_box 1 box
-create_atoms 1 random {N} 99 NULL
-variable d atom 0.8+0.4*random(0,1,7)
-set group all diameter v_d
-set group all density/disc 1.0
-velocity all create 0.01 5 dist gaussian
+DECK = DISKS_DECK_HEAD.replace("{tilt}", "0") + """velocity all create 0.01 5 dist gaussian
 timestep 0.001
 fix e2d all enforce2d
 fix nve all nve/sphere disc

@@ -15,6 +15,22 @@ HERE = Path(__file__).resolve().parent
 OUT = HERE / "out"          # generated data (not committed)
 RESULTS = HERE / "results"  # measured figures (committed)
 
+#: the start of a LAMMPS deck of N random polydisperse disks (d in [0.8, 1.2]) in a sheared
+#: L x L cell; a benchmark adds its forces, integration and dumps
+DISKS_DECK_HEAD = """
+units lj
+dimension 2
+atom_style sphere
+boundary p p p
+comm_modify vel yes
+region box prism 0 {L} 0 {L} -0.5 0.5 {tilt} 0 0
+create_box 1 box
+create_atoms 1 random {N} 99 NULL
+variable d atom 0.8+0.4*random(0,1,7)
+set group all diameter v_d
+set group all density/disc 1.0
+"""
+
 
 def record(name: str, data: dict, folder: Path | None = None) -> Path:
     """Write bench/results/<name>.json (or folder/<name>.json) with the command and the machine."""

@@ -29,12 +29,37 @@ SMALL = {
 }
 
 
+#: a sweep config of two tiny runs (I = 0.1 and 0.3), for the workflow tests
+TINY = {
+    "results": "out",
+    "defaults": {
+        "dimension": 2, "N": 100,
+        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
+        "loading": {"protocol": "pressure"},
+        "strain": {"compression": 5, "preparation": 0.1, "transient": 0.1, "sampling": 0.3},
+        "observables": [],
+    },
+    "sweeps": [{"name": "tiny", "product": {"loading.I": [0.1, 0.3]}}],
+}
+
+
 def snakemake_command(workdir: Path, configfile: str, *extra: str) -> tuple[list[str], dict]:
     """The project's Snakefile run in ``workdir`` on ``workdir/configfile`` with 2 local cores,
     and its environment (a cache of its own)."""
     env = dict(os.environ, XDG_CACHE_HOME=str(workdir / "cache"))
     return (["snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory", str(workdir),
              "--configfile", str(workdir / configfile), "--cores", "2", *extra], env)
+
+
+def run_reanalyse(workdir: Path, config: dict):
+    """The re-analysis workflow (workflow/reanalyse.smk) on ``config``, written as
+    ``workdir/cfg.yaml``, with 2 local cores, run to its end (stopped by SIGINT after 600 s)."""
+    import subprocess
+    (workdir / "cfg.yaml").write_text(yaml.safe_dump(config))
+    env = dict(os.environ, XDG_CACHE_HOME=str(workdir / "cache"))
+    return subprocess.run(["timeout", "-s", "INT", "600", "snakemake", "--snakefile", str(REPO / "workflow" / "reanalyse.smk"),
+                           "--directory", str(workdir), "--configfile", str(workdir / "cfg.yaml"), "--cores", "2"],
+                          capture_output=True, text=True, env=env)
 
 
 def run_snakemake(workdir: Path, configfile: str, *extra: str):

@@ -23,3 +23,19 @@ def frame_text(step: int, columns: dict[str, np.ndarray], box=(0, 10, 0, 10, -0.
     for row in data:
         lines.append(" ".join(str(int(v)) if k in ints else repr(float(v)) for k, v in zip(names, row)) + "\n")
     return "".join(lines)
+
+
+def text_copies(folder, type_column: bool = False) -> None:
+    """Rewrite a run's grains.bin and contacts.txt as the text dumps g.txt and c.txt (every column,
+    full precision); ``type_column``: the grain dump gains a 'type' column the analysis does not read."""
+    from shearcell.analysis.readers import DumpReader
+    for src, dst, kind in (("grains.bin", "g.txt", "atoms"), ("contacts.txt", "c.txt", "entries")):
+        text = []
+        for f in DumpReader(folder / src, kind):
+            b = f.box
+            cols = dict(f.columns)
+            if kind == "atoms" and type_column:
+                cols = {"id": cols.pop("id"), "type": np.ones(len(f)), **cols}
+            text.append(frame_text(f.step, cols, (b.xlo, b.xlo + b.lx, b.ylo, b.ylo + b.ly, b.zlo, b.zlo + b.lz),
+                                   b.xy, kind))
+        (folder / dst).write_text("".join(text))

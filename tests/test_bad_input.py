@@ -17,7 +17,7 @@ from shearcell.run import run_deck
 from shearcell.scene import Scene
 
 from conftest import scene_dict
-from dumpwriter import frame_text
+from dumpwriter import frame_text, text_copies
 
 
 @pytest.fixture(scope="module")
@@ -29,13 +29,7 @@ def run(tmp_path_factory):
         output={"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
         observables=["rheology", "decomposition", "accelerations"]))
     run_deck(render(s), s, out)
-    for src, dst, kind in (("grains.bin", "g.txt", "atoms"), ("contacts.txt", "c.txt", "entries")):
-        text = []
-        for f in DumpReader(out / src, kind):
-            b = f.box
-            text.append(frame_text(f.step, {k: v for k, v in f.columns.items()},
-                                   (b.xlo, b.xlo + b.lx, b.ylo, b.ylo + b.ly, b.zlo, b.zlo + b.lz), b.xy, kind))
-        (out / dst).write_text("".join(text))
+    text_copies(out)
     return out
 
 

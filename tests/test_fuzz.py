@@ -30,14 +30,13 @@ import tracemalloc
 import warnings
 from contextlib import contextmanager
 
-import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import scene_dict
-from dumpwriter import frame_text
+from conftest import TINY, scene_dict
+from dumpwriter import text_copies
 from shearcell.analysis.driver import analyse
 from shearcell.analysis.errors import ShearcellError
 from shearcell.analysis.readers import DumpReader
@@ -97,16 +96,7 @@ def corpus(tmp_path_factory):
         output={"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
         observables=["rheology", "decomposition", "accelerations"]))
     run_deck(render(s), s, out)
-    for src, dst, kind in (("grains.bin", "g.txt", "atoms"), ("contacts.txt", "c.txt", "entries")):
-        text = []
-        for f in DumpReader(out / src, kind):
-            b = f.box
-            cols = dict(f.columns)
-            if kind == "atoms":     # a column the analysis does not read
-                cols = {"id": cols.pop("id"), "type": np.ones(len(f)), **cols}
-            text.append(frame_text(f.step, cols, (b.xlo, b.xlo + b.lx, b.ylo, b.ylo + b.ly, b.zlo, b.zlo + b.lz),
-                                   b.xy, kind))
-        (out / dst).write_text("".join(text))
+    text_copies(out, type_column=True)     # a column the analysis does not read
     ref = analyse(out / "g.txt", out / "c.txt", shear_rate=SHEAR_RATE)
     rows = {int(t): {k: ref.table[k][i] for k in KEYS if k in ref.table} for i, t in enumerate(ref.table["step"])}
     assert len(rows) >= 5
@@ -457,15 +447,6 @@ def test_fuzz_scenes(tmp_path_factory, data):
         return "taken"
     judge(run, ["scene.yaml"])
 
-
-TINY = {
-    "results": "out",
-    "defaults": {"dimension": 2, "N": 100, "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
-                 "loading": {"protocol": "pressure"},
-                 "strain": {"compression": 5, "preparation": 0.1, "transient": 0.1, "sampling": 0.3},
-                 "observables": []},
-    "sweeps": [{"name": "tiny", "product": {"loading.I": [0.1, 0.3]}}],
-}
 
 
 @given(st.data())

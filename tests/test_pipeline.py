@@ -3,20 +3,7 @@ import csv
 
 import yaml
 
-from conftest import run_snakemake
-
-TINY = {
-    "results": "out",
-    "defaults": {
-        "dimension": 2, "N": 100,
-        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
-        "loading": {"protocol": "pressure"},
-        "strain": {"compression": 5, "preparation": 0.1, "transient": 0.1, "sampling": 0.3},
-        "observables": [],
-    },
-    "sweeps": [{"name": "tiny", "product": {"loading.I": [0.1, 0.3]}}],
-}
-
+from conftest import TINY, run_snakemake
 
 
 def snakemake(workdir, *extra):

@@ -16,7 +16,7 @@ from shearcell.analysis.readers import DumpReader
 from shearcell.run import run_scene
 from shearcell.scene import Scene
 
-from conftest import REPO, scene_dict
+from conftest import REPO, run_reanalyse, scene_dict
 from dumpwriter import frame_text
 
 
@@ -158,11 +158,7 @@ def test_snakemake_reanalyses_dump_sets_into_one_table_and_report(rundir, tmp_pa
     cfg = {"results": "out", "dumpsets": {
         "set-a": {"grains": "a/grains.bin", "contacts": "a/contacts.txt", **common},
         "set-b": {"grains": "b/dump.*.txt", "contacts": "b/pairs.txt", **common}}}
-    (work / "cfg.yaml").write_text(yaml.safe_dump(cfg))
-    env = dict(os.environ, XDG_CACHE_HOME=str(work / "cache"))
-    r = subprocess.run(["timeout", "-s", "INT", "600", "snakemake", "--snakefile", str(REPO / "workflow" / "reanalyse.smk"),
-                        "--directory", str(work), "--configfile", str(work / "cfg.yaml"), "--cores", "2"],
-                       capture_output=True, text=True, env=env)
+    r = run_reanalyse(work, cfg)
     assert r.returncode == 0, r.stderr[-3000:]
     rows = list(csv.DictReader(open(work / "out" / "summary.csv")))
     assert [row["run"] for row in rows] == ["set-a", "set-b"]
@@ -175,5 +171,5 @@ def test_snakemake_reanalyses_dump_sets_into_one_table_and_report(rundir, tmp_pa
     (work / "cfg.yaml").write_text(yaml.safe_dump(cfg))
     r = subprocess.run(["snakemake", "--snakefile", str(REPO / "workflow" / "reanalyse.smk"), "--directory", str(work),
                         "--configfile", str(work / "cfg.yaml"), "--cores", "1", "--dry-run"],
-                       capture_output=True, text=True, env=env)
+                       capture_output=True, text=True, env=dict(os.environ, XDG_CACHE_HOME=str(work / "cache")))
     assert r.returncode != 0 and "colour" in r.stdout + r.stderr

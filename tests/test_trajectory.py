@@ -16,7 +16,6 @@ import subprocess
 
 import numpy as np
 import pytest
-import yaml
 
 from shearcell.analysis.readers import DumpReader
 from shearcell.analysis.trajectory import TrajectoryReader, read_data_grains
@@ -24,7 +23,7 @@ from shearcell.analysis.errors import ShearcellError
 from shearcell.run import run_scene
 from shearcell.scene import Scene
 
-from conftest import REPO, scene_dict
+from conftest import run_reanalyse, scene_dict
 from dumpwriter import frame_text
 from trajwriter import write_data, write_mdanalysis, write_trr
 
@@ -203,11 +202,7 @@ def test_reanalysis_workflow_reads_a_trajectory(run, tmp_path):
     cfg = {"results": "out", "dumpsets": {
         "dump": {"grains": "grains.bin", **common},
         "h5md": {"grains": "grains.h5md", "topology": "grains.data", **common}}}
-    (work / "cfg.yaml").write_text(yaml.safe_dump(cfg))
-    env = dict(os.environ, XDG_CACHE_HOME=str(work / "cache"))
-    r = subprocess.run(["timeout", "-s", "INT", "600", "snakemake", "--snakefile", str(REPO / "workflow" / "reanalyse.smk"),
-                        "--directory", str(work), "--configfile", str(work / "cfg.yaml"), "--cores", "2"],
-                       capture_output=True, text=True, env=env)
+    r = run_reanalyse(work, cfg)
     assert r.returncode == 0, r.stderr[-3000:]
     import shearcell
     res = shearcell.open_results(work / "out")

@@ -7,19 +7,8 @@ import subprocess
 import pytest
 import yaml
 
-from conftest import REPO
+from conftest import REPO, TINY
 
-TINY = {
-    "results": "out",
-    "defaults": {
-        "dimension": 2, "N": 100,
-        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
-        "loading": {"protocol": "pressure"},
-        "strain": {"compression": 5, "preparation": 0.1, "transient": 0.1, "sampling": 0.3},
-        "observables": [],
-    },
-    "sweeps": [{"name": "tiny", "product": {"loading.I": [0.1, 0.3]}}],
-}
 #: a hang is a failure: no dry-run here needs more than a fraction of this on a loaded machine
 BOUND_SECONDS = 300
 
