@@ -382,7 +382,28 @@ def xi_el():
     return table(["ν", "e", "N", "frames", "contacts / frame", "z_I", "binary fraction", "ξ"], rows) + "\n" + measured(d)
 
 
-GENERATORS = {f.__name__: f for f in (readers, correlations, analysis_cost, control, cost_breakdown, barostat,
+def resume_statistics():
+    rows = []
+    docs = []
+    for label, what in (("before", "resume without the contact law stated again"), ("after", "the decks of today")):
+        d = load(f"resume_statistics_{label}.json")
+        docs.append(d)
+        for k, v in d["verdicts"].items():
+            rows.append([what, k, pm(v["mean_difference"], v["se_of_mean_difference"]), fixed(v["t"], 2),
+                         f"{v['chi2_differences']:.1f} / {v['dof']} (p = {sig(v['p_chi2_differences'], 2)})",
+                         f"{sig(v['spread_uninterrupted'], 2)} / {sig(v['rms_reported_se_uninterrupted'], 2)}",
+                         f"{v['plateaus']} of {2 * v['dof']}"])
+    d = docs[-1]
+    head = (f"One scene ({d['scene']}), {len(d['seeds'])} seeds, {d['sampling_strain']:g} strain of sampling, each run "
+            "uninterrupted and resumed once after its first checkpoint in the shear. Differences are resumed − "
+            "uninterrupted; t is their mean over its standard error from their scatter; χ² is of the differences "
+            "against the runs' reported errors; the spread is that of the uninterrupted runs over seeds, beside "
+            "their reported error.\n\n")
+    return head + table(["decks", "quantity", "mean difference", "t", "χ² / dof", "spread / reported error",
+                         "errors with a plateau"], rows) + "\n" + measured(*docs)
+
+
+GENERATORS = {f.__name__: f for f in (resume_statistics, readers, correlations, analysis_cost, control, cost_breakdown, barostat,
                                        control_scan, plan, scale, mpi, insitu, insitu_analysis, collisions,
                                        walls, convergence, imax, jamming, stability_map, xi_el)}
 
