@@ -138,14 +138,16 @@ def launch_prefix(np: int, launcher: str) -> list[str]:
     """The command before the engine's. srun turns a SIGTERM it receives (``scancel``, the time
     limit) into SIGKILL of its step, so no checkpoint can be written: inside a one-node SLURM job
     the ranks are started by MPICH's mpirun with ``-launcher fork`` (it would otherwise start its
-    proxies with srun), and srun is used only across nodes."""
+    proxies with srun), and srun is used only across nodes. ``--kill-on-bad-exit``: a rank that
+    dies (MPI_Init failing on one rank was seen) ends the step; without it the other ranks wait in
+    MPI for ever and the run never ends."""
     if launcher == "serial":
         return []
     if launcher == "srun":
         srun = shutil.which("srun")
         if not srun:
             raise EngineError("launcher srun: no srun on PATH")
-        return [srun, "--mpi=pmi2", "-n", str(np), *RANK_WRAPPER]
+        return [srun, "--mpi=pmi2", "--kill-on-bad-exit=1", "-n", str(np), *RANK_WRAPPER]
     fork = ["-launcher", "fork"] if slurm_nodes() else []
     return [find_executable("mpirun"), *fork, "-np", str(np), *RANK_WRAPPER]
 

@@ -14,6 +14,7 @@ import yaml
 
 from shearcell.analysis.readers import DumpReader
 from shearcell.deck import render
+from shearcell.engine import launch_prefix
 from shearcell.plan import job_resources
 from shearcell.outputs import binary_frame_spans
 from shearcell.scene import Scene
@@ -205,3 +206,15 @@ def test_the_cpu_of_ranks_started_by_srun_is_recorded(cluster, tmp_path):
     assert meta["cpu_seconds"] == s["cpu_seconds_log"]
     assert 0.7 * ranks - 1.0 <= meta["cpu_seconds"] <= ranks + 0.5, (meta["cpu_seconds"], ranks)
     assert meta["cpu_seconds"] <= 2 * meta["wall_seconds"] * 1.02 + 0.5
+
+
+def test_a_rank_that_dies_ends_the_srun_step(cluster):
+    """Seen once under load: MPI_Init failed on one of srun's two ranks and the other waited in MPI
+    for ever (the run never ended, the job ran to its limit). The project's srun prefix ends the
+    step when a rank exits with an error: rank 0 fails at once, rank 1 would sleep 300 s."""
+    t0 = time.monotonic()
+    r = subprocess.run([*launch_prefix(2, "srun"), "sh", "-c", 'if [ "$SLURM_PROCID" = 0 ]; then exit 3; fi; sleep 300'],
+                       env=cluster.env, capture_output=True, text=True, timeout=240)
+    took = time.monotonic() - t0
+    assert r.returncode != 0, r.stderr
+    assert took < 120, (took, r.stderr)
