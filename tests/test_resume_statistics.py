@@ -45,6 +45,14 @@ def attractive_rows(contacts: Path) -> tuple[int, int]:
 
 
 # --- the engine: what a restart keeps ------------------------------------------------------------
+#: neighbour lists, step and integration, the same before and after the restart
+INTEGRATE = """neighbor 0.2 bin
+neigh_modify every 1 delay 0 check yes
+timestep {dt}
+fix nve all nve/sphere disc
+fix e2d all enforce2d
+fix shear all deform 1 xy erate 0.5 remap v flip yes
+"""
 ENGINE_DECK = """units lj
 dimension 2
 atom_style sphere
@@ -57,26 +65,14 @@ variable d atom 0.8+0.4*random(0,1,7)
 set group all diameter v_d
 set group all density/disc 1.0
 {law}
-neighbor 0.2 bin
-neigh_modify every 1 delay 0 check yes
-timestep {dt}
-fix nve all nve/sphere disc
-fix e2d all enforce2d
-fix shear all deform 1 xy erate 0.5 remap v flip yes
-velocity all create 0.5 5 dist gaussian
+{integrate}velocity all create 0.5 5 dist gaussian
 run 3000
 write_restart r.restart
 """
 RESUMED_DECK = """read_restart r.restart
 {law}
 comm_modify vel yes
-neighbor 0.2 bin
-neigh_modify every 1 delay 0 check yes
-timestep {dt}
-fix nve all nve/sphere disc
-fix e2d all enforce2d
-fix shear all deform 1 xy erate 0.5 remap v flip yes
-"""
+{integrate}"""
 DUMP_20 = """compute pl all pair/local dx dy fx fy cutoff radius
 compute pp all property/local patom1 patom2 cutoff radius
 dump c all local 1 {name} c_pp[1] c_pp[2] c_pl[*]
@@ -117,9 +113,9 @@ def test_the_resumed_engine_state_reproduces_the_uninterrupted_forces(tmp_path):
     p = render(scene).params
     law = contact_law_lines(scene, "lammps").strip()
     assert "limit_damping" in law
-    (tmp_path / "a.in").write_text(ENGINE_DECK.format(law=law, dt=p["dt"]) + DUMP_20.format(name="a.txt"))
-    (tmp_path / "b.in").write_text(RESUMED_DECK.format(law=law, dt=p["dt"]) + DUMP_20.format(name="b.txt"))
-    (tmp_path / "c.in").write_text(RESUMED_DECK.format(law="", dt=p["dt"]) + DUMP_20.format(name="c.txt"))
+    (tmp_path / "a.in").write_text(ENGINE_DECK.format(law=law, integrate=INTEGRATE.format(dt=p["dt"])) + DUMP_20.format(name="a.txt"))
+    (tmp_path / "b.in").write_text(RESUMED_DECK.format(law=law, integrate=INTEGRATE.format(dt=p["dt"])) + DUMP_20.format(name="b.txt"))
+    (tmp_path / "c.in").write_text(RESUMED_DECK.format(law="", integrate=INTEGRATE.format(dt=p["dt"])) + DUMP_20.format(name="c.txt"))
     for deck in ("a.in", "b.in", "c.in"):
         subprocess.run([LAMMPS, "-in", deck, "-log", "none", "-screen", "none"], cwd=tmp_path, check=True)
     a, b, c = (forces_by_pair(tmp_path / f"{n}.txt") for n in "abc")
