@@ -99,10 +99,12 @@ def test_a_shortened_time_limit_and_scancel_under_snakemake_resume_from_the_step
     again at the step reached, and the attempt after it, inside the same Snakemake invocation,
     resumes and finishes the run."""
     # slow enough that each session outlives a poll of the time left (SLURM_POLL_SECONDS) after its
-    # first shear checkpoint: at I = 0.1 the 100 grains shear 1 strain in 1 s and the run ended first
+    # first shear checkpoint (at I = 0.1 the 100 grains shear 1 strain in 1 s and the run ended
+    # first), short enough that the third job finishes within its 10 minutes on a loaded machine
+    # (1.5 strain of shear: about 40 s of engine time on 2 idle cores)
     cfg = {"results": "out", "mpi_ranks": 2, "max_runtime": 10,
            "defaults": dict(SIG, N=100, loading={"protocol": "pressure", "I": 0.004},
-                            strain=dict(SIG["strain"], sampling=1.7),
+                            strain=dict(SIG["strain"], sampling=1.2),
                             output=dict(SIG["output"], checkpoint_every=0.1)),
            "scenes": [{"name": "sig"}]}
     scene = Scene.from_dict(dict(cfg["defaults"], name="sig"))
@@ -194,10 +196,16 @@ def test_the_cpu_of_ranks_started_by_srun_is_recorded(cluster, tmp_path):
                          env=cluster.env, capture_output=True, text=True, check=True).stdout.strip()
     seen: dict = {}
     t0 = time.monotonic()
+    gone = job_gone(cluster, job)
+    polls = 0
     while not (run / "meta.json").exists() and time.monotonic() - t0 < 900:
         seen.update(rank_cpu_seconds(tmp_path))
         time.sleep(0.1)
-    wait_for(job_gone(cluster, job), 60, "the job to end")
+        polls += 1
+        if polls % 20 == 0 and gone():        # the job ended without a complete run
+            break
+    wait_for(gone, 60, "the job to end")
+    assert (run / "meta.json").exists(), (tmp_path / "job.out").read_text()[-3000:]
     meta = json.loads((run / "meta.json").read_text())
     (s,) = meta["sessions"]
     assert s["launcher"] == "srun" and s["mpi_ranks_in_log"] == 2 and len(seen) == 2, (s, seen)
