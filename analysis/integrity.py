@@ -71,12 +71,8 @@ def write_outputs(folder: str | Path, files: dict[str, Callable[[Path], None]]) 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     manifest = folder / ANALYSIS_MANIFEST
-    previous: list[str] = []
+    previous = listed_files(folder)
     if manifest.exists():
-        try:
-            previous = list(json.loads(manifest.read_text()).get("files", {}))
-        except (ValueError, AttributeError):
-            previous = []
         manifest.unlink()
     record = {}
     for name, write in files.items():
@@ -92,21 +88,29 @@ def write_outputs(folder: str | Path, files: dict[str, Callable[[Path], None]]) 
     tmp = manifest.with_name(f".{ANALYSIS_MANIFEST}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps({"files": record}, indent=2) + "\n")
     tmp.replace(manifest)
+    record_own_files(folder, [ANALYSIS_MANIFEST])
     return manifest
+
+
+def listed_files(folder: str | Path) -> list[str]:
+    """The names the folder's manifest lists (none for a missing or unreadable manifest)."""
+    try:
+        listed = json.loads((Path(folder) / ANALYSIS_MANIFEST).read_text()).get("files", {})
+    except (OSError, ValueError, AttributeError):
+        return []
+    return [n for n in listed if isinstance(n, str)]
 
 
 def remove_analysis(folder: str | Path) -> list[str]:
     """Remove the analysis in ``folder``: its manifest first (from then on the folder holds no
-    complete analysis), then the files the manifest lists. Returns the names removed."""
+    complete analysis), then the files the manifest lists; only names that shearcell recorded as
+    its own (``.shearcell-files``), so a user's file of the same name stays. Returns the names
+    removed."""
     folder = Path(folder)
-    manifest = folder / ANALYSIS_MANIFEST
-    try:
-        listed = list(json.loads(manifest.read_text()).get("files", {}))
-    except (OSError, ValueError, AttributeError):
-        listed = []
+    ours = own_files(folder)
     removed = []
-    for name in [ANALYSIS_MANIFEST, *listed]:
-        if "/" not in name and (folder / name).is_file():
+    for name in [ANALYSIS_MANIFEST, *listed_files(folder)]:
+        if name in ours and "/" not in name and (folder / name).is_file():
             (folder / name).unlink()
             removed.append(name)
     return removed
@@ -159,11 +163,7 @@ def foreign_files(folder: str | Path) -> list[str]:
     if not folder.is_dir():
         return []
     ours = {ANALYSIS_MANIFEST, OWN_FILES, OWN_FILES + ".tmp"} | own_files(folder)
-    try:
-        listed = json.loads((folder / ANALYSIS_MANIFEST).read_text()).get("files", {})
-        ours |= {n for n in listed if isinstance(n, str)}
-    except (OSError, ValueError, AttributeError):
-        pass
+    ours |= set(listed_files(folder))
     out = []
     for entry in sorted(os.listdir(folder)):
         temporary = re.fullmatch(r"\..+\.\d+\.tmp", entry) is not None   # write_outputs's, cut short
