@@ -140,7 +140,7 @@ def test_a_shortened_time_limit_and_scancel_under_snakemake_resume_from_the_step
             subprocess.run(["scontrol", "update", f"JobId={job}", f"TimeLimit={minutes}"], env=cluster.env, check=True)
         else:
             subprocess.run(["scancel", job], env=cluster.env, check=True)
-        def ended():                     # meta.json is written when a session ends
+        def ended():                     # no meta.json in incomplete/ once the run was swapped in
             x = json.loads((work / "meta.json").read_text()) if (work / "meta.json").exists() else None
             return x and len(x["sessions"]) > sessions_before and x["sessions"][sessions_before].get("outcome") and x
         m = wait_for(unless_ended(ended), 300, f"session {sessions_before + 1} to end")
