@@ -46,7 +46,7 @@ RANKS = 1
 #: (name, config file, targets or None for the whole workflow), run in this order: the cheap points
 #: first (the paper's five cheapest runs, its other I >= 0.02, then the finite-size check at I = 0.1
 #: and 0.5), so that a partial record answers the high-I questions (mu_2, I_0, mu at I = 0.5)
-#: early; then the long runs.
+#: early; then the middle of the sweep (I = 0.01, 0.005); then the long runs.
 STAGES = [
     ("paper-first", "config/paper.yaml",
      [f"results/paper/runs/{r}/summary.json"
@@ -57,6 +57,8 @@ STAGES = [
     ("finite-size-short", "config/finite-size.yaml",
      [f"results/finite-size/runs/{r}/summary.json" for r in
       ("fs-N2000-I0.5", "fs-N2000-I0.1", "short-I0.5", "short-I0.1", "fs-N8000-I0.5", "fs-N8000-I0.1")]),
+    ("paper-mid", "config/paper.yaml",
+     [f"results/paper/runs/{r}/summary.json" for r in ("paper-I0.1", "paper-I0.01", "paper-I0.005")]),
     ("paper", "config/paper.yaml", None),
     ("finite-size", "config/finite-size.yaml", None),
     ("paper3d", "config/paper3d.yaml", None),
@@ -165,12 +167,13 @@ def start(root: Path) -> None:
                    capture_output=True)
     t0 = time.monotonic()
     state = ""
-    while time.monotonic() - t0 < 30:
+    while time.monotonic() - t0 < 60:
         state = subprocess.run(["sinfo", "-h", "-o", "%T"], capture_output=True, text=True, env=env).stdout.strip()
-        if state == "idle":
-            # jobs an earlier life left in the saved state: their engines are gone; the driver's
-            # workflow submits its own (the run folders' checkpoints carry the runs)
+        if state in ("idle", "allocated", "mixed", "completing"):
+            # jobs an earlier life left in the saved state (they hold the node): their engines are
+            # gone; the driver's workflow submits its own (the run folders' checkpoints carry the runs)
             subprocess.run(["scancel", f"--partition={PARTITION}"], env=env, capture_output=True)
+        if state == "idle":
             print(f"cluster up: SLURM_CONF={p['conf']}  (partition {PARTITION}, node {host})")
             return
         time.sleep(0.3)
@@ -314,7 +317,7 @@ def status(root: Path) -> None:
 
 def leftovers(root: Path) -> list[int]:
     """Processes still working in ``root`` (a cancelled job's batch script can outlive its job
-    under proctrack/linuxproc), other than this one and the daemons."""
+    under proctrack/linuxproc), other than this one and SLURM's and munge's own."""
     skip = {os.getpid(), *(pid for pid in daemons(root).values() if pid)}
     out = []
     for proc in Path("/proc").iterdir():
@@ -322,8 +325,11 @@ def leftovers(root: Path) -> list[int]:
             continue
         try:
             cwd = Path(os.readlink(proc / "cwd"))
-            state = (proc / "stat").read_text().rsplit(")", 1)[1].split()[0]
+            stat = (proc / "stat").read_text()
         except OSError:
+            continue
+        name, state = stat.split("(", 1)[1].rsplit(")", 1)[0], stat.rsplit(")", 1)[1].split()[0]
+        if name.startswith(("slurm", "munge")):     # slurmctld's slurmscriptd, a job's slurmstepd
             continue
         if state != "Z" and (cwd == root or root in cwd.parents):
             out.append(int(proc.name))

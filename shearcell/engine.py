@@ -178,6 +178,36 @@ class Outcome:
     cpu_seconds: float
 
 
+def output_tail(path: Path, start: int = 0, lines: int = 12) -> str:
+    """The last ``lines`` lines written to ``path`` after byte ``start`` (what the launcher said)."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(start)
+            text = f.read().decode(errors="replace")
+    except OSError:
+        return ""
+    return "\n".join(text.strip().splitlines()[-lines:])
+
+
+def supervise_start(cmd: list[str], cwd: Path, log_path: Path, started, attempts: int, pause: float,
+                    **kw) -> tuple[Outcome, list[dict]]:
+    """:func:`supervise`, launched again (up to ``attempts`` times, ``pause`` s apart) while the
+    command fails before it started: a non-zero exit that no signal or timeout asked for, with
+    ``started()`` false (the engine's log has no line yet; srun or MPI_Init failing on one rank).
+    Nothing was computed by such a launch, so repeating it changes no result. Returns the last
+    outcome and, for each failed launch, its exit code and the end of what it printed."""
+    failures: list[dict] = []
+    for attempt in range(attempts):
+        start = log_path.stat().st_size if log_path.exists() else 0
+        out = supervise(cmd, cwd, log_path, **kw)
+        if (out.returncode == 0 or out.stop_signal or out.timed_out or started()
+                or attempt == attempts - 1):
+            return out, failures
+        failures.append({"returncode": out.returncode, "output": output_tail(log_path, start)})
+        time.sleep(pause)
+    raise AssertionError("unreachable")
+
+
 def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None = None,
               grace: float = STOP_GRACE_SECONDS, env: dict | None = None, every_5s=None) -> Outcome:
     """Run ``cmd`` in ``cwd`` until it exits; stop it cleanly on SIGTERM/SIGINT/SIGHUP.

@@ -39,7 +39,8 @@ from pathlib import Path
 from . import __version__
 from .check import I_MAX_MEASURED
 from .deck import Deck, render
-from .engine import (STOP_FILE, Outcome, choose_launcher, engine_binary, launch_prefix, supervise)
+from .engine import (STOP_FILE, Outcome, choose_launcher, engine_binary, launch_prefix, output_tail,
+                     supervise_start)
 from .analysis import lammps_log
 from .analysis.errors import ShearcellError
 from .analysis.integrity import OWN_FILES, file_record, own_files, record_own_files, remove_analysis
@@ -52,6 +53,10 @@ WORK = "incomplete"
 EXIT_INTERRUPTED = 75
 #: names a complete run folder may hold besides the data outputs (the run's own files)
 RUN_FILES = ("meta.json", "scene.yaml", "in.shear", "grains.data", "log.lammps", "shear_start.txt")
+#: launches of one session when the engine does not start (MPI_Init failing on one of srun's
+#: ranks was seen on a loaded machine), and the pause between them (s)
+LAUNCH_ATTEMPTS = 3
+LAUNCH_PAUSE_SECONDS = 5.0
 #: seconds kept free before a wall-time limit to write the checkpoint and exit:
 #: 20 % of the time left, at least 5 s and at most 120 s
 WALLTIME_MARGIN = (0.2, 5.0, 120.0)
@@ -590,7 +595,15 @@ class Run:
             prune_checkpoints(w)
             if watch is not None:
                 watch()
-        out = supervise(cmd, w, w / "engine.out", timeout, env=env, every_5s=housekeeping, **grace)
+        log = w / log_name
+
+        def started() -> bool:           # the engine printed its version line
+            return log.exists() and engine_version(log.read_text(errors="replace")) is not None
+        out, failures = supervise_start(cmd, w, w / "engine.out", started, LAUNCH_ATTEMPTS,
+                                        LAUNCH_PAUSE_SECONDS, timeout=timeout, env=env,
+                                        every_5s=housekeeping, **grace)
+        if failures:                     # launched again: nothing was computed by these
+            session["launch_failures"] = failures
         if watch is not None and watch.left_when_stopped is not None:
             session["slurm_time_left_at_stop"] = watch.left_when_stopped
         self._walltime_left = None if walltime is None else walltime - out.wall_seconds
@@ -625,7 +638,9 @@ class Run:
                       "(a blown-up box can make LAMMPS crawl without stopping)")
         elif not out.stop_signal and not stopped:
             reason = failure_reason(log_text, self.deck.params) or (
-                f"LAMMPS exited with code {out.returncode} without an ERROR line; see {w / 'engine.out'}")
+                f"LAMMPS exited with code {out.returncode} without an ERROR line"
+                + (" before it started" if engine_version(log_text) is None else "")
+                + f"; the end of {w / 'engine.out'}:\n{output_tail(w / 'engine.out')}\n")
         if reason:
             session["outcome"] = "failed"
             meta.update(status="failed", failure=reason)

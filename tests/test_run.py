@@ -1,6 +1,8 @@
 """Real LAMMPS runs: pressure and shear-rate control, guards, failures, metadata, MPI."""
 import hashlib
 import json
+import os
+import signal
 import subprocess
 
 import numpy as np
@@ -97,3 +99,48 @@ def test_two_mpi_ranks(tmp_path):
     assert meta["mpi_ranks"] == 2 and meta["mpi_ranks_in_log"] == 2
     assert "1 by 2 by 1 MPI processor grid" in (tmp_path / "log.lammps").read_text() or \
         "2 by 1 by 1 MPI processor grid" in (tmp_path / "log.lammps").read_text()
+
+
+# a launcher that fails on its first ``n`` launches before "the engine" writes a line, then starts
+FLAKY_START = ('n=$(cat launches 2>/dev/null || echo 0); echo $((n + 1)) > launches; '
+               'if [ "$n" -lt "$FAILS" ]; then echo "Abort(1) on node 1: Fatal error in MPI_Init"; exit 15; fi; '
+               'echo "LAMMPS (test)" > log; exit "$RC"')
+
+
+@pytest.mark.parametrize("fails, rc, launches, failed", [(2, 0, 3, 2), (5, 0, 3, 2), (0, 7, 1, 0)])
+def test_a_launch_that_fails_before_the_engine_starts_is_launched_again(tmp_path, fails, rc, launches, failed):
+    """A real process: launches that fail before the log has a line are repeated (up to 3), and
+    what each printed is kept; one that fails after it started is not repeated."""
+    from shearcell.engine import supervise_start
+    started = lambda: (tmp_path / "log").exists()          # noqa: E731
+    env = dict(os.environ, FAILS=str(fails), RC=str(rc))
+    out, failures = supervise_start(["sh", "-c", FLAKY_START], tmp_path, tmp_path / "out.txt", started,
+                                    attempts=3, pause=0.1, env=env)
+    assert int((tmp_path / "launches").read_text()) == launches
+    assert len(failures) == failed
+    assert all(f["returncode"] == 15 and f["output"] == "Abort(1) on node 1: Fatal error in MPI_Init"
+               for f in failures)
+    assert out.returncode == (15 if fails >= 3 else rc)
+
+
+def test_an_engine_killed_without_an_error_line_is_reported_with_what_the_launcher_said(tmp_path):
+    """One of two ranks killed (as an out-of-memory killer would): the run fails once (it had
+    started, so it is not launched again) and the message quotes the end of engine.out, where
+    MPICH's mpirun names the signal."""
+    from test_lifecycle import engine_processes, wait_for
+    p = write_scene(tmp_path / "s.yaml", scene_dict(strain={"compression": 3, "preparation": 0.05,
+                                                            "transient": 0.0, "sampling": 50}))
+    run = tmp_path / "r"
+    proc = subprocess.Popen(["shearcell", "run", str(p), "-o", str(run), "--np", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = run / "incomplete" / "log.1.lammps"
+    wait_for(lambda: log.exists() and "Step" in log.read_text(), 120, "the engine to start")
+    ranks = [pid for pid in engine_processes(run) if os.readlink(f"/proc/{pid}/exe").endswith("lmp")]
+    assert len(ranks) == 2, ranks
+    os.kill(ranks[1], signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    assert "without an ERROR line; the end of" in err and "engine.out" in err, err
+    assert "Killed (signal 9)" in err, err
+    meta = json.loads((run / "incomplete" / "meta.json").read_text())
+    assert meta["status"] == "failed" and "launch_failures" not in meta["sessions"][-1]

@@ -208,7 +208,8 @@ def test_the_cpu_of_ranks_started_by_srun_is_recorded(cluster, tmp_path):
     assert (run / "meta.json").exists(), (tmp_path / "job.out").read_text()[-3000:]
     meta = json.loads((run / "meta.json").read_text())
     (s,) = meta["sessions"]
-    assert s["launcher"] == "srun" and s["mpi_ranks_in_log"] == 2 and len(seen) == 2, (s, seen)
+    # ranks of a launch that failed before the engine started (launched again) cost nothing
+    assert s["launcher"] == "srun" and s["mpi_ranks_in_log"] == 2 and len(seen) >= 2, (s, seen)
     ranks = sum(seen.values())
     assert s["cpu_seconds_children"] < 0.1 * ranks            # what the issue saw: 10^-4 of the truth
     assert meta["cpu_seconds"] == s["cpu_seconds_log"]
