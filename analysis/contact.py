@@ -69,6 +69,30 @@ def restitution(k_n: float, gamma_n: float, m_eff: float) -> float:
     return 0.0 if math.isinf(t_c) else math.exp(-0.5 * gamma_n * t_c)
 
 
+def restitution_clipped(k_n: float, gamma_n: float, m_eff: float) -> float:
+    """Restitution of the force-clipped law (``limit_damping``: F_n never attractive, so the contact
+    ends when k_n delta - m_eff gamma_n v_n reaches 0, before delta does). With beta = gamma_n/2,
+    omega_0^2 = k_n/m_eff, omega^2 = omega_0^2 - beta^2 (Schwager & Poeschel, Granular Matter 9, 465
+    (2007)):
+
+        e = exp(-(beta/omega) (pi - arctan(2 beta omega / (omega^2 - beta^2))))   beta < omega_0/sqrt(2)
+        e = exp(-(beta/omega) arctan(2 beta omega / (beta^2 - omega^2)))          beta > omega_0/sqrt(2)
+
+    and exp(-beta/omega) in between; above the unclipped :func:`restitution` for every e < 1 (at
+    e = 0.5 it is 0.550). Overdamped pairs (omega^2 <= 0) give 0."""
+    beta = 0.5 * gamma_n
+    w2 = k_n / m_eff - beta * beta
+    if beta == 0.0:
+        return 1.0
+    if w2 <= 0.0:
+        return 0.0
+    w = math.sqrt(w2)
+    a = w2 - beta * beta
+    phase = (math.pi - math.atan(2 * beta * w / a)) if a > 0 else (
+        math.atan(2 * beta * w / -a) if a < 0 else 0.5 * math.pi)
+    return math.exp(-beta / w * phase)
+
+
 @dataclass(frozen=True)
 class ContactLaw:
     """Every number the deck needs for the contact law, derived from the scene's dimensionless groups.
@@ -140,6 +164,12 @@ class ContactLaw:
     @property
     def t_c_mean(self) -> float:
         return contact_time(self.k_n, self.gamma_n, self.m_eff(1.0, 1.0))
+
+    @property
+    def e_clipped(self) -> float:
+        """Restitution of two mean grains under ``limit_damping`` (:func:`restitution_clipped`):
+        what they rebound with when the dashpot may not pull; e itself sets gamma_n."""
+        return restitution_clipped(self.k_n, self.gamma_n, self.m_eff(1.0, 1.0))
 
     @property
     def e_range(self) -> tuple[float, float]:

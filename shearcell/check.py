@@ -94,6 +94,7 @@ class CheckReport:
             ("dt/t_c, omega_0 dt, gamma_n dt", f"{n['dt_over_tc']:.4g}, {n['omega0_dt']:.4g}, {n['gamma_n_dt']:.4g}"
                                                f"  (refused above {n['dt_over_tc_limit']:g}, {n['step_limit']:.3g}, {n['step_limit']:.3g})"),
             ("e of the smallest / mean / largest pair", f"{n['e_smallest']:.4g} / {n['e']:.4g} / {n['e_largest']:.4g}"),
+            ("rebound e of two mean grains (limit_damping clips the pull)", f"{n['e_rebound']:.4g}"),
             ("size ratio d_max/d_min, neighbour lists", f"{n['size_ratio']:.3g}, {n['neighbor']}"),
             ("steps per unit strain", f"{n['steps_per_strain']:.4g}"),
             ("steps: compression, shear, all", f"{n['steps_compress']}, {n['steps_shear']}, {n['steps_total']}"),
@@ -171,6 +172,7 @@ def check_scene(scene: Scene, ranks: int = 1, max_output_gb: float | None = None
         omega0_dt=c.omega_0_max * scene.dt, gamma_n_dt=c.gamma_n * scene.dt,
         dt_limited_by=c.step_limited_by, dt_over_tc_limit=0.1, step_limit=STEP_LIMIT,
         e=c.e, e_smallest=e_small, e_largest=e_large, size_ratio=size_ratio,
+        e_rebound=c.e_clipped if scene.data["contact"]["limit_damping"] else c.e,
         neighbor="multi" if p["multi"] else "bin",
         steps_per_strain=1.0 / (scene.gamma_dot * scene.dt),
         steps_compress=p["steps_compress"], steps_shear=p["steps_shear"],

@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 from shearcell.conformance import (DELTA0, V0, VT, by_id, collide, ode_collision, pressed_pair, run_pair,
                                    sliding_steps)
+from shearcell.check import check_scene
 from shearcell.deck import contact_law_lines, walls_parameters
 from shearcell.scene import Scene, SceneError
 
@@ -49,8 +50,10 @@ def test_normal_collision_gives_the_scenes_restitution_and_contact_time(tmp_path
         # the contract of analysis/contact.py: e and t_c of two mean grains, exactly
         assert e_ode == pytest.approx(c.e, rel=1e-8) and t_ode == pytest.approx(c.t_c_mean, rel=1e-8)
     else:
-        # no attractive dashpot force at the end: the grains leave faster than e says (measured 0.55 at e = 0.5)
-        assert e_ode > c.e * 1.05
+        # no attractive dashpot force at the end: the grains leave faster than e says, with the
+        # clipped law's own restitution (0.550 at e = 0.5), which `shearcell check` prints
+        assert e_ode > c.e * 1.05 and e_ode == pytest.approx(c.e_clipped, rel=1e-8)
+        assert check_scene(scene).numbers["e_rebound"] == c.e_clipped
     results = {}
     for engine in ENGINES:
         e, n_overlap, masses = collide(engine, scene, tmp_path / engine)
@@ -61,6 +64,19 @@ def test_normal_collision_gives_the_scenes_restitution_and_contact_time(tmp_path
         results[engine] = e
     # the same integrator and law: the two engines' trajectories are the same to round-off
     assert results["lammps"] == pytest.approx(results["liggghts"], rel=1e-10)
+
+
+@pytest.mark.parametrize("e", [0.005, 0.02, 0.0432, 0.1, 0.3, 0.5, 0.8, 0.99])
+def test_the_clipped_laws_restitution_equals_the_equation_of_motion(e):
+    """analysis/contact.restitution_clipped (closed form, both branches around beta = omega_0/sqrt 2,
+    e = exp(-pi) = 0.0432) against the independent solution of the clipped contact's equation of
+    motion; it is above e for every e < 1."""
+    from shearcell.analysis.contact import gamma_n_for, restitution_clipped
+    k_n, m = 1.0e4, 0.39
+    g = gamma_n_for(e, k_n, m)
+    e_ode, _ = ode_collision(k_n, g, m, m, V0, True)
+    assert restitution_clipped(k_n, g, m) == pytest.approx(e_ode, rel=1e-7, abs=1e-9)
+    assert restitution_clipped(k_n, g, m) > e
 
 
 def test_collision_error_is_first_order_in_the_step(tmp_path):
