@@ -169,7 +169,8 @@ def test_a_shortened_time_limit_and_scancel_under_snakemake_resume_from_the_step
 
 
 def rank_cpu_seconds(folder) -> dict:
-    """utime + stime (s) of every live LAMMPS process working in ``folder``, by pid."""
+    """(start time in clock ticks since boot, utime + stime in s) of every live LAMMPS process
+    working in ``folder``, by pid."""
     out = {}
     for pid in engine_processes(folder):
         try:
@@ -178,7 +179,7 @@ def rank_cpu_seconds(folder) -> dict:
             fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        out[pid] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        out[pid] = (int(fields[19]), (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK"))
     return out
 
 
@@ -208,12 +209,14 @@ def test_the_cpu_of_ranks_started_by_srun_is_recorded(cluster, tmp_path):
     assert (run / "meta.json").exists(), (tmp_path / "job.out").read_text()[-3000:]
     meta = json.loads((run / "meta.json").read_text())
     (s,) = meta["sessions"]
-    # ranks of a launch that failed before the engine started (launched again) cost nothing
     assert s["launcher"] == "srun" and s["mpi_ranks_in_log"] == 2 and len(seen) >= 2, (s, seen)
-    ranks = sum(seen.values())
+    # the ranks of the launch that ran: the two started last (a launch that failed before the
+    # engine started, launched again, leaves ranks that spun in MPI_Init until srun killed them)
+    assert len(seen) == 2 or s.get("launch_failures"), (s, seen)
+    ranks = sum(cpu for _, cpu in sorted(seen.values())[-2:])
     assert s["cpu_seconds_children"] < 0.1 * ranks            # what the issue saw: 10^-4 of the truth
     assert meta["cpu_seconds"] == s["cpu_seconds_log"]
-    assert 0.7 * ranks - 1.0 <= meta["cpu_seconds"] <= ranks + 0.5, (meta["cpu_seconds"], ranks)
+    assert 0.7 * ranks - 1.0 <= meta["cpu_seconds"] <= ranks + 0.5, (meta["cpu_seconds"], ranks, s, seen)
     assert meta["cpu_seconds"] <= 2 * meta["wall_seconds"] * 1.02 + 0.5
 
 
