@@ -2,4 +2,5 @@
 from setuptools import Extension, setup
 
 setup(ext_modules=[Extension("shearcell.analysis._native", ["analysis/_native.c"],
-                             extra_compile_args=["-O3"], optional=True)])
+                             extra_compile_args=["-O3", "-pthread"],
+                             extra_link_args=["-pthread"], optional=True)])

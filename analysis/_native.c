@@ -2,11 +2,12 @@
  *
  * 1. Fast, correctly rounded parser for whitespace-separated numeric tables (LAMMPS dump bodies).
  *
- * parse_table(data, ncols, out, max_rows) -> (nrows, consumed, bad_line, why)
+ * parse_table(data, ncols, out, max_rows[, threads]) -> (nrows, consumed, bad_line, why)
  *   Parses up to `max_rows` lines of `data` (bytes-like) into `out` (a writable float64 buffer,
  *   row-major). Each line must hold exactly `ncols` numbers. Returns the rows parsed, the bytes
  *   consumed (through the last row's newline), and on the first bad line its 0-based index and a
- *   reason (bad_line is -1 when all is well).
+ *   reason (bad_line is -1 when all is well). `threads` (default 1) parse stretches of lines in
+ *   parallel: the values and the result are the same for any count.
  *
  * Correct rounding: the decimal mantissa (up to 19 significant digits) is exact in a uint64.
  * With m < 2^53 and |k| <= 22, m * 10^k in double is exact up to one rounding (Clinger).
@@ -23,6 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <math.h>
+#include <pthread.h>
 
 static const long double POW10[28] = {
     1e0L, 1e1L, 1e2L, 1e3L, 1e4L, 1e5L, 1e6L, 1e7L, 1e8L, 1e9L, 1e10L, 1e11L, 1e12L, 1e13L,
@@ -146,17 +148,22 @@ static const char *parse_number(const char *p, const char *end, double *out, int
     return t;
 }
 
-static PyObject *parse_table(PyObject *self, PyObject *args) {
-    Py_buffer in, outb;
-    Py_ssize_t ncols, max_rows;
-    if (!PyArg_ParseTuple(args, "y*nw*n", &in, &ncols, &outb, &max_rows)) return NULL;
-    const char *p = (const char *)in.buf, *end = p + in.len;
-    double *out = (double *)outb.buf;
-    Py_ssize_t cap = outb.len / (Py_ssize_t)sizeof(double);
+/* one stretch of lines: the serial parser, stopping at the first bad line */
+typedef struct {
+    const char *p, *end, *stop;
+    double *out;
+    Py_ssize_t ncols, cap, max_rows, rows, bad;
+    const char *why;
+    int extended;
+} parse_part;
+
+static void parse_run(parse_part *P) {
+    const char *p = P->p, *end = P->end;
+    double *out = P->out;
+    const Py_ssize_t ncols = P->ncols, cap = P->cap, max_rows = P->max_rows;
+    const int extended = P->extended;
     Py_ssize_t row = 0, bad = -1, k = 0;
     const char *why = "";
-    Py_BEGIN_ALLOW_THREADS
-    const int extended = extended_precision();
     while (p < end && row < max_rows) {
         /* one line */
         Py_ssize_t c = 0;
@@ -177,35 +184,258 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
         if (p < end) p++;  /* newline */
     }
 done:
+    P->rows = row; P->bad = bad; P->why = why; P->stop = p;
+}
+
+static void *parse_worker(void *arg) { parse_run((parse_part *)arg); return NULL; }
+
+#define PARSE_MAX_THREADS 16
+#define PARSE_MIN_BYTES (128 << 10)   /* the least text worth a thread of its own */
+
+static inline Py_ssize_t count_newlines(const char *p, const char *end) {
+    Py_ssize_t n = 0;
+    while (p < end && (p = memchr(p, '\n', (size_t)(end - p))) != NULL) { n++; p++; }
+    return n;
+}
+
+/* parse_table(data, ncols, out, max_rows[, threads]): see the top of this file. With threads > 1
+ * and enough text, the first max_rows lines are cut at newlines into stretches of about equal
+ * bytes, each parsed by its own thread into its rows of `out`; the result (rows, bytes consumed,
+ * the first bad line and why) is the serial parser's. */
+static PyObject *parse_table(PyObject *self, PyObject *args) {
+    Py_buffer in, outb;
+    Py_ssize_t ncols, max_rows, threads = 1;
+    if (!PyArg_ParseTuple(args, "y*nw*n|n", &in, &ncols, &outb, &max_rows, &threads)) return NULL;
+    const char *base = (const char *)in.buf, *end = base + in.len;
+    double *out = (double *)outb.buf;
+    Py_ssize_t cap = outb.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t rows = 0, bad = -1, consumed = 0;
+    const char *why = "";
+    Py_BEGIN_ALLOW_THREADS
+    const int extended = extended_precision();
+    parse_part parts[PARSE_MAX_THREADS];
+    int T = 1;
+    const char *q = end;              /* the end of the first max_rows lines */
+    if (threads > 1 && ncols > 0 && in.len >= 2 * PARSE_MIN_BYTES) {
+        Py_ssize_t n = 0;
+        const char *p = base;
+        while (n < max_rows && p < end && (p = memchr(p, '\n', (size_t)(end - p))) != NULL) { n++; p++; }
+        if (n == max_rows || (n > 0 && end[-1] == '\n')) {   /* else a last line without newline */
+            q = n == max_rows ? p : end;
+            T = (int)((q - base) / PARSE_MIN_BYTES);
+            if (T > threads) T = (int)threads;
+            if (T > PARSE_MAX_THREADS) T = PARSE_MAX_THREADS;
+            if (T < 1) T = 1;
+        }
+    }
+    if (T == 1) {
+        parse_part P = {base, end, NULL, out, ncols, cap, max_rows, 0, -1, "", extended};
+        parse_run(&P);
+        rows = P.rows; bad = P.bad; why = P.why; consumed = P.stop - base;
+    } else {
+        const char *from = base;
+        Py_ssize_t row0 = 0;
+        for (int t = 0; t < T; t++) {
+            const char *to = q;
+            if (t < T - 1) {
+                const char *mid = base + (q - base) * (t + 1) / T;
+                if (mid < from) mid = from;
+                const char *nl = memchr(mid, '\n', (size_t)(q - mid));
+                to = nl ? nl + 1 : q;
+            }
+            Py_ssize_t r = count_newlines(from, to);
+            Py_ssize_t room = cap - row0 * ncols;
+            if (room < 0) room = 0;
+            if (room > r * ncols) room = r * ncols;
+            parse_part P = {from, to, NULL, out + (room ? row0 * ncols : 0), ncols, room, r, 0, -1, "", extended};
+            parts[t] = P;
+            row0 += r;
+            from = to;
+        }
+        pthread_t tid[PARSE_MAX_THREADS];
+        int started[PARSE_MAX_THREADS] = {0};
+        for (int t = 1; t < T; t++) started[t] = pthread_create(&tid[t], NULL, parse_worker, &parts[t]) == 0;
+        parse_run(&parts[0]);
+        for (int t = 1; t < T; t++) {
+            if (started[t]) pthread_join(tid[t], NULL);
+            else parse_run(&parts[t]);
+        }
+        row0 = 0;
+        for (int t = 0; t < T; t++) {      /* the first bad line wins, as in one pass */
+            rows = row0 + parts[t].rows;
+            consumed = parts[t].stop - base;
+            if (parts[t].bad >= 0) { bad = row0 + parts[t].bad; why = parts[t].why; break; }
+            row0 += parts[t].max_rows;
+        }
+    }
     Py_END_ALLOW_THREADS
-    Py_ssize_t consumed = (Py_ssize_t)(p - (const char *)in.buf);
     PyBuffer_Release(&in);
     PyBuffer_Release(&outb);
-    return Py_BuildValue("nnns", row, consumed, bad, why);
+    return Py_BuildValue("nnns", rows, consumed, bad, why);
 }
 
 
-/* pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c[, out_r])
+/* pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c, out_r, threads)
  *   pos: float64 (M, dim) row-major: the n_primary points of the cell first, then their periodic
  *   images; w: float64 (M) weights (an image carries its source's weight). For every primary
  *   point a and every other point b with 0 < |r_b - r_a| < nbins*dl, adds w_a*w_b to
  *   out_s[sector*nbins + bin] and 1 to out_c[...], bin = floor(|r|/dl) and, if sectors > 1,
- *   sector = floor(theta/pi*sectors) with theta the angle of (r_b - r_a) from x, mod pi.
- *   Cell list with cells of side l_max: linear in M at fixed l_max. With out_r, also adds |r| to
- *   out_r[...] (the bins' sums of pair distances, for their pair-weighted mean l).
+ *   sector = floor(theta/pi*sectors) with theta the angle of (r_b - r_a) from x, mod pi. With
+ *   out_r (None: not wanted), also adds |r| to out_r[...] (for each bin's pair-weighted mean l).
+ *   Ordered pairs: a pair of two primary points counts twice, a primary and an image once.
+ *
+ *   Cell list with cells of side l_max/R, points sorted by cell; each unordered pair is visited
+ *   once (half stencil), pairs of two images skipped: linear in M at fixed l_max. Work is cut
+ *   into a fixed number of blocks of cell rows, each summed into its own accumulator, and the
+ *   blocks are added in order at the end: the sums do not depend on `threads` (pthreads, the
+ *   calling thread included), bit for bit.
  */
+typedef struct {
+    const double *x[3], *w;
+    const unsigned char *prim;
+    const Py_ssize_t *start;
+    Py_ssize_t nc[3], nbins, sectors, nbt, nblk, rows, rows_per_blk;
+    int dim, R, with_r;
+    double lmax2, inv_dl;
+    double *acc_s, *acc_r;
+    int64_t *acc_c;
+    Py_ssize_t next;    /* the next block to take (atomic) */
+} pair_job;
+
+#define PAIR_CHUNK 256
+#ifndef PAIR_R2D
+#define PAIR_R2D 3
+#endif
+#ifndef PAIR_R3D
+#define PAIR_R3D 2
+#endif
+
+/* point i against the points [j0, j1): distances first (branch-free, into a short list of the
+ * hits), then the binning of the hits */
+static inline void pair_range(const pair_job *J, Py_ssize_t i, Py_ssize_t j0, Py_ssize_t j1,
+                              double *S, int64_t *C, double *Rs) {
+    const double xi = J->x[0][i], yi = J->x[1][i], zi = J->dim == 3 ? J->x[2][i] : 0.0;
+    const double *X = J->x[0], *Y = J->x[1], *Z = J->x[2], *w = J->w;
+    const unsigned char *prim = J->prim;
+    const int pi_ = prim[i];
+    const double wi = w[i], lmax2 = J->lmax2, inv_dl = J->inv_dl;
+    const Py_ssize_t nbins = J->nbins, sectors = J->sectors;
+    Py_ssize_t hit[PAIR_CHUNK];
+    double hr2[PAIR_CHUNK];
+    for (Py_ssize_t jc = j0; jc < j1; jc += PAIR_CHUNK) {
+        Py_ssize_t je = jc + PAIR_CHUNK < j1 ? jc + PAIR_CHUNK : j1;
+        int n = 0;
+        if (J->dim == 3) {
+            for (Py_ssize_t j = jc; j < je; j++) {
+                double ex = X[j] - xi, ey = Y[j] - yi, ez = Z[j] - zi;
+                double r2 = ex * ex + ey * ey + ez * ez;
+                hit[n] = j; hr2[n] = r2;
+                n += (r2 < lmax2) & (r2 > 0.0);
+            }
+        } else {
+            for (Py_ssize_t j = jc; j < je; j++) {
+                double ex = X[j] - xi, ey = Y[j] - yi;
+                double r2 = ex * ex + ey * ey;
+                hit[n] = j; hr2[n] = r2;
+                n += (r2 < lmax2) & (r2 > 0.0);
+            }
+        }
+        for (int h = 0; h < n; h++) {
+            Py_ssize_t j = hit[h];
+            int mult = pi_ + prim[j];
+            if (!mult) continue;              /* two images: neither end is in the cell */
+            double r = sqrt(hr2[h]);
+            Py_ssize_t k = (Py_ssize_t)(r * inv_dl);
+            if (k >= nbins) continue;
+            if (sectors > 1) {
+                double ex = X[j] - xi, ey = Y[j] - yi;
+                if (ey < 0 || (ey == 0 && ex < 0)) { ex = -ex; ey = -ey; }   /* direction mod pi */
+                double th = atan2(ey, ex);
+                if (th >= M_PI) th -= M_PI;
+                Py_ssize_t sct = (Py_ssize_t)(th / M_PI * (double)sectors);
+                if (sct >= sectors) sct = sectors - 1;
+                k += sct * nbins;
+            }
+            double pw = wi * w[j];
+            if (mult == 2) { pw += pw; r += r; }
+            S[k] += pw;
+            C[k] += mult;
+            if (Rs) Rs[k] += r;
+        }
+    }
+}
+
+static void pair_block(const pair_job *J, Py_ssize_t blk) {
+    double *S = J->acc_s + blk * J->nbt, *Rs = J->with_r ? J->acc_r + blk * J->nbt : NULL;
+    int64_t *C = J->acc_c + blk * J->nbt;
+    const Py_ssize_t nx = J->nc[0], ny = J->nc[1], nz = J->nc[2];
+    const int R = J->R;
+    const Py_ssize_t *start = J->start;
+    Py_ssize_t r0 = blk * J->rows_per_blk, r1 = r0 + J->rows_per_blk;
+    if (r1 > J->rows) r1 = J->rows;
+    for (Py_ssize_t row = r0; row < r1; row++) {       /* row = kz * ny + ky */
+        Py_ssize_t ky = row % ny, kz = row / ny;
+        for (Py_ssize_t kx = 0; kx < nx; kx++) {
+            Py_ssize_t c = row * nx + kx;
+            Py_ssize_t xa = kx - R < 0 ? 0 : kx - R, xb = kx + R >= nx ? nx - 1 : kx + R;
+            for (Py_ssize_t i = start[c]; i < start[c + 1]; i++) {
+                /* this row: the rest of this cell and the R cells after it, contiguous */
+                pair_range(J, i, i + 1, start[row * nx + xb + 1], S, C, Rs);
+                /* rows after this one: (dz = 0, dy = 1..R), (dz = 1..R, dy = -R..R) */
+                for (int dz = 0; dz <= (J->dim == 3 ? R : 0); dz++) {
+                    Py_ssize_t z = kz + dz;
+                    if (z >= nz) break;
+                    for (int dy = dz ? -R : 1; dy <= R; dy++) {
+                        Py_ssize_t y = ky + dy;
+                        if (y < 0 || y >= ny) continue;
+                        Py_ssize_t rb = (z * ny + y) * nx;
+                        pair_range(J, i, start[rb + xa], start[rb + xb + 1], S, C, Rs);
+                    }
+                }
+            }
+        }
+    }
+}
+
+static void *pair_worker(void *arg) {
+    pair_job *J = (pair_job *)arg;
+    for (;;) {
+        Py_ssize_t b = __atomic_fetch_add(&J->next, 1, __ATOMIC_RELAXED);
+        if (b >= J->nblk) break;
+        pair_block(J, b);
+    }
+    return NULL;
+}
+
+#define PAIR_BLOCKS 64
+
 static PyObject *pair_bins(PyObject *self, PyObject *args) {
     Py_buffer pb, wb, sb, cb, rb_;
-    Py_ssize_t np_, dim, nbins, sectors;
+    Py_ssize_t np_, dim, nbins, sectors, threads = 1;
+    PyObject *r_obj = Py_None;
     double dl;
-    rb_.buf = NULL;
-    if (!PyArg_ParseTuple(args, "y*nny*dnnw*w*|w*", &pb, &np_, &dim, &wb, &dl, &nbins, &sectors, &sb, &cb, &rb_))
+    if (!PyArg_ParseTuple(args, "y*nny*dnnw*w*|On", &pb, &np_, &dim, &wb, &dl, &nbins, &sectors, &sb, &cb,
+                          &r_obj, &threads))
         return NULL;
+    int with_r = r_obj != Py_None;
+    if (with_r && PyObject_GetBuffer(r_obj, &rb_, PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&pb); PyBuffer_Release(&wb); PyBuffer_Release(&sb); PyBuffer_Release(&cb);
+        return NULL;
+    }
     const double *pos = (const double *)pb.buf, *w = (const double *)wb.buf;
-    double *os = (double *)sb.buf, *oc = (double *)cb.buf, *orr = (double *)rb_.buf;
+    double *os = (double *)sb.buf, *oc = (double *)cb.buf, *orr = with_r ? (double *)rb_.buf : NULL;
     Py_ssize_t M = wb.len / (Py_ssize_t)sizeof(double);
-    double lmax = dl * (double)nbins, lmax2 = lmax * lmax;
+    if (sectors < 1) sectors = 1;
+    if (threads < 1) threads = 1;
+    const Py_ssize_t nbt = nbins * sectors;
+    double lmax = dl * (double)nbins;
     int err = 0;
+    pair_job J;
+    memset(&J, 0, sizeof J);
+    Py_ssize_t *start = NULL, *cell = NULL, *fill = NULL;
+    double *xs = NULL, *ws = NULL;
+    unsigned char *prim = NULL;
+    pthread_t *tid = NULL;
     Py_BEGIN_ALLOW_THREADS
     double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
     for (int d = 0; d < dim; d++) { lo[d] = 1e300; hi[d] = -1e300; }
@@ -215,20 +445,32 @@ static PyObject *pair_bins(PyObject *self, PyObject *args) {
             if (v < lo[d]) lo[d] = v;
             if (v > hi[d]) hi[d] = v;
         }
-    Py_ssize_t nc[3] = {1, 1, 1};
-    for (int d = 0; d < dim; d++) {
-        nc[d] = (Py_ssize_t)((hi[d] - lo[d]) / lmax) + 1;
-        if (nc[d] < 1) nc[d] = 1;
+    /* cells of side l_max/R (a hair wider, so that a pair closer than l_max is never R+1 cells
+     * apart by rounding); R smaller when the cells would far outnumber the points */
+    int R = dim == 3 ? PAIR_R3D : PAIR_R2D;
+    Py_ssize_t nc[3] = {1, 1, 1}, ncell = 1;
+    double side = lmax;
+    for (; R >= 1; R--) {
+        side = lmax / R * (1 + 1e-12);
+        ncell = 1;
+        for (int d = 0; d < dim; d++) {
+            nc[d] = (Py_ssize_t)((hi[d] - lo[d]) / side) + 1;
+            if (nc[d] < 1) nc[d] = 1;
+            ncell *= nc[d];
+        }
+        if (ncell <= 4 * M + 4096 || R == 1) break;
     }
-    Py_ssize_t ncell = nc[0] * nc[1] * nc[2];
-    Py_ssize_t *start = calloc((size_t)ncell + 1, sizeof(Py_ssize_t));
-    Py_ssize_t *cell = malloc((size_t)M * sizeof(Py_ssize_t));
-    Py_ssize_t *order = malloc((size_t)M * sizeof(Py_ssize_t));
-    if (!start || !cell || !order) { err = 1; goto out; }
+    start = calloc((size_t)ncell + 1, sizeof(Py_ssize_t));
+    cell = malloc((size_t)(M ? M : 1) * sizeof(Py_ssize_t));
+    fill = malloc((size_t)ncell * sizeof(Py_ssize_t));
+    xs = malloc((size_t)(M ? M : 1) * 3 * sizeof(double));
+    ws = malloc((size_t)(M ? M : 1) * sizeof(double));
+    prim = malloc((size_t)(M ? M : 1));
+    if (!start || !cell || !fill || !xs || !ws || !prim) { err = 1; goto out; }
     for (Py_ssize_t i = 0; i < M; i++) {
         Py_ssize_t c = 0;
         for (int d = dim - 1; d >= 0; d--) {
-            Py_ssize_t k = (Py_ssize_t)((pos[i * dim + d] - lo[d]) / lmax);
+            Py_ssize_t k = (Py_ssize_t)((pos[i * dim + d] - lo[d]) / side);
             if (k >= nc[d]) k = nc[d] - 1;
             c = c * nc[d] + k;
         }
@@ -236,71 +478,57 @@ static PyObject *pair_bins(PyObject *self, PyObject *args) {
         start[c + 1]++;
     }
     for (Py_ssize_t c = 0; c < ncell; c++) start[c + 1] += start[c];
-    {
-        Py_ssize_t *fill = malloc((size_t)ncell * sizeof(Py_ssize_t));
-        if (!fill) { err = 1; goto out; }
-        memcpy(fill, start, (size_t)ncell * sizeof(Py_ssize_t));
-        for (Py_ssize_t i = 0; i < M; i++) order[fill[cell[i]]++] = i;
-        free(fill);
+    memcpy(fill, start, (size_t)ncell * sizeof(Py_ssize_t));
+    for (Py_ssize_t i = 0; i < M; i++) {       /* counting sort: structure of arrays by cell */
+        Py_ssize_t q = fill[cell[i]]++;
+        for (int d = 0; d < dim; d++) xs[d * M + q] = pos[i * dim + d];
+        ws[q] = w[i];
+        prim[q] = i < np_;
     }
-    double inv_dl = 1.0 / dl;
-    for (Py_ssize_t a = 0; a < np_; a++) {
-        const double *ra = pos + a * dim;
-        double wa = w[a];
-        Py_ssize_t ka[3] = {0, 0, 0};
-        for (int d = 0; d < dim; d++) {
-            ka[d] = (Py_ssize_t)((ra[d] - lo[d]) / lmax);
-            if (ka[d] >= nc[d]) ka[d] = nc[d] - 1;
+    J.x[0] = xs; J.x[1] = xs + M; J.x[2] = xs + 2 * M;
+    J.w = ws; J.prim = prim; J.start = start;
+    memcpy(J.nc, nc, sizeof nc);
+    J.nbins = nbins; J.sectors = sectors; J.nbt = nbt; J.dim = (int)dim; J.R = R; J.with_r = with_r;
+    J.lmax2 = lmax * lmax; J.inv_dl = 1.0 / dl;
+    J.rows = nc[1] * nc[2];
+    /* a fixed number of blocks (not the thread count), each with its own accumulator */
+    Py_ssize_t nblk = PAIR_BLOCKS, cap = (Py_ssize_t)((64 << 20) / (24 * (nbt ? nbt : 1)));
+    if (nblk > cap) nblk = cap;
+    if (nblk > J.rows) nblk = J.rows;
+    if (nblk < 1) nblk = 1;
+    J.rows_per_blk = (J.rows + nblk - 1) / nblk;
+    J.nblk = (J.rows + J.rows_per_blk - 1) / J.rows_per_blk;
+    J.acc_s = calloc((size_t)(J.nblk * nbt), sizeof(double));
+    J.acc_c = calloc((size_t)(J.nblk * nbt), sizeof(int64_t));
+    J.acc_r = with_r ? calloc((size_t)(J.nblk * nbt), sizeof(double)) : NULL;
+    if (!J.acc_s || !J.acc_c || (with_r && !J.acc_r)) { err = 1; goto out; }
+    if (threads > J.nblk) threads = J.nblk;
+    tid = malloc((size_t)threads * sizeof(pthread_t));
+    Py_ssize_t started = 0;
+    if (tid)
+        for (; started < threads - 1; started++)
+            if (pthread_create(&tid[started], NULL, pair_worker, &J)) break;   /* fewer threads: same sums */
+    pair_worker(&J);
+    for (Py_ssize_t t = 0; t < started; t++) pthread_join(tid[t], NULL);
+    for (Py_ssize_t b = 0; b < J.nblk; b++)      /* blocks in order: independent of threads */
+        for (Py_ssize_t k = 0; k < nbt; k++) {
+            os[k] += J.acc_s[b * nbt + k];
+            oc[k] += (double)J.acc_c[b * nbt + k];
+            if (with_r) orr[k] += J.acc_r[b * nbt + k];
         }
-        int z0 = dim == 3 ? -1 : 0, z1 = dim == 3 ? 1 : 0;
-        for (int dz = z0; dz <= z1; dz++) {
-            Py_ssize_t kz = ka[2] + dz;
-            if (kz < 0 || kz >= nc[2]) continue;
-            for (int dy = -1; dy <= 1; dy++) {
-                Py_ssize_t ky = ka[1] + dy;
-                if (ky < 0 || ky >= nc[1]) continue;
-                for (int dx = -1; dx <= 1; dx++) {
-                    Py_ssize_t kx = ka[0] + dx;
-                    if (kx < 0 || kx >= nc[0]) continue;
-                    Py_ssize_t c = (kz * nc[1] + ky) * nc[0] + kx;
-                    for (Py_ssize_t q = start[c]; q < start[c + 1]; q++) {
-                        Py_ssize_t b = order[q];
-                        if (b == a) continue;
-                        const double *rb = pos + b * dim;
-                        double ex = rb[0] - ra[0], ey = rb[1] - ra[1], ez = dim == 3 ? rb[2] - ra[2] : 0.0;
-                        double r2 = ex * ex + ey * ey + ez * ez;
-                        if (r2 >= lmax2 || r2 == 0.0) continue;
-                        double r = sqrt(r2);
-                        Py_ssize_t k = (Py_ssize_t)(r * inv_dl);
-                        if (k >= nbins) continue;
-                        if (sectors > 1) {
-                            double th = atan2(ey, ex);
-                            if (th < 0) th += M_PI;
-                            if (th >= M_PI) th -= M_PI;
-                            Py_ssize_t s = (Py_ssize_t)(th / M_PI * (double)sectors);
-                            if (s >= sectors) s = sectors - 1;
-                            k += s * nbins;
-                        }
-                        os[k] += wa * w[b];
-                        oc[k] += 1.0;
-                        if (orr) orr[k] += r;
-                    }
-                }
-            }
-        }
-    }
 out:
-    free(start); free(cell); free(order);
+    free(start); free(cell); free(fill); free(xs); free(ws); free(prim); free(tid);
+    free(J.acc_s); free(J.acc_c); free(J.acc_r);
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&pb); PyBuffer_Release(&wb); PyBuffer_Release(&sb); PyBuffer_Release(&cb);
-    if (orr) PyBuffer_Release(&rb_);
+    if (with_r) PyBuffer_Release(&rb_);
     if (err) return PyErr_NoMemory();
     Py_RETURN_NONE;
 }
 
 static PyMethodDef methods[] = {
-    {"parse_table", parse_table, METH_VARARGS, "parse_table(data, ncols, out, max_rows) -> (nrows, consumed, bad_line, why)"},
-    {"pair_bins", pair_bins, METH_VARARGS, "pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c[, out_r])"},
+    {"parse_table", parse_table, METH_VARARGS, "parse_table(data, ncols, out, max_rows[, threads]) -> (nrows, consumed, bad_line, why)"},
+    {"pair_bins", pair_bins, METH_VARARGS, "pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c[, out_r, threads])"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_native", NULL, -1, methods};

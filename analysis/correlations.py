@@ -22,9 +22,12 @@ C's first zero or when C there is not resolved from zero (:func:`correlation_len
 :func:`_resolved`): such a number would be set by the shell width dl, not by the data.
 
 Pair search: the primary cell's points are padded with their periodic images within l_max of the
-cell (shifts of the triclinic box vectors, any tilt); a C cell list with cells of side l_max then
-bins every pair (cost linear in the number of contacts at fixed l_max, exact). Without the C
-kernel, scipy's dual-tree ``count_neighbors`` gives the same sums.
+cell (shifts of the triclinic box vectors, any tilt); a C cell list (cells of side l_max/3 in
+2D, l_max/2 in 3D, each unordered pair visited once) then bins every pair (cost linear in the
+number of contacts at fixed l_max, exact). It runs on :func:`.parallel.threads` threads; the work is cut
+into a fixed set of blocks summed in a fixed order, so the sums are the same, bit for bit,
+whatever the thread count. Without the C kernel, scipy's dual-tree ``count_neighbors`` gives
+the same sums.
 """
 from __future__ import annotations
 
@@ -34,15 +37,20 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .box import Box
+from .parallel import threads
 from .stats import block_plan, se_in_blocks
 
 try:  # the C cell-list kernel; the k-d tree path below gives the same sums without it
     from ._native import pair_bins as _pair_bins
 except ImportError:  # pragma: no cover
     _pair_bins = None
+
+def cKDTree(*args, **kw):
+    """scipy's k-d tree, imported on first use (scipy.spatial costs a fresh process ~0.3 s)."""
+    from scipy.spatial import cKDTree as tree
+    return tree(*args, **kw)
 
 
 def padded_images(points: np.ndarray, box: Box, reach: float) -> tuple[np.ndarray, np.ndarray]:
@@ -60,8 +68,27 @@ def padded_images(points: np.ndarray, box: Box, reach: float) -> tuple[np.ndarra
     nx = int(math.ceil(abs(box.xy) / box.lx + abs(box.xz) / box.lx)) + 1
     ranges = [range(-nx - 1, nx + 2)] + [range(-1, 2)] * (D - 1)
     pos, src = [inside], [np.arange(len(points))]
+    near = None
+    if np.all(eps < 1):
+        # only shifts of -1, 0, 1 can land within eps of the cell, and only points within eps
+        # of the faces they cross: test just those (the same images, in the same order)
+        near = [{-1: np.nonzero(frac[:, a] > 1 - eps[a])[0], 0: None,
+                 1: np.nonzero(frac[:, a] < eps[a])[0]} for a in range(D)]
     for shift in itertools.product(*ranges):
         if not any(shift):
+            continue
+        if near is not None:
+            if any(abs(k) > 1 for k in shift):
+                continue
+            idx = None
+            for a, k in enumerate(shift):
+                if k:
+                    idx = near[a][k] if idx is None else np.intersect1d(idx, near[a][k], assume_unique=True)
+            f = frac[idx] + np.array(shift, dtype=float)
+            keep = np.all((f > -eps) & (f < 1 + eps), axis=1)
+            if keep.any():
+                pos.append(origin + f[keep] @ h.T)
+                src.append(idx[keep])
             continue
         f = frac + np.array(shift, dtype=float)
         keep = np.all((f > -eps) & (f < 1 + eps), axis=1)
@@ -87,12 +114,15 @@ def clipped_l_max(l_max: float, dl: float, box: Box) -> float | None:
     return dl * math.floor(0.95 * max_range(worst) / dl)
 
 
-def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, with_r: bool = False):
+def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, with_r: bool = False,
+              nthreads: int | None = None):
     """(weighted sum of w_a w_b, pair count[, sum of pair distances]) per distance bin over
     ordered pairs a != b (``with_r``: the third, for each bin's pair-weighted mean distance).
 
-    Exact for edges[-1] <= half the smallest box height (each pair has one image in range).
-    Ordered pairs: every unordered pair is counted twice.
+    Points and edges in the box's length unit; bins [edges[k], edges[k+1]). Exact for
+    edges[-1] <= half the smallest box height (each pair has one image in range). Ordered pairs:
+    every unordered pair is counted twice. ``nthreads``: threads of the C kernel (default
+    :func:`.parallel.threads`); the sums are the same for any count.
     """
     l_max = edges[-1]
     if l_max > max_range(box) * (1 + 1e-12):
@@ -103,7 +133,8 @@ def pair_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, wi
         nb = len(edges) - 1
         s, cnt, r = np.zeros(nb), np.zeros(nb), np.zeros(nb)
         _pair_bins(np.ascontiguousarray(pos, dtype=float), len(points), box.dimension,
-                   np.ascontiguousarray(w[src], dtype=float), float(dl), nb, 1, s, cnt, r)
+                   np.ascontiguousarray(w[src], dtype=float), float(dl), nb, 1, s, cnt,
+                   r if with_r else None, nthreads or threads())
         return (s, cnt, r) if with_r else (s, cnt)
     out = _pair_sums_tree(points, w, pos, src, edges)
     if not with_r:
@@ -144,7 +175,7 @@ def pair_sums_brute(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarr
 
 
 def sector_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, sectors: int,
-                chunk: int = 4096):
+                chunk: int = 4096, nthreads: int | None = None):
     """Like :func:`pair_sums` but binned also by pair direction theta in [0, pi): arrays (sectors, bins)."""
     l_max = edges[-1]
     pos, src = padded_images(points, box, l_max)
@@ -153,7 +184,8 @@ def sector_sums(points: np.ndarray, w: np.ndarray, box: Box, edges: np.ndarray, 
     if _pair_bins is not None and np.allclose(edges, dl * np.arange(len(edges)), rtol=0, atol=1e-12 * l_max):
         s, cnt = np.zeros(sectors * nb), np.zeros(sectors * nb)
         _pair_bins(np.ascontiguousarray(pos, dtype=float), len(points), box.dimension,
-                   np.ascontiguousarray(w[src], dtype=float), float(dl), nb, sectors, s, cnt)
+                   np.ascontiguousarray(w[src], dtype=float), float(dl), nb, sectors, s, cnt,
+                   None, nthreads or threads())
         return s.reshape(sectors, nb), cnt.reshape(sectors, nb)
     t_q = cKDTree(pos)
     s = np.zeros(sectors * nb)

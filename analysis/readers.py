@@ -26,6 +26,7 @@ import numpy as np
 
 from .box import Box
 from .errors import AnalysisError
+from .parallel import threads
 
 try:  # the C accelerator (built by pip install); a NumPy fallback keeps everything working
     from ._native import parse_table as _parse_table
@@ -116,7 +117,7 @@ def expand_paths(spec: str | os.PathLike | Iterable[str | os.PathLike]) -> list[
 def _parse_into(buf: memoryview, ncols: int, out: np.ndarray, max_rows: int, path: str, first_line: int):
     """Parse up to max_rows complete lines of buf into out (flat); return (rows, bytes used)."""
     if _parse_table is not None:
-        rows, used, bad, why = _parse_table(buf, ncols, out, max_rows)
+        rows, used, bad, why = _parse_table(buf, ncols, out, max_rows, threads())
         if bad >= 0:
             err = DumpFormatError(f"{path}: line {first_line + bad}: {why} "
                                   f"(expected {ncols} numbers a line)")

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from shearcell.analysis import correlations as corr
+from shearcell.analysis import parallel
 from shearcell.analysis.box import Box
 from shearcell.analysis.correlations import (ForceCorrelation, correlation_length, fit_anisotropy,
                                              force_distribution, pair_sums, pair_sums_brute, sector_sums)
@@ -49,6 +50,43 @@ def test_three_dimensional_triclinic_box_brute_force():
     s, c = pair_sums(p, w, box, edges)
     assert np.array_equal(c, c_ref)
     np.testing.assert_allclose(s, s_ref, atol=1e-11)
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_threaded_kernel_equals_brute_force_and_threads_do_not_change_the_sums(dimension, monkeypatch):
+    """The C kernel (each pair once, blocks of cell rows summed in a fixed order) against the
+    O(N^2) reference to 1e-12 relative for 1 and 2 threads; the thread count, given or set
+    (parallel.THREADS, $SHEARCELL_THREADS), gives the same sums bit for bit, with sectors and
+    distances too."""
+    if corr._pair_bins is None:
+        pytest.skip("no C kernel")
+    rng = np.random.default_rng(17 + dimension)
+    box = (Box(30.0, 26.0, 1.0, 7.5, dimension=2, xlo=-4.0, ylo=1.0) if dimension == 2 else
+           Box(12.0, 11.0, 10.0, 2.5, -1.0, 1.5, dimension=3))
+    p = random_points(box, 1500 if dimension == 2 else 900, rng)
+    w = rng.normal(size=len(p))
+    edges = np.arange(0, 4.75, 0.25)
+    s_ref, c_ref = pair_sums_brute(p, w, box, edges)
+    runs = {}
+    for nt in (1, 2, 3):
+        runs[nt] = (*pair_sums(p, w, box, edges, with_r=True, nthreads=nt),
+                    *sector_sums(p, w, box, edges, 5, nthreads=nt))
+        s, c = runs[nt][:2]
+        assert np.array_equal(c, c_ref)
+        np.testing.assert_allclose(s, s_ref, rtol=1e-12, atol=1e-12 * np.abs(s_ref).max())
+        ss, sc = runs[nt][3:]
+        assert np.array_equal(sc.sum(0), c_ref)
+        np.testing.assert_allclose(ss.sum(0), s_ref, rtol=1e-12, atol=1e-12 * np.abs(s_ref).max())
+    for nt in (2, 3):
+        assert all(np.array_equal(a, b) for a, b in zip(runs[nt], runs[1]))
+    # the setting: the module's, else the environment's
+    monkeypatch.setenv("SHEARCELL_THREADS", "2")
+    assert parallel.threads() == 2
+    monkeypatch.setattr(parallel, "THREADS", 1)
+    assert parallel.threads() == 1
+    assert all(np.array_equal(a, b) for a, b in zip(pair_sums(p, w, box, edges, with_r=True), runs[1][:3]))
+    monkeypatch.setattr(parallel, "THREADS", None)
+    assert all(np.array_equal(a, b) for a, b in zip(pair_sums(p, w, box, edges, with_r=True), runs[1][:3]))
 
 
 def test_range_past_half_the_box_height_is_refused():

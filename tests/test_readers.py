@@ -317,3 +317,58 @@ def test_native_parser_is_correctly_rounded(fmt):
     assert (rows, used, bad) == (len(a) // 4, len(text), -1), why
     ref = np.array([float(t) for t in text.split()])
     assert np.array_equal(out, ref) and np.array_equal(np.signbit(out), np.signbit(ref))
+
+
+def test_threaded_parser_gives_the_serial_result_for_any_thread_count():
+    """parse_table cut into stretches of lines, one thread each: the same values, rows, bytes
+    consumed, first bad line and reason as one thread, for clean text, a row limit inside the
+    text, a bad line in either half, too little room, a last line without a newline; and a
+    reader's frames are the same whatever parallel.THREADS says (the next test)."""
+    from shearcell.analysis import readers
+    if readers._parse_table is None:
+        pytest.skip("C kernel not built")
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal(6 * 40000) * 10.0 ** rng.integers(-5, 5, 6 * 40000)
+    lines = [" ".join("%.17g" % x for x in a[i:i + 6]) for i in range(0, len(a), 6)]
+    clean = ("\n".join(lines) + "\n").encode()
+    cases = {"clean": (clean, 40000), "row limit": (clean, 31234), "more than the text": (clean, 50000)}
+    for where in (1000, 20000, 39999):
+        bad = list(lines)
+        bad[where] = bad[where].rsplit(" ", 1)[0]             # a column short
+        cases[f"short row {where}"] = (("\n".join(bad) + "\n").encode(), 40000)
+        bad[where] = lines[where].replace(" ", " x", 1)
+        cases[f"not a number {where}"] = (("\n".join(bad) + "\n").encode(), 40000)
+    cases["no last newline"] = ("\n".join(lines).encode(), 40000)
+    cases["empty line"] = (("\n".join(lines[:30000] + [""] + lines[30000:]) + "\n").encode(), 40001)
+    for name, (text, max_rows) in cases.items():
+        results = {}
+        for t in (1, 2, 3, 8):
+            for room in (max_rows, 25000):
+                out = np.full(room * 6, np.nan)
+                r = readers._parse_table(text, 6, out, max_rows, t)
+                results.setdefault(room, []).append((r, out[: r[0] * 6].copy()))
+        for room, rs in results.items():
+            for r, vals in rs[1:]:
+                assert r == rs[0][0], (name, room, r, rs[0][0])
+                assert np.array_equal(vals, rs[0][1]), (name, room)
+    ok = readers._parse_table(clean, 6, np.empty(40000 * 6), 40000, 2)
+    assert ok == (40000, len(clean), -1, "")
+
+
+def test_frames_do_not_depend_on_the_thread_count(tmp_path, monkeypatch):
+    from shearcell.analysis import parallel
+    rng = np.random.default_rng(4)
+    n, frames = 30000, 3
+    text = []
+    for k in range(frames):
+        text += ["ITEM: TIMESTEP", str(k), "ITEM: NUMBER OF ATOMS", str(n), "ITEM: BOX BOUNDS pp pp pp",
+                 "0 50", "0 50", "-0.5 0.5", "ITEM: ATOMS id type x y z vx"]
+        v = rng.uniform(0, 50, (n, 3))
+        text += [f"{i + 1} 1 {x!r} {y!r} 0 {z!r}" for i, (x, y, z) in enumerate(v.tolist())]
+    path = tmp_path / "d.txt"
+    path.write_text("\n".join(text) + "\n")
+    got = {}
+    for t in (1, 2):
+        monkeypatch.setattr(parallel, "THREADS", t)
+        got[t] = [f.block.copy() for f in DumpReader(path, "atoms")]
+    assert len(got[1]) == frames and all(np.array_equal(a, b) for a, b in zip(got[1], got[2]))
