@@ -16,19 +16,12 @@ import pytest
 import yaml
 
 from conftest import REPO
+from test_fits_report import SWEEP as REPORT_SWEEP
 
 SWEEP = {
     "results": "results/tiny",
-    "defaults": {
-        "dimension": 2, "N": 200, "seed": 3,
-        "contact": {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5},
-        "loading": {"protocol": "pressure"},
-        "strain": {"compression": 8, "preparation": 1.0, "transient": 0.2, "sampling": 1.0},
-        "output": {"timeseries_every": 0.01, "grains_every": 0.02, "contacts_every": 0.02},
-        "observables": ["rheology", "structure", "decomposition", "accelerations", "correlations",
-                        "force_distribution"],
-        "correlation": {"l_max": 3.0, "dl": 0.25, "sectors": 4},
-    },
+    # the report test's tiny scenes, with shells of 0.25 d
+    "defaults": dict(REPORT_SWEEP["defaults"], correlation={"l_max": 3.0, "dl": 0.25, "sectors": 4}),
     "sweeps": [{"name": "tiny", "product": {"loading.I": [0.05, 0.2, 0.4]}}],
 }
 DONE = ["tiny-I0.05", "tiny-I0.2"]
