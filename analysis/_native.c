@@ -87,18 +87,20 @@ static const char *parse_number(const char *p, const char *end, double *out, int
     if (p < end && (*p == '-' || *p == '+')) { neg = (*p == '-'); p++; }
     uint64_t m = 0;
     int dexp = 0;
+    const char *z0 = p;
+    while (p < end && *p == '0') p++;           /* leading zeros are not significant */
     const char *d0 = p;
     /* the integer part is short in dumps (ids, and one digit before the point of %g): scalar */
     while (p < end && (unsigned)(*p - '0') < 10) { m = m * 10 + (uint64_t)(*p - '0'); p++; }
-    int ndig = (int)(p - d0), any = ndig > 0;
-    if (m == 0) ndig = 0;                       /* leading zeros are not significant */
+    /* ndig counts from the first nonzero digit: more than 19 goes to strtod (m wrapped) */
+    int ndig = (int)(p - d0), any = p > z0;
     if (p < end && *p == '.') {
         p++;
-        if (m == 0) {                           /* 0.000ddd: skip zeros into the exponent */
-            const char *z0 = p;
+        if (ndig == 0) {                        /* 0.000ddd: skip zeros into the exponent */
+            const char *z1 = p;
             while (p < end && *p == '0') p++;
-            dexp -= (int)(p - z0);
-            any |= p > z0;
+            dexp -= (int)(p - z1);
+            any |= p > z1;
         }
         const char *f0 = p;
         p = digits(p, end, &m);

@@ -372,3 +372,20 @@ def test_frames_do_not_depend_on_the_thread_count(tmp_path, monkeypatch):
         monkeypatch.setattr(parallel, "THREADS", t)
         got[t] = [f.block.copy() for f in DumpReader(path, "atoms")]
     assert len(got[1]) == frames and all(np.array_equal(a, b) for a, b in zip(got[1], got[2]))
+
+
+def test_native_parser_reads_long_integer_parts():
+    """An integer part of more than 19 digits goes to strtod: its uint64 mantissa wraps, and a
+    multiple of 2^64 (a large double printed with %.0f or %.20f) wrapped to 0 once and was taken
+    for a leading zero (2^64 read as 0.0)."""
+    from shearcell.analysis import readers
+    if readers._parse_table is None:
+        pytest.skip("C kernel not built")
+    tokens = [b"18446744073709551616", b"36893488147419103232.5", b"-18446744073709551616e3",
+              b"0018446744073709551616", b"000.000125", b"00", b"-0.0", b"1.8446744073709551616e19",
+              b"%.0f" % 2.0 ** 100, b"%.20f" % 2.0 ** 70, b"0000000000000000000000012.5"]
+    text = b"\n".join(tokens) + b"\n"
+    out = np.empty(len(tokens))
+    assert readers._parse_table(text, 1, out, len(tokens))[:3] == (len(tokens), len(text), -1)
+    ref = np.array([float(t) for t in tokens])
+    assert np.array_equal(out, ref) and np.array_equal(np.signbit(out), np.signbit(ref))
