@@ -192,17 +192,12 @@ done:
 static void *parse_worker(void *arg) { parse_run((parse_part *)arg); return NULL; }
 
 #define PARSE_MAX_THREADS 16
-#define PARSE_MIN_BYTES (128 << 10)   /* the least text worth a thread of its own */
-
-static inline Py_ssize_t count_newlines(const char *p, const char *end) {
-    Py_ssize_t n = 0;
-    while (p < end && (p = memchr(p, '\n', (size_t)(end - p))) != NULL) { n++; p++; }
-    return n;
-}
+#define PARSE_MIN_BYTES (1 << 20)   /* the least text worth a thread of its own: below, the wait
+                                       * for a second thread on a busy machine costs more */
 
 /* parse_table(data, ncols, out, max_rows[, threads]): see the top of this file. With threads > 1
- * and enough text, the first max_rows lines are cut at newlines into stretches of about equal
- * bytes, each parsed by its own thread into its rows of `out`; the result (rows, bytes consumed,
+ * and enough text holding all max_rows lines, those lines are cut into stretches of equal row
+ * counts, each parsed by its own thread into its rows of `out`; the result (rows, bytes consumed,
  * the first bad line and why) is the serial parser's. */
 static PyObject *parse_table(PyObject *self, PyObject *args) {
     Py_buffer in, outb;
@@ -217,43 +212,41 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
     const int extended = extended_precision();
     parse_part parts[PARSE_MAX_THREADS];
     int T = 1;
-    const char *q = end;              /* the end of the first max_rows lines */
-    if (threads > 1 && ncols > 0 && in.len >= 2 * PARSE_MIN_BYTES) {
+    if (threads > 1 && ncols > 0 && max_rows > 1 && in.len >= 2 * PARSE_MIN_BYTES) {
+        T = (int)(in.len / PARSE_MIN_BYTES);
+        if (T > threads) T = (int)threads;
+        if (T > PARSE_MAX_THREADS) T = PARSE_MAX_THREADS;
+        if (T > max_rows) T = (int)max_rows;
+    }
+    if (T > 1) {
+        /* one pass over the newlines: stretch t holds rows [max_rows t / T, max_rows (t+1) / T);
+         * the text must hold all max_rows lines, each with its newline, else one thread parses */
+        const char *cut[PARSE_MAX_THREADS + 1];
+        cut[0] = base;
         Py_ssize_t n = 0;
         const char *p = base;
-        while (n < max_rows && p < end && (p = memchr(p, '\n', (size_t)(end - p))) != NULL) { n++; p++; }
-        if (n == max_rows || (n > 0 && end[-1] == '\n')) {   /* else a last line without newline */
-            q = n == max_rows ? p : end;
-            T = (int)((q - base) / PARSE_MIN_BYTES);
-            if (T > threads) T = (int)threads;
-            if (T > PARSE_MAX_THREADS) T = PARSE_MAX_THREADS;
-            if (T < 1) T = 1;
+        int t = 1;
+        Py_ssize_t next = max_rows * t / T;
+        while (n < max_rows && p < end && (p = memchr(p, '\n', (size_t)(end - p))) != NULL) {
+            n++; p++;
+            if (n == next) { cut[t++] = p; next = t <= T ? max_rows * t / T : -1; }
         }
+        if (n < max_rows) T = 1;
+        else
+            for (int k = 0; k < T; k++) {
+                Py_ssize_t row0 = max_rows * k / T, r = max_rows * (k + 1) / T - row0;
+                Py_ssize_t room = cap - row0 * ncols;
+                if (room < 0) room = 0;
+                if (room > r * ncols) room = r * ncols;
+                parse_part P = {cut[k], cut[k + 1], NULL, out + (room ? row0 * ncols : 0), ncols, room, r, 0, -1, "", extended};
+                parts[k] = P;
+            }
     }
     if (T == 1) {
         parse_part P = {base, end, NULL, out, ncols, cap, max_rows, 0, -1, "", extended};
         parse_run(&P);
         rows = P.rows; bad = P.bad; why = P.why; consumed = P.stop - base;
     } else {
-        const char *from = base;
-        Py_ssize_t row0 = 0;
-        for (int t = 0; t < T; t++) {
-            const char *to = q;
-            if (t < T - 1) {
-                const char *mid = base + (q - base) * (t + 1) / T;
-                if (mid < from) mid = from;
-                const char *nl = memchr(mid, '\n', (size_t)(q - mid));
-                to = nl ? nl + 1 : q;
-            }
-            Py_ssize_t r = count_newlines(from, to);
-            Py_ssize_t room = cap - row0 * ncols;
-            if (room < 0) room = 0;
-            if (room > r * ncols) room = r * ncols;
-            parse_part P = {from, to, NULL, out + (room ? row0 * ncols : 0), ncols, room, r, 0, -1, "", extended};
-            parts[t] = P;
-            row0 += r;
-            from = to;
-        }
         pthread_t tid[PARSE_MAX_THREADS];
         int started[PARSE_MAX_THREADS] = {0};
         for (int t = 1; t < T; t++) started[t] = pthread_create(&tid[t], NULL, parse_worker, &parts[t]) == 0;
@@ -262,7 +255,7 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
             if (started[t]) pthread_join(tid[t], NULL);
             else parse_run(&parts[t]);
         }
-        row0 = 0;
+        Py_ssize_t row0 = 0;
         for (int t = 0; t < T; t++) {      /* the first bad line wins, as in one pass */
             rows = row0 + parts[t].rows;
             consumed = parts[t].stop - base;

@@ -358,7 +358,7 @@ def test_threaded_parser_gives_the_serial_result_for_any_thread_count():
 def test_frames_do_not_depend_on_the_thread_count(tmp_path, monkeypatch):
     from shearcell.analysis import parallel
     rng = np.random.default_rng(4)
-    n, frames = 30000, 3
+    n, frames = 60000, 3      # frames of about 4 MB: two stretches each
     text = []
     for k in range(frames):
         text += ["ITEM: TIMESTEP", str(k), "ITEM: NUMBER OF ATOMS", str(n), "ITEM: BOX BOUNDS pp pp pp",
