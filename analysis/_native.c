@@ -213,10 +213,15 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
     parse_part parts[PARSE_MAX_THREADS];
     int T = 1;
     if (threads > 1 && ncols > 0 && max_rows > 1 && in.len >= 2 * PARSE_MIN_BYTES) {
-        T = (int)(in.len / PARSE_MIN_BYTES);
+        /* the text of max_rows lines, guessed from the first line's length (checked below) */
+        const char *nl = memchr(base, '\n', (size_t)in.len);
+        double guess = nl ? (double)(nl - base + 1) * (double)max_rows : 0.0;
+        if (guess > (double)in.len) guess = (double)in.len;
+        T = (int)(guess / PARSE_MIN_BYTES);
         if (T > threads) T = (int)threads;
         if (T > PARSE_MAX_THREADS) T = PARSE_MAX_THREADS;
         if (T > max_rows) T = (int)max_rows;
+        if (T < 2) T = 1;
     }
     if (T > 1) {
         /* one pass over the newlines: stretch t holds rows [max_rows t / T, max_rows (t+1) / T);
@@ -231,7 +236,7 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
             n++; p++;
             if (n == next) { cut[t++] = p; next = t <= T ? max_rows * t / T : -1; }
         }
-        if (n < max_rows) T = 1;
+        if (n < max_rows || cut[T] - base < (Py_ssize_t)T * PARSE_MIN_BYTES / 2) T = 1;
         else
             for (int k = 0; k < T; k++) {
                 Py_ssize_t row0 = max_rows * k / T, r = max_rows * (k + 1) / T - row0;
