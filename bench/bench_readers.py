@@ -1,19 +1,30 @@
-"""Text/binary dump parsing speed and peak memory, against MDAnalysis and pandas in the same run.
+"""Text/binary dump reading, whole processes: shearcell against OVITO, pandas and MDAnalysis in one run.
 
-    python bench/bench_readers.py [--mb 300]
+    python bench/bench_readers.py [--grains 2500] [--frames 300] [--repeats 5]
+                                  [--ovito-python /tmp/ovenv/bin/python]
 
-Generates (once, in bench/out/) a real LAMMPS grain dump (dump custom, %.17g) and contact dump
-(dump local, %.17g) of about --mb MB each, plus the binary grain dump of the same frames. Each
-reader runs in its own subprocess so that its peak resident memory is its own.
+Generates (once, in bench/out/) a real LAMMPS run's grain dump (dump custom, 14 columns, %.17g)
+and contact dump (dump local, %.17g) of --frames frames of --grains grains, plus the binary grain
+dump of the same frames. Each reader runs in a fresh interpreter (imports, then every frame of
+the file), so that its start-up, its CPU and its peak resident memory are its own: shearcell's
+DumpReader, OVITO's import_file + compute of every frame, pandas' read_csv per frame body,
+MDAnalysis' LAMMPSDUMP reader. shearcell and OVITO run with 1 and 2 threads (SHEARCELL_THREADS,
+OVITO_THREAD_COUNT). Repetitions are interleaved (every reader once per repetition) and the
+medians reported: the process's wall and CPU seconds (parent side), the read loop's CPU seconds
+(child side, after the imports), peak RSS. Every reader must count the same rows. The load
+average at start and end is recorded (the machine is shared).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import DISKS_DECK_HEAD, OUT, record  # noqa: E402
@@ -35,14 +46,11 @@ run {steps}
 """
 
 
-def generate(mb: int) -> Path:
-    d = OUT / f"readers_{mb}MB"
+def generate(N: int, frames: int) -> Path:
+    d = OUT / f"readers_{N}x{frames}"
     if (d / "done").exists():
         return d
     d.mkdir(parents=True, exist_ok=True)
-    N = 20000
-    frame_mb = N * 300 / 1e6                      # ~300 bytes a grain line at %.17g
-    frames = max(2, int(mb / frame_mb))
     L = (N * 0.8 / 0.75) ** 0.5
     (d / "in.gen").write_text(DECK.format(L=L, N=N, every=5, steps=5 * (frames - 1)))
     lmp = Path(sys.executable).parent / "lmp"
@@ -88,49 +96,90 @@ n = 0
 for ts in u.trajectory:
     n += len(ts.positions)
 """,
+    "OVITO": """
+from ovito.io import import_file
+T0 = time.process_time()
+pipeline = import_file(PATH)
+n = 0
+for i in range(pipeline.source.num_frames):
+    n += pipeline.compute(i).particles.count
+""",
 }
 
 
-def run_one(reader: str, path: Path, kind: str) -> dict:
+def run_one(reader: str, path: Path, kind: str, threads: int = 1, python: str | None = None) -> dict:
     code = (f"import resource, time\nPATH = {str(path)!r}; KIND = {kind!r}\n" + READERS[reader]
             + "print(n, time.process_time() - T0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+    env = dict(os.environ, SHEARCELL_THREADS=str(threads), OVITO_THREAD_COUNT=str(threads))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run([python or sys.executable, "-c", code], capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
+    if out.returncode:
+        raise SystemExit(f"{reader} on {path.name} failed:\n{out.stderr[-3000:]}")
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
     size = path.stat().st_size
     rows, loop_cpu, rss_kb = out.stdout.split()[-3:]
-    return {"reader": reader, "file": path.name, "MB": size / 1e6, "rows": int(rows),
+    return {"reader": reader, "file": path.name, "threads": threads, "MB": size / 1e6, "rows": int(rows),
             "process_cpu_seconds": cpu, "read_cpu_seconds": float(loop_cpu), "wall_seconds": wall,
-            "MB_per_s_cpu": size / 1e6 / float(loop_cpu), "MB_per_s_process": size / 1e6 / cpu,
             "peak_rss_MB": int(rss_kb) / 1024}
+
+
+def median_row(runs: list[dict]) -> dict:
+    r = dict(runs[0])
+    for k in ("process_cpu_seconds", "read_cpu_seconds", "wall_seconds", "peak_rss_MB"):
+        r[k] = float(np.median([x[k] for x in runs]))
+    r["wall_seconds_all"] = [x["wall_seconds"] for x in runs]
+    r["repeats"] = len(runs)
+    r["MB_per_s_cpu"] = r["MB"] / r["read_cpu_seconds"]
+    r["MB_per_s_process"] = r["MB"] / r["process_cpu_seconds"]
+    return r
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--mb", type=int, default=300)
+    ap.add_argument("--grains", type=int, default=2500)
+    ap.add_argument("--frames", type=int, default=300)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--ovito-python", default="/tmp/ovenv/bin/python",
+                    help="an interpreter with ovito (kept out of the project's environment)")
     args = ap.parse_args()
-    d = generate(args.mb)
-    rows = []
-    # interpreter start-up and imports, to subtract nothing but to show their size
-    rows.append(run_one("shearcell", d / "grains.txt", "atoms"))
-    rows.append(run_one("pandas", d / "grains.txt", "atoms"))
-    rows.append(run_one("MDAnalysis", d / "grains.txt", "atoms"))
-    rows.append(run_one("shearcell", d / "grains.bin", "atoms"))
-    rows.append(run_one("shearcell", d / "contacts.txt", "entries"))
-    rows.append(run_one("pandas", d / "contacts.txt", "entries"))
-    by = {(r["reader"], r["file"]): r for r in rows}
+    d = generate(args.grains, args.frames)
+    load_start = os.getloadavg()
+    g, b, c = d / "grains.txt", d / "grains.bin", d / "contacts.txt"
+    plan = [("shearcell", g, "atoms", 1, None), ("shearcell", g, "atoms", 2, None),
+            ("OVITO", g, "atoms", 1, args.ovito_python), ("OVITO", g, "atoms", 2, args.ovito_python),
+            ("pandas", g, "atoms", 1, None), ("MDAnalysis", g, "atoms", 1, None),
+            ("shearcell", b, "atoms", 1, None), ("shearcell", b, "atoms", 2, None),
+            ("shearcell", c, "entries", 1, None), ("shearcell", c, "entries", 2, None),
+            ("pandas", c, "entries", 1, None)]
+    runs: dict[tuple, list[dict]] = {}
+    for rep in range(args.repeats):          # interleaved: every reader once per repetition
+        for reader, path, kind, threads, python in plan:
+            runs.setdefault((reader, path.name, threads), []).append(run_one(reader, path, kind, threads, python))
+    rows = [median_row(rs) for rs in runs.values()]
+    by = {(r["reader"], r["file"], r["threads"]): r for r in rows}
+    assert len({r["rows"] for r in rows if r["file"].startswith("grains")}) == 1, "readers disagree on the rows"
+    sc = {t: by["shearcell", "grains.txt", t] for t in (1, 2)}
+    ov = {t: by["OVITO", "grains.txt", t] for t in (1, 2)}
     ratios = {
-        "grains_text_vs_pandas": by["shearcell", "grains.txt"]["MB_per_s_cpu"] / by["pandas", "grains.txt"]["MB_per_s_cpu"],
-        "grains_text_vs_MDAnalysis": by["shearcell", "grains.txt"]["MB_per_s_cpu"] / by["MDAnalysis", "grains.txt"]["MB_per_s_cpu"],
-        "contacts_text_vs_pandas": by["shearcell", "contacts.txt"]["MB_per_s_cpu"] / by["pandas", "contacts.txt"]["MB_per_s_cpu"],
+        "grains_text_vs_pandas": sc[1]["MB_per_s_cpu"] / by["pandas", "grains.txt", 1]["MB_per_s_cpu"],
+        "grains_text_vs_MDAnalysis": sc[1]["MB_per_s_cpu"] / by["MDAnalysis", "grains.txt", 1]["MB_per_s_cpu"],
+        "contacts_text_vs_pandas": by["shearcell", "contacts.txt", 1]["MB_per_s_cpu"] / by["pandas", "contacts.txt", 1]["MB_per_s_cpu"],
+        # whole processes against OVITO, each tool with the same thread count
+        **{f"grains_text_vs_OVITO_t{t}_process_wall": ov[t]["wall_seconds"] / sc[t]["wall_seconds"] for t in (1, 2)},
+        **{f"grains_text_vs_OVITO_t{t}_process_cpu": ov[t]["process_cpu_seconds"] / sc[t]["process_cpu_seconds"] for t in (1, 2)},
+        **{f"grains_text_vs_OVITO_t{t}_read_cpu": ov[t]["read_cpu_seconds"] / sc[t]["read_cpu_seconds"] for t in (1, 2)},
     }
-    record("readers", {"target": "text parsing >= 400 MB/s on one core; binary faster still",
-                       "note": "MB_per_s_cpu = file bytes / CPU seconds of the read loop (after imports); "
-                               "MB_per_s_process includes interpreter start-up and imports; peak RSS of each reader's own process",
-                       "results": rows, "ratios": ratios})
+    record("readers", {"target": "a text grain dump read at least 3x faster than OVITO's reader, whole process; "
+                                 "binary faster still",
+                       "grains": args.grains, "frames": args.frames,
+                       "note": "medians of interleaved repetitions; MB_per_s_cpu = file bytes / CPU seconds of the "
+                               "read loop (after imports); wall and process CPU: the whole process (interpreter "
+                               "start-up, imports, reading); peak RSS of each reader's own process",
+                       "results": rows, "ratios": ratios,
+                       "load_average": {"start": load_start, "end": os.getloadavg()}})
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@
     python scripts/api_doc_numbers.py --check  # exit 1 if the page differs from what this writes
 
 The block lies between ``<!-- numbers: begin -->`` and ``<!-- numbers: end -->``; its sources are
-bench/results/readers.json (bench/bench_readers.py: read speeds against MDAnalysis and pandas) and
+bench/results/readers.json (bench/bench_readers.py: read speeds against OVITO, MDAnalysis and pandas) and
 bench/results/trajectory.json (bench/bench_trajectory.py: the MDAnalysis trajectory path's cost).
 """
 from __future__ import annotations
@@ -20,8 +20,8 @@ BEGIN, END = "<!-- numbers: begin -->", "<!-- numbers: end -->"
 
 def block() -> str:
     r = json.loads((REPO / "bench" / "results" / "readers.json").read_text())
-    by = {(x["reader"], x["file"]): x for x in r["results"]}
-    own, mda = by["shearcell", "grains.txt"], by["MDAnalysis", "grains.txt"]
+    by = {(x["reader"], x["file"], x.get("threads", 1)): x for x in r["results"]}
+    own, mda = by["shearcell", "grains.txt", 1], by["MDAnalysis", "grains.txt", 1]
     return (f"On a {own['MB']:.0f} MB LAMMPS text grain dump ({own['rows']:,} rows), the native reader parses "
             f"{own['MB_per_s_cpu']:.0f} MB per CPU second and MDAnalysis's LAMMPS dump reader "
             f"{mda['MB_per_s_cpu']:.0f}: the native reader is {r['ratios']['grains_text_vs_MDAnalysis']:.0f} times "

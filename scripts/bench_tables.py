@@ -76,25 +76,53 @@ def pm(v, se, d=None):
 # ---------------------------------------------------------------- generators
 def readers():
     d = load("readers.json")
-    rows = [[r["reader"], r["file"], fixed(r["MB"], 0), f"{r['rows']:,}", fixed(r["MB_per_s_cpu"], 0),
-             fixed(r["MB_per_s_process"], 0), fixed(r["peak_rss_MB"], 0)] for r in d["results"]]
-    t = table(["reader", "file", "MB", "rows", "MB/s (read CPU)", "MB/s (process CPU)", "peak MB"], rows)
+    rows = [[r["reader"], r["file"], r["threads"], fixed(r["MB"], 0), f"{r['rows']:,}", fixed(r["MB_per_s_cpu"], 0),
+             fixed(r["wall_seconds"], 2), fixed(r["process_cpu_seconds"], 2), fixed(r["peak_rss_MB"], 0)]
+            for r in d["results"]]
+    t = table(["reader", "file", "threads", "MB", "rows", "MB/s (read CPU)", "process wall s", "process CPU s",
+               "peak MB"], rows)
     r = d["ratios"]
-    return (t + f"\n\nshearcell against pandas on grain text: {r['grains_text_vs_pandas']:.1f}×, against "
+    by = {(x["reader"], x["file"], x["threads"]): x for x in d["results"]}
+    binary = [by[k] for k in (("shearcell", "grains.bin", 1), ("shearcell", "grains.bin", 2)) if k in by]
+    ovito = "".join(
+        f"\n- {t} thread{'s' if t > 1 else ''} each: {r[f'grains_text_vs_OVITO_t{t}_process_wall']:.2f}× in wall "
+        f"time, {r[f'grains_text_vs_OVITO_t{t}_process_cpu']:.2f}× in process CPU, "
+        f"{r[f'grains_text_vs_OVITO_t{t}_read_cpu']:.2f}× in read-loop CPU;" for t in (1, 2))
+    load_avg = d["load_average"]
+    return (t + f"\n\n{d['frames']} frames of {d['grains']:,} grains. shearcell's whole process against OVITO's "
+            f"on the grain text:{ovito}\n- the binary dump of the same frames: "
+            + ", ".join(f"{x['wall_seconds']:.2f} s wall, {x['process_cpu_seconds']:.2f} CPU s "
+                        f"({x['threads']} thread{'s' if x['threads'] > 1 else ''})" for x in binary)
+            + f".\n\nRead-loop CPU against pandas on grain text: {r['grains_text_vs_pandas']:.1f}×, against "
             f"MDAnalysis: {r['grains_text_vs_MDAnalysis']:.1f}×; contact text against pandas: "
-            f"{r['contacts_text_vs_pandas']:.1f}×.\n" + measured(d))
+            f"{r['contacts_text_vs_pandas']:.1f}×. Medians of {d['results'][0]['repeats']} interleaved "
+            f"repetitions; load average {load_avg['start'][0]:.1f} at the start, {load_avg['end'][0]:.1f} at the end.\n"
+            + measured(d))
 
 
 def correlations():
     d = load("correlations.json")
     rows = [[f"{s['contacts']:,}", fixed(s["cpu_seconds"], 3), fixed(s["us_per_contact"], 2),
              fixed(s["peak_MB"], 1)] for s in d["scaling"]]
-    t = table(["contacts", "CPU s", "µs per contact", "peak MB"], rows)
-    g = d["largest"]
-    return (t + f"\n\nAt {g['contacts']:,} contacts (ℓ_max = {d['l_max']:g}, dl = {d['dl']:g}): "
-            f"{g['shearcell_cpu_seconds']:.2f} CPU s against freud's {g['freud_cpu_seconds']:.2f} "
-            f"({g['speedup_over_freud']:.1f}× faster), largest |ΔC| = {sig(g['max_abs_difference_in_C'], 2)}.\n"
-            + measured(d))
+    t = table(["contacts", "CPU s (1 thread)", "µs per contact", "peak MB"], rows)
+    procs = [[p["tool"], p["threads"], fixed(p["process_wall_s"], 2), fixed(p["process_cpu_s"], 2),
+              fixed(p["import_s"], 2), fixed(p["read_s"], 2), fixed(p["compute_wall_s"], 3),
+              fixed(p["compute_cpu_s"], 3), fixed(p["peak_rss_MB"], 0)] for p in d["processes"]]
+    t2 = table(["tool", "threads", "process wall s", "process CPU s", "imports s", "read s", "C(ℓ) wall s",
+                "C(ℓ) CPU s", "peak MB"], procs)
+    r = d["ratios"]
+    lines = "".join(
+        f"\n- against {other}, {n} thread{'s' if n > 1 else ''} each: whole process "
+        f"{r[f'{other}_t{n}']['process_wall']:.1f}× (wall), {r[f'{other}_t{n}']['process_cpu']:.1f}× (CPU); "
+        f"C(ℓ) alone {r[f'{other}_t{n}']['compute_wall']:.1f}× (wall), {r[f'{other}_t{n}']['compute_cpu']:.1f}× (CPU);"
+        for other in ("OVITO", "freud") for n in (1, 2))
+    diff = d["max_abs_difference_in_C"]
+    load_avg = d["load_average"]
+    return (t + f"\n\nWhole processes on {d['input']['contacts']:,} contacts ({d['input']['MB']:.0f} MB of text; "
+            f"ℓ_max = {d['l_max']:g}, dl = {d['dl']:g}), medians of {d['processes'][0]['repeats']} interleaved "
+            f"repetitions:\n\n" + t2 + f"\n\nshearcell's speed-up:{lines}\n- largest |ΔC| against OVITO "
+            f"{sig(diff['OVITO'], 2)}, against freud {sig(diff['freud'], 2)} (single precision). Load average "
+            f"{load_avg['start'][0]:.1f} at the start, {load_avg['end'][0]:.1f} at the end.\n" + measured(d))
 
 
 def analysis_cost():

@@ -40,7 +40,7 @@ def test_a_changed_result_changes_the_page_and_check_says_stale(tmp_path):
     results, docs = _copy(tmp_path)
     d = json.loads((results / "readers.json").read_text())
     d["results"][0]["MB_per_s_cpu"] = 4321.4
-    d["command"] = "python bench/bench_readers.py --mb 7"
+    d["command"] = "python bench/bench_readers.py --frames 7"
     (results / "readers.json").write_text(json.dumps(d))
     args = [sys.executable, str(SCRIPT), "--results", str(results), "--docs", str(docs)]
     stale = subprocess.run(args + ["--check"], capture_output=True, text=True)
@@ -48,8 +48,8 @@ def test_a_changed_result_changes_the_page_and_check_says_stale(tmp_path):
     assert subprocess.run(args, capture_output=True, text=True).returncode == 0
     page = (docs / "benchmarks.md").read_text()
     row = next(line for line in page.splitlines() if line.startswith("| shearcell | grains.txt"))
-    assert row.split(" | ")[4] == "4321"          # the MB/s column, rounded as the script rounds
-    assert "`python bench/bench_readers.py --mb 7`" in page
+    assert row.split(" | ")[5] == "4321"          # the MB/s column, rounded as the script rounds
+    assert "`python bench/bench_readers.py --frames 7`" in page
     assert subprocess.run(args + ["--check"], capture_output=True, text=True).returncode == 0
     # the rest of the page did not move
     old = (ROOT / "docs" / "benchmarks.md").read_text()
