@@ -7,8 +7,9 @@ Points: a random packing-like set of contact points (density 1.1 per d^2) in a s
 (xy = 0.3 L), with exponential force magnitudes standardised to w = (F - F_bar)/std(F); lengths
 in grain diameters d. Three parts:
 
-1. scaling: CPU seconds of :func:`pair_sums` (one thread) for several sizes (linearity), with the
-   peak memory of ours (tracemalloc) against the input size;
+1. scaling: CPU seconds of :func:`pair_sums` (one thread; median of 5, interleaved over the
+   sizes) for several sizes (linearity), with the peak memory of ours (tracemalloc) against the
+   input size;
 2. whole processes: the largest set is written once as a LAMMPS text dump (``id type x y z w``,
    %.17g) in bench/out/; each tool then runs in a fresh Python process that imports, reads that
    file and computes the pair sums on the same bins [k dl, (k+1) dl) up to l_max: shearcell
@@ -184,14 +185,21 @@ def main() -> None:
     rng = np.random.default_rng(1)
     sizes = [args.contacts // 8, args.contacts // 4, args.contacts // 2, args.contacts]
     scaling = []
-    for n in sizes:
-        box, p, w = points(n, rng)
+    sets = {n: points(n, rng) for n in sizes}
+    peaks = {}
+    for n, (box, p, w) in sets.items():
         tracemalloc.start()
-        cpu, C = ours(box, p, w, args.l_max, args.dl)
-        peak = tracemalloc.get_traced_memory()[1]
+        ours(box, p, w, args.l_max, args.dl)
+        peaks[n] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        scaling.append({"contacts": n, "cpu_seconds": cpu, "us_per_contact": 1e6 * cpu / n,
-                        "peak_MB": peak / 1e6, "input_MB": p.nbytes / 1e6})
+    cpus = {n: [] for n in sizes}
+    for rep in range(5):                       # interleaved over the sizes, median of 5
+        for n, (box, p, w) in sets.items():
+            cpus[n].append(ours(box, p, w, args.l_max, args.dl)[0])
+    for n, (box, p, w) in sets.items():
+        cpu = float(np.median(cpus[n]))
+        scaling.append({"contacts": n, "cpu_seconds": cpu, "cpu_seconds_all": cpus[n], "us_per_contact": 1e6 * cpu / n,
+                        "peak_MB": peaks[n] / 1e6, "input_MB": p.nbytes / 1e6})
 
     box, p, w = points(args.contacts, np.random.default_rng(2))
     OUT.mkdir(parents=True, exist_ok=True)
