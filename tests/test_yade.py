@@ -132,6 +132,15 @@ def test_a_short_yade_run_is_read_by_the_projects_readers(tmp_path):
         assert gf.box.volume == pytest.approx(V, rel=1e-12)
         it = interactions_from_frame(cf, gf.box, grains_from_frame(gf))
         assert contact_stress(it, V) == pytest.approx(mine, abs=1e-9 * np.abs(mine).max())
+    # each grain's velocity is its image's: within the cell the flow is v_x = gamma_dot y + c, and no
+    # grain is off it by the image velocity gamma_dot L_y (a grain wrapped back into the cell keeps
+    # the flow of its unwrapped position in YADE: the deck shifts it); the fluctuations of this
+    # tiny flow reach 0.6 gamma_dot L_y
+    for gf in grains.values():
+        y, vx = gf["y"], gf["vx"]
+        off = vx - scene.gamma_dot * y
+        off -= np.median(off)
+        assert np.abs(off).max() < 0.8 * scene.gamma_dot * gf.box.ly, (gf.step, np.abs(off).max())
     res = analyse_yade(tmp_path, info).summary["observables"]
     # a dense sheared packing of equal spheres held near P
     assert 0.5 < res["phi"]["value"] < 0.66 and res["Z"]["value"] > 1.0 and 0.5 < res["P_yy"]["value"] < 1.5
