@@ -33,7 +33,7 @@ from shearcell.run import run_scene  # noqa: E402
 from shearcell.scene import Scene  # noqa: E402
 from shearcell.yade import analyse_yade, run_yade  # noqa: E402
 
-KEYS = ("mu", "phi", "P_yy", "Z", "C", "beta", "f", "A")
+KEYS = ("mu", "phi", "P_yy", "Z", "C", "beta", "f", "A", "T")
 
 
 def yade_observables(scene: Scene, folder: Path, force: bool = False) -> dict:
@@ -86,7 +86,9 @@ def main() -> None:
         runs["lammps"] = run_lammps(scene, OUT / "yade" / f"lammps-{tag}")
     doc = {"scene": data, "runs": runs}
     if len(runs) == 2:
-        doc["agreement"] = agreement(runs["lammps"]["observables"], runs["yade"]["observables"], KEYS)
+        values = {e: {k: {"value": v["mean"], "se": v["se"]} for k, v in runs[e]["observables"].items()}
+                  for e in runs}
+        doc["agreement"] = agreement(values["lammps"], values["yade"], KEYS)
         doc["cost_ratio_yade_over_lammps"] = runs["yade"]["us_per_atom_step"] / runs["lammps"]["us_per_atom_step"]
     record(f"yade_{tag}", doc)
     write_table()
