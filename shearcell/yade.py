@@ -25,7 +25,7 @@ from pathlib import Path
 
 from .analysis.errors import ShearcellError
 from .deck import _environment, deck_parameters
-from .engine import yade_binary
+from .engine import supervise, yade_binary
 from .packing import make_packing
 from .scene import Scene
 
@@ -102,11 +102,14 @@ def run_yade(scene: Scene, folder: str | Path, version: str | None = None, force
                                                       for x, d in zip(pk.positions, pk.diameters)]}))
     tmp.replace(folder / "grains.json")
     binary, env = yade_binary()
-    with open(folder / "log.yade", "w") as log:
-        res = subprocess.run([binary, "-n", "-x", "in.shear.py"], cwd=folder, env=env, stdout=log,
-                             stderr=subprocess.STDOUT)
-    if res.returncode != 0 or not (folder / "yade.json").exists():
-        raise ShearcellError(f"{folder}: yade stopped with status {res.returncode} (see {folder / 'log.yade'})")
+    (folder / "log.yade").unlink(missing_ok=True)
+    # supervised as every engine is: it dies with this process (PR_SET_PDEATHSIG), and a stop
+    # signal kills it at once (its deck cannot see a stop request, as LIGGGHTS's)
+    out = supervise([binary, "-n", "-x", "in.shear.py"], folder, folder / "log.yade", env=env, grace=0.0)
+    if out.stop_signal:
+        raise ShearcellError(f"{folder}: yade was stopped by signal {out.stop_signal} (nothing to resume)")
+    if out.returncode != 0 or not (folder / "yade.json").exists():
+        raise ShearcellError(f"{folder}: yade stopped with status {out.returncode} (see {folder / 'log.yade'})")
     info = json.loads((folder / "yade.json").read_text())
     p = deck_parameters(scene)
     info.update(steps_compress=p["steps_compress"], dt=scene.dt, gamma_dot=scene.gamma_dot,

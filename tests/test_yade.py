@@ -144,3 +144,30 @@ def test_a_short_yade_run_is_read_by_the_projects_readers(tmp_path):
     res = analyse_yade(tmp_path, info).summary["observables"]
     # a dense sheared packing of equal spheres held near P
     assert 0.5 < res["phi"]["value"] < 0.66 and res["Z"]["value"] > 1.0 and 0.5 < res["P_yy"]["value"] < 1.5
+
+
+def test_yade_dies_with_the_process_that_runs_it(tmp_path):
+    """The engine is not trusted to stop: YADE is supervised as LAMMPS is, so a run_yade whose
+    process is killed (SIGKILL: no clean-up runs) leaves no YADE behind."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from test_lifecycle import engine_processes, wait_for
+    scene = json.dumps(scene_dict(**{**EXACT, "strain": {**EXACT["strain"], "sampling": 500}}))
+    code = ("import json, sys; from shearcell.scene import Scene; from shearcell.yade import run_yade; "
+            f"run_yade(Scene.from_dict(json.loads({scene!r}), 'yade.yaml'), {str(tmp_path / 'run')!r})")
+    parent = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        wait_for(lambda: (tmp_path / "run" / "log.yade").exists() and engine_processes(tmp_path / "run"), 120,
+                 "YADE to start")
+        time.sleep(1.0)
+        assert parent.poll() is None
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
+        wait_for(lambda: not engine_processes(tmp_path / "run"), 10, "YADE to die with its parent")
+    finally:
+        for pid in engine_processes(tmp_path / "run"):
+            os.kill(pid, signal.SIGKILL)
