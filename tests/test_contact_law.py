@@ -274,6 +274,27 @@ def test_yade_elastic_collision_is_lammps_s(tmp_path):
     assert out["yade"] == pytest.approx(out["lammps"], rel=1e-10)
 
 
+@pytest.mark.parametrize("v_t", [0.03, 0.3])
+def test_yade_oblique_frictional_collision_is_lammps_s(tmp_path, v_t):
+    """e = 1, mu_p = 0.5: two grains meeting at V0 with a tangential speed v_t (0.03: the spring
+    sticks through the contact; 0.3: it slides) leave with the same normal and tangential
+    velocities and spins in YADE and LAMMPS, to 2e-3 (the lever arms, r against r - delta/2, and
+    ScGeom's velocity factor differ at 1e-3): the tangential law in a moving contact is the same."""
+    from shearcell.conformance import _integrator
+    scene = law_scene(3, e=1.0)
+    steps = int(round(0.05 / scene.dt))
+    out = {}
+    for engine in ("lammps", "yade"):
+        vel = [[V0 / 2, v_t / 2, 0, 0, 0, 0], [-V0 / 2, -v_t / 2, 0, 0, 0, 0]]
+        fr = run_pair(engine, scene, tmp_path / engine, [1.0, 1.0], [[4.4995, 5, 5], [5.5005, 5, 5]],
+                      _integrator(engine, 3), steps, velocities=vel)
+        vx, vy, wz = by_id(fr, "vx"), by_id(fr, "vy"), by_id(fr, "omegaz")
+        out[engine] = np.array([vx[-1, 1] - vx[-1, 0], vy[-1, 1] - vy[-1, 0], wz[-1, 0], wz[-1, 1]])
+    # friction acted: the tangential relative velocity changed sign or fell (stick) or by mu_p (slide)
+    assert abs(out["lammps"][1] + v_t) > 0.1 * v_t
+    assert out["yade"] == pytest.approx(out["lammps"], rel=2e-3)
+
+
 @pytest.mark.parametrize("e", [0.5, 1.0])
 def test_yade_sliding_caps_the_spring(tmp_path, e):
     """Tangential dashpot off (e = 0.5: ViscElPhys; e = 1: CundallStrack): YADE's spring grows by
