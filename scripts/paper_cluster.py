@@ -46,7 +46,8 @@ RANKS = 1
 #: (name, config file, targets or None for the whole workflow), run in this order: the cheap points
 #: first (the paper's five cheapest runs, its other I >= 0.02, then the finite-size check at I = 0.1
 #: and 0.5), so that a partial record answers the high-I questions (mu_2, I_0, mu at I = 0.5)
-#: early; then the middle of the sweep (I = 0.01, 0.005); then the long runs.
+#: early; then the middle of the sweep (I = 0.01, 0.005), the 3D sweep and the finite-size runs;
+#: then the long runs.
 STAGES = [
     ("paper-first", "config/paper.yaml",
      [f"results/paper/runs/{r}/summary.json"
@@ -59,9 +60,11 @@ STAGES = [
       ("fs-N2000-I0.5", "fs-N2000-I0.1", "short-I0.5", "short-I0.1", "fs-N8000-I0.5", "fs-N8000-I0.1")]),
     ("paper-mid", "config/paper.yaml",
      [f"results/paper/runs/{r}/summary.json" for r in ("paper-I0.1", "paper-I0.01", "paper-I0.005")]),
-    ("paper", "config/paper.yaml", None),
-    ("finite-size", "config/finite-size.yaml", None),
+    # the 3D companion and the rest of the finite-size check before the two slowest paper runs
+    # (I = 0.002 and 0.001, each several CPU hours: `shearcell plan config/paper.yaml`)
     ("paper3d", "config/paper3d.yaml", None),
+    ("finite-size", "config/finite-size.yaml", None),
+    ("paper", "config/paper.yaml", None),
 ]
 MAX_ROUNDS = 40
 
