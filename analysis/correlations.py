@@ -47,6 +47,7 @@ try:  # the C cell-list kernel; the k-d tree path below gives the same sums with
 except ImportError:  # pragma: no cover
     _pair_bins = None
 
+
 def cKDTree(*args, **kw):
     """scipy's k-d tree, imported on first use (scipy.spatial costs a fresh process ~0.3 s)."""
     from scipy.spatial import cKDTree as tree

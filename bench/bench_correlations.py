@@ -32,8 +32,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
-import subprocess
 import sys
 import time
 import tracemalloc
@@ -42,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import OUT, record  # noqa: E402
+from common import OUT, record, timed_process  # noqa: E402
 
 from shearcell.analysis.box import Box  # noqa: E402
 from shearcell.analysis.correlations import pair_sums  # noqa: E402
@@ -159,17 +157,9 @@ def run_child(tool: str, python: str, path: Path, l_max: float, nb: int, threads
             f"OUTFILE = {str(outfile)!r}\n" + TOOLS[tool] + CHILD_TAIL)
     env = dict(os.environ, SHEARCELL_THREADS=str(threads), OVITO_THREAD_COUNT=str(threads),
                OMP_NUM_THREADS=str(threads))
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    out = subprocess.run([python, "-c", code], capture_output=True, text=True, env=env)
-    wall = time.perf_counter() - t0
-    if out.returncode:
-        raise SystemExit(f"{tool} ({python}) failed:\n{out.stderr[-3000:]}")
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    child = json.loads(out.stdout.strip().splitlines()[-1])
-    return {"process_wall_s": wall,
-            "process_cpu_s": after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime,
-            **child}
+    stdout, wall, cpu = timed_process([python, "-c", code], env, f"{tool} ({python})")
+    child = json.loads(stdout.strip().splitlines()[-1])
+    return {"process_wall_s": wall, "process_cpu_s": cpu, **child}
 
 
 def main() -> None:

@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import DISKS_DECK_HEAD, OUT, record  # noqa: E402
+from common import DISKS_DECK_HEAD, OUT, record, timed_process  # noqa: E402
 
 DECK = DISKS_DECK_HEAD.replace("{tilt}", "5.0") + """pair_style gran/hooke/history 1000 285 5 2.5 0.5 1
 pair_coeff * *
@@ -111,16 +109,9 @@ def run_one(reader: str, path: Path, kind: str, threads: int = 1, python: str | 
     code = (f"import resource, time\nPATH = {str(path)!r}; KIND = {kind!r}\n" + READERS[reader]
             + "print(n, time.process_time() - T0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
     env = dict(os.environ, SHEARCELL_THREADS=str(threads), OVITO_THREAD_COUNT=str(threads))
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    out = subprocess.run([python or sys.executable, "-c", code], capture_output=True, text=True, env=env)
-    wall = time.perf_counter() - t0
-    if out.returncode:
-        raise SystemExit(f"{reader} on {path.name} failed:\n{out.stderr[-3000:]}")
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    stdout, wall, cpu = timed_process([python or sys.executable, "-c", code], env, f"{reader} on {path.name}")
     size = path.stat().st_size
-    rows, loop_cpu, rss_kb = out.stdout.split()[-3:]
+    rows, loop_cpu, rss_kb = stdout.split()[-3:]
     return {"reader": reader, "file": path.name, "threads": threads, "MB": size / 1e6, "rows": int(rows),
             "process_cpu_seconds": cpu, "read_cpu_seconds": float(loop_cpu), "wall_seconds": wall,
             "peak_rss_MB": int(rss_kb) / 1024}

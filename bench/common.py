@@ -4,7 +4,9 @@ from __future__ import annotations
 import json
 import os
 import platform
+import resource
 import shlex
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -30,6 +32,19 @@ variable d atom 0.8+0.4*random(0,1,7)
 set group all diameter v_d
 set group all density/disc 1.0
 """
+
+
+def timed_process(cmd: list[str], env: dict, what: str) -> tuple[str, float, float]:
+    """Run ``cmd`` as a whole process: (its stdout, wall seconds, CPU seconds of it and its
+    children). A failure stops the benchmark with the end of its stderr, naming ``what``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if out.returncode:
+        raise SystemExit(f"{what} failed:\n{out.stderr[-3000:]}")
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return out.stdout, wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
 
 
 def record(name: str, data: dict, folder: Path | None = None) -> Path:

@@ -197,15 +197,14 @@ def supervise_start(cmd: list[str], cwd: Path, log_path: Path, started, attempts
     Nothing was computed by such a launch, so repeating it changes no result. Returns the last
     outcome and, for each failed launch, its exit code and the end of what it printed."""
     failures: list[dict] = []
-    for attempt in range(attempts):
+    while True:
         start = log_path.stat().st_size if log_path.exists() else 0
         out = supervise(cmd, cwd, log_path, **kw)
         if (out.returncode == 0 or out.stop_signal or out.timed_out or started()
-                or attempt == attempts - 1):
+                or len(failures) == attempts - 1):
             return out, failures
         failures.append({"returncode": out.returncode, "output": output_tail(log_path, start)})
         time.sleep(pause)
-    raise AssertionError("unreachable")
 
 
 def supervise(cmd: list[str], cwd: Path, log_path: Path, timeout: float | None = None,

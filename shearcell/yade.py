@@ -20,6 +20,7 @@ tensor at each dumped step (tension positive). Natural units (d = 1, rho = 1, st
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 from pathlib import Path
 
@@ -107,7 +108,8 @@ def run_yade(scene: Scene, folder: str | Path, version: str | None = None, force
     # signal kills it at once (its deck cannot see a stop request, as LIGGGHTS's)
     out = supervise([binary, "-n", "-x", "in.shear.py"], folder, folder / "log.yade", env=env, grace=0.0)
     if out.stop_signal:
-        raise ShearcellError(f"{folder}: yade was stopped by signal {out.stop_signal} (nothing to resume)")
+        raise ShearcellError(f"{folder}: yade was stopped by {signal.Signals(out.stop_signal).name} "
+                             "(it writes no checkpoint: run it again)")
     if out.returncode != 0 or not (folder / "yade.json").exists():
         raise ShearcellError(f"{folder}: yade stopped with status {out.returncode} (see {folder / 'log.yade'})")
     info = json.loads((folder / "yade.json").read_text())

@@ -3,6 +3,13 @@ cannot give exactly are refused by field, and a short real run writes dumps that
 readers take, whose contact stress equals YADE's own stress tensor at every dumped step."""
 from __future__ import annotations
 
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
 import numpy as np
 import pytest
 
@@ -12,6 +19,7 @@ from shearcell.scene import Scene
 from shearcell.yade import YadeRefusal, analyse_yade, render_yade, run_yade, yade_refusals
 
 from conftest import scene_dict
+from test_lifecycle import engine_processes, wait_for
 
 EXACT = dict(dimension=3, N=100, seed=5, polydispersity={"width": 0.0},
              contact={"kappa": 1.0e4, "e": 1.0, "mu_p": 0.5, "gammat_over_gamman": 0.0},
@@ -149,13 +157,6 @@ def test_a_short_yade_run_is_read_by_the_projects_readers(tmp_path):
 def test_yade_dies_with_the_process_that_runs_it(tmp_path):
     """The engine is not trusted to stop: YADE is supervised as LAMMPS is, so a run_yade whose
     process is killed (SIGKILL: no clean-up runs) leaves no YADE behind."""
-    import json
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-    from test_lifecycle import engine_processes, wait_for
     scene = json.dumps(scene_dict(**{**EXACT, "strain": {**EXACT["strain"], "sampling": 500}}))
     code = ("import json, sys; from shearcell.scene import Scene; from shearcell.yade import run_yade; "
             f"run_yade(Scene.from_dict(json.loads({scene!r}), 'yade.yaml'), {str(tmp_path / 'run')!r})")
