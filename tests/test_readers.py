@@ -389,3 +389,115 @@ def test_native_parser_reads_long_integer_parts():
     assert readers._parse_table(text, 1, out, len(tokens))[:3] == (len(tokens), len(text), -1)
     ref = np.array([float(t) for t in tokens])
     assert np.array_equal(out, ref) and np.array_equal(np.signbit(out), np.signbit(ref))
+
+
+def _pow5_128(q: int) -> tuple[int, int]:
+    """5^q normalised to 128 bits as the Eisel-Lemire table of _native.c holds it (high, low)."""
+    if q >= 0:
+        p = 5 ** q
+        s = p.bit_length() - 128
+        c = p >> s if s > 0 else p << -s
+    else:
+        p = 5 ** -q
+        z = (p - 1).bit_length()
+        c = (1 << (z + 127 if q >= -27 else 2 * z + 128)) // p + 1
+        while c >= 1 << 128:
+            c >>= 1
+    return c >> 64, c & (2 ** 64 - 1)
+
+
+def test_native_power_of_five_table_is_exact():
+    """The 651 128-bit powers of five in analysis/_native.c, recomputed with Python integers."""
+    from pathlib import Path
+    src = (Path(__file__).resolve().parents[1] / "analysis" / "_native.c").read_text()
+    body = src.split("POW5_128[2 * (EL_QMAX - EL_QMIN + 1)] = {", 1)[1].split("};", 1)[0]
+    words = [int(w, 16) for w in re.findall(r"0x([0-9a-f]{16})ULL", body)]
+    want = [w for q in range(-342, 309) for w in _pow5_128(q)]
+    assert words == want
+
+
+def _parse_tokens(tokens: list[bytes]) -> np.ndarray:
+    from shearcell.analysis import readers
+    text = b"\n".join(tokens) + b"\n"
+    out = np.empty(len(tokens))
+    assert readers._parse_table(text, 1, out, len(tokens))[:3] == (len(tokens), len(text), -1)
+    return out
+
+
+def _assert_as_float(tokens: list[bytes]):
+    out = _parse_tokens(tokens)
+    ref = np.array([float(t) for t in tokens])
+    bad = np.nonzero(out.view(np.int64) != ref.view(np.int64))[0]
+    assert bad.size == 0, [(tokens[i], out[i], ref[i]) for i in bad[:5]]
+
+
+def test_native_parser_edge_tokens_are_exact():
+    """Signs, negative zero, exponents at the ends of the table, subnormals, overflow, 17 to 25
+    significant digits, leading and trailing zeros, halfway cases that round to even."""
+    from shearcell.analysis import readers
+    if readers._parse_table is None:
+        pytest.skip("C kernel not built")
+    tokens = [b"0", b"-0", b"+0", b"-0.0", b"0.000", b"-0e5", b"0e-400", b"1", b"-1", b"+7.5", b"5.", b".5",
+              b"-.25", b"1e308", b"1.7976931348623157e308", b"1.7976931348623159e308", b"2e308",
+              b"1e-342", b"2.2250738585072014e-308", b"2.2250738585072011e-308", b"4.9406564584124654e-324",
+              b"2.4703282292062327e-324", b"2.4703282292062328e-324", b"1e-400", b"123456789012345678e-360",
+              b"9007199254740993", b"9007199254740995", b"4503599627370496.5", b"4503599627370497.5",
+              b"2251799813685248.25", b"9223372036854775807", b"9223372036854775808", b"18446744073709551615",
+              b"99999999999999999999", b"0.30000000000000004", b"0.1000000000000000055511151231257827",
+              b"1.0000000000000002", b"0.49632323980331422", b"-637.8105491765981", b"1.2345678901234567e-05",
+              b"0.0012345678901234567", b"0.00012345678901234567", b"12345678.901234567", b"1234567890123456789",
+              b"1234567890.123456789", b"1e22", b"1e23", b"8.98846567431158e307", b"7.2057594037927933e16",
+              b"000000000000000000000000000001.5", b"1.50000000000000000000000000000", b"inf", b"-inf", b"nan"]
+    _assert_as_float(tokens)
+    rng = np.random.default_rng(26)
+    rand = []
+    for _ in range(20000):                    # random digit strings, up to 25 digits, any exponent
+        digs = "".join(map(str, rng.integers(0, 10, rng.integers(1, 26))))
+        cut = int(rng.integers(0, len(digs) + 1))
+        s = digs[:cut] + "." + digs[cut:] if rng.random() < 0.8 else digs
+        if rng.random() < 0.4:
+            s += "e%d" % rng.integers(-345, 312)
+        rand.append(("-" if rng.random() < 0.5 else "") + s)
+    _assert_as_float([t.encode() for t in rand])
+    ties = []                                  # exact midpoints between adjacent doubles
+    for j in rng.integers(1, 2 ** 52, 300).tolist():
+        mid = 2 ** 53 + 2 * j + 1
+        ties += [str(mid * 2 ** s) for s in range(0, 11)]
+        ties += [repr(mid / 2 ** s) for s in range(1, 3)]
+        ties.append("%d.5" % (2 ** 52 + j))
+    _assert_as_float([t.encode() for t in ties])
+
+
+def test_native_parser_never_reads_past_the_text_it_is_given():
+    """Every token at the very end of the buffer, with digits right after it in memory (a view
+    into a larger buffer): the word-at-a-time digit reading must stop at the buffer's end."""
+    from shearcell.analysis import readers
+    if readers._parse_table is None:
+        pytest.skip("C kernel not built")
+    for tok in [b"1", b"0", b"-0", b"12345678", b"1.2345678", b"0.49632323980331422", b"-637.8105491765981",
+                b"123456789012345678", b"4.9e-5"]:
+        for pad in range(0, 70):
+            head = b"7 " * pad
+            line = head + tok
+            whole = bytearray(line + b"987654321987654321.5e7")
+            view = memoryview(whole)[: len(line)]
+            out = np.empty(pad + 1)
+            rows, used, bad, why = readers._parse_table(view, pad + 1, out, 1)
+            assert (rows, used, bad) == (1, len(line), -1), (tok, pad, why)
+            assert out[-1] == float(tok) and np.signbit(out[-1]) == np.signbit(float(tok)), (tok, pad)
+
+
+def test_reader_equals_numpy_loadtxt_on_a_real_dump(formats):
+    """An independent parser: every frame body of a LAMMPS dump (%.17g) read by numpy.loadtxt,
+    compared bit for bit with the reader's parsed blocks."""
+    text = (formats / "g.txt").read_bytes().decode()
+    lines = text.splitlines()
+    blocks, i = [], 0
+    while i < len(lines):
+        n = int(lines[i + 3])
+        blocks.append(np.loadtxt(lines[i + 9:i + 9 + n], ndmin=2))
+        i += 9 + n
+    got = [f.block for f in DumpReader(formats / "g.txt")]
+    assert len(got) == len(blocks) > 5
+    for a, b in zip(got, blocks):
+        assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
