@@ -10,14 +10,11 @@ before the end of a file is a :class:`DumpFormatError` naming the file, line and
 from __future__ import annotations
 
 import glob
-import gzip
-import lzma
 import math
 import os
 import re
 import struct
 import warnings
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -158,7 +155,13 @@ def compression_of(path: str | os.PathLike) -> str | None:
 
 
 def _open_compressed(path: str, kind: str):
+    # imported here: reading a plain dump needs none of them
+    global _DECODE_ERRORS
+    import lzma
+    import zlib
+    _DECODE_ERRORS = tuple(dict.fromkeys(_DECODE_ERRORS + (zlib.error, lzma.LZMAError)))
     if kind == "gzip":
+        import gzip
         return gzip.open(path, "rb")
     if kind == "bzip2":
         import bz2
@@ -166,8 +169,7 @@ def _open_compressed(path: str, kind: str):
     if kind == "xz":
         return lzma.open(path, "rb")
     import zstandard
-    global _DECODE_ERRORS
-    _DECODE_ERRORS = _DECODE_ERRORS + (zstandard.ZstdError,)
+    _DECODE_ERRORS = tuple(dict.fromkeys(_DECODE_ERRORS + (zstandard.ZstdError,)))
     return _ZstdStream(path, zstandard.ZstdDecompressor())
 
 
@@ -204,7 +206,8 @@ class _ZstdStream:
         self.fh.close()
 
 
-_DECODE_ERRORS: tuple = (OSError, ValueError, zlib.error, lzma.LZMAError)
+#: what a decompressor raises on corrupt data (its own errors added when a file of its kind is opened)
+_DECODE_ERRORS: tuple = (OSError, ValueError)
 
 
 class _LineStream:
@@ -653,6 +656,7 @@ class DumpReader:
     def _text_frames(self, path: Path) -> Iterator[Frame]:
         s = _LineStream(path)
         first_names = None   # the columns of the file's first frame
+        resolved = None      # (index, negated) of the first frame's header
         item_count = "NUMBER OF ATOMS" if self.kind == "atoms" else "NUMBER OF ENTRIES"
         item_body = "ATOMS" if self.kind == "atoms" else "ENTRIES"
         try:
@@ -709,7 +713,9 @@ class DumpReader:
                         bad, at = (f"its ITEM: {item_body} header ({' '.join(names)}) differs from the file's "
                                    f"first frame's ({' '.join(first_names)})"), header_line
                     if bad is None:
-                        index, negated = _resolve(names, self.columns, self.required, str(path), step)
+                        if resolved is None:   # a frame gets here only with the first frame's header
+                            resolved = _resolve(names, self.columns, self.required, str(path), step)
+                        index, negated = resolved
                         bad = (f"{item_count} = {n} (expected a count >= 0)" if n < 0 else
                                f"{item_count} = {n} (expected at most {MAX_ID}: atom ids are integers below 2^31)"
                                if self.kind == "atoms" and n > MAX_ID else None)
