@@ -12,7 +12,11 @@ MDAnalysis' LAMMPSDUMP reader. shearcell and OVITO run with 1 and 2 threads (SHE
 OVITO_THREAD_COUNT). Repetitions are interleaved (every reader once per repetition) and the
 medians reported: the process's wall and CPU seconds (parent side), the read loop's CPU seconds
 (child side, after the imports), peak RSS. Every reader must count the same rows. The load
-average at start and end is recorded (the machine is shared).
+average at start and end is recorded (the machine is shared). shearcell's own modules are
+byte-compiled first, as pip does when it installs a package: with PYTHONDONTWRITEBYTECODE set (it
+is on the machine of the committed results) an editable install would otherwise compile its
+sources again in every process (about 20 ms of CPU), while OVITO's and numpy's were compiled when
+they were installed.
 """
 from __future__ import annotations
 
@@ -105,6 +109,19 @@ for i in range(pipeline.source.num_frames):
 }
 
 
+def compile_package() -> list[str]:
+    """Byte-compile the modules of shearcell and shearcell.analysis (see the module docstring);
+    returns the folders compiled."""
+    import compileall
+    import shearcell
+    import shearcell.analysis
+    dirs = [os.path.dirname(m.__file__) for m in (shearcell, shearcell.analysis)]
+    for d in dirs:
+        if not compileall.compile_dir(d, maxlevels=0, quiet=1):
+            raise SystemExit(f"byte-compiling {d} failed")
+    return dirs
+
+
 def run_one(reader: str, path: Path, kind: str, threads: int = 1, python: str | None = None) -> dict:
     code = (f"import resource, time\nPATH = {str(path)!r}; KIND = {kind!r}\n" + READERS[reader]
             + "print(n, time.process_time() - T0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
@@ -137,6 +154,7 @@ def main() -> None:
                     help="an interpreter with ovito (kept out of the project's environment)")
     args = ap.parse_args()
     d = generate(args.grains, args.frames)
+    compiled = compile_package()
     load_start = os.getloadavg()
     g, b, c = d / "grains.txt", d / "grains.bin", d / "contacts.txt"
     plan = [("shearcell", g, "atoms", 1, None), ("shearcell", g, "atoms", 2, None),
@@ -169,6 +187,8 @@ def main() -> None:
                        "note": "medians of interleaved repetitions; MB_per_s_cpu = file bytes / CPU seconds of the "
                                "read loop (after imports); wall and process CPU: the whole process (interpreter "
                                "start-up, imports, reading); peak RSS of each reader's own process",
+                       "byte_compiled": {"folders": [os.path.relpath(x, Path(__file__).resolve().parents[1]) for x in compiled],
+                                         "PYTHONDONTWRITEBYTECODE": os.environ.get("PYTHONDONTWRITEBYTECODE")},
                        "results": rows, "ratios": ratios,
                        "load_average": {"start": load_start, "end": os.getloadavg()}})
 
