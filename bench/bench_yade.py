@@ -1,7 +1,7 @@
 """YADE against LAMMPS in the Lees-Edwards geometry at controlled P_yy (3D, equal grains: the only
 grains whose contact law YADE gives exactly, docs/contact-laws.md).
 
-    python bench/bench_yade.py [--N 200] [--sampling 6] [--I 0.1] [--e 1] [--table]
+    python bench/bench_yade.py [--N 200] [--sampling 6] [--I 0.1] [--e 1] [--seed 5] [--table]
 
 YADE refuses e < 1 in this geometry (shearcell/yade.py: its spring-dashpot law's Lees-Edwards
 sign); --force-viscel runs such a scene anyway, to measure what that law gives.
@@ -64,6 +64,7 @@ def main() -> None:
     ap.add_argument("--sampling", type=float, default=6.0)
     ap.add_argument("--I", type=float, default=0.1)
     ap.add_argument("--e", type=float, default=1.0)
+    ap.add_argument("--seed", type=int, default=5, help="the initial packing's seed (another realisation)")
     ap.add_argument("--only", choices=["yade", "lammps"], default=None)
     ap.add_argument("--table", action="store_true", help="only rewrite the docs table from the results")
     ap.add_argument("--force-viscel", action="store_true", help="run a scene with e < 1 despite the refusal")
@@ -71,14 +72,15 @@ def main() -> None:
     if args.table:
         write_table()
         return
-    data = {"dimension": 3, "N": args.N, "seed": 5, "polydispersity": {"width": 0.0},
+    data = {"dimension": 3, "N": args.N, "seed": args.seed, "polydispersity": {"width": 0.0},
             "contact": {"kappa": 1.0e4, "e": args.e, "mu_p": 0.5, "gammat_over_gamman": 0.0},
             "loading": {"protocol": "pressure", "I": args.I},
             "strain": {"compression": 20, "preparation": 1, "transient": 1, "sampling": args.sampling},
             "output": {"timeseries_every": 0.01, "grains_every": 0.1, "contacts_every": 0.1},
             "observables": ["rheology", "structure", "decomposition", "accelerations"]}
     scene = Scene.from_dict(data, "yade-vs-lammps")
-    tag = f"N{args.N}-I{args.I:g}-e{args.e:g}" + (f"-s{args.sampling:g}" if args.sampling != 6.0 else "")
+    tag = (f"N{args.N}-I{args.I:g}-e{args.e:g}" + (f"-s{args.sampling:g}" if args.sampling != 6.0 else "")
+           + (f"-seed{args.seed}" if args.seed != 5 else ""))
     runs = {}
     if args.only != "lammps":
         runs["yade"] = yade_observables(scene, OUT / "yade" / f"yade-{tag}", args.force_viscel)
@@ -109,7 +111,7 @@ def write_table() -> None:
             continue
         sc = doc["scene"]
         name = (f"N = {sc['N']}, I = {sc['loading']['I']:g}, e = {sc['contact']['e']:g}, "
-                f"{sc['strain']['sampling']:g} strain")
+                f"{sc['strain']['sampling']:g} strain, seed {sc['seed']}")
         if sc["contact"]["e"] < 1:
             name += " (ViscElPhys: refused)"
         la, ya = doc["runs"]["lammps"], doc["runs"]["yade"]
@@ -120,11 +122,57 @@ def write_table() -> None:
                        f"{la['plateau'].get(k)}, {ya['plateau'].get(k)} |")
         cost.append(f"| {name} | {la['us_per_atom_step']:.3g} | {ya['us_per_atom_step']:.3g} | "
                     f"{doc['cost_ratio_yade_over_lammps']:.3g} |")
+    out += realisations()
     text = DOC.read_text()
     i, j = text.index(BEGIN) + len(BEGIN), text.index(END)
     tmp = DOC.with_suffix(".tmp")
     tmp.write_text(text[:i] + "\n" + "\n".join(out + cost) + "\n" + text[j:])
     tmp.replace(DOC)
+
+
+def realisations() -> list[str]:
+    """Rows for the scenes run from two or more seeds: the difference between two realisations in
+    one engine, in their combined SE (what the errors of one run are worth)."""
+    from common import RESULTS
+    groups: dict[str, list[dict]] = {}
+    for path in sorted(RESULTS.glob("yade_*.json")):
+        doc = json.loads(path.read_text())
+        if "agreement" in doc:
+            sc = {k: v for k, v in doc["scene"].items() if k != "seed"}
+            groups.setdefault(json.dumps(sc, sort_keys=True), []).append(doc)
+    rows, pooled = [], []
+    for docs in groups.values():
+        if len(docs) < 2:
+            continue
+        docs = sorted(docs, key=lambda d: d["scene"]["seed"])
+        sc = docs[0]["scene"]
+        base = (f"N = {sc['N']}, I = {sc['loading']['I']:g}, e = {sc['contact']['e']:g}, "
+                f"{sc['strain']['sampling']:g} strain")
+        for a, b in zip(docs, docs[1:]):
+            name = f"{base}, seeds {a['scene']['seed']} and {b['scene']['seed']}"
+            for engine in ("lammps", "yade"):
+                oa, ob = a["runs"][engine]["observables"], b["runs"][engine]["observables"]
+                sig = {k: abs(oa[k]["mean"] - ob[k]["mean"]) / (oa[k]["se"] ** 2 + ob[k]["se"] ** 2) ** 0.5
+                       for k in KEYS if k in oa and k in ob}
+                rows.append(f"| {name} | {'LAMMPS' if engine == 'lammps' else 'YADE'} | "
+                            + ", ".join(f"{k} {s:.2f}" for k, s in sig.items()) + " |")
+        # the engines compared on the mean of the n realisations (independent: SE = sqrt(sum se^2)/n)
+        name = f"{base}, seeds " + ", ".join(str(d["scene"]["seed"]) for d in docs)
+        n = len(docs)
+        mean = {e: {k: (sum(d["runs"][e]["observables"][k]["mean"] for d in docs) / n,
+                        sum(d["runs"][e]["observables"][k]["se"] ** 2 for d in docs) ** 0.5 / n)
+                    for k in KEYS if all(k in d["runs"][e]["observables"] for d in docs)}
+                for e in ("lammps", "yade")}
+        for k, (m, s) in mean["lammps"].items():
+            my, sy = mean["yade"][k]
+            pooled.append(f"| {name} | {k} | {m:.4g} ± {s:.2g} | {my:.4g} ± {sy:.2g} | "
+                          f"{abs(m - my) / (s * s + sy * sy) ** 0.5:.2f} |")
+    if not rows:
+        return []
+    return ["", "Two realisations of one scene in one engine: the difference in combined SE.", "",
+            "| scene | engine | difference / combined SE |", "|---|---|---|", *rows,
+            "", "The engines on the mean of the realisations:", "",
+            "| scene | quantity | LAMMPS | YADE | difference / combined SE |", "|---|---|---|---|---|", *pooled]
 
 
 if __name__ == "__main__":

@@ -1,15 +1,15 @@
 """YADE (Debian's 2023.02a) as a second engine of the Lees-Edwards geometry, 3D, for the scenes
-whose contact law it gives exactly (docs/contact-laws.md), with its own pressure control.
+whose contact law it gives exactly (docs/contact-laws.md), with the same pressure control.
 
 What YADE can express: equal grains (``polydispersity.width: 0``: its normal dashpot is one
 constant, not gamma_n m_eff), 3D (no disks), ``limit_damping: true`` (its normal force is never
 attractive), no tangential dashpot with friction (it caps only the spring, as LIGGGHTS); and in
 the sheared periodic cell elastic grains only (e = 1): its spring-dashpot law gets the
 Lees-Edwards image velocity's sign wrong, its spring-only law (CundallStrack) does not.
-:func:`yade_refusals` names each field that breaks one of these. The pressure control is
-PeriTriaxController, a stiffness servo on the contact part of sigma_yy (the kinetic part is not
-seen), not fix nph's barostat: a different control whose effect is measured
-(bench/bench_yade.py), not removed.
+:func:`yade_refusals` names each field that breaks one of these. The pressure control is the
+LAMMPS decks' own (control 'barostat' or 'nph': fix nph's equation for L_y with 'mtk no', on the
+total P_yy, acting every barostat_every steps with the same mass), integrated in the deck; the
+compression uses the same equation on the mean pressure, isotropic. Control 'rate' is refused.
 
 The deck (decks/yade/shear.py.j2) starts from the project's initial packing of the scene's seed
 (grains.json), and writes grains.txt and contacts.txt in the project's text dump format (LAMMPS
@@ -29,10 +29,6 @@ from .deck import _environment, deck_parameters
 from .engine import supervise, yade_binary
 from .packing import make_packing
 from .scene import Scene
-
-#: YADE's compression stage: the largest cell strain rate, in 1/t_i
-COMPRESS_MAX_RATE = 0.1
-
 
 class YadeRefusal(ShearcellError, ValueError):
     """A scene whose contact law or geometry YADE cannot give exactly."""
@@ -65,6 +61,9 @@ def yade_refusals(scene: Scene) -> list[str]:
                    "contact across the sheared boundary slides at v_1 - v_2 + gamma_dot L_y instead of - gamma_dot "
                    "L_y (measured, tests/test_yade.py); its spring-only law (CundallStrack) is right, so the YADE "
                    "deck takes elastic grains only; set contact.e: 1")
+    if scene.protocol == "pressure" and scene.data["loading"].get("control", "barostat") == "rate":
+        out.append(f"{src}: field 'loading.control' = 'rate': the YADE deck integrates the barostat's equation "
+                   "(control 'barostat' or 'nph'), not fix deform/pressure's rate control")
     if scene.protocol != "pressure":
         out.append(f"{src}: field 'loading.protocol' = {scene.protocol!r}: the YADE deck holds P_yy (protocol "
                    "'pressure') only")
@@ -85,7 +84,7 @@ def render_yade(scene: Scene, version: str = "2023.02a", force: bool = False) ->
     if problems and not force:
         raise YadeRefusal("; ".join(problems))
     p = deck_parameters(scene)
-    p.update(yade_version=version, compress_max_rate=COMPRESS_MAX_RATE / scene.t_i)
+    p.update(yade_version=version)
     return _environment("yade").get_template("shear.py.j2").render(**p)
 
 

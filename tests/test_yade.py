@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -15,6 +16,7 @@ import pytest
 
 from shearcell.analysis.observables import contact_stress, grains_from_frame, interactions_from_frame
 from shearcell.analysis.readers import DumpReader
+from shearcell.deck import render
 from shearcell.scene import Scene
 from shearcell.yade import YadeRefusal, analyse_yade, render_yade, run_yade, yade_refusals
 
@@ -43,6 +45,7 @@ DAMPED = {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5, "gammat_over_gamman": 0.0}
     ({"contact": {**DAMPED, "limit_damping": False}}, "field 'contact.limit_damping' = false"),
     ({"contact": {**DAMPED, "gammat_over_gamman": 0.5}}, "field 'contact.gammat_over_gamman' = 0.5"),
     ({"loading": {"protocol": "volume", "nu": 0.55, "gamma_dot": 0.1}}, "field 'loading.protocol' = 'volume'"),
+    ({"loading": {"protocol": "pressure", "I": 0.1, "control": "rate"}}, "field 'loading.control' = 'rate'"),
 ])
 def test_scenes_yade_cannot_give_exactly_are_refused_by_field(over, field):
     scene = yade_scene(**over)
@@ -116,8 +119,17 @@ def test_yade_deck_holds_the_scenes_law_and_control():
     assert f"young={2 * c.k_n!r}" in text and f"poisson={c.kt_over_kn!r}" in text
     assert "Law2_ScGeom_FrictPhys_CundallStrack()" in text and "ViscEl" not in text.split("import time")[1]
     assert f"math.atan({c.mu_p!r})" in text
-    assert "PeriTriaxController(stressMask=7" in text and "control.stressMask = 2" in text
     assert f"GAMMA_DOT = {scene.gamma_dot!r}" in text and "NewtonIntegrator(damping=0.0)" in text
+    # the pressure control is the LAMMPS deck's barostat: the same N, P, Pdamp and Ptemp as its
+    # fix pyy/barostat line, and the same equation (mass and update)
+    lmp = render(scene).text
+    n = re.search(r"^fix +barostat all pyy/barostat (\d+) ", lmp, re.M).group(1)
+    P, pdamp, ptemp = (re.search(rf"^variable +{v} +equal (\S+)$", lmp, re.M).group(1) for v in ("P", "Pdamp", "Ptemp"))
+    assert f"BAROSTAT_EVERY = {n}\n" in text and f"P = {P}\n" in text
+    assert f"PDAMP = {pdamp}\n" in text and f"PTEMP = {ptemp}\n" in text
+    assert "W = (len(O.bodies) + 1) * PTEMP * PDAMP ** 2" in text
+    assert "self.eps_dot += BAROSTAT_EVERY * DT * (p_now - P) * O.cell.volume / W" in text
+    assert "PeriTriaxController" not in text
 
 
 @pytest.mark.slow
@@ -149,9 +161,16 @@ def test_a_short_yade_run_is_read_by_the_projects_readers(tmp_path):
         off = vx - scene.gamma_dot * y
         off -= np.median(off)
         assert np.abs(off).max() < 0.8 * scene.gamma_dot * gf.box.ly, (gf.step, np.abs(off).max())
+    # the compression is isotropic and the shear moves L_y only: x and z stay the side of the cube
+    # that the compression ended with, and the shear starts from that cube (exact)
+    ts = np.loadtxt(tmp_path / "timeseries.txt", ndmin=2)
+    for gf in grains.values():
+        assert gf.box.lx == gf.box.lz == ts[0, 3]
     res = analyse_yade(tmp_path, info).summary["observables"]
-    # a dense sheared packing of equal spheres held near P
-    assert 0.5 < res["phi"]["value"] < 0.66 and res["Z"]["value"] > 1.0 and 0.5 < res["P_yy"]["value"] < 1.5
+    # a dense sheared packing of equal spheres, its P_yy (contact and kinetic, from the dumps) at
+    # the barostat's target
+    assert 0.5 < res["phi"]["value"] < 0.66 and res["Z"]["value"] > 1.0
+    assert abs(res["P_yy"]["value"] - scene.pressure) < 3 * res["P_yy"]["se"]
 
 
 def test_yade_dies_with_the_process_that_runs_it(tmp_path):
