@@ -519,9 +519,10 @@ def analyse_rundir(rundir: str | Path, accept_degraded: bool = False) -> Analysi
         return walls_analysis(rundir)
     run_prov = run_provenance(rundir, meta)
     dv = meta["derived"]
-    grains = rundir / "grains.bin"
+    # LAMMPS writes grains.bin, YADE's deck grains.txt (the project's text dump)
+    grains = next((rundir / n for n in ("grains.bin", "grains.txt") if (rundir / n).exists()), None)
     contacts = rundir / "contacts.txt"
-    g = grains if grains.exists() else None
+    g = grains
     c = contacts if contacts.exists() else None
     lo, hi = meta["sampling_strain"][1], meta["sampling_strain"][2]
     whole = read_timeseries(rundir / "timeseries.txt")

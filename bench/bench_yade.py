@@ -122,6 +122,17 @@ def write_table() -> None:
                        f"{la['plateau'].get(k)}, {ya['plateau'].get(k)} |")
         cost.append(f"| {name} | {la['us_per_atom_step']:.3g} | {ya['us_per_atom_step']:.3g} | "
                     f"{doc['cost_ratio_yade_over_lammps']:.3g} |")
+    # the family of differences of the laws both engines give exactly (the refused law left out)
+    family = [(a["sigmas"], k, doc["scene"]) for path in sorted(RESULTS.glob("yade_*.json"))
+              for doc in [json.loads(path.read_text())] if "agreement" in doc and doc["scene"]["contact"]["e"] == 1
+              for k, a in doc["agreement"].items()]
+    if family:
+        worst = max(family, key=lambda f: f[0])
+        out += ["", f"Of the {len(family)} differences above (e = 1), {sum(s <= 3 for s, _, _ in family)} are within "
+                f"3 combined SE; the largest is {worst[0]:.2f} ({worst[1]}, I = {worst[2]['loading']['I']:g}, "
+                f"seed {worst[2]['seed']}). Were they independent normal differences, {len(family) * 0.0027:.2g} "
+                "would be expected beyond 3 SE; they are not independent (beta, f and A share the contacts, "
+                "mu and P_yy the stress)."]
     out += realisations()
     text = DOC.read_text()
     i, j = text.index(BEGIN) + len(BEGIN), text.index(END)

@@ -104,8 +104,8 @@ properties:
     properties:
       dt_over_tc: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.02, description: "x in dt = x min(t_c, 2 pi/omega_0, 2 pi/gamma_n) of the smallest pair, 0 < x <= 1 (decks refuse above 0.1)"}
   engine:
-    description: "simulation engine: 'lammps', or 'liggghts' (LIGGGHTS-PUBLIC 3.8, only with geometry 'walls')"
-    enum: [lammps, liggghts]
+    description: "simulation engine: 'lammps', 'liggghts' (LIGGGHTS-PUBLIC 3.8, only with geometry 'walls') or 'yade' (YADE 2023.02a, only Lees-Edwards in 3D with equal elastic grains: docs/engines.md)"
+    enum: [lammps, liggghts, yade]
     default: lammps
   geometry:
     description: "'lees-edwards' (default: periodic simple shear in a tilting box) or 'walls' (plane shear between rough walls of frozen grains, periodic in x (and z), top wall driven)"

@@ -111,7 +111,8 @@ class CheckReport:
         if n.get("I") is not None:
             rows.append(("loading.I, bound of I_max for this e", f"{n['I']:g}, {n['I_max_bound']:.3g}"))
         if n.get("barostat_every") is not None:
-            rows.append(("barostat acts every (steps)", f"{n['barostat_every']}  (plugin fix pyy/barostat)"))
+            where = "the YADE deck's fix pyy/barostat equation" if n.get("engine") == "yade" else "plugin fix pyy/barostat"
+            rows.append(("barostat acts every (steps)", f"{n['barostat_every']}  ({where})"))
         if n.get("output_bytes") is not None:
             rows.append(("predicted output (limit)", f"{n['output_bytes'] / 1e9:.3g} GB ({n['output_limit_gb']:g} GB)"))
         if n.get("phi_J") is not None:
@@ -190,6 +191,7 @@ def check_scene(scene: Scene, ranks: int = 1, max_output_gb: float | None = None
         target_error=scene.target_error or None,
         sampling_min=float(scene.data["strain"]["sampling"]),
         sampling_max=float(scene.data["strain"].get("sampling_max", scene.data["strain"]["sampling"])),
+        engine=scene.engine,
     )
     report = CheckReport(scene.source if scene.source != "<scene>" else scene.name, numbers)
     report.refusals += step_refusals(scene) + interval_refusals(scene, p)
@@ -216,6 +218,17 @@ def check_scene(scene: Scene, ranks: int = 1, max_output_gb: float | None = None
                 "loading.nu and loading.gamma_dot")
     report.warnings += _warnings(scene, numbers)
     _output_volume(scene, report, max_output_gb)
+    if scene.engine == "yade":
+        from .deck import yade_refusals
+        report.refusals += yade_refusals(scene)
+        if ranks > 1:
+            report.refusals.append(f"{report.scene}: field 'engine' = 'yade' runs serially here ({ranks} ranks "
+                                   "asked); use --np 1")
+        report.warnings.append(
+            f"{report.scene}: engine yade: guards (overlap, temperature, box height) are checked every "
+            f"{p['every_ts']} steps (each time-series line); stop requests and wall-time limits are not seen (the "
+            "workflow kills the engine); no checkpoints: a run interrupted (signal, wall-time limit, kill) starts "
+            "again from the beginning, so keep it within one job's time limit (shearcell plan prices it); serial only")
     if scene.geometry == "walls":
         from .walls import walls_warnings
         report.warnings += walls_warnings(scene, report.scene)

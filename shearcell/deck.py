@@ -487,6 +487,8 @@ def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = No
     jamming through. ``insitu`` overrides the scene's ``output.insitu`` (``shearcell run
     --insitu``): the deck says so in its header, and lists ``insitu.jsonl`` among its outputs.
     """
+    if scene.engine == "yade":           # refuses what YADE cannot give (yade_refusals)
+        return yade_deck(scene)
     if scene.geometry == "walls":       # either engine (shearcell/walls.py)
         params = walls_parameters(scene, allow_unsafe_dt)
         text = _environment(scene.engine).get_template("walls.lmp.j2").render(**params)
@@ -496,3 +498,104 @@ def render(scene: Scene, allow_unsafe_dt: bool = False, insitu: bool | None = No
         params["insitu"] = bool(insitu)
     text = _environment().get_template("shear.lmp.j2").render(**params)
     return Deck(text, params)
+
+
+# ---- YADE (Lees-Edwards, 3D): what its deck can give, and the deck ------------------------------
+# What YADE 2023.02a can express exactly: equal grains (polydispersity.width 0: its normal dashpot
+# is one constant, not gamma_n m_eff), 3D (no disks), limit_damping true (its normal force is never
+# attractive), no tangential dashpot with friction (it caps only the spring, as LIGGGHTS); and in the
+# sheared periodic cell elastic grains only (e = 1): its spring-dashpot law gets the Lees-Edwards
+# image velocity's sign wrong, its spring-only law (CundallStrack) does not. The pressure control
+# is control 'barostat''s equation (fix pyy/barostat), integrated in the deck, and the compression
+# the same equation on the mean pressure, isotropic (decks/yade/shear.py.j2; docs/contact-laws.md).
+#: observables the YADE deck cannot give (what it writes: the time series, grains.txt, contacts.txt)
+YADE_UNSUPPORTED = {
+    "collisions": "the YADE deck writes no collision windows",
+    "virial_check": "the YADE deck writes no virial time series (its contact stress is checked against "
+                    "the contact dump by tests/test_yade.py instead)",
+}
+
+
+class YadeRefusal(ShearcellError, ValueError):
+    """A scene whose contact law or geometry YADE cannot give exactly."""
+
+
+def yade_refusals(scene: Scene) -> list[str]:
+    """Why YADE cannot run the scene exactly (each names the field); empty if it can."""
+    c = scene.data["contact"]
+    src = scene.source
+    out = []
+    if scene.geometry != "lees-edwards":
+        out.append(f"{src}: field 'geometry' = {scene.geometry!r}: the YADE deck is Lees-Edwards only")
+    if scene.dimension != 3:
+        out.append(f"{src}: field 'dimension' = 2: YADE has spheres only (no disk inertia or disk masses)")
+    if scene.width > 0:
+        out.append(f"{src}: field 'polydispersity.width' = {scene.width:g}: YADE's normal dashpot is one constant for "
+                   "every pair, not gamma_n m_eff (two of the smallest grains rebound with e = 0.44 in YADE against "
+                   "0.64 in LAMMPS at e = 0.5: bench/results/contact_laws.json), and its spring-only law's k_n depends "
+                   "on the radii, so only equal grains get the scene's law; set polydispersity.width: 0")
+    if not c["limit_damping"] and c["e"] < 1:
+        out.append(f"{src}: field 'contact.limit_damping' = false: YADE's normal force is never attractive "
+                   "(it gives limit_damping: true only)")
+    if float(c["mu_p"]) > 0 and float(c["gammat_over_gamman"]) > 0:
+        out.append(f"{src}: field 'contact.gammat_over_gamman' = {c['gammat_over_gamman']:g}: YADE caps only the "
+                   "tangential spring at mu_p |F_n| and adds the dashpot below the cap (LAMMPS caps the sum); "
+                   "set contact.gammat_over_gamman: 0")
+    if scene.geometry == "lees-edwards" and c["e"] < 1:
+        out.append(f"{src}: field 'contact.e' = {c['e']:g}: YADE 2023.02a's only linear spring-dashpot law "
+                   "(Law2_ScGeom_ViscElPhys_Basic) adds the Lees-Edwards image velocity with the wrong sign: a "
+                   "contact across the sheared boundary slides at v_1 - v_2 + gamma_dot L_y instead of - gamma_dot "
+                   "L_y (measured, tests/test_yade.py); its spring-only law (CundallStrack) is right, so the YADE "
+                   "deck takes elastic grains only; set contact.e: 1")
+    control = scene.data["loading"].get("control", "barostat")
+    if scene.protocol == "pressure" and control != "barostat":
+        out.append(f"{src}: field 'loading.control' = {control!r}: the YADE deck integrates control 'barostat''s "
+                   "equation (fix pyy/barostat: no barostat chain, every barostat_every steps), not fix nph/sphere's "
+                   "(with its chain, every step) nor fix deform/pressure's rate; set loading.control: barostat")
+    for name, why in YADE_UNSUPPORTED.items():
+        if name in scene.observables:
+            out.append(f"{src}: field 'observables' has {name!r}: {why}; remove it (or use engine: lammps)")
+    if scene.data["output"].get("insitu"):
+        out.append(f"{src}: field 'output.insitu' = true: in-situ reductions run inside LAMMPS only; remove it")
+    if scene.data.get("target_error"):
+        out.append(f"{src}: field 'target_error': an adaptive run extends from checkpoints, and YADE runs write "
+                   "none; give strain.sampling instead")
+    if scene.protocol != "pressure":
+        out.append(f"{src}: field 'loading.protocol' = {scene.protocol!r}: the YADE deck holds P_yy (protocol "
+                   "'pressure') only")
+    return out
+
+
+class YadeDeck(Deck):
+    """The YADE deck of a scene (``shearcell run`` of an ``engine: yade`` scene): run as
+    ``yade -n -x in.shear.py LOG``; writes no restart file (a run stopped before its end starts
+    again from the beginning, as LIGGGHTS's)."""
+
+    @property
+    def outputs(self) -> list[str]:
+        out = ["timeseries.txt"]
+        if self.params["grains"]:
+            out.append("grains.txt")
+        if self.params["contacts"]:
+            out += ["contacts.txt", "stress.txt"]
+        return out
+
+    @property
+    def segment_ends(self) -> list[int]:
+        return [self.params["step_end"]]
+
+
+def yade_deck(scene: Scene, force: bool = False) -> YadeDeck:
+    """The YADE deck of a scene (refused with :class:`YadeRefusal` if YADE cannot give it, unless
+    ``force``: only to measure what a refused law gives, bench/bench_yade.py)."""
+    problems = yade_refusals(scene)
+    if problems and not force:
+        raise YadeRefusal("; ".join(problems))
+    p = deck_parameters(scene)
+    p.update(grain_file="grains.txt", plugin=False)      # not LAMMPS's plugin: the equation is in the deck
+    return YadeDeck(_environment("yade").get_template("shear.py.j2").render(**p), p)
+
+
+def render_yade(scene: Scene, force: bool = False) -> str:
+    """The text of :func:`yade_deck`."""
+    return yade_deck(scene, force).text

@@ -53,6 +53,10 @@ CONTACT_WIDTH = {2: 0.1, 3: 0.03}
 N_EXPONENT = {2: 0.05, 3: 0.09}   # from bench/bench_scale.py (N = 10^3 to 10^5)
 C_COMPRESS = {(D, p): f[f"C_COMPRESS_{p.upper()}"] for D, f in _FIT.items() for p in ("pressure", "volume")}
 PARALLEL_EFFICIENCY = 0.9
+#: engine yade: its CPU per atom-step over LAMMPS's on the same scene, the largest that
+#: bench/bench_yade.py measured (every bench/results/yade_*.json; most of it the barostat's Python pass)
+YADE_COST_FACTOR = max(measured.load(p.stem).get("cost_ratio_yade_over_lammps", 0.0)
+                       for p in measured.path("plan").parent.glob("yade_*.json"))
 
 
 @dataclass
@@ -110,12 +114,17 @@ def shear_cost(scene: Scene, calibration: dict | None = None) -> float:
     pair_nb, pair_c, neigh = terms(scene)
     c = C_FLOOR[D] + control + C_PAIR_NB[D] * pair_nb + C_PAIR_CONTACTS[D] * pair_c \
         + BUILDS_PER_R[D] * streaming_rate(scene) * (C_NEIGH0[D] + C_NEIGH1[D] * neigh)
-    return (scene.N / 1000.0) ** N_EXPONENT[D] * c * _factor(calibration, scene, "shear")
+    return (scene.N / 1000.0) ** N_EXPONENT[D] * c * _factor(calibration, scene, "shear") * _engine(scene)
+
+
+def _engine(scene: Scene) -> float:
+    """The engine's cost over LAMMPS's (YADE_COST_FACTOR for engine yade, else 1)."""
+    return YADE_COST_FACTOR if scene.engine == "yade" else 1.0
 
 
 def compress_cost(scene: Scene, calibration: dict | None = None) -> float:
     """Cost of one atom-step of the compression stage, microseconds (see :func:`shear_cost`)."""
-    return C_COMPRESS[(scene.dimension, scene.protocol)] * _factor(calibration, scene, "compression")
+    return C_COMPRESS[(scene.dimension, scene.protocol)] * _factor(calibration, scene, "compression") * _engine(scene)
 
 
 def plan_scene(scene: Scene, ranks: int = 1, calibration: dict | None = None) -> Plan:

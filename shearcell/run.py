@@ -83,6 +83,9 @@ GUARD_REASONS = {
     "guard_energy": "energy balance |E - E(0) - W|/(E(0) + |W|) = {value} exceeded {energy_error_max:g} "
                     "(undamped grains: the integrator is not conserving energy, time step too large)",
 }
+#: the engines' names in messages, and those whose runs write no checkpoint
+ENGINE_NAMES = {"lammps": "LAMMPS", "liggghts": "LIGGGHTS", "yade": "YADE"}
+NO_CHECKPOINTS = ("liggghts", "yade")
 _HALT = re.compile(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)")
 _CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
 _PERIODIC = re.compile(r"^periodic\.(\d+)\.restart$")
@@ -107,8 +110,8 @@ class RunRefused(ShearcellError, RuntimeError):
 # --- log parsing ----------------------------------------------------------------------------------
 def engine_version(log_text: str) -> str | None:
     """The exact version line the engine prints first, e.g. 'LAMMPS (22 Jul 2025 - Update 4)' or
-    'LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled ...)'."""
-    m = re.search(r"^((?:LAMMPS|LIGGGHTS) \([^)]*\))", log_text, re.M)
+    'LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled ...)' or 'YADE (2023.02a)' (the YADE deck's)."""
+    m = re.search(r"^((?:LAMMPS|LIGGGHTS|YADE) \([^)]*\))", log_text, re.M)
     return m.group(1) if m else None
 
 
@@ -562,6 +565,11 @@ class Run:
                 raise EngineError("engine liggghts runs serially here (np = 1): its MPI is OpenMPI, "
                                   "the workflow's launchers are the lammps wheel's MPICH and srun")
             lmp, env = liggghts_binary()
+        elif self.scene.engine == "yade":
+            from .engine import EngineError, yade_binary
+            if self.launcher != "serial":
+                raise EngineError("engine yade runs serially here (np = 1)")
+            lmp, env = yade_binary()
         else:
             lmp, env = engine_binary()
         if self.launcher != "srun":
@@ -573,11 +581,19 @@ class Run:
         if p.get("plugin"):               # fix pyy/barostat (shearcell/plugin.py), loaded by the deck
             from .plugin import install
             install(w)
-        cmd = [*launch_prefix(self.np, self.launcher), *([lmp] if isinstance(lmp, str) else lmp),
-               "-in", "in.shear", "-log", log_name,
-               "-screen", "none", "-nocite"]
-        for k, v in var.items():
-            cmd += ["-var", k, repr(v) if isinstance(v, float) else str(v)]
+        if self.scene.engine == "yade":
+            # yade runs only a file named *.py; the session's log is its argument (no -var: a YADE
+            # run has no checkpoint to resume from, so every session starts from the beginning)
+            link = w / "in.shear.py"
+            link.unlink(missing_ok=True)
+            link.symlink_to("in.shear")
+            cmd = [lmp, "-n", "-x", "in.shear.py", log_name]
+        else:
+            cmd = [*launch_prefix(self.np, self.launcher), *([lmp] if isinstance(lmp, str) else lmp),
+                   "-in", "in.shear", "-log", log_name,
+                   "-screen", "none", "-nocite"]
+            for k, v in var.items():
+                cmd += ["-var", k, repr(v) if isinstance(v, float) else str(v)]
         session = {"session": n, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "pid": os.getpid(),
                    "host": os.uname().nodename, "launcher": self.launcher, "mpi_ranks": self.np,
                    "resumed_from_step": resume or None, "command": cmd, "walltime_seconds": walltime,
@@ -585,9 +601,9 @@ class Run:
         meta["sessions"].append(session)
         meta["status"] = "running"
         _write_json(w / "meta.json", meta)
-        # LIGGGHTS's deck cannot see a stop request (no fix halt) and has no checkpoint to write:
-        # it is killed at once rather than after the grace time
-        grace = {"grace": 0.0} if self.scene.engine == "liggghts" else {}
+        # LIGGGHTS's and YADE's decks cannot see a stop request (no fix halt) and have no
+        # checkpoint to write: they are killed at once rather than after the grace time
+        grace = {"grace": 0.0} if self.scene.engine in NO_CHECKPOINTS else {}
         watch = (SlurmLimitWatch(w / STOP_FILE, walltime_margin(walltime))
                  if walltime is not None and os.environ.get("SLURM_JOB_ID") else None)
 
@@ -638,7 +654,7 @@ class Run:
                       "(a blown-up box can make LAMMPS crawl without stopping)")
         elif not out.stop_signal and not stopped:
             reason = failure_reason(log_text, self.deck.params) or (
-                f"LAMMPS exited with code {out.returncode} without an ERROR line"
+                f"{ENGINE_NAMES[self.scene.engine]} exited with code {out.returncode} without an ERROR line"
                 + (" before it started" if engine_version(log_text) is None else "")
                 + f"; the end of {w / 'engine.out'}:\n{output_tail(w / 'engine.out')}\n")
         if reason:
@@ -655,12 +671,12 @@ class Run:
         if out.killed:
             why += " (the engine did not stop in time and was killed)"
         where_ckpt = (f"checkpoint at step {ckpt}" if ckpt else
-                      "no checkpoint (LIGGGHTS runs write none): it restarts from the beginning"
-                      if self.scene.engine == "liggghts" else "no checkpoint yet (it restarts from the beginning)")
+                      f"no checkpoint ({ENGINE_NAMES[self.scene.engine]} runs write none): it restarts from the beginning"
+                      if self.scene.engine in NO_CHECKPOINTS else "no checkpoint yet (it restarts from the beginning)")
         session["outcome"] = "interrupted"
         meta.update(status="interrupted", interruption=why, checkpoint_step=ckpt)
         _write_json(w / "meta.json", meta)
-        again = "to run it again" if self.scene.engine == "liggghts" else "to resume"
+        again = "to run it again" if self.scene.engine in NO_CHECKPOINTS else "to resume"
         raise RunInterrupted(f"run {where} interrupted: {why}; {where_ckpt}; run the same command again "
                              f"{again}", out.stop_signal)
 

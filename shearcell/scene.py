@@ -328,12 +328,17 @@ def _check_loading(loading: dict, source: str) -> None:
 
 def _check_geometry(data: dict, given_walls: bool, source: str) -> None:
     """Engine and geometry go together: LIGGGHTS only between walls (it cannot do Lees-Edwards:
-    docs/engine-facts.md), 'walls' settings only with geometry 'walls', disk inertia only in LAMMPS."""
+    docs/engine-facts.md), YADE only Lees-Edwards (the rest of what YADE can give:
+    shearcell.yade.yade_refusals, applied when its deck is rendered), 'walls' settings only with
+    geometry 'walls', disk inertia only in LAMMPS."""
     geometry, engine = data.get("geometry", "lees-edwards"), data["engine"]
     if engine == "liggghts" and geometry != "walls":
         raise SceneError(f"{source}: field 'engine' = 'liggghts' with field 'geometry' = {geometry!r}: LIGGGHTS "
                          "runs only geometry 'walls' (it cannot do Lees-Edwards periodicity); "
                          "set geometry: walls, or engine: lammps")
+    if engine == "yade" and geometry != "lees-edwards":
+        raise SceneError(f"{source}: field 'engine' = 'yade' with field 'geometry' = {geometry!r}: the YADE deck "
+                         "runs only geometry 'lees-edwards'; set geometry: lees-edwards, or engine: lammps")
     if given_walls and geometry != "walls":
         raise SceneError(f"{source}: field 'walls' is for geometry 'walls' (geometry is {geometry!r}); "
                          "remove it or set geometry: walls")

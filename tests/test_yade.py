@@ -18,7 +18,8 @@ from shearcell.analysis.observables import contact_stress, grains_from_frame, in
 from shearcell.analysis.readers import DumpReader
 from shearcell.deck import render
 from shearcell.scene import Scene
-from shearcell.yade import YadeRefusal, analyse_yade, render_yade, run_yade, yade_refusals
+from shearcell.deck import YadeRefusal, render_yade, yade_refusals
+from shearcell.yade import analyse_yade, run_yade
 
 from conftest import scene_dict
 from test_lifecycle import engine_processes, wait_for
@@ -46,6 +47,7 @@ DAMPED = {"kappa": 1.0e4, "e": 0.5, "mu_p": 0.5, "gammat_over_gamman": 0.0}
     ({"contact": {**DAMPED, "gammat_over_gamman": 0.5}}, "field 'contact.gammat_over_gamman' = 0.5"),
     ({"loading": {"protocol": "volume", "nu": 0.55, "gamma_dot": 0.1}}, "field 'loading.protocol' = 'volume'"),
     ({"loading": {"protocol": "pressure", "I": 0.1, "control": "rate"}}, "field 'loading.control' = 'rate'"),
+    ({"loading": {"protocol": "pressure", "I": 0.1, "control": "nph"}}, "field 'loading.control' = 'nph'"),
 ])
 def test_scenes_yade_cannot_give_exactly_are_refused_by_field(over, field):
     scene = yade_scene(**over)
@@ -136,7 +138,7 @@ def test_yade_deck_holds_the_scenes_law_and_control():
 def test_a_short_yade_run_is_read_by_the_projects_readers(tmp_path):
     scene = yade_scene()
     info = run_yade(scene, tmp_path)
-    assert info["steps"] > 0 and info["atoms"] == scene.N and info["version"].startswith("Yade version: 2023")
+    assert info["steps"] > 0 and info["atoms"] == scene.N and info["version"].startswith("YADE (2023")
     stress = {int(r[0]): (r[1], r[2:].reshape(3, 3)) for r in np.loadtxt(tmp_path / "stress.txt", ndmin=2)}
     grains = {f.step: f for f in DumpReader(tmp_path / "grains.txt", required=("id", "x", "y", "z", "fx"))}
     contacts = list(DumpReader(tmp_path / "contacts.txt", kind="entries", required=("id1", "id2", "dx", "fnx")))
@@ -163,9 +165,27 @@ def test_a_short_yade_run_is_read_by_the_projects_readers(tmp_path):
         assert np.abs(off).max() < 0.8 * scene.gamma_dot * gf.box.ly, (gf.step, np.abs(off).max())
     # the compression is isotropic and the shear moves L_y only: x and z stay the side of the cube
     # that the compression ended with, and the shear starts from that cube (exact)
-    ts = np.loadtxt(tmp_path / "timeseries.txt", ndmin=2)
-    for gf in grains.values():
-        assert gf.box.lx == gf.box.lz == ts[0, 3]
+    names = open(tmp_path / "timeseries.txt").readline().split()[1:]
+    ts = {int(r[0]): dict(zip(names, r)) for r in np.loadtxt(tmp_path / "timeseries.txt", ndmin=2)}
+    first = ts[min(ts)]
+    assert first["lx"] == first["ly"]
+    common = sorted(set(ts) & set(grains))
+    assert len(common) >= 3
+    for step in common:
+        gf, row, (V, sigma) = grains[step], ts[step], stress[step]
+        assert gf.box.lx == gf.box.lz == first["lx"]
+        # the time series' pressures (the LAMMPS deck's definitions) rebuilt from the dumps: the
+        # contact part from YADE's stress, the kinetic part from the dumped velocities without the
+        # profile gamma_dot y and the mean (compression positive); the dumped v_y has zero mean
+        m = gf["mass"]
+        u = np.stack([gf["vx"] - scene.gamma_dot * gf["y"], gf["vy"], gf["vz"]], axis=1)
+        assert abs(np.average(gf["vy"], weights=m)) < 1e-3 * np.std(gf["vy"])      # the dilation about the origin removed
+        u -= np.average(u, axis=0, weights=m)
+        K = np.einsum("g,ga,gb->ab", m, u, u) / V
+        assert row["Pyy"] == pytest.approx(K[1, 1] - sigma[1, 1], rel=1e-9)
+        assert row["Pxy"] == pytest.approx(K[0, 1] - sigma[0, 1], rel=1e-9)
+        assert row["T"] == pytest.approx(np.trace(K) * V / (3 * (scene.N - 1)), rel=1e-9)
+        assert K[1, 1] > 0 and row["Pyy"] > -sigma[1, 1]
     res = analyse_yade(tmp_path, info).summary["observables"]
     # a dense sheared packing of equal spheres, its P_yy (contact and kinetic, from the dumps) at
     # the barostat's target
@@ -191,3 +211,73 @@ def test_yade_dies_with_the_process_that_runs_it(tmp_path):
     finally:
         for pid in engine_processes(tmp_path / "run"):
             os.kill(pid, signal.SIGKILL)
+
+
+PIPELINE = {
+    "results": "out",
+    "defaults": {**{k: v for k, v in EXACT.items() if k != "N"}, "N": 100},
+    # the same Lees-Edwards scene in both engines
+    "sweeps": [{"name": "le", "product": {"engine": ["lammps", "yade"]}}],
+}
+
+
+@pytest.mark.slow
+def test_a_yade_scene_goes_through_the_pipeline_beside_lammps(tmp_path):
+    """engine: yade is a scene's engine: the workflow runs it (shearcell run: a run folder with
+    meta.json, the LAMMPS deck's time-series columns and guards, YADE's log with its version and
+    loop times), analyses it with the same analysis, tables it and compares it with the same scene
+    in LAMMPS in the report; a second invocation has nothing to do."""
+    import csv
+
+    import yaml
+
+    from conftest import run_snakemake
+    from shearcell.analysis.tables import engine_cost
+    (tmp_path / "sweep.yaml").write_text(yaml.safe_dump(PIPELINE))
+    r = run_snakemake(tmp_path, "sweep.yaml")
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = tmp_path / "out"
+    rows = {row["run"]: row for row in csv.DictReader(open(out / "summary.csv"))}
+    assert sorted(rows) == ["le-enginelammps", "le-engineyade"]
+    run = out / "runs" / "le-engineyade"
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["status"] == "ok" and meta["engine"] == "yade" and meta["engine_version"] == "YADE (2023.02a)"
+    assert {"grains.txt", "contacts.txt", "timeseries.txt", "log.lammps", "shear_start.txt"} <= set(os.listdir(run))
+    summary = json.loads((run / "summary.json").read_text())
+    for k in ("mu", "phi", "Z", "C"):
+        assert float(rows["le-engineyade"][k]) == summary["observables"][k]["value"], k
+    # the time series is in the LAMMPS deck's columns and holds P_yy near P (the barostat's target)
+    ts = np.loadtxt(run / "timeseries.txt", ndmin=2)
+    assert open(run / "timeseries.txt").readline().split()[1:] == open(
+        out / "runs" / "le-enginelammps" / "timeseries.txt").readline().split()[1:]
+    assert abs(ts[len(ts) // 2:, 7].mean() - 1.0) < 0.1
+    cost = engine_cost(run)
+    assert cost["run_commands"] == 2 and cost["atom_steps"] == 100 * meta["derived"]["step_end"]
+    assert float(rows["le-engineyade"]["cpu_us_per_atom_step"]) == cost["cpu_us_per_atom_step"] > 0
+    page = (out / "report" / "index.html").read_text()
+    assert "le-enginelammps vs le-engineyade" in page
+    r = run_snakemake(tmp_path, "sweep.yaml", "--dry-run")
+    assert r.returncode == 0 and "Nothing to be done" in r.stdout + r.stderr
+
+
+def test_a_yade_scene_the_deck_cannot_give_is_refused_by_check(tmp_path):
+    from shearcell.check import check_scene
+    scene = yade_scene(engine="yade", observables=["rheology", "collisions"])
+    refusals = check_scene(scene, ranks=2).refusals
+    assert any("field 'observables' has 'collisions'" in r for r in refusals)
+    assert any("field 'engine' = 'yade' runs serially" in r for r in refusals)
+    with pytest.raises(Exception, match="field 'engine' = 'yade' with field 'geometry' = 'walls'"):
+        yade_scene(engine="yade", geometry="walls")
+
+
+def test_plan_prices_a_yade_scene_at_the_largest_measured_cost_ratio():
+    """shearcell plan (and the workflow's time limits): YADE's CPU per atom-step is LAMMPS's times
+    the largest YADE/LAMMPS ratio that bench/bench_yade.py measured."""
+    from pathlib import Path
+
+    from shearcell.plan import YADE_COST_FACTOR, plan_scene
+    results = Path(__file__).resolve().parents[1] / "bench" / "results"
+    ratios = [json.loads(p.read_text())["cost_ratio_yade_over_lammps"] for p in results.glob("yade_*.json")]
+    assert len(ratios) >= 2 and YADE_COST_FACTOR == max(ratios) > 1
+    lammps, yade = plan_scene(yade_scene()), plan_scene(yade_scene(engine="yade"))
+    assert yade.cpu_seconds == pytest.approx(YADE_COST_FACTOR * lammps.cpu_seconds, rel=1e-12)
