@@ -281,3 +281,18 @@ def test_plan_prices_a_yade_scene_at_the_largest_measured_cost_ratio():
     assert len(ratios) >= 2 and YADE_COST_FACTOR == max(ratios) > 1
     lammps, yade = plan_scene(yade_scene()), plan_scene(yade_scene(engine="yade"))
     assert yade.cpu_seconds == pytest.approx(YADE_COST_FACTOR * lammps.cpu_seconds, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_a_yade_run_past_its_guard_is_stopped_and_reports_no_numbers(tmp_path):
+    """The engine is not trusted to stop: the YADE deck checks the LAMMPS deck's guards at every
+    time-series line. With an overlap bound below the packing's overlaps, the first line of the
+    shear stops it: the run fails naming the guard and the step, and no run folder is complete."""
+    from shearcell.run import RunFailed, run_scene
+    scene = yade_scene(engine="yade", guards={"overlap_max": 1.0e-5},
+                       strain={**EXACT["strain"], "compression": 2})
+    with pytest.raises(RunFailed, match=r"guard guard_overlap stopped the run at step \d+: largest overlap"):
+        run_scene(scene, tmp_path / "run", allow_unsafe_dt=True)     # past the preflight, which refuses it
+    assert not (tmp_path / "run" / "meta.json").exists()
+    meta = json.loads((tmp_path / "run" / "incomplete" / "meta.json").read_text())
+    assert meta["status"] == "failed" and "guard_overlap" in meta["failure"]
