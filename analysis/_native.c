@@ -17,6 +17,9 @@
  *   decides the rounding or says it cannot (then strtod). Integer arithmetic only: no x87 state.
  * - more digits, other exponents, subnormal results, inf, nan: strtod.
  * Digits are read 8 at a time (SWAR), a shorter run by the same word with its tail masked off.
+ * Where the CPU has AVX2 (__builtin_cpu_supports, decided once), a token of the usual shape is
+ * classified and converted by 32-byte vector operations instead (parse_number_avx2), falling
+ * back to the portable parser for anything else; set_simd(0) forces the portable one (tests).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -484,43 +487,146 @@ static inline const char *parse_number(const char *p, const char *end, double *o
     return t;
 }
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define HAVE_AVX2_PATH 1
+/* The AVX2 token parser (chosen at run time, see simd_level): one 32-byte load classifies the
+ * token [-]digits[.digits][e[+-]digits] (its length, the dot, the leading zeros) without a
+ * branch per digit; the digits, the dot squeezed out by blending two loads one byte apart, are
+ * right-aligned in a 32-byte window ending at the token's end and combined by multiply-adds into
+ * three 8-digit groups. It reads only inside [lo, end): 33 bytes from the token's start and
+ * 33 bytes back from its end, both checked here. Anything else (a '+', '.5', more than 19
+ * significant digits, tokens of 32 bytes or more, another terminator than ' ', '\n' or 'e')
+ * goes to parse_number, so every value is the portable parser's, bit for bit. */
+__attribute__((target("avx2")))
+static inline const char *parse_number_avx2(const char *lo, const char *p, const char *end, double *out) {
+    if (p[0] == '0' && p + 1 < end && is_space(p[1])) { *out = 0.0; return p + 1; }
+    int neg = p[0] == '-';
+    const char *s = p + neg;
+    if (end - s < 33) return parse_number(p, end, out);
+    const __m256i v = _mm256_loadu_si256((const __m256i *)s);
+    const __m256i d = _mm256_sub_epi8(v, _mm256_set1_epi8('0'));
+    const __m256i isdig = _mm256_cmpeq_epi8(_mm256_min_epu8(d, _mm256_set1_epi8(9)), d);
+    uint32_t md = (uint32_t)_mm256_movemask_epi8(isdig);
+    uint32_t mp = (uint32_t)_mm256_movemask_epi8(_mm256_cmpeq_epi8(v, _mm256_set1_epi8('.')));
+    uint32_t mz = (uint32_t)_mm256_movemask_epi8(_mm256_cmpeq_epi8(v, _mm256_set1_epi8('0')));
+    uint32_t tok = md | mp;
+    if (!(md & 1) || tok == 0xFFFFFFFFu) return parse_number(p, end, out);
+    int L = __builtin_ctz(~tok);                       /* the token's digits and dot: [0, L) */
+    uint32_t inside = (1u << L) - 1;
+    mp &= inside;
+    if (mp & (mp - 1)) return parse_number(p, end, out);     /* two dots */
+    int hasdot = mp != 0;
+    int jd = hasdot ? __builtin_ctz(mp) - L + 32 : -1;        /* the dot's byte in the window */
+    int nd = L - hasdot;
+    int nfrac = hasdot ? L - 1 - __builtin_ctz(mp) : 0;
+    int lead = __builtin_ctz(~((mz | mp) & inside) | ~inside);   /* leading zeros and dot */
+    int nsig = nd - (lead - ((mp & ((1u << lead) - 1)) != 0));
+    if (nsig > 19) return parse_number(p, end, out);
+    const char *e = s + L;
+    if (e - 33 < lo) return parse_number(p, end, out);
+    const __m256i idx = _mm256_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16,
+                                         17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31);
+    __m256i w0 = _mm256_loadu_si256((const __m256i *)(e - 32));
+    __m256i w1 = _mm256_loadu_si256((const __m256i *)(e - 33));
+    __m256i c = _mm256_blendv_epi8(w1, w0, _mm256_cmpgt_epi8(idx, _mm256_set1_epi8((char)jd)));
+    c = _mm256_and_si256(_mm256_sub_epi8(c, _mm256_set1_epi8('0')),
+                         _mm256_cmpgt_epi8(idx, _mm256_set1_epi8((char)(31 - nd))));
+    __m256i t = _mm256_maddubs_epi16(c, _mm256_set1_epi16(0x010A));          /* 10 a + b */
+    t = _mm256_madd_epi16(t, _mm256_set1_epi32(0x00010064));                 /* 100 ab + cd */
+    t = _mm256_packus_epi32(t, t);
+    t = _mm256_madd_epi16(t, _mm256_set1_epi32(0x00012710));                 /* 10^4 abcd + efgh */
+    uint64_t g01 = (uint64_t)_mm_cvtsi128_si64(_mm256_castsi256_si128(t));
+    uint64_t g23 = (uint64_t)_mm_cvtsi128_si64(_mm256_extracti128_si256(t, 1));
+    uint64_t m = (g01 >> 32) * 10000000000000000ULL + (g23 & 0xFFFFFFFFu) * 100000000ULL + (g23 >> 32);
+    int dexp = -nfrac;
+    const char *q = e;
+    if (*q == 'e' || *q == 'E') {
+        q++;
+        int eneg = 0, x = 0, edig = 0;
+        if (q < end && (*q == '-' || *q == '+')) { eneg = (*q == '-'); q++; }
+        while (q < end && (unsigned)(*q - '0') < 10) { if (x < 100000) x = x * 10 + (*q - '0'); q++; edig++; }
+        if (!edig) return parse_number(p, end, out);
+        dexp += eneg ? -x : x;
+    }
+    if (q >= end || (*q != ' ' && *q != '\n')) return parse_number(p, end, out);
+    if (m == 0) { *out = neg ? -0.0 : 0.0; return q; }
+    if (m < (1ULL << 53) && dexp >= -22 && dexp <= 22) {
+        double r = dexp >= 0 ? (double)m * POW10D[dexp] : (double)m / POW10D[-dexp];
+        *out = neg ? -r : r;
+        return q;
+    }
+    if (dexp >= EL_QMIN && dexp <= EL_QMAX) {
+        double r;
+        if (eisel_lemire(m, dexp, &r)) { *out = neg ? -r : r; return q; }
+    }
+    return parse_number(p, end, out);
+}
+#endif
+
+/* which token parser parse_table uses: 0 portable, 1 AVX2 (when the CPU has it); set_simd */
+static int simd_level = -1;
+
+static int simd_available(void) {
+#ifdef HAVE_AVX2_PATH
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") ? 1 : 0;
+#else
+    return 0;
+#endif
+}
+
 /* one stretch of lines: the serial parser, stopping at the first bad line */
 typedef struct {
-    const char *p, *end, *stop;
+    const char *lo, *p, *end, *stop;    /* lo: the start of the whole text (bytes readable from there) */
+    int simd;
     double *out;
     Py_ssize_t ncols, cap, max_rows, rows, bad;
     const char *why;
 } parse_part;
 
+#define PARSE_RUN(NAME, ATTR, PARSE_TOKEN) \
+ATTR static void NAME(parse_part *P) { \
+    const char *p = P->p, *end = P->end; \
+    double *out = P->out; \
+    const Py_ssize_t ncols = P->ncols, cap = P->cap, max_rows = P->max_rows; \
+    Py_ssize_t row = 0, bad = -1, k = 0; \
+    const char *why = ""; \
+    while (p < end && row < max_rows) { \
+        /* one line */ \
+        Py_ssize_t c = 0; \
+        for (;;) { \
+            if (p + 1 < end && p[0] == ' ' && (unsigned char)p[1] > ' ') p++;   /* one space: the usual */ \
+            else \
+                while (p < end && (*p == ' ' || *p == '\t' || *p == '\r')) p++; \
+            if (p >= end || *p == '\n') break; \
+            if (c >= ncols) { bad = row; why = "more numbers than columns"; goto done; } \
+            if (k >= cap) { bad = row; why = "more rows than expected"; goto done; } \
+            const char *q = PARSE_TOKEN; \
+            if (!q) { bad = row; why = "not a number"; goto done; } \
+            p = q; k++; c++; \
+        } \
+        if (c != ncols) { \
+            if (c == 0 && p >= end) break; \
+            bad = row; why = c == 0 ? "empty line" : "fewer numbers than columns"; goto done; \
+        } \
+        row++; \
+        if (p < end) p++;  /* newline */ \
+    } \
+done: \
+    P->rows = row; P->bad = bad; P->why = why; P->stop = p; \
+}
+
+PARSE_RUN(parse_run_portable, , parse_number(p, end, &out[k]))
+#ifdef HAVE_AVX2_PATH
+PARSE_RUN(parse_run_avx2, __attribute__((target("avx2"))), parse_number_avx2(P->lo, p, end, &out[k]))
+#endif
+
 static void parse_run(parse_part *P) {
-    const char *p = P->p, *end = P->end;
-    double *out = P->out;
-    const Py_ssize_t ncols = P->ncols, cap = P->cap, max_rows = P->max_rows;
-    Py_ssize_t row = 0, bad = -1, k = 0;
-    const char *why = "";
-    while (p < end && row < max_rows) {
-        /* one line */
-        Py_ssize_t c = 0;
-        for (;;) {
-            if (p + 1 < end && p[0] == ' ' && (unsigned char)p[1] > ' ') p++;   /* one space: the usual */
-            else
-                while (p < end && (*p == ' ' || *p == '\t' || *p == '\r')) p++;
-            if (p >= end || *p == '\n') break;
-            if (c >= ncols) { bad = row; why = "more numbers than columns"; goto done; }
-            if (k >= cap) { bad = row; why = "more rows than expected"; goto done; }
-            const char *q = parse_number(p, end, &out[k]);
-            if (!q) { bad = row; why = "not a number"; goto done; }
-            p = q; k++; c++;
-        }
-        if (c != ncols) {
-            if (c == 0 && p >= end) break;
-            bad = row; why = c == 0 ? "empty line" : "fewer numbers than columns"; goto done;
-        }
-        row++;
-        if (p < end) p++;  /* newline */
-    }
-done:
-    P->rows = row; P->bad = bad; P->why = why; P->stop = p;
+#ifdef HAVE_AVX2_PATH
+    if (P->simd) { parse_run_avx2(P); return; }
+#endif
+    parse_run_portable(P);
 }
 
 static void *parse_worker(void *arg) { parse_run((parse_part *)arg); return NULL; }
@@ -542,6 +648,8 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
     Py_ssize_t cap = outb.len / (Py_ssize_t)sizeof(double);
     Py_ssize_t rows = 0, bad = -1, consumed = 0;
     const char *why = "";
+    if (simd_level < 0) simd_level = simd_available();
+    const int simd = simd_level;
     Py_BEGIN_ALLOW_THREADS
     parse_part parts[PARSE_MAX_THREADS];
     int T = 1;
@@ -576,12 +684,12 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
                 Py_ssize_t room = cap - row0 * ncols;
                 if (room < 0) room = 0;
                 if (room > r * ncols) room = r * ncols;
-                parse_part P = {cut[k], cut[k + 1], NULL, out + (room ? row0 * ncols : 0), ncols, room, r, 0, -1, ""};
+                parse_part P = {base, cut[k], cut[k + 1], NULL, simd, out + (room ? row0 * ncols : 0), ncols, room, r, 0, -1, ""};
                 parts[k] = P;
             }
     }
     if (T == 1) {
-        parse_part P = {base, end, NULL, out, ncols, cap, max_rows, 0, -1, ""};
+        parse_part P = {base, base, end, NULL, simd, out, ncols, cap, max_rows, 0, -1, ""};
         parse_run(&P);
         rows = P.rows; bad = P.bad; why = P.why; consumed = P.stop - base;
     } else {
@@ -859,7 +967,26 @@ out:
     Py_RETURN_NONE;
 }
 
+/* set_simd(level) -> the level in use: -1 the best the CPU has, 0 the portable parser, 1 AVX2
+ * (refused when the CPU lacks it); simd() -> the level in use. For tests and benches. */
+static PyObject *set_simd(PyObject *self, PyObject *args) {
+    int level;
+    if (!PyArg_ParseTuple(args, "i", &level)) return NULL;
+    int have = simd_available();
+    if (level < 0) level = have;
+    if (level > have) { PyErr_Format(PyExc_ValueError, "SIMD level %d not available on this CPU (best: %d)", level, have); return NULL; }
+    simd_level = level;
+    return PyLong_FromLong(simd_level);
+}
+
+static PyObject *simd(PyObject *self, PyObject *noargs) {
+    if (simd_level < 0) simd_level = simd_available();
+    return PyLong_FromLong(simd_level);
+}
+
 static PyMethodDef methods[] = {
+    {"set_simd", set_simd, METH_VARARGS, "set_simd(level) -> level: -1 the best available, 0 portable, 1 AVX2"},
+    {"simd", simd, METH_NOARGS, "simd() -> the token parser in use: 0 portable, 1 AVX2"},
     {"parse_table", parse_table, METH_VARARGS, "parse_table(data, ncols, out, max_rows[, threads]) -> (nrows, consumed, bad_line, why)"},
     {"pair_bins", pair_bins, METH_VARARGS, "pair_bins(pos, n_primary, dim, w, dl, nbins, sectors, out_s, out_c[, out_r, threads])"},
     {NULL, NULL, 0, NULL}};

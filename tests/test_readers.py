@@ -278,8 +278,27 @@ def _random_table(fmt: str):
     return ("\n".join(" ".join(fmt % x for x in a[i:i + 4]) for i in range(0, len(a), 4)) + "\n").encode(), len(a)
 
 
+def _simd_levels():
+    try:
+        from shearcell.analysis import _native
+    except ImportError:
+        return [0]
+    best = _native.set_simd(-1)
+    return list(range(best + 1))
+
+
+@pytest.fixture(params=_simd_levels(), ids=lambda lvl: ("portable", "avx2")[lvl])
+def simd(request):
+    """Each token parser of the C kernel in turn (0 portable, 1 AVX2 where the CPU has it): every
+    parser test below runs on each, and each must give float()'s double, bit for bit."""
+    from shearcell.analysis import _native
+    _native.set_simd(request.param)
+    yield request.param
+    _native.set_simd(-1)
+
+
 @pytest.mark.parametrize("fmt", ["%.17g", "%.15g", "%.3e", "%.20f", "%.0f"])
-def test_native_parser_stays_exact_when_the_x87_unit_rounds_to_53_bits(fmt, tmp_path):
+def test_native_parser_stays_exact_when_the_x87_unit_rounds_to_53_bits(fmt, tmp_path, simd):
     """A library that sets the x87 precision control to double (53 bits) takes the long double
     fast paths' extra precision away: the parser notices and sends those tokens to strtod."""
     from shearcell.analysis import readers
@@ -301,7 +320,7 @@ def test_native_parser_stays_exact_when_the_x87_unit_rounds_to_53_bits(fmt, tmp_
 
 
 @pytest.mark.parametrize("fmt", ["%.17g", "%.16g", "%.15g", "%.6g", "%.3e", "%.20f", "%.0f"])
-def test_native_parser_is_correctly_rounded(fmt):
+def test_native_parser_is_correctly_rounded(fmt, simd):
     """Every token parses to exactly the double Python's float() gives (the C fast paths fall
     back to strtod whenever rounding could be ambiguous)."""
     from shearcell.analysis import readers
@@ -319,7 +338,7 @@ def test_native_parser_is_correctly_rounded(fmt):
     assert np.array_equal(out, ref) and np.array_equal(np.signbit(out), np.signbit(ref))
 
 
-def test_threaded_parser_gives_the_serial_result_for_any_thread_count():
+def test_threaded_parser_gives_the_serial_result_for_any_thread_count(simd):
     """parse_table cut into stretches of lines, one thread each: the same values, rows, bytes
     consumed, first bad line and reason as one thread, for clean text, a row limit inside the
     text, a bad line in either half, too little room, a last line without a newline; and a
@@ -374,7 +393,7 @@ def test_frames_do_not_depend_on_the_thread_count(tmp_path, monkeypatch):
     assert len(got[1]) == frames and all(np.array_equal(a, b) for a, b in zip(got[1], got[2]))
 
 
-def test_native_parser_reads_long_integer_parts():
+def test_native_parser_reads_long_integer_parts(simd):
     """An integer part of more than 19 digits goes to strtod: its uint64 mantissa wraps, and a
     multiple of 2^64 (a large double printed with %.0f or %.20f) wrapped to 0 once and was taken
     for a leading zero (2^64 read as 0.0)."""
@@ -431,7 +450,7 @@ def _assert_as_float(tokens: list[bytes]):
     assert bad.size == 0, [(tokens[i], out[i], ref[i]) for i in bad[:5]]
 
 
-def test_native_parser_edge_tokens_are_exact():
+def test_native_parser_edge_tokens_are_exact(simd):
     """Signs, negative zero, exponents at the ends of the table, subnormals, overflow, 17 to 25
     significant digits, leading and trailing zeros, halfway cases that round to even."""
     from shearcell.analysis import readers
@@ -468,7 +487,7 @@ def test_native_parser_edge_tokens_are_exact():
     _assert_as_float([t.encode() for t in ties])
 
 
-def test_native_parser_never_reads_past_the_text_it_is_given():
+def test_native_parser_never_reads_past_the_text_it_is_given(simd):
     """Every token at the very end of the buffer, with digits right after it in memory (a view
     into a larger buffer): the word-at-a-time digit reading must stop at the buffer's end."""
     from shearcell.analysis import readers
@@ -501,3 +520,54 @@ def test_reader_equals_numpy_loadtxt_on_a_real_dump(formats):
     assert len(got) == len(blocks) > 5
     for a, b in zip(got, blocks):
         assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+def test_native_parser_token_shapes_at_every_length_and_dot_position(simd):
+    """Digit strings of 1 to 34 digits (the AVX2 parser's window is 32 bytes) with the dot at
+    every place or none, signs, leading zeros, exponents, and other bytes before the token in
+    memory (its backward loads must mask them off), at the start of the text and after other
+    tokens: each equals float() bit for bit, on each token parser."""
+    from shearcell.analysis import readers
+    if readers._parse_table is None:
+        pytest.skip("C kernel not built")
+    rng = np.random.default_rng(2026)
+    tokens = []
+    for n in range(1, 35):
+        for dot in range(-1, n + 1):
+            for _ in range(2):
+                digs = "".join(map(str, rng.integers(0, 10, n)))
+                if rng.random() < 0.3:
+                    k = int(rng.integers(0, n + 1))
+                    digs = "0" * k + digs[k:]
+                s = digs if dot < 0 else digs[:dot] + "." + digs[dot:]
+                if s.startswith("."):
+                    s = "0" + s
+                if rng.random() < 0.5:
+                    s = "-" + s
+                if rng.random() < 0.25:
+                    s += "e%d" % rng.integers(-30, 30)
+                tokens.append(s.encode())
+    _assert_as_float(tokens)                                    # one a line: each at a line start
+    for width in (3, 7):                                        # several a line, after other tokens
+        rows = [tokens[i:i + width] for i in range(0, len(tokens) - width + 1, width)]
+        text = b"\n".join(b" ".join(r) for r in rows) + b"\n"
+        out = np.empty(len(rows) * width)
+        assert readers._parse_table(text, width, out, len(rows))[:3] == (len(rows), len(text), -1)
+        ref = np.array([float(t) for r in rows for t in r])
+        assert np.array_equal(out.view(np.int64), ref.view(np.int64))
+
+
+def test_native_token_parsers_agree_on_a_real_dump(formats):
+    """The AVX2 and the portable token parser give the same doubles for a LAMMPS dump's bodies."""
+    from shearcell.analysis import _native
+    if _native.set_simd(-1) < 1:
+        pytest.skip("no AVX2 on this CPU")
+    got = {}
+    try:
+        for level in (0, 1):
+            _native.set_simd(level)
+            got[level] = [f.block.copy() for f in DumpReader(formats / "g.txt")]
+    finally:
+        _native.set_simd(-1)
+    assert len(got[0]) == len(got[1]) > 5
+    assert all(np.array_equal(a.view(np.int64), b.view(np.int64)) for a, b in zip(got[0], got[1]))
