@@ -22,6 +22,9 @@
  * back to the portable parser for anything else; set_simd(0) forces the portable one (tests).
  */
 #define PY_SSIZE_T_CLEAN
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE   /* memrchr */
+#endif
 #include <Python.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -639,25 +642,21 @@ static void *parse_worker(void *arg) { parse_run((parse_part *)arg); return NULL
  * and enough text holding all max_rows lines, those lines are cut into stretches of equal row
  * counts, each parsed by its own thread into its rows of `out`; the result (rows, bytes consumed,
  * the first bad line and why) is the serial parser's. */
-static PyObject *parse_table(PyObject *self, PyObject *args) {
-    Py_buffer in, outb;
-    Py_ssize_t ncols, max_rows, threads = 1;
-    if (!PyArg_ParseTuple(args, "y*nw*n|n", &in, &ncols, &outb, &max_rows, &threads)) return NULL;
-    const char *base = (const char *)in.buf, *end = base + in.len;
-    double *out = (double *)outb.buf;
-    Py_ssize_t cap = outb.len / (Py_ssize_t)sizeof(double);
+/* the body of parse_table, without the GIL: parses [base, base + len) (bytes from lo on are
+ * readable); see parse_table */
+static void parse_core(const char *lo, const char *base, Py_ssize_t len, Py_ssize_t ncols, double *out,
+                       Py_ssize_t cap, Py_ssize_t max_rows, Py_ssize_t threads, int simd,
+                       Py_ssize_t *rows_, Py_ssize_t *consumed_, Py_ssize_t *bad_, const char **why_) {
+    const char *end = base + len;
     Py_ssize_t rows = 0, bad = -1, consumed = 0;
     const char *why = "";
-    if (simd_level < 0) simd_level = simd_available();
-    const int simd = simd_level;
-    Py_BEGIN_ALLOW_THREADS
     parse_part parts[PARSE_MAX_THREADS];
     int T = 1;
-    if (threads > 1 && ncols > 0 && max_rows > 1 && in.len >= 2 * PARSE_MIN_BYTES) {
+    if (threads > 1 && ncols > 0 && max_rows > 1 && len >= 2 * PARSE_MIN_BYTES) {
         /* the text of max_rows lines, guessed from the first line's length (checked below) */
-        const char *nl = memchr(base, '\n', (size_t)in.len);
+        const char *nl = memchr(base, '\n', (size_t)len);
         double guess = nl ? (double)(nl - base + 1) * (double)max_rows : 0.0;
-        if (guess > (double)in.len) guess = (double)in.len;
+        if (guess > (double)len) guess = (double)len;
         T = (int)(guess / PARSE_MIN_BYTES);
         if (T > threads) T = (int)threads;
         if (T > PARSE_MAX_THREADS) T = PARSE_MAX_THREADS;
@@ -684,12 +683,12 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
                 Py_ssize_t room = cap - row0 * ncols;
                 if (room < 0) room = 0;
                 if (room > r * ncols) room = r * ncols;
-                parse_part P = {base, cut[k], cut[k + 1], NULL, simd, out + (room ? row0 * ncols : 0), ncols, room, r, 0, -1, ""};
+                parse_part P = {lo, cut[k], cut[k + 1], NULL, simd, out + (room ? row0 * ncols : 0), ncols, room, r, 0, -1, ""};
                 parts[k] = P;
             }
     }
     if (T == 1) {
-        parse_part P = {base, base, end, NULL, simd, out, ncols, cap, max_rows, 0, -1, ""};
+        parse_part P = {lo, base, end, NULL, simd, out, ncols, cap, max_rows, 0, -1, ""};
         parse_run(&P);
         rows = P.rows; bad = P.bad; why = P.why; consumed = P.stop - base;
     } else {
@@ -709,6 +708,23 @@ static PyObject *parse_table(PyObject *self, PyObject *args) {
             row0 += parts[t].max_rows;
         }
     }
+    *rows_ = rows; *consumed_ = consumed; *bad_ = bad; *why_ = why;
+}
+
+static PyObject *parse_table(PyObject *self, PyObject *args) {
+    Py_buffer in, outb;
+    Py_ssize_t ncols, max_rows, threads = 1;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "y*nw*n|n", &in, &ncols, &outb, &max_rows, &threads)) return NULL;
+    const char *base = (const char *)in.buf;
+    double *out = (double *)outb.buf;
+    Py_ssize_t cap = outb.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t rows = 0, bad = -1, consumed = 0;
+    const char *why = "";
+    if (simd_level < 0) simd_level = simd_available();
+    const int simd = simd_level;
+    Py_BEGIN_ALLOW_THREADS
+    parse_core(base, base, in.len, ncols, out, cap, max_rows, threads, simd, &rows, &consumed, &bad, &why);
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&in);
     PyBuffer_Release(&outb);
@@ -967,6 +983,261 @@ out:
     Py_RETURN_NONE;
 }
 
+
+/* scan_frame(data, names_line, count_item, ncols, out[, threads]) -> a tuple by its first item:
+ *   (0, step, n, bounds, triclinic, consumed, body_bytes): one whole frame of a LAMMPS text dump
+ *      in its usual form was read from the start of data: "ITEM: TIMESTEP", the step (an optional
+ *      '-' and up to 18 digits), "ITEM: " count_item, the count (up to 18 digits), "ITEM: BOX
+ *      BOUNDS ..." and its three rows of 2 or 3 numbers (bounds: their 6 or 9 values in order;
+ *      triclinic: the item holds the word "xy"), the body header line equal to names_line byte
+ *      for byte, then n rows of ncols numbers parsed into out (as parse_table does). consumed:
+ *      its bytes, through the last row's newline; it spans 9 + n lines.
+ *   (1,): data ends before the frame does (read more of the file, or take the general path);
+ *   (2, n): the frame holds n rows: out (None, or another size) must hold n * ncols values;
+ *      given only when data can hold the n rows (2 bytes a value), so n is never a bare claim;
+ *   (3,): anything else (another item, another layout, a bad number, a short frame, a count
+ *      past 2^31 - 1): nothing is taken, the reader's general path reads the frame and words
+ *      any error. The fast path accepts only what that path reads the same way.
+ */
+static const char *line_end(const char *p, const char *end) {
+    const char *q = memchr(p, '\n', (size_t)(end - p));
+    return q;
+}
+
+static int read_count_line(const char **pp, const char *end, int allow_sign, long long *v) {
+    const char *p = *pp, *e = line_end(p, end);
+    if (!e) return 1;
+    int neg = 0;
+    if (allow_sign && p < e && *p == '-') { neg = 1; p++; }
+    if (p == e || e - p > 18) return 3;
+    long long x = 0;
+    for (; p < e; p++) {
+        if ((unsigned)(*p - '0') >= 10) return 3;
+        x = x * 10 + (*p - '0');
+    }
+    *v = neg ? -x : x;
+    *pp = e + 1;
+    return 0;
+}
+
+static int expect_line(const char **pp, const char *end, const char *text, size_t len) {
+    const char *p = *pp;
+    if ((size_t)(end - p) < len + 1) return memcmp(p, text, (size_t)(end - p) < len ? (size_t)(end - p) : len) ? 3 : 1;
+    if (memcmp(p, text, len) != 0 || p[len] != '\n') return 3;
+    *pp = p + len + 1;
+    return 0;
+}
+
+static PyObject *scan_frame(PyObject *self, PyObject *args) {
+    Py_buffer in, nl, ci;
+    PyObject *outobj;
+    Py_ssize_t ncols, threads = 1;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "y*y*y*nO|n", &in, &nl, &ci, &ncols, &outobj, &threads)) return NULL;
+    const char *lo = (const char *)in.buf, *end = lo + in.len, *p = lo;
+    PyObject *ret = NULL;
+    int st = 0;
+    long long step = 0, n = 0;
+    double bounds[9];
+    int k = 0, triclinic = 0;
+    char item[96];
+    if ((st = expect_line(&p, end, "ITEM: TIMESTEP", 14))) goto status;
+    if ((st = read_count_line(&p, end, 1, &step))) goto status;
+    if (ci.len > 80) { st = 3; goto status; }
+    memcpy(item, "ITEM: ", 6); memcpy(item + 6, ci.buf, (size_t)ci.len);
+    if ((st = expect_line(&p, end, item, 6 + (size_t)ci.len))) goto status;
+    if ((st = read_count_line(&p, end, 0, &n))) goto status;
+    if (n > 2147483647LL) { st = 3; goto status; }
+    {   /* ITEM: BOX BOUNDS ... */
+        const char *e = line_end(p, end);
+        if (!e) { st = (size_t)(end - p) >= 16 && memcmp(p, "ITEM: BOX BOUNDS", 16) ? 3 : 1; goto status; }
+        if (e - p < 16 || memcmp(p, "ITEM: BOX BOUNDS", 16) != 0) { st = 3; goto status; }
+        for (const char *t = p + 16; t < e; t++)   /* printable ASCII only: words split at ' ' */
+            if ((unsigned char)*t < 0x20 || (unsigned char)*t >= 0x7F) { st = 3; goto status; }
+        for (const char *t = p + 6; t < e; ) {     /* the item's words, "BOX" and "BOUNDS..." too */
+            while (t < e && *t == ' ') t++;
+            const char *w = t;
+            while (t < e && *t != ' ') t++;
+            if (t - w == 2 && w[0] == 'x' && w[1] == 'y') triclinic = 1;
+        }
+        p = e + 1;
+        for (int r = 0; r < 3; r++) {
+            e = line_end(p, end);
+            if (!e) { st = 1; goto status; }
+            int c = 0;
+            for (const char *t = p; t < e; t++)   /* plain decimal tokens only (inf, nan: the general path) */
+                if (!((unsigned)(*t - '0') < 10 || *t == ' ' || *t == '.' || *t == '-' || *t == '+' || *t == 'e' || *t == 'E')) {
+                    st = 3; goto status;
+                }
+            while (p < e) {
+                if (*p == ' ') { p++; continue; }
+                if (c == 3) { st = 3; goto status; }
+                const char *q = parse_number(p, e, &bounds[3 * r + c]);
+                if (!q || (q < e && *q != ' ')) { st = 3; goto status; }
+                p = q; c++;
+            }
+            if (c < 2 || (r && c != k)) { st = 3; goto status; }
+            k = c;
+            p = e + 1;
+        }
+    }
+    if ((st = expect_line(&p, end, (const char *)nl.buf, (size_t)nl.len))) goto status;
+    {   /* the body: complete lines only */
+        const char *last = p < end ? memrchr(p, '\n', (size_t)(end - p)) : NULL;
+        Py_ssize_t avail = last ? last + 1 - p : 0;
+        if ((double)avail < 2.0 * (double)ncols * (double)n) { st = 1; goto status; }
+        Py_buffer ob;
+        int have_out = outobj != Py_None;
+        if (have_out && PyObject_GetBuffer(outobj, &ob, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) goto fail;
+        if (!have_out || ob.len / 8 != n * ncols) {
+            if (have_out) PyBuffer_Release(&ob);
+            ret = Py_BuildValue("(iL)", 2, n);
+            goto release;
+        }
+        Py_ssize_t rows = 0, consumed = 0, bad = -1;
+        const char *why = "";
+        if (simd_level < 0) simd_level = simd_available();
+        const int simd = simd_level;
+        if (n > 0) {
+            Py_BEGIN_ALLOW_THREADS
+            parse_core(lo, p, avail, ncols, (double *)ob.buf, (Py_ssize_t)(n * ncols), (Py_ssize_t)n, threads,
+                       simd, &rows, &consumed, &bad, &why);
+            Py_END_ALLOW_THREADS
+        }
+        PyBuffer_Release(&ob);
+        if (bad >= 0) { st = 3; goto status; }
+        if (rows < n) { st = 1; goto status; }    /* the complete lines end before the n-th row */
+        PyObject *bt = PyTuple_New(3 * k);
+        if (!bt) goto fail;
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < k; c++) {
+                PyObject *f = PyFloat_FromDouble(bounds[3 * r + c]);
+                if (!f) { Py_DECREF(bt); goto fail; }
+                PyTuple_SET_ITEM(bt, k * r + c, f);
+            }
+        ret = Py_BuildValue("(iLLNinn)", 0, step, n, bt, triclinic, (Py_ssize_t)(p + consumed - lo), consumed);
+        goto release;
+    }
+status:
+    ret = st == 1 ? Py_BuildValue("(i)", 1) : Py_BuildValue("(i)", 3);
+    goto release;
+fail:
+    ret = NULL;
+release:
+    PyBuffer_Release(&in); PyBuffer_Release(&nl); PyBuffer_Release(&ci);
+    return ret;
+}
+
+
+/* frame_ok(block, radius, mass, id, id2) -> True when a parsed frame certainly passes
+ * readers.frame_defect's array checks, False when it may not (frame_defect then finds and words
+ * the reason): one pass instead of numpy's several. block: the frame's C-contiguous float64 block
+ * (None: False), every value finite. radius, mass: 1-D float64 arrays (any stride) or None, every
+ * value > 0. id alone (id2 None): grain ids, integers 1 to 2^31 - 1, none repeated; id and id2:
+ * contact ids, the same range, id != id2, no pair twice; both None: no id check. Ids whose sum
+ * passes 2^53, or grain ids spread over more than 64 n + 4096, are left to frame_defect. Plain
+ * arguments, no tuples: a frame's checks allocate nothing. */
+typedef struct { Py_buffer b; Py_ssize_t n, stride; } col_view;
+
+static int col_get(PyObject *o, col_view *c) {
+    if (PyObject_GetBuffer(o, &c->b, PyBUF_STRIDES | PyBUF_FORMAT) < 0) return -1;
+    if (c->b.ndim != 1 || c->b.itemsize != 8 || !c->b.format || strcmp(c->b.format, "d") != 0) {
+        PyBuffer_Release(&c->b);
+        PyErr_SetString(PyExc_TypeError, "frame_ok: columns must be 1-D float64 arrays");
+        return -1;
+    }
+    c->n = c->b.shape[0]; c->stride = c->b.strides[0];
+    return 0;
+}
+
+#define COL(c, i) (*(const double *)((const char *)(c).b.buf + (i) * (c).stride))
+
+static PyObject *frame_ok(PyObject *self, PyObject *args) {
+    PyObject *blk, *pobj[2], *iobj[2];
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOOOO", &blk, &pobj[0], &pobj[1], &iobj[0], &iobj[1])) return NULL;
+    if (blk == Py_None) Py_RETURN_FALSE;
+    PyObject *pos[2], *ids[2];
+    Py_ssize_t npos = 0, nid = 0;
+    for (int j = 0; j < 2; j++) if (pobj[j] != Py_None) pos[npos++] = pobj[j];
+    if (iobj[0] != Py_None) { ids[nid++] = iobj[0]; if (iobj[1] != Py_None) ids[nid++] = iobj[1]; }
+    Py_buffer bb;
+    if (PyObject_GetBuffer(blk, &bb, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return NULL;
+    if (bb.itemsize != 8 || !bb.format || strcmp(bb.format, "d") != 0) {
+        PyBuffer_Release(&bb);
+        PyErr_SetString(PyExc_TypeError, "frame_ok: the block must be float64");
+        return NULL;
+    }
+    col_view cp[2], ci[2];
+    int got_p = 0, got_i = 0, err = 0;
+    for (; got_p < npos; got_p++) if (col_get(pos[got_p], &cp[got_p]) < 0) { err = 1; break; }
+    if (!err) for (; got_i < nid; got_i++) if (col_get(ids[got_i], &ci[got_i]) < 0) { err = 1; break; }
+    int ok = !err;
+    if (ok) {
+        Py_BEGIN_ALLOW_THREADS
+        const double *v = (const double *)bb.buf;
+        Py_ssize_t nv = bb.len / 8;
+        /* finite: the exponent bits (in the high 32-bit word of each little-endian double) not
+         * all ones (inf, NaN); 32-bit compares without a branch, so SSE2 vectorises it */
+        const uint32_t *w = (const uint32_t *)v;
+        uint32_t nonfinite = 0;
+        for (Py_ssize_t i = 0; i < nv; i++) nonfinite |= (w[2 * i + 1] & 0x7FF00000u) == 0x7FF00000u;
+        if (nonfinite) ok = 0;
+        for (int c = 0; ok && c < npos; c++)
+            for (Py_ssize_t i = 0; i < cp[c].n; i++) if (!(COL(cp[c], i) > 0.0)) { ok = 0; break; }
+        Py_ssize_t n = nid ? ci[0].n : 0;
+        for (int c = 1; ok && c < nid; c++) if (ci[c].n != n) ok = 0;
+        double hi = 0.0, sum = 0.0;
+        for (int c = 0; ok && c < nid; c++)
+            for (Py_ssize_t i = 0; i < n; i++) {
+                double x = COL(ci[c], i);
+                if (!(x >= 1.0 && x <= 2147483647.0) || x != (double)(int64_t)x) { ok = 0; break; }
+                if (x > hi) hi = x;
+                sum += x;
+            }
+        if (ok && sum > 9007199254740992.0) ok = 0;
+        if (ok && nid == 1 && n > 0) {            /* grain ids: a bitmap of the ids seen */
+            if (hi > 64.0 * (double)n + 4096.0) ok = 0;
+            else {
+                size_t words = ((size_t)hi >> 6) + 1;
+                uint64_t *seen = calloc(words, 8);
+                if (!seen) ok = 0;
+                else {
+                    for (Py_ssize_t i = 0; i < n; i++) {
+                        uint64_t id = (uint64_t)COL(ci[0], i), bit = 1ULL << (id & 63);
+                        if (seen[id >> 6] & bit) { ok = 0; break; }
+                        seen[id >> 6] |= bit;
+                    }
+                    free(seen);
+                }
+            }
+        } else if (ok && nid == 2 && n > 0) {     /* contact pairs: open addressing on (min, max) */
+            size_t size = 16;
+            while (size < 2 * (size_t)n) size <<= 1;
+            uint64_t *tab = calloc(size, 8);      /* 0: empty (a key is never 0: ids >= 1) */
+            if (!tab) ok = 0;
+            else {
+                for (Py_ssize_t i = 0; i < n; i++) {
+                    uint64_t a = (uint64_t)COL(ci[0], i), b = (uint64_t)COL(ci[1], i);
+                    if (a == b) { ok = 0; break; }
+                    uint64_t key = a < b ? (a << 31) | b : (b << 31) | a;
+                    size_t h = (size_t)((key * 0x9E3779B97F4A7C15ULL) >> 20) & (size - 1);
+                    while (tab[h] && tab[h] != key) h = (h + 1) & (size - 1);
+                    if (tab[h]) { ok = 0; break; }
+                    tab[h] = key;
+                }
+                free(tab);
+            }
+        }
+        Py_END_ALLOW_THREADS
+    }
+    for (int c = 0; c < got_p; c++) PyBuffer_Release(&cp[c].b);
+    for (int c = 0; c < got_i; c++) PyBuffer_Release(&ci[c].b);
+    PyBuffer_Release(&bb);
+    if (err) return NULL;
+    return PyBool_FromLong(ok);
+}
+
 /* set_simd(level) -> the level in use: -1 the best the CPU has, 0 the portable parser, 1 AVX2
  * (refused when the CPU lacks it); simd() -> the level in use. For tests and benches. */
 static PyObject *set_simd(PyObject *self, PyObject *args) {
@@ -985,6 +1256,8 @@ static PyObject *simd(PyObject *self, PyObject *noargs) {
 }
 
 static PyMethodDef methods[] = {
+    {"scan_frame", scan_frame, METH_VARARGS, "scan_frame(data, names_line, count_item, ncols, out[, threads]) -> (status, ...): one frame of a text dump in its usual form"},
+    {"frame_ok", frame_ok, METH_VARARGS, "frame_ok(block, radius, mass, id, id2) -> True when the frame passes frame_defect's array checks"},
     {"set_simd", set_simd, METH_VARARGS, "set_simd(level) -> level: -1 the best available, 0 portable, 1 AVX2"},
     {"simd", simd, METH_NOARGS, "simd() -> the token parser in use: 0 portable, 1 AVX2"},
     {"parse_table", parse_table, METH_VARARGS, "parse_table(data, ncols, out, max_rows[, threads]) -> (nrows, consumed, bad_line, why)"},

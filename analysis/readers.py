@@ -15,6 +15,8 @@ import os
 import re
 import struct
 import warnings
+from array import array
+from bisect import bisect_left
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -26,9 +28,9 @@ from .errors import AnalysisError
 from .parallel import threads
 
 try:  # the C accelerator (built by pip install); a NumPy fallback keeps everything working
-    from ._native import parse_table as _parse_table
+    from ._native import frame_ok as _frame_ok, parse_table as _parse_table, scan_frame as _scan_frame
 except ImportError:  # pragma: no cover - exercised only where the build failed
-    _parse_table = None
+    _parse_table = _frame_ok = _scan_frame = None
 
 CHUNK = 1 << 22  # 4 MiB reads
 FILL_MAX = 1 << 26  # at most 64 MiB read ahead at once, whatever a frame's count says
@@ -478,6 +480,19 @@ def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | N
     if n == 0:
         return None
     data = frame.block
+    if _frame_ok is not None and data is not None and data.dtype == np.float64 and data.flags.c_contiguous:
+        # one C pass says the frame passes every check below; when it cannot say, they run
+        cols = frame.columns
+        get = cols.get
+        if frame.kind == "atoms":
+            ids, radius, mass = get("id"), get("radius"), get("mass")
+            if ids is not None and ids.dtype == np.float64 and _frame_ok(data, radius, mass, ids, None):
+                return None
+        else:
+            i, j = get("id1"), get("id2")
+            if (i is not None and j is not None and i.dtype == np.float64 and j.dtype == np.float64
+                    and _frame_ok(data, None, None, i, j)):
+                return None
     if data is None or not math.isfinite(float(data.sum())):   # NaN and inf make the sum non-finite
         names = list(frame.columns) if finite is None else [k for k in finite if k in frame.columns]
         for k in names:
@@ -529,6 +544,47 @@ def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | N
     return f"{where(second)}: {what} repeats {where(first)}"
 
 
+class _Steps:
+    """The timesteps a pass has yielded, each with the file it came in: runs of increasing steps
+    of one file, each in an int64 array (8 bytes a frame: a set of many frames holds them all,
+    so memory hardly grows with its length), searched by bisection; past 64 runs (steps in no
+    order) a dict."""
+
+    MAX_RUNS = 64
+
+    def __init__(self):
+        self.runs: list[tuple[array, str]] = []
+        self.hi: int | None = None     # the largest step so far: any larger one is new
+        self.table: dict[int, str] | None = None
+
+    def get(self, step: int) -> str | None:
+        if self.table is not None:
+            return self.table.get(step)
+        if self.hi is None or step > self.hi:
+            return None
+        for steps, path in self.runs:
+            if steps[0] <= step <= steps[-1]:
+                i = bisect_left(steps, step)
+                if steps[i] == step:
+                    return path
+        return None
+
+    def add(self, step: int, path: str) -> None:
+        if self.table is not None:
+            self.table[step] = path
+            return
+        if self.runs and self.runs[-1][1] == path and step > self.runs[-1][0][-1] and -2 ** 63 <= step < 2 ** 63:
+            self.runs[-1][0].append(step)
+        elif len(self.runs) < self.MAX_RUNS and -2 ** 63 <= step < 2 ** 63:
+            self.runs.append((array("q", [step]), path))
+        else:
+            self.table = {int(x): p for steps, p in self.runs for x in steps}
+            self.table[step] = path
+            self.runs = []
+            return
+        self.hi = step if self.hi is None else max(self.hi, step)
+
+
 class BadFrameWarning(UserWarning):
     """A frame dropped under ``skip_bad_frames`` (non-finite value, repeated id, impossible box)."""
 
@@ -568,12 +624,13 @@ class DumpReader:
         self.dropped: list[Dropped] = []
         self.bytes_read = 0
         self._largest = 0   # the most rows of a complete frame read so far
+        self._body_bytes = 0   # the bytes of the last text frame's body
         self.frames_read = 0   # frames yielded by the last pass
 
     def __iter__(self) -> Iterator[Frame]:
         self.dropped, self.bytes_read = [], 0
         self.dimension = self.given_dimension
-        seen: dict[int, str] = {}
+        seen = _Steps()
         self.frames_read = 0
         for path in self.paths:
             for f in self._frames_of(path):
@@ -591,9 +648,9 @@ class DumpReader:
                 why = frame_defect(f, self.finite)
                 if why is not None:
                     msg = f"{f.path}: timestep {f.step}: {why}"
-                elif f.step in seen:
+                elif (first_in := seen.get(f.step)) is not None:
                     why = "a repeated timestep"
-                    where = "earlier in this file" if seen[f.step] == f.path else f"in {seen[f.step]}"
+                    where = "earlier in this file" if first_in == f.path else f"in {first_in}"
                     msg = f"{f.path}: timestep {f.step} appears again (first {where})"
                 if why is not None:
                     if not self.skip_bad_frames:
@@ -601,7 +658,7 @@ class DumpReader:
                     warnings.warn(f"dropped: {msg}", BadFrameWarning, stacklevel=2)
                     self.dropped.append(Dropped(f.path, f.step, why))
                     continue
-                seen[f.step] = f.path
+                seen.add(f.step, f.path)
                 self.frames_read += 1
                 yield f
 
@@ -653,14 +710,56 @@ class DumpReader:
         warnings.warn(msg, TruncatedDumpWarning, stacklevel=3)
         self.dropped.append(Dropped(str(path), step, why))
 
+    def _scan(self, s: _LineStream, fast: tuple, out: np.ndarray | None):
+        """The next frame by one C call (:func:`_native.scan_frame`) when it has the usual form and
+        the first frame's body header: (step, rows, bounds, triclinic, data, first line), the
+        stream advanced past it; None, nothing consumed, for the general path (which reads any
+        other frame and words every error). ``out``: an array for the frame, of the last frame's
+        rows (another one is made when the count differs)."""
+        names_line, count_item, ncols = fast
+        filled = False
+        while True:
+            view = memoryview(s.buf)[s.pos:s.end]
+            try:
+                r = _scan_frame(view, names_line, count_item, ncols, out, threads())
+            finally:
+                view.release()
+            if r[0] == 0:
+                break
+            if r[0] == 2:
+                out = np.empty((r[1], ncols))
+            elif r[0] == 1 and not filled:   # read on once, about a frame's worth
+                filled = True
+                if not s._fill(int(self._body_bytes * 1.1) + 4096):
+                    return None
+            else:
+                return None
+        _, step, n, bounds, triclinic, used, body = r
+        first = s.line + 10
+        s.advance(used, 9 + n)
+        self.bytes_read += body
+        self._body_bytes = body
+        return step, n, bounds, bool(triclinic), out, first
+
     def _text_frames(self, path: Path) -> Iterator[Frame]:
         s = _LineStream(path)
         first_names = None   # the columns of the file's first frame
         resolved = None      # (index, negated) of the first frame's header
         item_count = "NUMBER OF ATOMS" if self.kind == "atoms" else "NUMBER OF ENTRIES"
         item_body = "ATOMS" if self.kind == "atoms" else "ENTRIES"
+        fast = None          # once a frame was read: what the C scan of the next ones needs
+        out = None           # an array for the next fast frame (of the last frame's rows)
         try:
             while True:
+                if fast is not None and s.select is None:
+                    got = self._scan(s, fast, out)
+                    if got is not None:
+                        step, n, bounds, triclinic, data, first = got
+                        out = np.empty_like(data)
+                        self._largest = max(self._largest, n)
+                        box = self._box(bounds, triclinic, data, index, path, step)
+                        yield Frame(step, box, _columns(data, index, negated), str(path), self.kind, first, data)
+                        continue
                 step = None
                 try:
                     line = s.readline()
@@ -690,6 +789,7 @@ class DumpReader:
                             except ValueError:
                                 raise DumpFormatError(f"{path}: line {s.line}: malformed BOX BOUNDS") from None
                         elif item.startswith(item_body):
+                            names_line = line
                             names = item.split()[1:]
                             _check_names(names, f"{path}: line {s.line}", f"ITEM: {item_body} header")
                             header_line = s.line
@@ -722,7 +822,9 @@ class DumpReader:
                     first = s.line + 1
                     if bad is None:
                         try:
+                            before = self.bytes_read
                             data = self._body(s, n, names, path, self._needed(index))
+                            self._body_bytes = self.bytes_read - before
                         except _ShortFrame as short:
                             bad = (f"{item_count} = {n}, but the frame has {short.rows} rows before the "
                                    f"'ITEM:' line at line {short.line}")
@@ -735,6 +837,8 @@ class DumpReader:
                         s.skip_to(b"ITEM: TIMESTEP")
                         continue
                     self._largest = max(self._largest, n)
+                    if _scan_frame is not None and names == first_names:
+                        fast = (names_line, item_count.encode(), len(names))
                 except EOFError as exc:
                     why = exc.args[0] if exc.args and isinstance(exc.args[0], str) else "the file ends inside the frame header"
                     self._drop(path, step, why)

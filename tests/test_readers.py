@@ -571,3 +571,205 @@ def test_native_token_parsers_agree_on_a_real_dump(formats):
         _native.set_simd(-1)
     assert len(got[0]) == len(got[1]) > 5
     assert all(np.array_equal(a.view(np.int64), b.view(np.int64)) for a, b in zip(got[0], got[1]))
+
+
+def _read_outcome(path, monkeypatch, fast: bool, **kw):
+    """Everything a pass gives: each frame's step, box, first line, block (bits) and columns, the
+    dropped frames and bytes read; or the error's message and the frames before it. (Bytes read
+    only for a clean pass: the rows of a truncated or bad frame counted before the stop depend on
+    where the reads fell, in the line-by-line path as well.)"""
+    from shearcell.analysis import readers
+    if not fast:
+        monkeypatch.setattr(readers, "_scan_frame", None)
+        monkeypatch.setattr(readers, "_frame_ok", None)
+    r = DumpReader(path, **kw)
+    got = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            for f in r:
+                got.append((f.step, f.box, f.first_line, f.block.view(np.int64).tobytes(),
+                            sorted((k, v.view(np.int64).tobytes()) for k, v in f.columns.items())))
+        end = ("ok", [str(w.message) for w in caught])
+    except DumpFormatError as exc:
+        end = ("error", str(exc))
+    finally:
+        monkeypatch.undo()
+    dropped = [(d.path, d.step, d.reason) for d in r.dropped]
+    return got, end, dropped, r.bytes_read if end == ("ok", []) and not dropped else None
+
+
+def test_fast_frames_equal_the_general_path(formats, monkeypatch):
+    """The C scan of whole frames (scan_frame) and frame_ok give what the line-by-line path and
+    numpy's checks give: the same frames, boxes, first lines, bytes read, bit for bit; and the C
+    scan reads all but each file's first frame."""
+    from shearcell.analysis import readers
+    calls = []
+    scan = readers._scan_frame
+    if scan is None:
+        pytest.skip("C kernel not built")
+
+    def counting(*a):
+        r = scan(*a)
+        calls.append(r[0])
+        return r
+    for spec in (formats / "g.txt", formats / "g.txt.gz", str(formats / "per.*.txt")):
+        monkeypatch.setattr(readers, "_scan_frame", counting)
+        fast = _read_outcome(spec, monkeypatch, True)
+        general = _read_outcome(spec, monkeypatch, False)
+        assert fast == general and len(fast[0]) == 11 and fast[1][0] == "ok"
+    assert calls.count(0) == 10 + 10 + 0   # per-step files: one frame each, the general path's
+
+
+_GOOD_FRAME = ("ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS xy xz yz pp pp pp\n"
+               "0 10 1.5\n0 8 0\n-0.5 0.5 0\nITEM: ATOMS id type radius mass x y z\n"
+               "1 1 0.5 0.785 1.25 2.5 0\n2 1 0.5 0.785 4.5 3.125 0\n3 1 0.45 0.64 7 6.5 0\n")
+
+
+@pytest.mark.parametrize("change", [
+    ("", ""),                                                          # unchanged
+    ("ITEM: TIMESTEP\n200\n", "ITEM: TIMESTEP\n  200 \n"),
+    ("ITEM: TIMESTEP\n200\n", "ITEM: TIMESTEP\n+200\n"),
+    ("ITEM: TIMESTEP\n200\n", "ITEM: TIMESTEP\n2_00\n"),
+    ("ITEM: TIMESTEP\n200\n", "ITEM: TIMESTEP\n-200\n"),
+    ("ITEM: TIMESTEP\n200\n", "ITEM: TIMESTEP\nx\n"),
+    ("ITEM: TIMESTEP\n200\n", "ITEM: TIMESTEP\n100\n"),                   # repeated timestep
+    ("ITEM: TIMESTEP\n200\n", "ITEM: TIMESTEP \n200\n"),
+    ("ITEM: TIMESTEP\n200\n", "ITEM: TIME\n0.5\nITEM: TIMESTEP\n200\n"),
+    ("ITEM: NUMBER OF ATOMS\n3\n", "ITEM: NUMBER OF ATOMS\n4\n"),          # more rows declared
+    ("ITEM: NUMBER OF ATOMS\n3\n", "ITEM: NUMBER OF ATOMS\n2\n"),          # fewer
+    ("ITEM: NUMBER OF ATOMS\n3\n", "ITEM: NUMBER OF ATOMS\n-3\n"),
+    ("ITEM: NUMBER OF ATOMS\n3\n", "ITEM: NUMBER OF ATOMS\n99999999999\n"),
+    ("ITEM: NUMBER OF ATOMS\n3\n", "ITEM: NUMBER OF ENTRIES\n3\n"),
+    ("ITEM: BOX BOUNDS xy xz yz pp pp pp\n", "ITEM: BOX BOUNDS pp pp pp\n"),
+    ("ITEM: BOX BOUNDS xy xz yz pp pp pp\n", "ITEM: BOX BOUNDSxy xz yz pp pp pp\n"),
+    ("ITEM: BOX BOUNDS xy xz yz pp pp pp\n", "ITEM: BOX BOUNDS xy xz yz pp pp pp\r\n"),
+    ("ITEM: BOX BOUNDS xy xz yz pp pp pp\n", "ITEM: BOX BOUNDS\txy xz yz pp pp pp\n"),
+    ("0 10 1.5\n", "0 10\n"),
+    ("0 10 1.5\n", "0 10 1.5 7\n"),
+    ("0 10 1.5\n", "0  10   1.5\n"),
+    ("0 10 1.5\n", " 0 10 1.5 \n"),
+    ("0 10 1.5\n", "0 10 0x1p1\n"),
+    ("0 10 1.5\n", "0 inf 1.5\n"),
+    ("0 10 1.5\n", "0 1e1 15e-1\n"),
+    ("0 10 1.5\n", "0\t10 1.5\n"),
+    ("0 10 1.5\n", "0 10 1,5\n"),
+    ("0 10 1.5\n", "ITEM: ATOMS\n"),
+    ("ITEM: ATOMS id type radius mass x y z\n", "ITEM: ATOMS id type radius mass x y z \n"),
+    ("ITEM: ATOMS id type radius mass x y z\n", "ITEM: ATOMS id type radius mass y x z\n"),
+    ("ITEM: ATOMS id type radius mass x y z\n", "ITEM: ATOMS id type radius mass x y\n"),
+    ("ITEM: ATOMS id type radius mass x y z\n", "ITEM: UNITS\nlj\nITEM: ATOMS id type radius mass x y z\n"),
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "2 1 0.5 0.785 4.5 3.125\n"),
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "2 1 0.5 0.785 4.5 3.125 0 9\n"),
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "2 1 0.5 0.785 4.5 x 0\n"),
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "2 1 0.5 0.785 4.5 nan 0\n"),
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "2 1 -0.5 0.785 4.5 3.125 0\n"),
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "1 1 0.5 0.785 4.5 3.125 0\n"),         # repeated id
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "2.5 1 0.5 0.785 4.5 3.125 0\n"),
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "2 1 0.5 0.785 4.5 3.125 0\r\n"),
+    ("2 1 0.5 0.785 4.5 3.125 0\n", "2 1 0.5 0.785 4.5 3.125 0\n\n"),
+    ("3 1 0.45 0.64 7 6.5 0\n", "3 1 0.45 0.64 7 6.5 0"),               # no last newline
+    ("3 1 0.45 0.64 7 6.5 0\n", "3 1 0.45 0.64 7 6.5"),                 # cut inside the last row
+    ("3 1 0.45 0.64 7 6.5 0\n", ""),                                    # cut before it
+])
+@pytest.mark.parametrize("skip", [False, True])
+def test_fast_path_gives_the_general_paths_frames_and_messages(change, skip, tmp_path, monkeypatch):
+    """A frame after the first one (the fast path's) changed in its header, box, columns or rows:
+    the same frames, errors (each word of the message), warnings and dropped frames as the
+    line-by-line path, with and without --skip-bad-frames."""
+    old, new = change
+    second = _GOOD_FRAME.format(step=200)
+    assert old in second
+    text = _GOOD_FRAME.format(step=100) + second.replace(old, new, 1) + (
+        _GOOD_FRAME.format(step=300) if new.endswith("\n") or not old else "")
+    path = tmp_path / "d.txt"
+    path.write_text(text)
+    fast = _read_outcome(path, monkeypatch, True, skip_bad_frames=skip)
+    general = _read_outcome(path, monkeypatch, False, skip_bad_frames=skip)
+    assert fast == general
+
+
+def test_fast_path_reads_frames_larger_than_a_read(formats, tmp_path, monkeypatch):
+    """Frames of several reads each (CHUNK 64 kB, frames about 180 kB), frames that change their
+    count, and a frame of no atoms in the middle: the same as the general path."""
+    from shearcell.analysis import readers
+    monkeypatch.setattr(readers, "CHUNK", 1 << 16)
+    rng = np.random.default_rng(9)
+    parts = []
+    for k, n in enumerate([3000, 3000, 1200, 5000, 0, 2500]):
+        parts.append(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS pp pp pp\n"
+                     "0 50\n0 50\n-0.5 0.5\nITEM: ATOMS id type x y z vx\n")
+        v = rng.uniform(0, 50, (n, 3))
+        parts += [f"{i + 1} 1 {x!r} {y!r} 0 {z!r}\n" for i, (x, y, z) in enumerate(v.tolist())]
+    (tmp_path / "d.txt").write_text("".join(parts))
+    fast = _read_outcome(tmp_path / "d.txt", monkeypatch, True, skip_bad_frames=True)
+    monkeypatch.setattr(readers, "CHUNK", 1 << 16)
+    general = _read_outcome(tmp_path / "d.txt", monkeypatch, False, skip_bad_frames=True)
+    assert fast == general and len(fast[0]) == 5 and len(fast[2]) == 1
+
+
+def test_frame_ok_agrees_with_the_numpy_checks():
+    """frame_ok says True only for frames numpy's checks pass, for each kind of defect."""
+    from shearcell.analysis import readers
+    from shearcell.analysis.box import Box
+    if readers._frame_ok is None:
+        pytest.skip("C kernel not built")
+    rng = np.random.default_rng(5)
+    box = Box(10, 10, 1)
+    n = 500
+    for trial in range(400):
+        kind = "atoms" if trial % 2 else "entries"
+        if kind == "atoms":
+            data = np.column_stack([rng.permutation(n) + 1.0, rng.uniform(0.4, 0.6, n), rng.uniform(0.5, 1, n),
+                                    rng.uniform(0, 10, (n, 2))])
+            names = ["id", "radius", "mass", "x", "y"]
+        else:
+            i = rng.integers(1, 200, n).astype(float)
+            j = i + rng.integers(1, 50, n)
+            keys = np.unique(np.column_stack([i, j]), axis=0)
+            data = np.column_stack([keys, rng.standard_normal((len(keys), 2))])
+            names = ["id1", "id2", "fx", "fy"]
+        m = len(data)
+        what = trial // 2 % 10
+        r = int(rng.integers(0, m))
+        if what == 1:
+            data[r, int(rng.integers(0, data.shape[1]))] = rng.choice([np.nan, np.inf, -np.inf])
+        elif what == 2:
+            data[r, 0] += 0.5
+        elif what == 3:
+            data[r, 0] = rng.choice([0.0, -1.0, 2.0 ** 31, 1e300])
+        elif what == 4:
+            data[r, :2] = data[(r + 1) % m, :2]
+        elif what == 5 and kind == "atoms":
+            data[r, int(rng.integers(1, 3))] = rng.choice([0.0, -0.1, np.nan])
+        elif what == 5:
+            data[r, 1] = data[r, 0]
+        elif what == 6 and kind == "entries":
+            data[r, :2] = data[(r + 1) % m, 1::-1]
+        elif what == 7:
+            data[:, 0] = data[:, 0] + 2.0 ** 30          # large ids, spread past 64 n
+        cols = {k: data[:, c] for c, k in enumerate(names)}
+        f = readers.Frame(1, box, cols, "f", kind, 1, data)
+        with_c = readers.frame_defect(f)
+        saved = readers._frame_ok
+        readers._frame_ok = None
+        try:
+            without = readers.frame_defect(f)
+        finally:
+            readers._frame_ok = saved
+        assert with_c == without, (trial, with_c, without)
+
+
+def test_timesteps_repeated_across_many_files_in_any_order(tmp_path):
+    """The set of timesteps seen (runs of increasing steps, a dict past 64 runs) finds a repeat
+    anywhere: 100 one-frame files in a shuffled order, one step given twice."""
+    rng = np.random.default_rng(1)
+    steps = rng.permutation(100) * 10
+    steps[77] = steps[12]
+    for k, st in enumerate(steps):
+        (tmp_path / f"f.{k:03d}.txt").write_text(_GOOD_FRAME.format(step=st))
+    with pytest.raises(DumpFormatError, match=rf"f\.077\.txt: timestep {steps[12]} appears again \(first in .*f\.012\.txt\)"):
+        frames(str(tmp_path / "f.*.txt"))
+    assert len(frames(str(tmp_path / "f.*.txt"), skip_bad_frames=True)) == 99
+    (tmp_path / "f.077.txt").write_text(_GOOD_FRAME.format(step=5))
+    assert [f.step for f in frames(str(tmp_path / "f.*.txt"))] == [int(s) if k != 77 else 5 for k, s in enumerate(steps)]
