@@ -523,9 +523,11 @@ static inline const char *parse_number_avx2(const char *lo, const char *p, const
     int jd = hasdot ? __builtin_ctz(mp) - L + 32 : -1;        /* the dot's byte in the window */
     int nd = L - hasdot;
     int nfrac = hasdot ? L - 1 - __builtin_ctz(mp) : 0;
-    int lead = __builtin_ctz(~((mz | mp) & inside) | ~inside);   /* leading zeros and dot */
-    int nsig = nd - (lead - ((mp & ((1u << lead) - 1)) != 0));
-    if (nsig > 19) return parse_number(p, end, out);
+    if (nd > 19) {                                     /* more than 19 digits: leading zeros? */
+        int lead = __builtin_ctz(~((mz | mp) & inside) | ~inside);   /* leading zeros and dot */
+        int nsig = nd - (lead - ((mp & ((1u << lead) - 1)) != 0));
+        if (nsig > 19) return parse_number(p, end, out);
+    }
     const char *e = s + L;
     if (e - 33 < lo) return parse_number(p, end, out);
     const __m256i idx = _mm256_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16,
@@ -553,17 +555,15 @@ static inline const char *parse_number_avx2(const char *lo, const char *p, const
         dexp += eneg ? -x : x;
     }
     if (q >= end || (*q != ' ' && *q != '\n')) return parse_number(p, end, out);
-    if (m == 0) { *out = neg ? -0.0 : 0.0; return q; }
-    if (m < (1ULL << 53) && dexp >= -22 && dexp <= 22) {
-        double r = dexp >= 0 ? (double)m * POW10D[dexp] : (double)m / POW10D[-dexp];
-        *out = neg ? -r : r;
-        return q;
-    }
-    if (dexp >= EL_QMIN && dexp <= EL_QMAX) {
-        double r;
-        if (eisel_lemire(m, dexp, &r)) { *out = neg ? -r : r; return q; }
-    }
-    return parse_number(p, end, out);
+    /* Eisel-Lemire for every nonzero mantissa (exact whenever Clinger's path is: both give the
+     * correctly rounded double); the sign is the top bit */
+    double r = 0.0;
+    if (m != 0 && !(dexp >= EL_QMIN && dexp <= EL_QMAX && eisel_lemire(m, dexp, &r))) return parse_number(p, end, out);
+    uint64_t bits;
+    memcpy(&bits, &r, 8);
+    bits |= (uint64_t)neg << 63;
+    memcpy(out, &bits, 8);
+    return q;
 }
 #endif
 

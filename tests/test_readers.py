@@ -773,3 +773,23 @@ def test_timesteps_repeated_across_many_files_in_any_order(tmp_path):
     assert len(frames(str(tmp_path / "f.*.txt"), skip_bad_frames=True)) == 99
     (tmp_path / "f.077.txt").write_text(_GOOD_FRAME.format(step=5))
     assert [f.step for f in frames(str(tmp_path / "f.*.txt"))] == [int(s) if k != 77 else 5 for k, s in enumerate(steps)]
+
+
+def test_native_parser_short_numbers_are_exact(simd):
+    """Integers 1 to 200,000 and short decimals (up to 15 digits, exponents -22 to 22: where an
+    exact product of two doubles would do, and the AVX2 parser takes Eisel-Lemire instead) equal
+    float() bit for bit."""
+    from shearcell.analysis import readers
+    if readers._parse_table is None:
+        pytest.skip("C kernel not built")
+    _assert_as_float([b"%d" % i for i in range(1, 200001)])
+    rng = np.random.default_rng(15)
+    toks = []
+    for _ in range(100000):
+        digs = "".join(map(str, rng.integers(0, 10, rng.integers(1, 16))))
+        cut = int(rng.integers(0, len(digs) + 1))
+        t = (digs[:cut] or "0") + "." + digs[cut:]
+        if rng.random() < 0.3:
+            t += "e%d" % rng.integers(-22, 23)
+        toks.append(("-" if rng.random() < 0.5 else "") + t)
+    _assert_as_float([t.encode() for t in toks])
