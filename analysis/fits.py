@@ -70,6 +70,8 @@ def A_law(I, A_slope):
 LAWS = {
     # name: (x key, y key, function, parameter names, initial guess[, bounds])
     "mu(I)": ("I", "mu", mu_law, ("mu_0", "mu_2", "I_0"), (0.26, 0.8, 0.3)),
+    # the same law on the contact stress's ratio tau_c/P_c: the paper's mu (its stress is from the contacts)
+    "mu_c(I)": ("I", "mu_c", mu_law, ("mu_0", "mu_2", "I_0"), (0.26, 0.8, 0.3)),
     "phi(I)": ("I", "phi", phi_law, ("phi_0", "phi_slope"), (0.8, 0.3)),
     "Z(I)": ("I", "Z", Z_law, ("Z_0", "Z_a", "Z_b"), (4.0, 3.7, 0.21), ([0.0, 0.0, 0.02], [12.0, 20.0, 1.0])),
     "C(I)": ("I", "C", C_law, ("C_inf", "C_c", "I_c"), (0.46, 0.25, 0.29)),
@@ -79,6 +81,7 @@ LAWS = {
 #: the published laws at a given I, for the point-by-point comparison (no fitting)
 PUBLISHED_LAWS = {
     "mu": lambda I: mu_law(I, PUBLISHED["mu_0"], PUBLISHED["mu_2"], PUBLISHED["I_0"]),
+    "mu_c": lambda I: mu_law(I, PUBLISHED["mu_0"], PUBLISHED["mu_2"], PUBLISHED["I_0"]),
     "phi": lambda I: phi_law(I, PUBLISHED["phi_0"], PUBLISHED["phi_slope"]),
     "Z": lambda I: Z_law(I, PUBLISHED["Z_0"], PUBLISHED["Z_a"], PUBLISHED["Z_b"]),
     "C": lambda I: C_law(I, PUBLISHED["C_inf"], PUBLISHED["C_c"], PUBLISHED["I_c"]),
@@ -87,7 +90,7 @@ PUBLISHED_LAWS = {
     "alpha_l": lambda I: PUBLISHED["alpha_l"] + 0 * np.asarray(I, float),
 }
 PUBLISHED_LAW_TEXT = {
-    "mu": "0.26 + 0.62/(0.29/I + 1)", "phi": "0.81 - 0.29 I", "Z": "4.0 - 3.7 I^0.21",
+    "mu": "0.26 + 0.62/(0.29/I + 1)", "mu_c": "0.26 + 0.62/(0.29/I + 1)", "phi": "0.81 - 0.29 I", "Z": "4.0 - 3.7 I^0.21",
     "C": "0.46 - 0.25 exp(-I/0.29)", "A": "11 I", "f_minus_A": "f_0 = 1.1", "alpha_l": "0.72",
 }
 
@@ -339,7 +342,7 @@ def sweep_fits(rows: list[dict]) -> dict:
 
     out = {}
     for name, (xk, yk, fn, names, p0, *bounds) in LAWS.items():
-        if steady and xk in steady[0]:
+        if steady and xk in steady[0] and yk in steady[0]:
             out[name] = fit_law(col(xk), col(yk), col(yk + "_se"), fn, names, p0, *bounds)
             out[name]["runs_with_lower_bound_errors"] = lower_bounds(yk)
             out[name]["family"], out[name]["runs_left_out"] = family_name, left_out

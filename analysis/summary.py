@@ -91,11 +91,19 @@ def _A(t, ctx):
 
 
 #: window observable -> (columns it needs, function of (table, context))
+def _mu_c(t: dict) -> float:
+    """tau_c / P_c of the contact stress alone: mean (sigc_xy + sigc_yx)/2 over mean -(sigc_xx + sigc_yy)/2."""
+    return float(np.mean(t["sigc_xy"] + t["sigc_yx"]) / np.mean(-(t["sigc_xx"] + t["sigc_yy"])))
+
+
 OBSERVABLES: dict[str, tuple[tuple[str, ...], Callable]] = {
     "P": (("P",), lambda t, c: _P(t)),
     "P_yy": (("P_yy",), lambda t, c: _mean(t, "P_yy")),
     "tau": (("tau",), lambda t, c: _mean(t, "tau")),
     "mu": (("tau", "P"), lambda t, c: _mean(t, "tau") / _P(t)),
+    # the contact stress's own ratio tau_c/P_c (the paper computes its stress from the contacts
+    # alone), beside mu when the kinetic part is known (without it, mu itself is renamed mu_c)
+    "mu_c": (("sigc_xy", "sigk_xy"), lambda t, c: _mu_c(t)),
     "I": (("P", "rho"), lambda t, c: _rate(t, c) * c.d * math.sqrt(c.rho / _P(t))),
     "gamma_dot": (("gamma_dot_profile",), lambda t, c: _rate(t, c)),
     "gamma_dot_profile": (("gamma_dot_profile",), lambda t, c: _mean(t, "gamma_dot_profile")),

@@ -47,10 +47,10 @@ DEFAULT_ROOT = Path("/root/shearcell-paper")
 #: law is within the tolerance of 1 to within two standard errors: |r - 1| <= tol + 2 se_r.
 #: phi, mu, C and f - A: "within a few per cent" is what a correct implementation gives
 #: (docs/physics.md); Z, beta, A and alpha_l depend on kappa, e and the contact definition, so 10 %.
-TOLERANCE = {"mu": 0.05, "phi": 0.02, "Z": 0.10, "C": 0.05, "beta": 0.10, "A": 0.10, "f_minus_A": 0.05,
+TOLERANCE = {"mu": 0.05, "mu_c": 0.05, "phi": 0.02, "Z": 0.10, "C": 0.05, "beta": 0.10, "A": 0.10, "f_minus_A": 0.05,
              "alpha_l": 0.10, "a0": 0.25}
 SIGMAS = 2.0
-SYMBOL = {"mu": "μ", "phi": "φ", "Z": "Z", "C": "C", "beta": "β", "A": "A", "f_minus_A": "(f − A)/f₀",
+SYMBOL = {"mu": "μ", "mu_c": "μ_c", "phi": "φ", "Z": "Z", "C": "C", "beta": "β", "A": "A", "f_minus_A": "(f − A)/f₀",
           "alpha_l": "α_l", "a0": "a₀"}
 #: the constants' tolerance: that of the law they belong to
 CONSTANT_TOLERANCE = {"mu_0": "mu", "mu_2": "mu", "I_0": "mu", "phi_0": "phi", "phi_slope": "phi",
@@ -59,6 +59,8 @@ CONSTANT_TOLERANCE = {"mu_0": "mu", "mu_2": "mu", "I_0": "mu", "phi_0": "phi", "
 TALK_A0 = 0.21
 QUANTITIES = [  # (key, heading, published law in words)
     ("mu", "μ(I)", "μ₀ + (μ₂ − μ₀)/(I₀/I + 1), μ₀ = 0.26, μ₂ = 0.88, I₀ = 0.29"),
+    ("mu_c", "μ_c(I) = τ_c/P_c: the paper's μ, from the contact stress alone",
+     "the same μ(I) law: the paper computes its stress from the contact forces only (docs/physics.md)"),
     ("phi", "φ(I)", "0.81 − 0.29 I"),
     ("Z", "Z(I)", "4.0 − 3.7 I^0.21"),
     ("C", "C(I)", "0.46 − 0.25 exp(−I/0.29)"),
@@ -68,7 +70,7 @@ QUANTITIES = [  # (key, heading, published law in words)
     ("alpha_l", "α_l", "0.72 (the paper); 0.36 expected from its own definition (docs/physics.md)"),
 ]
 BETA_TEXT = "mu_pub(I)/(1.1 + 11 I)"
-COMPARE_KEYS = ("mu", "phi", "Z", "C", "beta", "A", "f", "alpha_l", "xi")
+COMPARE_KEYS = ("mu", "mu_c", "phi", "Z", "C", "beta", "A", "f", "alpha_l", "xi")
 FIGURES = {  # report figure -> caption here
     "fig1a_mu_of_I": "μ, μˢ = β f₀ and μⁱ = β A against I, with the μ(I) fit and the published law (dotted)",
     "fig2a_f_of_A": "f against A with the sweep's f = f₀ + s A and the published f = 1.1 + A; A(I) and f(I)",
@@ -281,6 +283,50 @@ def companion_compare(state: dict, base_rows: list[dict], base_N: int) -> list[d
     return out
 
 
+#: the sensitivity sweep's reference: the unchanged scene at its N and I, a run of another sweep
+#: (``--sensitivity-reference``)
+SENSITIVITY_REFERENCE = "finite-size/fs-N2000-I0.5"
+
+
+def sensitivity_compare(state: dict, ref_state: dict | None, name: str) -> list[dict]:
+    """Each complete sensitivity run (one contact choice changed) against the unchanged scene (the
+    run ``name`` of ``ref_state``), and mu against the published law at the run's measured I."""
+    if not state["complete"] or ref_state is None or name not in ref_state["complete"]:
+        return []
+    ref = gather_rows([ref_state["complete"][name]])[0]
+    out = []
+    for r in gather_rows(list(state["complete"].values())):
+        changed = scene_change(state["runs"][r["run"]], ref_state["runs"][name])
+        for k in COMPARE_KEYS:
+            v, s, bv, bs = (_num(x) for x in (r.get(k), r.get(k + "_se"), ref.get(k), ref.get(k + "_se")))
+            if not (math.isfinite(v) and math.isfinite(bv)):
+                continue
+            sd = math.hypot(s, bs) if math.isfinite(s) and math.isfinite(bs) else math.nan
+            diff = v - bv
+            row = {"run": r["run"], "reference": name, "changed": changed, "I": _num(r.get("I")), "quantity": k,
+                   "value": v, "se": s, "reference_value": bv, "reference_se": bs, "difference": diff,
+                   "difference_se": sd, "difference_over_se": diff / sd if sd else math.nan,
+                   "exceeds_errors": bool(math.isfinite(sd) and abs(diff) > SIGMAS * sd)}
+            if k == "mu":
+                law = mu_law(row["I"], PUBLISHED["mu_0"], PUBLISHED["mu_2"], PUBLISHED["I_0"])
+                row.update(published=law, ratio=v / law, ratio_se=s / law if math.isfinite(s) else math.nan)
+            out.append(row)
+    return out
+
+
+def scene_change(scene: Scene, ref: Scene) -> str:
+    """The fields in which a scene differs from the reference, as 'field = value' (its words)."""
+    def flat(d, pre=""):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from flat(v, f"{pre}{k}.")
+            else:
+                yield f"{pre}{k}", v
+    a, b = dict(flat(scene.data)), dict(flat(ref.data))
+    return ", ".join(f"{k} = {a[k]:g}" if isinstance(a[k], float) else f"{k} = {a[k]}"
+                     for k in sorted(a) if k in b and a[k] != b[k] and k not in ("observables", "name")) or "nothing"
+
+
 # ---------------------------------------------------------------- figures
 
 def figures(state: dict, table: Path, figdir: Path, points: list[dict]) -> dict:
@@ -444,7 +490,7 @@ def render(ctx: dict) -> str:
         ps = [p for p in points if p["quantity"] == q and p["verdict"] == "disagrees"]
         L += [f"- **{q}** at I = " + ", ".join(sig(p["I"], 3) for p in ps) + ": ratios "
               + ", ".join(fmt(p["ratio"], p["ratio_se"], 3) for p in ps) + ". " + EXPLANATION.get(q, UNEXPLAINED)
-              + _size_evidence(q, ps, ctx)]
+              + _size_evidence(q, ps, ctx) + _contact_evidence(q, ctx)]
     L += ["", f"Nothing was tuned to the published numbers: the scene is the one of `{ctx['config']}`, fixed before "
           "any of these runs.", ""]
     L += ["## Figures", ""]
@@ -486,12 +532,29 @@ def render(ctx: dict) -> str:
         L += [f"### {label}: `{comp['config']}`", "", comp["purpose"], "",
               f"`shearcell plan {comp['config']}`: {len(cst['runs'])} runs, "
               f"{sig(sum(p['plan_cpu_seconds'] for p in comp['plan']) / 3600, 3)} CPU hours on one rank per run; "
-              f"{len(cst['complete'])} complete. On the same cluster, in the order of the stages under "
-              "'How to resume'.", "",
+              f"{len(cst['complete'])} complete. "
+              + (f"Run on this machine, not on the cluster (cheap): `snakemake --configfile {comp['config']} --cores 1` "
+                 f"in `{ctx['root']}`." if comp["slug"] == "sensitivity" else
+                 "On the same cluster, in the order of the stages under 'How to resume'."), "",
               _table(["run", "D", "N", "I", "sampled strain", "plan CPU s", "status"],
                      [[p["run"], str(p["dimension"]), str(p["N"]), sig(p["I"]), sig(p["sampling_strain"]),
                        sig(p["plan_cpu_seconds"]), p["status"]] for p in comp["plan"]])]
-        if cmp_rows:
+        if cmp_rows and comp["slug"] == "sensitivity":
+            mus = [c for c in cmp_rows if c["quantity"] == "mu"]
+            L += [f"μ of each run against the published law at its measured I (reference `{mus[0]['reference']}`: "
+                  f"μ = {fmt(mus[0]['reference_value'], mus[0]['reference_se'])}). Table: "
+                  f"`{ctx['data']}/{comp['slug']}.csv`.", "",
+                  _table(["run", "changed", "I", "μ", "published μ(I)", "ratio", "Δμ/σ from the reference"],
+                         [[c["run"], c["changed"], sig(c["I"], 3), fmt(c["value"], c["se"]), sig(c["published"]),
+                           fmt(c["ratio"], c["ratio_se"], 3), sig(c["difference_over_se"], 3)] for c in mus]),
+                  f"Every quantity against the reference, in units of the combined error; **exceeds** when "
+                  f"|Δ| > {SIGMAS:g} σ.", "",
+                  _table(["run", "quantity", "value", "reference", "Δ", "Δ/σ", ""],
+                         [[c["run"], c["quantity"], fmt(c["value"], c["se"]),
+                           fmt(c["reference_value"], c["reference_se"]), fmt(c["difference"], c["difference_se"]),
+                           sig(c["difference_over_se"], 3), "**exceeds**" if c["exceeds_errors"] else ""]
+                          for c in cmp_rows])]
+        elif cmp_rows:
             L += [f"Differences from the paper run at the same imposed I (N = {ctx['base_N']}, "
                   f"{sig(ctx['base_strain'], 3)} strain sampled), in units of the combined "
                   f"error; **exceeds** when |Δ| > {SIGMAS:g} σ. Table: `{ctx['data']}/{comp['slug']}.csv`.", "",
@@ -520,7 +583,25 @@ def _size_evidence(q: str, ps: list[dict], ctx: dict) -> str:
     return (" Finite-size and run-length runs: " + "; ".join(out) + ".") if out else ""
 
 
+def _contact_evidence(q: str, ctx: dict) -> str:
+    """What the contact-choice runs at I = 0.5 say about a disagreeing quantity."""
+    key = {"f_minus_A": "f"}.get(q, q)
+    sens = next((c for label, c in ctx["companions"] if c and c["slug"] == "sensitivity"), None)
+    if sens is None or not sens["compare"]:
+        return ""
+    rows = [c for c in sens["compare"] if c["quantity"] == key]
+    if not rows:
+        return ""
+    out = [f"{c['changed']}: Δ{key} = {fmt(c['difference'], c['difference_se'], 3)}"
+           + (f" (μ/published {fmt(c['ratio'], c['ratio_se'], 3)})" if key == "mu" else "") for c in rows]
+    return (f" Contact choices changed one at a time (against `{rows[0]['reference']}` at I = "
+            f"{sig(rows[0]['I'], 3)}): " + "; ".join(out) + ".")
+
+
 EXPLANATION = {
+    "mu": "μ here is the full stress's (contact and kinetic: the contract's definition); the paper computes its "
+          "stress from the contact forces alone, so its law describes μ_c = τ_c/P_c (below), which the kinetic "
+          "stress separates from μ more as I grows.",
     "alpha_l": "Expected: the published 0.72 contradicts the paper's own definition (l from the grain centre to the "
                "contact point gives about 0.36 d, the only value consistent with its other fits; docs/physics.md).",
     "A": "A depends on κ, e and the contact definition (docs/physics.md: A near 24 I with this contact model, against the "
@@ -565,6 +646,9 @@ python scripts/validation_record.py --root {root}
 stay) and the daemons."""
 
 PURPOSE = {
+    "sensitivity": "The paper scene with one contact choice changed at a time (e, μ_p, κ, the polydispersity, the "
+                   "attractive dashpot tail: the config says which, at which I and N); each run is compared with the "
+                   "unchanged scene, a run of the finite-size check, and its μ with the published law at its measured I.",
     "finite-size": "The same scenes at half and double N (2000, 8000 disks) and at half the sampled strain (5), at "
                    "I = 0.01, 0.1 and 0.5; each is compared with the paper run at that I.",
     "paper3d": "Spheres with the same contact choices at five inertial numbers from 0.05 to 1 (12000 spheres: a box at "
@@ -608,7 +692,8 @@ def preflight(state: dict) -> str:
     return "\n".join(out)
 
 
-def build(root: Path, config: Path, out: Path, data: Path, jobs: Path | None, companions: dict) -> Path:
+def build(root: Path, config: Path, out: Path, data: Path, jobs: Path | None, companions: dict,
+          sens_ref: str = SENSITIVITY_REFERENCE) -> Path:
     state = sweep_state(root, config)
     data.mkdir(parents=True, exist_ok=True)
     ref = state["config"].get("reference")
@@ -623,14 +708,17 @@ def build(root: Path, config: Path, out: Path, data: Path, jobs: Path | None, co
     for name, t in (("pointwise", points), ("constants", consts), ("xi", xi), ("pf", pf), ("cost", cost)):
         write_rows(t, data / f"{name}.csv")
     figs = figures(state, table, data / "figures", points) if rows else {}
-    comps = []
-    for slug, label in (("finite-size", "Finite-size and run-length check"), ("paper3d", "3D companion sweep")):
+    comps, states = [], {}
+    for slug, label in (("finite-size", "Finite-size and run-length check"), ("paper3d", "3D companion sweep"),
+                        ("sensitivity", "Contact choices, one at a time")):
         path = companions.get(slug)
         if path is None or not path.exists():
             comps.append((label, None))
             continue
-        cst = sweep_state(root, path)
+        cst = states[slug] = sweep_state(root, path)
         cmp_rows = (companion_compare(cst, rows, state["config"]["defaults"]["N"]) if slug == "finite-size"
+                    else sensitivity_compare(cst, states.get(sens_ref.split("/")[0]), sens_ref.split("/")[1])
+                    if slug == "sensitivity"
                     else [])
         plan = plan_rows(cst)
         write_rows(plan, data / f"{slug}-plan.csv")
@@ -676,6 +764,9 @@ def main(argv=None) -> None:
     ap.add_argument("--config", type=Path, default=REPO / "config" / "paper.yaml")
     ap.add_argument("--finite-size", type=Path, default=REPO / "config" / "finite-size.yaml")
     ap.add_argument("--paper3d", type=Path, default=REPO / "config" / "paper3d.yaml")
+    ap.add_argument("--sensitivity", type=Path, default=REPO / "config" / "sensitivity.yaml")
+    ap.add_argument("--sensitivity-reference", default=SENSITIVITY_REFERENCE,
+                    help="the unchanged scene, as <companion>/<run> (default %(default)s)")
     ap.add_argument("--out", type=Path, default=Path("docs/validation.md"))
     ap.add_argument("--data", type=Path, default=Path("docs/validation"))
     ap.add_argument("--jobs", type=Path, default=Path("docs/validation/jobs.json"))
@@ -685,7 +776,8 @@ def main(argv=None) -> None:
     if not a.config.exists():
         raise SystemExit(f"{a.config}: no such config")
     out = build(a.root.resolve(), a.config, a.out, a.data, a.jobs if a.jobs.exists() else None,
-                {"finite-size": a.finite_size, "paper3d": a.paper3d})
+                {"finite-size": a.finite_size, "paper3d": a.paper3d, "sensitivity": a.sensitivity},
+                a.sensitivity_reference)
     print(out)
 
 

@@ -1,4 +1,5 @@
-"""The error-against-run-time curve ends on the summary's error; a contacts-only stress is mu_c."""
+"""The error-against-run-time curve ends on the summary's error; a contacts-only stress is mu_c
+(and mu_c is reported beside mu when the kinetic stress is known)."""
 import subprocess
 import sys
 
@@ -58,7 +59,10 @@ def test_a_contacts_only_stress_is_mu_c_never_mu(run, tmp_path):
     P_c = -0.5 * (t["sigc_xx"] + t["sigc_yy"])
     assert o["mu_c"]["value"] == pytest.approx(tau_c.mean() / P_c.mean(), rel=1e-12)
     assert o["mu_c"]["value"] != pytest.approx(full.summary["observables"]["mu"]["value"], rel=1e-6)
-    assert "kinetic" in full.summary["stress"] and "mu_c" not in full.summary["observables"]
+    # with the kinetic stress known, mu_c is reported beside mu (the paper's mu: its stress is the
+    # contacts'): the same contact stress ratio as the contacts-only analysis's, to round-off
+    assert "kinetic" in full.summary["stress"]
+    assert full.summary["observables"]["mu_c"]["value"] == pytest.approx(o["mu_c"]["value"], rel=1e-12)
     r = subprocess.run([sys.executable, "-m", "shearcell.cli", "analyse", "--contacts", str(run / "contacts.txt"),
                         "-o", str(tmp_path / "c")], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

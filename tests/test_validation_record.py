@@ -30,6 +30,11 @@ FS = {**SWEEP, "results": "results/tiny-fs",
       "sweeps": [{"name": "fs", "product": {"N": [100], "loading.I": [0.05, 0.4]}}]}
 
 
+# the sensitivity companion: the finite-size run's scene with one contact choice changed
+SENS = {**FS, "results": "results/tiny-sens",
+        "sweeps": [{"name": "sens", "scene": {"N": 100, "loading": {"I": 0.05}}, "product": {"contact.e": [0.9]}}]}
+
+
 def mu_pub(I):
     return 0.26 + (0.88 - 0.26) / (0.29 / I + 1)
 
@@ -59,10 +64,18 @@ def record(tmp_path_factory):
                         "--configfile", str(root / "fs.yaml"), "--cores", "2"],
                        capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr[-4000:]
+    (root / "sens.yaml").write_text(yaml.safe_dump(SENS))
+    r = subprocess.run(["timeout", "-s", "INT", "900", "nice", "-n", "10", "snakemake",
+                        "results/tiny-sens/runs/sens-e0.9/summary.json",
+                        "--snakefile", str(REPO / "Snakefile"), "--directory", str(root),
+                        "--configfile", str(root / "sens.yaml"), "--cores", "2"],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr[-4000:]
     out, data = root / "docs" / "validation.md", root / "docs" / "validation"
     r = subprocess.run([sys.executable, str(REPO / "scripts" / "validation_record.py"), "--root", str(root),
                         "--config", str(root / "sweep.yaml"), "--finite-size", str(root / "fs.yaml"),
-                        "--paper3d", str(root / "none.yaml"), "--out", str(out), "--data", str(data),
+                        "--paper3d", str(root / "none.yaml"), "--sensitivity", str(root / "sens.yaml"),
+                        "--sensitivity-reference", "finite-size/fs-N100-I0.05", "--out", str(out), "--data", str(data),
                         "--jobs", str(root / "none.json")], capture_output=True, text=True, cwd=root)
     assert r.returncode == 0, r.stderr[-4000:]
     table = {row["run"]: row for row in csv.DictReader(open(data / "paper" / "summary.csv"))}
@@ -176,3 +189,24 @@ def test_the_finite_size_run_is_compared_with_the_sweep_run_at_its_I(record):
         assert same(d, want, 4) and same(dse, sd, 2), q
         assert (flag == "**exceeds**") == (abs(want) > 2 * sd), q
     assert "| fs-N100-I0.4 | 2 | 100 | 0.4 |" in comp and "not started" in comp
+
+
+def test_a_changed_contact_choice_is_compared_with_the_unchanged_scene(record):
+    """The sensitivity companion: the run with e changed against the unchanged scene (a run of the
+    finite-size companion), and its mu against the published law at its measured I."""
+    root, page, table, data = record
+    comp = page.split("### Contact choices, one at a time: ", 1)[1].split("\n## ", 1)[0]
+    changed = json.loads((root / "results" / "tiny-sens" / "runs" / "sens-e0.9" / "summary.json").read_text())
+    ref = json.loads((root / "results" / "tiny-fs" / "runs" / "fs-N100-I0.05" / "summary.json").read_text())
+    row = next([c.strip() for c in ln.strip("|").split("|")] for ln in comp.splitlines()
+               if ln.startswith("| sens-e0.9 | contact.e = 0.9 |"))
+    run, what, I, mu, pub, ratio, z = row
+    ob, rb = changed["observables"]["mu"], ref["observables"]["mu"]
+    v, se = pm(mu)
+    assert same(v, ob["value"], 4) and same(se, ob["se"], 2)
+    I_meas = changed["observables"]["I"]["value"]
+    assert same(float(I), I_meas, 3) and same(float(pub), mu_pub(I_meas), 4)
+    r, rse = pm(ratio)
+    assert same(r, ob["value"] / mu_pub(I_meas), 3) and same(rse, ob["se"] / mu_pub(I_meas), 2)
+    assert same(float(z), (ob["value"] - rb["value"]) / math.hypot(ob["se"], rb["se"]), 3)
+    assert len([c for c in csv.DictReader(open(data / "sensitivity.csv")) if c["quantity"] == "mu"]) == 1
