@@ -228,7 +228,7 @@ class _LineStream:
         self.compression = compression_of(self.path)
         self.fh = (_open_compressed(self.path, self.compression) if self.compression
                    else open(self.path, "rb", buffering=0))
-        self.buf = bytearray(CHUNK)
+        self.buf = bytearray(2 * CHUNK + 1)   # the room a first read of CHUNK asks for (see _fill)
         self.pos = 0
         self.end = 0
         self.line = 0  # lines consumed so far
@@ -468,7 +468,7 @@ def frame_defect(frame: "Frame", finite: Iterable[str] | None = None) -> str | N
     where = (lambda row: f"line {frame.first_line + row}") if frame.first_line is not None else (
         lambda row: f"atom row {row + 1}")
     lengths = (b.lx, b.ly, b.lz)
-    if not all(math.isfinite(v) for v in (*lengths, b.xy, b.xz, b.yz, b.xlo, b.ylo, b.zlo)):
+    if not all(map(math.isfinite, (*lengths, b.xy, b.xz, b.yz, b.xlo, b.ylo, b.zlo))):
         return "box bounds are not finite numbers"
     for axis, length in zip("xyz", lengths):
         if length <= 0:
