@@ -17,6 +17,14 @@ byte-compiled first, as pip does when it installs a package: with PYTHONDONTWRIT
 is on the machine of the committed results) an editable install would otherwise compile its
 sources again in every process (about 20 ms of CPU), while OVITO's and numpy's were compiled when
 they were installed.
+
+numpy's OpenBLAS starts its own pool of threads when numpy is imported (one a CPU), in every
+process here, OVITO's included; its start costs CPU although no reader calls BLAS. The main rows
+leave it as it is (as a user's process has it); shearcell and OVITO are also run once a repetition
+with OPENBLAS_NUM_THREADS=1 beside their 1-thread rows (``openblas_threads``: 1), so that the
+strict one-thread-each figure is there too. ``--note`` records the state of the machine (say,
+that its background jobs were suspended for the run); the shearcell processes also report which
+token parser of the C kernel they used (``simd``: 0 portable, 1 AVX2).
 """
 from __future__ import annotations
 
@@ -65,10 +73,12 @@ READERS = {
     # name: code run in a fresh interpreter with PATH and KIND bound; prints the frame count
     "shearcell": """
 from shearcell.analysis.readers import DumpReader
+from shearcell.analysis import _native
 T0 = time.process_time()
 n = 0
 for f in DumpReader(PATH, KIND):
     n += len(f)
+print("simd", _native.simd())
 """,
     "pandas": """
 import pandas as pd
@@ -122,16 +132,27 @@ def compile_package() -> list[str]:
     return dirs
 
 
-def run_one(reader: str, path: Path, kind: str, threads: int = 1, python: str | None = None) -> dict:
+def run_one(reader: str, path: Path, kind: str, threads: int = 1, python: str | None = None,
+            openblas: int | None = None) -> dict:
+    """One fresh process of ``reader``; ``openblas``: OPENBLAS_NUM_THREADS for it (None: unset,
+    OpenBLAS's own default)."""
     code = (f"import resource, time\nPATH = {str(path)!r}; KIND = {kind!r}\n" + READERS[reader]
             + "print(n, time.process_time() - T0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
     env = dict(os.environ, SHEARCELL_THREADS=str(threads), OVITO_THREAD_COUNT=str(threads))
+    env.pop("OPENBLAS_NUM_THREADS", None)
+    if openblas is not None:
+        env["OPENBLAS_NUM_THREADS"] = str(openblas)
     stdout, wall, cpu = timed_process([python or sys.executable, "-c", code], env, f"{reader} on {path.name}")
     size = path.stat().st_size
-    rows, loop_cpu, rss_kb = stdout.split()[-3:]
-    return {"reader": reader, "file": path.name, "threads": threads, "MB": size / 1e6, "rows": int(rows),
-            "process_cpu_seconds": cpu, "read_cpu_seconds": float(loop_cpu), "wall_seconds": wall,
-            "peak_rss_MB": int(rss_kb) / 1024}
+    words = stdout.split()
+    rows, loop_cpu, rss_kb = words[-3:]
+    r = {"reader": reader, "file": path.name, "threads": threads,
+         "openblas_threads": "default" if openblas is None else openblas, "MB": size / 1e6, "rows": int(rows),
+         "process_cpu_seconds": cpu, "read_cpu_seconds": float(loop_cpu), "wall_seconds": wall,
+         "peak_rss_MB": int(rss_kb) / 1024}
+    if "simd" in words:
+        r["simd"] = int(words[words.index("simd") + 1])
+    return r
 
 
 def median_row(runs: list[dict]) -> dict:
@@ -139,6 +160,7 @@ def median_row(runs: list[dict]) -> dict:
     for k in ("process_cpu_seconds", "read_cpu_seconds", "wall_seconds", "peak_rss_MB"):
         r[k] = float(np.median([x[k] for x in runs]))
     r["wall_seconds_all"] = [x["wall_seconds"] for x in runs]
+    r["process_cpu_seconds_all"] = [x["process_cpu_seconds"] for x in runs]
     r["repeats"] = len(runs)
     r["MB_per_s_cpu"] = r["MB"] / r["read_cpu_seconds"]
     r["MB_per_s_process"] = r["MB"] / r["process_cpu_seconds"]
@@ -152,26 +174,32 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--ovito-python", default="/tmp/ovenv/bin/python",
                     help="an interpreter with ovito (kept out of the project's environment)")
+    ap.add_argument("--note", default="", help="the state of the machine, recorded with the results")
     args = ap.parse_args()
     d = generate(args.grains, args.frames)
     compiled = compile_package()
     load_start = os.getloadavg()
     g, b, c = d / "grains.txt", d / "grains.bin", d / "contacts.txt"
-    plan = [("shearcell", g, "atoms", 1, None), ("shearcell", g, "atoms", 2, None),
-            ("OVITO", g, "atoms", 1, args.ovito_python), ("OVITO", g, "atoms", 2, args.ovito_python),
-            ("pandas", g, "atoms", 1, None), ("MDAnalysis", g, "atoms", 1, None),
-            ("shearcell", b, "atoms", 1, None), ("shearcell", b, "atoms", 2, None),
-            ("shearcell", c, "entries", 1, None), ("shearcell", c, "entries", 2, None),
-            ("pandas", c, "entries", 1, None)]
+    plan = [("shearcell", g, "atoms", 1, None, None), ("shearcell", g, "atoms", 2, None, None),
+            ("OVITO", g, "atoms", 1, args.ovito_python, None), ("OVITO", g, "atoms", 2, args.ovito_python, None),
+            ("pandas", g, "atoms", 1, None, None), ("MDAnalysis", g, "atoms", 1, None, None),
+            ("shearcell", b, "atoms", 1, None, None), ("shearcell", b, "atoms", 2, None, None),
+            ("shearcell", c, "entries", 1, None, None), ("shearcell", c, "entries", 2, None, None),
+            ("pandas", c, "entries", 1, None, None),
+            ("shearcell", g, "atoms", 1, None, 1), ("OVITO", g, "atoms", 1, args.ovito_python, 1),
+            ("shearcell", b, "atoms", 1, None, 1)]
     runs: dict[tuple, list[dict]] = {}
     for rep in range(args.repeats):          # interleaved: every reader once per repetition
-        for reader, path, kind, threads, python in plan:
-            runs.setdefault((reader, path.name, threads), []).append(run_one(reader, path, kind, threads, python))
+        for reader, path, kind, threads, python, blas in plan:
+            runs.setdefault((reader, path.name, threads, blas), []).append(
+                run_one(reader, path, kind, threads, python, blas))
     rows = [median_row(rs) for rs in runs.values()]
-    by = {(r["reader"], r["file"], r["threads"]): r for r in rows}
+    by = {(r["reader"], r["file"], r["threads"], r["openblas_threads"]): r for r in rows}
     assert len({r["rows"] for r in rows if r["file"].startswith("grains")}) == 1, "readers disagree on the rows"
-    sc = {t: by["shearcell", "grains.txt", t] for t in (1, 2)}
-    ov = {t: by["OVITO", "grains.txt", t] for t in (1, 2)}
+    sc = {t: by["shearcell", "grains.txt", t, "default"] for t in (1, 2)}
+    ov = {t: by["OVITO", "grains.txt", t, "default"] for t in (1, 2)}
+    sc1, ov1 = by["shearcell", "grains.txt", 1, 1], by["OVITO", "grains.txt", 1, 1]
+    by = {k[:3]: r for k, r in by.items() if k[3] == "default"}
     ratios = {
         "grains_text_vs_pandas": sc[1]["MB_per_s_cpu"] / by["pandas", "grains.txt", 1]["MB_per_s_cpu"],
         "grains_text_vs_MDAnalysis": sc[1]["MB_per_s_cpu"] / by["MDAnalysis", "grains.txt", 1]["MB_per_s_cpu"],
@@ -180,6 +208,10 @@ def main() -> None:
         **{f"grains_text_vs_OVITO_t{t}_process_wall": ov[t]["wall_seconds"] / sc[t]["wall_seconds"] for t in (1, 2)},
         **{f"grains_text_vs_OVITO_t{t}_process_cpu": ov[t]["process_cpu_seconds"] / sc[t]["process_cpu_seconds"] for t in (1, 2)},
         **{f"grains_text_vs_OVITO_t{t}_read_cpu": ov[t]["read_cpu_seconds"] / sc[t]["read_cpu_seconds"] for t in (1, 2)},
+        # the same, 1 thread each with OPENBLAS_NUM_THREADS=1 in both processes
+        "grains_text_vs_OVITO_t1_openblas1_process_wall": ov1["wall_seconds"] / sc1["wall_seconds"],
+        "grains_text_vs_OVITO_t1_openblas1_process_cpu": ov1["process_cpu_seconds"] / sc1["process_cpu_seconds"],
+        "grains_text_vs_OVITO_t1_openblas1_read_cpu": ov1["read_cpu_seconds"] / sc1["read_cpu_seconds"],
     }
     record("readers", {"target": "a text grain dump read at least 3x faster than OVITO's reader, whole process; "
                                  "binary faster still",
@@ -189,6 +221,7 @@ def main() -> None:
                                "start-up, imports, reading); peak RSS of each reader's own process",
                        "byte_compiled": {"folders": [os.path.relpath(x, Path(__file__).resolve().parents[1]) for x in compiled],
                                          "PYTHONDONTWRITEBYTECODE": os.environ.get("PYTHONDONTWRITEBYTECODE")},
+                       "machine_note": args.note,
                        "results": rows, "ratios": ratios,
                        "load_average": {"start": load_start, "end": os.getloadavg()}})
 

@@ -76,28 +76,40 @@ def pm(v, se, d=None):
 # ---------------------------------------------------------------- generators
 def readers():
     d = load("readers.json")
+    blas = lambda r: r.get("openblas_threads", "default")   # noqa: E731 (results before it was recorded: default)
     rows = [[r["reader"], r["file"], r["threads"], fixed(r["MB"], 0), f"{r['rows']:,}", fixed(r["MB_per_s_cpu"], 0),
-             fixed(r["wall_seconds"], 2), fixed(r["process_cpu_seconds"], 2), fixed(r["peak_rss_MB"], 0)]
+             fixed(r["wall_seconds"], 2), fixed(r["process_cpu_seconds"], 2), fixed(r["peak_rss_MB"], 0), blas(r)]
             for r in d["results"]]
     t = table(["reader", "file", "threads", "MB", "rows", "MB/s (read CPU)", "process wall s", "process CPU s",
-               "peak MB"], rows)
+               "peak MB", "OpenBLAS threads"], rows)
     r = d["ratios"]
-    by = {(x["reader"], x["file"], x["threads"]): x for x in d["results"]}
-    binary = [by[k] for k in (("shearcell", "grains.bin", 1), ("shearcell", "grains.bin", 2)) if k in by]
+    by = {(x["reader"], x["file"], x["threads"], blas(x)): x for x in d["results"]}
+    binary = [by[k] for k in (("shearcell", "grains.bin", 1, "default"), ("shearcell", "grains.bin", 2, "default"),
+                              ("shearcell", "grains.bin", 1, 1)) if k in by]
     ovito = "".join(
         f"\n- {t} thread{'s' if t > 1 else ''} each: {r[f'grains_text_vs_OVITO_t{t}_process_wall']:.2f}× in wall "
         f"time, {r[f'grains_text_vs_OVITO_t{t}_process_cpu']:.2f}× in process CPU, "
         f"{r[f'grains_text_vs_OVITO_t{t}_read_cpu']:.2f}× in read-loop CPU;" for t in (1, 2))
+    if "grains_text_vs_OVITO_t1_openblas1_process_cpu" in r:
+        ovito += (f"\n- 1 thread each and OPENBLAS_NUM_THREADS=1 in both processes (numpy's BLAS pool not "
+                  f"started): {r['grains_text_vs_OVITO_t1_openblas1_process_wall']:.2f}× in wall time, "
+                  f"{r['grains_text_vs_OVITO_t1_openblas1_process_cpu']:.2f}× in process CPU, "
+                  f"{r['grains_text_vs_OVITO_t1_openblas1_read_cpu']:.2f}× in read-loop CPU;")
+    simd = {x.get("simd") for x in d["results"] if x["reader"] == "shearcell"} - {None}
+    parser = (f" shearcell's token parser: {'AVX2' if simd == {1} else 'portable' if simd == {0} else simd}."
+              if simd else "")
+    note = f" {d['machine_note'].rstrip('.')}." if d.get("machine_note") else ""
     load_avg = d["load_average"]
     return (t + f"\n\n{d['frames']} frames of {d['grains']:,} grains. shearcell's whole process against OVITO's "
             f"on the grain text:{ovito}\n- the binary dump of the same frames: "
             + ", ".join(f"{x['wall_seconds']:.2f} s wall, {x['process_cpu_seconds']:.2f} CPU s "
-                        f"({x['threads']} thread{'s' if x['threads'] > 1 else ''})" for x in binary)
+                        f"({x['threads']} thread{'s' if x['threads'] > 1 else ''}"
+                        f"{', OpenBLAS 1' if blas(x) == 1 else ''})" for x in binary)
             + f".\n\nRead-loop CPU against pandas on grain text: {r['grains_text_vs_pandas']:.1f}×, against "
             f"MDAnalysis: {r['grains_text_vs_MDAnalysis']:.1f}×; contact text against pandas: "
             f"{r['contacts_text_vs_pandas']:.1f}×. Medians of {d['results'][0]['repeats']} interleaved "
-            f"repetitions; load average {load_avg['start'][0]:.1f} at the start, {load_avg['end'][0]:.1f} at the end.\n"
-            + measured(d))
+            f"repetitions; load average {load_avg['start'][0]:.1f} at the start, {load_avg['end'][0]:.1f} at the end."
+            f"{note}{parser}\n" + measured(d))
 
 
 def correlations():
