@@ -39,10 +39,10 @@ def mu_pub(I):
     return 0.26 + (0.88 - 0.26) / (0.29 / I + 1)
 
 
-PUB = {"mu": mu_pub, "phi": lambda I: 0.81 - 0.29 * I, "Z": lambda I: 4.0 - 3.7 * I ** 0.21,
+PUB = {"mu": mu_pub, "mu_c": mu_pub, "phi": lambda I: 0.81 - 0.29 * I, "Z": lambda I: 4.0 - 3.7 * I ** 0.21,
        "C": lambda I: 0.46 - 0.25 * math.exp(-I / 0.29), "A": lambda I: 11 * I,
        "beta": lambda I: mu_pub(I) / (1.1 + 11 * I), "f_minus_A": lambda I: 1.1, "alpha_l": lambda I: 0.72}
-HEADINGS = {"mu": "μ(I)", "phi": "φ(I)", "Z": "Z(I)", "C": "C(I)", "beta": "β(I)", "A": "A(I)",
+HEADINGS = {"mu": "μ(I)", "mu_c": "μ_c(I) = τ_c/P_c: the paper's μ, from the contact stress alone", "phi": "φ(I)", "Z": "Z(I)", "C": "C(I)", "beta": "β(I)", "A": "A(I)",
             "f_minus_A": "f(A)/f₀: (f − A)/f₀", "alpha_l": "α_l"}
 
 
@@ -129,7 +129,7 @@ def test_every_value_ratio_and_verdict_is_the_tables(record):
             want = float(row[key]) / PUB[key](I)
             assert same(r, want, 4), (key, run, r, want)
             # the stated rule: agrees when |r - 1| <= tolerance + 2 se_r (se_r >= se/law)
-            tol = {"mu": 0.05, "phi": 0.02, "Z": 0.10, "C": 0.05, "beta": 0.10, "A": 0.10, "f_minus_A": 0.05,
+            tol = {"mu": 0.05, "mu_c": 0.05, "phi": 0.02, "Z": 0.10, "C": 0.05, "beta": 0.10, "A": 0.10, "f_minus_A": 0.05,
                    "alpha_l": 0.10}[key]
             assert r_se >= float(f"{float(row[key + '_se']) / PUB[key](I):.2g}") * (1 - 1e-9)
             if abs(want - 1) > tol + 2 * r_se * 1.01:
@@ -173,8 +173,8 @@ def test_the_finite_size_run_is_compared_with_the_sweep_run_at_its_I(record):
     rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in comp.splitlines()
             if ln.startswith("| fs-N100-I0.05 | tiny-I0.05 |")]
     shown = {r[2] for r in rows}       # xi only where both runs have one
-    assert {"mu", "phi", "Z", "C", "beta", "A", "f", "alpha_l"} <= shown <= {"mu", "phi", "Z", "C", "beta", "A", "f",
-                                                                           "alpha_l", "xi"}
+    assert {"mu", "mu_c", "phi", "Z", "C", "beta", "A", "f", "alpha_l"} <= shown <= {
+        "mu", "mu_c", "phi", "Z", "C", "beta", "A", "f", "alpha_l", "xi"}
     assert len(list(csv.DictReader(open(data / "finite-size.csv")))) == len(rows)
     small = json.loads((root / "results" / "tiny-fs" / "runs" / "fs-N100-I0.05" / "summary.json").read_text())
     for run, ref, q, value, refv, diff, z, flag in rows:
