@@ -296,3 +296,18 @@ def test_a_yade_run_past_its_guard_is_stopped_and_reports_no_numbers(tmp_path):
     assert not (tmp_path / "run" / "meta.json").exists()
     meta = json.loads((tmp_path / "run" / "incomplete" / "meta.json").read_text())
     assert meta["status"] == "failed" and "guard_overlap" in meta["failure"]
+
+
+def test_the_docs_yade_table_is_what_the_committed_results_give():
+    """docs/contact-laws.md's YADE table is generated (bench/bench_yade.py --table), never typed:
+    the committed page holds exactly what the committed bench/results/yade_*.json give."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    sys.path.insert(0, str(root / "bench"))
+    try:
+        import bench_yade
+    finally:
+        sys.path.remove(str(root / "bench"))
+    text = bench_yade.DOC.read_text()
+    block = text[text.index(bench_yade.BEGIN) + len(bench_yade.BEGIN):text.index(bench_yade.END)]
+    assert block == bench_yade.table_text(), "run python bench/bench_yade.py --table"
