@@ -303,7 +303,8 @@ def sensitivity_compare(state: dict, ref_state: dict | None, name: str) -> list[
                 continue
             sd = math.hypot(s, bs) if math.isfinite(s) and math.isfinite(bs) else math.nan
             diff = v - bv
-            row = {"run": r["run"], "reference": name, "changed": changed, "I": _num(r.get("I")), "quantity": k,
+            row = {"run": r["run"], "reference": name, "reference_I": _num(ref.get("I")), "changed": changed,
+                   "I": _num(r.get("I")), "quantity": k,
                    "value": v, "se": s, "reference_value": bv, "reference_se": bs, "difference": diff,
                    "difference_se": sd, "difference_over_se": diff / sd if sd else math.nan,
                    "exceeds_errors": bool(math.isfinite(sd) and abs(diff) > SIGMAS * sd)}
@@ -324,7 +325,8 @@ def scene_change(scene: Scene, ref: Scene) -> str:
                 yield f"{pre}{k}", v
     a, b = dict(flat(scene.data)), dict(flat(ref.data))
     return ", ".join(f"{k} = {a[k]:g}" if isinstance(a[k], float) else f"{k} = {a[k]}"
-                     for k in sorted(a) if k in b and a[k] != b[k] and k not in ("observables", "name")) or "nothing"
+                     for k in sorted(a) if k in b and a[k] != b[k] and k not in ("observables", "name")
+                     and not k.startswith("correlation.")) or "nothing"
 
 
 # ---------------------------------------------------------------- figures
@@ -592,13 +594,23 @@ def _contact_evidence(q: str, ctx: dict) -> str:
     rows = [c for c in sens["compare"] if c["quantity"] == key]
     if not rows:
         return ""
-    out = [f"{c['changed']}: Δ{key} = {fmt(c['difference'], c['difference_se'], 3)}"
-           + (f" (μ/published {fmt(c['ratio'], c['ratio_se'], 3)})" if key == "mu" else "") for c in rows]
-    return (f" Contact choices changed one at a time (against `{rows[0]['reference']}` at I = "
-            f"{sig(rows[0]['I'], 3)}): " + "; ".join(out) + ".")
+    out = [f"{c['changed']}: Δ{key} = {fmt(c['difference'], c['difference_se'], 3)}" for c in rows]
+    text = (f" Contact choices changed one at a time (against `{rows[0]['reference']}` at I = "
+            f"{sig(rows[0]['reference_I'], 3)}): " + "; ".join(out) + ".")
+    if key in ("mu", "mu_c"):
+        # the gap to the published law at the reference's measured I, against the largest rise
+        I = rows[0]["reference_I"]
+        gap = mu_law(I, PUBLISHED["mu_0"], PUBLISHED["mu_2"], PUBLISHED["I_0"]) - rows[0]["reference_value"]
+        top = max(rows, key=lambda c: c["difference"])
+        text += (f" The published law is {sig(gap, 3)} above the reference there; the largest rise, "
+                 f"{fmt(top['difference'], top['difference_se'], 3)} ({top['changed']}), "
+                 + ("closes it." if top["difference"] >= gap else "does not close it."))
+    return text
 
 
 EXPLANATION = {
+    "mu_c": "The paper's contact parameters are in its Supplemental Material, not at hand here; the runs below test "
+            "which contact choices could matter.",
     "mu": "μ here is the full stress's (contact and kinetic: the contract's definition); the paper computes its "
           "stress from the contact forces alone, so its law describes μ_c = τ_c/P_c (below), which the kinetic "
           "stress separates from μ more as I grows.",
