@@ -20,7 +20,8 @@ BEGIN, END = "<!-- numbers: begin -->", "<!-- numbers: end -->"
 
 def block() -> str:
     r = json.loads((REPO / "bench" / "results" / "readers.json").read_text())
-    by = {(x["reader"], x["file"], x.get("threads", 1)): x for x in r["results"]}
+    by = {(x["reader"], x["file"], x.get("threads", 1)): x for x in r["results"]
+          if x.get("openblas_threads", "default") == "default"}   # the main rows (not the OpenBLAS-1 ones)
     own, mda = by["shearcell", "grains.txt", 1], by["MDAnalysis", "grains.txt", 1]
     return (f"On a {own['MB']:.0f} MB LAMMPS text grain dump ({own['rows']:,} rows), the native reader parses "
             f"{own['MB_per_s_cpu']:.0f} MB per CPU second and MDAnalysis's LAMMPS dump reader "
