@@ -269,17 +269,25 @@ def companion_compare(state: dict, base_rows: list[dict], base_N: int) -> list[d
         b = base.get(round(_num(r.get("I_imposed")), 12))
         if b is None:
             continue
-        for k in COMPARE_KEYS:
-            v, s, bv, bs = (_num(x) for x in (r.get(k), r.get(k + "_se"), b.get(k), b.get(k + "_se")))
-            if not (math.isfinite(v) and math.isfinite(bv)):
-                continue
-            sd = math.hypot(s, bs) if math.isfinite(s) and math.isfinite(bs) else math.nan
-            diff = v - bv
+        for d in differences(r, b):
             out.append({"run": r["run"], "reference": b["run"], "N": r.get("N"),
-                        "sampled_strain": _num(r.get("sampled_strain")), "I_imposed": _num(r.get("I_imposed")),
-                        "quantity": k, "value": v, "se": s, "reference_value": bv, "reference_se": bs,
-                        "difference": diff, "difference_se": sd, "difference_over_se": diff / sd if sd else math.nan,
-                        "exceeds_errors": bool(math.isfinite(sd) and abs(diff) > SIGMAS * sd)})
+                        "sampled_strain": _num(r.get("sampled_strain")), "I_imposed": _num(r.get("I_imposed")), **d})
+    return out
+
+
+def differences(r: dict, b: dict) -> list[dict]:
+    """Each COMPARE_KEYS quantity of row ``r`` against row ``b``: the difference, its combined error
+    and whether it exceeds SIGMAS of it (quantities missing in either row left out)."""
+    out = []
+    for k in COMPARE_KEYS:
+        v, s, bv, bs = (_num(x) for x in (r.get(k), r.get(k + "_se"), b.get(k), b.get(k + "_se")))
+        if not (math.isfinite(v) and math.isfinite(bv)):
+            continue
+        sd = math.hypot(s, bs) if math.isfinite(s) and math.isfinite(bs) else math.nan
+        diff = v - bv
+        out.append({"quantity": k, "value": v, "se": s, "reference_value": bv, "reference_se": bs,
+                    "difference": diff, "difference_se": sd, "difference_over_se": diff / sd if sd else math.nan,
+                    "exceeds_errors": bool(math.isfinite(sd) and abs(diff) > SIGMAS * sd)})
     return out
 
 
@@ -297,17 +305,10 @@ def sensitivity_compare(state: dict, ref_state: dict | None, name: str) -> list[
     out = []
     for r in gather_rows(list(state["complete"].values())):
         changed = scene_change(state["runs"][r["run"]], ref_state["runs"][name])
-        for k in COMPARE_KEYS:
-            v, s, bv, bs = (_num(x) for x in (r.get(k), r.get(k + "_se"), ref.get(k), ref.get(k + "_se")))
-            if not (math.isfinite(v) and math.isfinite(bv)):
-                continue
-            sd = math.hypot(s, bs) if math.isfinite(s) and math.isfinite(bs) else math.nan
-            diff = v - bv
+        for d in differences(r, ref):
             row = {"run": r["run"], "reference": name, "reference_I": _num(ref.get("I")), "changed": changed,
-                   "I": _num(r.get("I")), "quantity": k,
-                   "value": v, "se": s, "reference_value": bv, "reference_se": bs, "difference": diff,
-                   "difference_se": sd, "difference_over_se": diff / sd if sd else math.nan,
-                   "exceeds_errors": bool(math.isfinite(sd) and abs(diff) > SIGMAS * sd)}
+                   "I": _num(r.get("I")), **d}
+            k, v, s = d["quantity"], d["value"], d["se"]
             if k == "mu":
                 law = mu_law(row["I"], PUBLISHED["mu_0"], PUBLISHED["mu_2"], PUBLISHED["I_0"])
                 row.update(published=law, ratio=v / law, ratio_se=s / law if math.isfinite(s) else math.nan)

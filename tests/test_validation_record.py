@@ -49,28 +49,16 @@ HEADINGS = {"mu": "μ(I)", "mu_c": "μ_c(I) = τ_c/P_c: the paper's μ, from the
 @pytest.fixture(scope="module")
 def record(tmp_path_factory):
     root = tmp_path_factory.mktemp("validation")
-    (root / "sweep.yaml").write_text(yaml.safe_dump(SWEEP))
     env = dict(os.environ, XDG_CACHE_HOME=str(root / "cache"))
-    r = subprocess.run(["timeout", "-s", "INT", "900", "nice", "-n", "10", "snakemake",
-                        *[f"results/tiny/runs/{n}/summary.json" for n in DONE],
-                        "--snakefile", str(REPO / "Snakefile"), "--directory", str(root),
-                        "--configfile", str(root / "sweep.yaml"), "--cores", "2"],
-                       capture_output=True, text=True, env=env)
-    assert r.returncode == 0, r.stderr[-4000:]
-    (root / "fs.yaml").write_text(yaml.safe_dump(FS))
-    r = subprocess.run(["timeout", "-s", "INT", "900", "nice", "-n", "10", "snakemake",
-                        "results/tiny-fs/runs/fs-N100-I0.05/summary.json",
-                        "--snakefile", str(REPO / "Snakefile"), "--directory", str(root),
-                        "--configfile", str(root / "fs.yaml"), "--cores", "2"],
-                       capture_output=True, text=True, env=env)
-    assert r.returncode == 0, r.stderr[-4000:]
-    (root / "sens.yaml").write_text(yaml.safe_dump(SENS))
-    r = subprocess.run(["timeout", "-s", "INT", "900", "nice", "-n", "10", "snakemake",
-                        "results/tiny-sens/runs/sens-e0.9/summary.json",
-                        "--snakefile", str(REPO / "Snakefile"), "--directory", str(root),
-                        "--configfile", str(root / "sens.yaml"), "--cores", "2"],
-                       capture_output=True, text=True, env=env)
-    assert r.returncode == 0, r.stderr[-4000:]
+    for name, config, targets in (("sweep.yaml", SWEEP, [f"results/tiny/runs/{n}/summary.json" for n in DONE]),
+                                  ("fs.yaml", FS, ["results/tiny-fs/runs/fs-N100-I0.05/summary.json"]),
+                                  ("sens.yaml", SENS, ["results/tiny-sens/runs/sens-e0.9/summary.json"])):
+        (root / name).write_text(yaml.safe_dump(config))
+        r = subprocess.run(["timeout", "-s", "INT", "900", "nice", "-n", "10", "snakemake", *targets,
+                            "--snakefile", str(REPO / "Snakefile"), "--directory", str(root),
+                            "--configfile", str(root / name), "--cores", "2"],
+                           capture_output=True, text=True, env=env)
+        assert r.returncode == 0, r.stderr[-4000:]
     out, data = root / "docs" / "validation.md", root / "docs" / "validation"
     r = subprocess.run([sys.executable, str(REPO / "scripts" / "validation_record.py"), "--root", str(root),
                         "--config", str(root / "sweep.yaml"), "--finite-size", str(root / "fs.yaml"),
